@@ -1,10 +1,10 @@
 //! Criterion benchmarks of `tillvib::mechanism`: one nonlinear evaluation per hitch
-//! kind, in f64 and in four `WideF64x4` lanes, and one exact linearisation.
+//! kind, in f64 and in four `Pack<4>` lanes (baseline instruction set), and one exact linearisation.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use simba::simd::WideF64x4;
+use tillvib::lanes::Pack;
 use tillvib::mechanism::{Implement, SoilInput};
 
 fn evaluate(c: &mut Criterion) {
@@ -16,14 +16,14 @@ fn evaluate(c: &mut Criterion) {
         c.bench_function(&format!("evaluate/{name}/f64"), |b| {
             b.iter(|| imp.evaluate(black_box([q[0] + 0.001, q[1]]), black_box(qd), black_box(&soil)))
         });
-        let lanes = |v: f64| WideF64x4::from([v, v + 1e-3, v - 1e-3, v + 2e-3]);
+        let lanes = |v: f64| Pack([v, v + 1e-3, v - 1e-3, v + 2e-3]);
         let wq = [lanes(q[0]), lanes(q[1])];
         let wqd = [lanes(qd[0]), lanes(qd[1])];
         let wsoil = SoilInput {
             height: [lanes(0.004), lanes(-0.002), lanes(0.001)],
             rate: [lanes(0.05), lanes(-0.03), lanes(0.01)],
         };
-        c.bench_function(&format!("evaluate/{name}/WideF64x4 (4 runs)"), |b| {
+        c.bench_function(&format!("evaluate/{name}/Pack<4> (4 runs)"), |b| {
             b.iter(|| imp.evaluate(black_box(wq), black_box(wqd), black_box(&wsoil)))
         });
         let mut p = imp.params().clone();

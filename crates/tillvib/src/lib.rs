@@ -10,16 +10,18 @@
 //! - [`mechanism`]: the planar rigid-body implement, its nonlinear equations of motion,
 //!   static equilibrium and exact linearisation (MODEL.md §2).
 //! - [`profile`]: random and measured field profiles (MODEL.md §3).
+//! - [`lanes`]: several runs advanced side by side in SIMD lanes.
 //! - [`engine`]: integration of the equations of motion over profiles, one run or
 //!   many, with per-run statistics (MODEL.md §2.5, §2.7).
 //!
 //! No function here panics on user input: every fallible entry point returns
 //! [`Result`], whose error names the offending parameter and what to do.
 
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 pub mod engine;
 pub mod error;
+pub mod lanes;
 pub mod mechanism;
 pub mod paper;
 pub mod profile;

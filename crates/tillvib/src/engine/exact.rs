@@ -14,7 +14,9 @@
 //! Collecting terms, x_{n+1} = Φ x_n + P₀ u_n + P₁ u_{n+1}: exact at any h for an input
 //! that is linear between the step times.
 
-use nalgebra::{DMatrix, SimdRealField};
+use nalgebra::DMatrix;
+
+use crate::lanes::Real;
 
 use crate::{Error, Result};
 
@@ -116,7 +118,7 @@ impl Discretisation {
     /// One step, lane-wise for SIMD scalars.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
-    pub fn step<T: SimdRealField<Element = f64> + Copy>(
+    pub fn step<T: Real>(
         &self,
         x: &[T; MAX_STATE],
         u0: &[T; INPUTS],

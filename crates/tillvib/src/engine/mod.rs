@@ -7,12 +7,12 @@
 //! - [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
 //! - [`track`]: the profile under the points O, O₁, W; [`step`]: step and warm-up.
 //! - [`run`]: one run (start, integration, outputs); [`batch`]: many, on all cores;
-//!   [`lanes`]: four runs per SIMD register.
+//!   [`dispatch`]: which SIMD instruction set the run loops use.
 
 pub mod batch;
 pub mod dopri5;
+pub mod dispatch;
 pub mod exact;
-pub mod lanes;
 pub mod rk4;
 pub mod run;
 pub mod stats;

@@ -1,10 +1,10 @@
 //! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time).
 //!
-//! Generic over the scalar `T` so the same step advances one run (`f64`) or four runs
-//! in SIMD lanes (`simba::simd::WideF64x4`): every operation is lane-wise, so a lane's
+//! Generic over the scalar `T` so the same step advances one run (`f64`) or several
+//! runs in SIMD lanes ([`crate::lanes::Pack`]): every operation is lane-wise, so a lane's
 //! result depends only on its own inputs, never on its neighbours.
 
-use nalgebra::SimdRealField;
+use crate::lanes::Real;
 
 /// Where in the step a right-hand side is evaluated: at t, t + dt/2 (twice) or t + dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -17,6 +17,25 @@ pub enum Stage {
     End,
 }
 
+/// The right-hand side x' = f(stage, x) of a system stepped by [`step`].
+///
+/// Any `FnMut(Stage, &[T; N]) -> [T; N]` closure is one. The engine's hot loops
+/// implement it on a struct instead, with an `inline(always)` method: a closure's body
+/// is a function of its own, compiled for the baseline instruction set and called
+/// four times per step, whereas the method is inlined into the SIMD kernel of the
+/// instruction set at hand ([`crate::engine::dispatch`]).
+pub trait Rhs<T, const N: usize> {
+    /// x' at the given stage of the step and state.
+    fn eval(&mut self, stage: Stage, x: &[T; N]) -> [T; N];
+}
+
+impl<T, const N: usize, F: FnMut(Stage, &[T; N]) -> [T; N]> Rhs<T, N> for F {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, x: &[T; N]) -> [T; N] {
+        self(stage, x)
+    }
+}
+
 /// One RK4 step of x' = f(stage, x) of length `dt`.
 ///
 /// `f` receives the stage (so a caller can read time-dependent inputs that it has
@@ -24,20 +43,20 @@ pub enum Stage {
 #[inline(always)]
 pub fn step<T, const N: usize, F>(x: &[T; N], dt: f64, mut f: F) -> [T; N]
 where
-    T: SimdRealField<Element = f64> + Copy,
-    F: FnMut(Stage, &[T; N]) -> [T; N],
+    T: Real,
+    F: Rhs<T, N>,
 {
     let h = T::splat(dt);
     let half = T::splat(0.5 * dt);
     let sixth = T::splat(dt / 6.0);
     let two = T::splat(2.0);
-    let k1 = f(Stage::Start, x);
+    let k1 = f.eval(Stage::Start, x);
     let x2: [T; N] = std::array::from_fn(|i| x[i] + half * k1[i]);
-    let k2 = f(Stage::Mid, &x2);
+    let k2 = f.eval(Stage::Mid, &x2);
     let x3: [T; N] = std::array::from_fn(|i| x[i] + half * k2[i]);
-    let k3 = f(Stage::Mid, &x3);
+    let k3 = f.eval(Stage::Mid, &x3);
     let x4: [T; N] = std::array::from_fn(|i| x[i] + h * k3[i]);
-    let k4 = f(Stage::End, &x4);
+    let k4 = f.eval(Stage::End, &x4);
     std::array::from_fn(|i| x[i] + sixth * (k1[i] + two * (k2[i] + k3[i]) + k4[i]))
 }
 
@@ -55,7 +74,7 @@ pub fn stable_step(lambda_max: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use simba::simd::{SimdValue, WideF64x4};
+    use crate::lanes::Pack;
 
     /// Damped oscillator x'' + 2ζω x' + ω² x = a sin(νt), as a first-order system, with
     /// its closed-form solution from rest at x = x0.
@@ -97,7 +116,7 @@ mod tests {
         let mut x = [0.3, 0.0];
         for k in 0..n {
             let t = k as f64 * dt;
-            x = step(&x, dt, |s, y| {
+            x = step(&x, dt, |s: Stage, y: &[f64; 2]| {
                 let ts = match s {
                     Stage::Start => t,
                     Stage::Mid => t + 0.5 * dt,
@@ -128,18 +147,18 @@ mod tests {
         let omega2 = [100.0, 400.0, 900.0, 1600.0];
         let x0 = [0.1, -0.2, 0.3, 0.05];
         let mut xs: Vec<[f64; 2]> = x0.iter().map(|&v| [v, 0.0]).collect();
-        let mut xw = [WideF64x4::from(x0), WideF64x4::splat(0.0)];
-        let w2 = WideF64x4::from(omega2);
-        let c = WideF64x4::splat(0.7);
+        let mut xw = [Pack(x0), Pack::splat(0.0)];
+        let w2 = Pack(omega2);
+        let c = Pack::splat(0.7);
         for _ in 0..1000 {
             for (lane, x) in xs.iter_mut().enumerate() {
-                *x = step(x, 1e-3, |_, y| [y[1], -omega2[lane] * y[0] - 0.7 * y[1]]);
+                *x = step(x, 1e-3, |_: Stage, y: &[f64; 2]| [y[1], -omega2[lane] * y[0] - 0.7 * y[1]]);
             }
-            xw = step(&xw, 1e-3, |_, y| [y[1], -(w2 * y[0]) - c * y[1]]);
+            xw = step(&xw, 1e-3, |_: Stage, y: &[Pack<4>; 2]| [y[1], -(w2 * y[0]) - c * y[1]]);
         }
         for (lane, x) in xs.iter().enumerate() {
-            assert_eq!(x[0].to_bits(), xw[0].extract(lane).to_bits());
-            assert_eq!(x[1].to_bits(), xw[1].extract(lane).to_bits());
+            assert_eq!(x[0].to_bits(), xw[0].0[lane].to_bits());
+            assert_eq!(x[1].to_bits(), xw[1].0[lane].to_bits());
         }
     }
 }

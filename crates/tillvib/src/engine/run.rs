@@ -8,12 +8,13 @@
 //! statistics count the samples n ≥ n_w = ceil(warmup/dt).
 
 use crate::engine::dopri5::Dopri5;
+use crate::engine::dispatch::Isa;
 use crate::engine::exact::{self, Discretisation};
-use crate::engine::lanes::{Lanes, MAX_LANES};
 use crate::engine::rk4::{self, Stage};
 use crate::engine::stats::{Histogram, LaneStats, RunStats, welch, welch_segment};
 use crate::engine::step::{self, ModeRates};
-use crate::engine::track::{Layout, Soil, Track};
+use crate::engine::track::{Layout, Soil, StepReader, Track};
+use crate::lanes::{MAX_LANES, Pack, Real};
 use crate::mechanism::{Implement, SoilInput};
 use crate::profile::{Field, Synthesizer, envelope};
 use crate::{Error, Result, error};
@@ -217,7 +218,7 @@ struct Outputs<T> {
     dt: f64,
 }
 
-impl<T: Lanes> Outputs<T> {
+impl<T: Real> Outputs<T> {
     fn new(sim: &Simulation, keep: &[Keep]) -> Outputs<T> {
         let counted = sim.counted_samples();
         let tol = sim.settings.tolerance;
@@ -423,10 +424,8 @@ impl Simulation {
         }
         Scratch {
             synth: self.synth.clone(),
-            profile: vec![vec![0.0; self.samples]; MAX_LANES],
-            roller_track: (0..MAX_LANES)
-                .map(|_| [vec![0.0; self.samples], vec![0.0; self.samples]])
-                .collect(),
+            profile: Vec::new(),
+            roller_track: Vec::new(),
         }
     }
 
@@ -476,17 +475,65 @@ impl Simulation {
     fn lanes_per_group(&self) -> usize {
         match (self.settings.model, self.settings.method) {
             (Model::Nonlinear, Method::Dopri5) => 1,
-            _ => <simba::simd::WideF64x4 as Lanes>::WIDTH,
+            _ => Isa::current().lanes(),
         }
     }
 
-    /// Up to four runs side by side.
+    /// Up to [`Isa::lanes`] runs side by side, on the instruction set of
+    /// [`Isa::current`].
     fn group(&self, scratch: &mut Scratch, seed: u64, runs: &[u64], keep: &[Keep]) -> Result<Vec<RunOutput>> {
-        self.group_in::<simba::simd::WideF64x4>(scratch, seed, runs, keep)
+        self.group_on(Isa::current(), scratch, seed, runs, keep)
     }
 
-    /// Up to `T::WIDTH` runs side by side in the lanes of `T`.
-    fn group_in<T: Lanes>(
+    /// [`Simulation::group`] on instruction set `isa` (which the CPU must support:
+    /// anything above [`Isa::supported`] runs on the baseline).
+    #[allow(unsafe_code)]
+    fn group_on(
+        &self,
+        isa: Isa,
+        scratch: &mut Scratch,
+        seed: u64,
+        runs: &[u64],
+        keep: &[Keep],
+    ) -> Result<Vec<RunOutput>> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let isa = isa.min(Isa::supported());
+            if isa == Isa::Avx512 {
+                // SAFETY: the CPU has AVX-512 F/DQ/VL, AVX2 and FMA (`Isa::supported`).
+                return unsafe { self.group_avx512(scratch, seed, runs, keep) };
+            }
+            if isa == Isa::Avx2 {
+                // SAFETY: the CPU has AVX2 and FMA (`Isa::supported`).
+                return unsafe { self.group_avx2(scratch, seed, runs, keep) };
+            }
+        }
+        let _ = isa;
+        self.group_in::<Pack<4>>(scratch, seed, runs, keep)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn group_avx512(
+        &self,
+        scratch: &mut Scratch,
+        seed: u64,
+        runs: &[u64],
+        keep: &[Keep],
+    ) -> Result<Vec<RunOutput>> {
+        self.group_in::<Pack<8>>(scratch, seed, runs, keep)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn group_avx2(&self, scratch: &mut Scratch, seed: u64, runs: &[u64], keep: &[Keep]) -> Result<Vec<RunOutput>> {
+        self.group_in::<Pack<4>>(scratch, seed, runs, keep)
+    }
+
+    /// Up to `T::WIDTH` runs side by side in the lanes of `T`. Inlined into each
+    /// instruction-set entry point, with everything it calls in the step loops.
+    #[inline(always)]
+    fn group_in<T: Real>(
         &self,
         scratch: &mut Scratch,
         seed: u64,
@@ -494,6 +541,12 @@ impl Simulation {
         keep: &[Keep],
     ) -> Result<Vec<RunOutput>> {
         let lanes = runs.len().min(T::WIDTH);
+        // buffers for the lanes of this width (the first group of a thread makes them)
+        scratch.profile.resize_with(scratch.profile.len().max(lanes), || vec![0.0; self.samples]);
+        if self.settings.roller_envelope {
+            let n = self.samples;
+            scratch.roller_track.resize_with(scratch.roller_track.len().max(lanes), || [vec![0.0; n], vec![0.0; n]]);
+        }
         // profiles: lanes repeating a run copy it instead of generating it again
         for l in 0..lanes {
             let (done, rest) = scratch.profile.split_at_mut(l);
@@ -544,26 +597,45 @@ impl Simulation {
         })
     }
 
+    /// Each lane's readers of the heights under O, O₁, W at the step times.
+    fn readers<'a>(&self, tracks: &[Track<'a>]) -> Result<Vec<[StepReader<'a>; 3]>> {
+        tracks
+            .iter()
+            .map(|tr| {
+                let r: [Option<StepReader<'a>>; 3] =
+                    std::array::from_fn(|p| StepReader::new(tr, p, self.steps + 1));
+                match r {
+                    [Some(a), Some(b), Some(c)] => Ok([a, b, c]),
+                    _ => Err(Error::invalid(
+                        "duration",
+                        self.settings.duration,
+                        "needs more profile samples than the run was given (an engine bug: please report it)",
+                    )),
+                }
+            })
+            .collect()
+    }
+
     /// Heights under the points of each lane at t_n, packed (spare lanes repeat the
     /// last run).
     #[inline(always)]
-    fn heights_lanes<T: Lanes>(tracks: &[Track<'_>], n: usize) -> [T; 3] {
+    fn heights_lanes<T: Real>(readers: &[[StepReader<'_>; 3]], n: usize) -> [T; 3] {
         let mut h = [[0.0; MAX_LANES]; 3];
         for l in 0..MAX_LANES.min(T::WIDTH) {
-            let u = tracks[l.min(tracks.len() - 1)].heights_at_step(n);
+            let r = &readers[l.min(readers.len() - 1)];
             for p in 0..3 {
-                h[p][l] = u[p];
+                h[p][l] = r[p].at(n);
             }
         }
         h.map(T::pack)
     }
 
     /// Start state of each lane: rest in the equilibrium on the heights at t = 0.
-    fn start_lanes<T: Lanes>(&self, tracks: &[Track<'_>]) -> Result<[T; 4]> {
+    fn start_lanes<T: Real>(&self, readers: &[[StepReader<'_>; 3]]) -> Result<[T; 4]> {
         let mut x = [[0.0; MAX_LANES]; 4];
         for l in 0..T::WIDTH {
-            let tr = &tracks[l.min(tracks.len() - 1)];
-            let eq = self.implement.equilibrium_on(tr.heights_at_step(0))?;
+            let r = &readers[l.min(readers.len() - 1)];
+            let eq = self.implement.equilibrium_on([r[0].at(0), r[1].at(0), r[2].at(0)])?;
             x[0][l] = eq.q[0];
             x[1][l] = eq.q[1];
         }
@@ -578,41 +650,30 @@ impl Simulation {
         }
     }
 
-    fn rk4_lanes<T: Lanes>(&self, tracks: &[Track<'_>], runs: &[u64], out: &mut Outputs<T>) -> Result<()> {
-        let imp = &self.implement;
+    #[inline(always)]
+    fn rk4_lanes<T: Real>(&self, tracks: &[Track<'_>], runs: &[u64], out: &mut Outputs<T>) -> Result<()> {
         let lanes = runs.len();
-        let depth_star = self.depth_star;
-        let mut x: [T; 4] = self.start_lanes(tracks)?;
+        let readers = self.readers(tracks)?;
+        let mut x: [T; 4] = self.start_lanes(&readers)?;
         let inv_dt = T::splat(1.0 / self.dt);
         let half = T::splat(0.5);
-        let mut u0 = Self::heights_lanes::<T>(tracks, 0);
-        let depth_star = T::splat(depth_star);
-        let record = |out: &mut Outputs<T>, n: usize, x: &[T; 4], ev: &crate::mechanism::Evaluation<T>| {
-            out.push(n, ev.depth - depth_star, ev.roller_force, || ([x[0], x[1]], [x[2], x[3]]));
-        };
-        let mut rate = [T::zero(); 3];
+        let depth_star = T::splat(self.depth_star);
+        let mut u0 = Self::heights_lanes::<T>(&readers, 0);
+        let flat = SoilInput::flat();
+        let mut rhs = Nonlinear { imp: &self.implement, soil: [flat; 3], first: None };
         for n in 0..self.steps {
             // first-order hold over the step: linear heights, constant rates
-            let u1 = Self::heights_lanes::<T>(tracks, n + 1);
-            rate = std::array::from_fn(|p| (u1[p] - u0[p]) * inv_dt);
-            let soil_start = SoilInput { height: u0, rate };
-            let soil_mid = SoilInput { height: std::array::from_fn(|p| half * (u0[p] + u1[p])), rate };
-            let soil_end = SoilInput { height: u1, rate };
-            let mut first = None;
-            let next = rk4::step(&x, self.dt, |stage, y| {
-                let soil = match stage {
-                    Stage::Start => &soil_start,
-                    Stage::Mid => &soil_mid,
-                    Stage::End => &soil_end,
-                };
-                let ev = imp.evaluate([y[0], y[1]], [y[2], y[3]], soil);
-                if stage == Stage::Start && first.is_none() {
-                    first = Some(ev);
-                }
-                [y[2], y[3], ev.qdd[0], ev.qdd[1]]
-            });
-            if let Some(ev) = first {
-                record(out, n, &x, &ev);
+            let u1 = Self::heights_lanes::<T>(&readers, n + 1);
+            let rate = std::array::from_fn(|p| (u1[p] - u0[p]) * inv_dt);
+            rhs.soil = [
+                SoilInput { height: u0, rate },
+                SoilInput { height: std::array::from_fn(|p| half * (u0[p] + u1[p])), rate },
+                SoilInput { height: u1, rate },
+            ];
+            rhs.first = None;
+            let next = rk4::step(&x, self.dt, &mut rhs);
+            if let Some(ev) = rhs.first {
+                out.push(n, ev.depth - depth_star, ev.roller_force, || ([x[0], x[1]], [x[2], x[3]]));
             }
             let sum = (next[0] + next[1] + next[2] + next[3]).unpack();
             if let Some(l) = (0..lanes).find(|&l| !sum[l].is_finite()) {
@@ -622,13 +683,15 @@ impl Simulation {
             u0 = u1;
         }
         // the last sample keeps the last step's rate
-        let ev = imp.evaluate([x[0], x[1]], [x[2], x[3]], &SoilInput { height: u0, rate });
-        record(out, self.steps, &x, &ev);
+        let soil = SoilInput { height: u0, rate: rhs.soil[2].rate };
+        let ev = self.implement.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
+        out.push(self.steps, ev.depth - depth_star, ev.roller_force, || ([x[0], x[1]], [x[2], x[3]]));
         Ok(())
     }
 
     #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
-    fn linear_lanes<T: Lanes>(
+    #[inline(always)]
+    fn linear_lanes<T: Real>(
         &self,
         lin: &LinearRun,
         tracks: &[Track<'_>],
@@ -636,7 +699,8 @@ impl Simulation {
         out: &mut Outputs<T>,
     ) -> Result<()> {
         let lanes = runs.len();
-        let heights = |n: usize| -> [T; 3] { Self::heights_lanes::<T>(tracks, n) };
+        let readers = self.readers(tracks)?;
+        let heights = |n: usize| -> [T; 3] { Self::heights_lanes::<T>(&readers, n) };
         let mut u0 = heights(0);
         // rest on the constant soil under the points at t = 0: K Δq = B u
         let mut x = [T::zero(); 4];
@@ -736,6 +800,31 @@ impl Simulation {
     }
 }
 
+/// The nonlinear model as RK4's right-hand side over one step: the soil at the
+/// step's start, midpoint and end, and the evaluation at the start (the step's output
+/// sample) kept.
+struct Nonlinear<'a, T> {
+    imp: &'a Implement,
+    soil: [SoilInput<T>; 3],
+    first: Option<crate::mechanism::Evaluation<T>>,
+}
+
+impl<T: Real> rk4::Rhs<T, 4> for &mut Nonlinear<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[T; 4]) -> [T; 4] {
+        let soil = match stage {
+            Stage::Start => &self.soil[0],
+            Stage::Mid => &self.soil[1],
+            Stage::End => &self.soil[2],
+        };
+        let ev = self.imp.evaluate([y[0], y[1]], [y[2], y[3]], soil);
+        if stage == Stage::Start && self.first.is_none() {
+            self.first = Some(ev);
+        }
+        [y[2], y[3], ev.qdd[0], ev.qdd[1]]
+    }
+}
+
 impl LinearRun {
     #[allow(clippy::needless_range_loop)]
     fn new(
@@ -805,7 +894,7 @@ mod tests {
                 let runs = [3, 4, 5];
                 let keep = [Keep { decimate: 1, spectrum: false }; 3];
                 let mut sc = sim.scratch();
-                let wide = sim.group_in::<simba::simd::WideF64x4>(&mut sc, 9, &runs, &keep).unwrap();
+                let wide = sim.group_in::<Pack<4>>(&mut sc, 9, &runs, &keep).unwrap();
                 for (i, &r) in runs.iter().enumerate() {
                     let one = sim.group_in::<f64>(&mut sc, 9, &[r], &keep[..1]).unwrap();
                     let (a, b) = (wide[i].trace.as_ref().unwrap(), one[0].trace.as_ref().unwrap());
@@ -821,6 +910,34 @@ mod tests {
                     assert!(worst <= 1e-12 * scale, "{name} {model:?}: {worst} vs {scale}");
                     if model == Model::Linear {
                         assert_eq!(worst, 0.0, "the linear path uses only + and *");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        for name in ["row-unit", "cultivator"] {
+            let imp = Implement::preset(name).unwrap();
+            for model in [Model::Nonlinear, Model::Linear] {
+                let mut set = Settings::new(3.0, 3.0);
+                set.model = model;
+                let sim = Simulation::new(&imp, &class_c(), &set).unwrap();
+                let runs: Vec<u64> = (20..28).collect();
+                let keep = [Keep { decimate: 7, spectrum: true }; 8];
+                let mut sc = sim.scratch();
+                let reference = sim.group_on(Isa::Baseline, &mut sc, 5, &runs[..4], &keep).unwrap();
+                for isa in [Isa::Avx2, Isa::Avx512] {
+                    let lanes = isa.min(Isa::supported()).lanes();
+                    let got = sim.group_on(isa, &mut sc, 5, &runs[..lanes], &keep).unwrap();
+                    assert_eq!(got.len(), lanes);
+                    for (a, b) in got.iter().zip(&reference) {
+                        assert_eq!(a.run, b.run);
+                        assert_eq!(a.stats, b.stats, "{name} {model:?} {isa:?}");
+                        assert_eq!(a.histogram, b.histogram);
+                        assert_eq!(a.spectrum, b.spectrum);
+                        assert_eq!(a.trace, b.trace);
                     }
                 }
             }
@@ -869,7 +986,7 @@ mod tests {
             bad[1000] = f64::NAN; // 3 m into the profile
             let tracks: Vec<Track<'_>> =
                 [&good, &bad].iter().map(|p| Track::new([p, p, p], &sim.layout, 3.0, sim.dt, dx)).collect();
-            let mut out = Outputs::<simba::simd::WideF64x4>::new(&sim, &[Keep::default(); 2]);
+            let mut out = Outputs::<Pack<4>>::new(&sim, &[Keep::default(); 2]);
             let err = match model {
                 Model::Nonlinear => sim.rk4_lanes(&tracks, &[7, 8], &mut out),
                 Model::Linear => {

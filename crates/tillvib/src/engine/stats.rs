@@ -7,7 +7,7 @@
 
 use realfft::RealFftPlanner;
 
-use crate::engine::lanes::{Lanes, MAX_LANES};
+use crate::lanes::{MAX_LANES, Real};
 
 /// One output sample of a run: what the statistics and a trace are made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,7 +127,7 @@ pub struct LaneStats<T> {
     tol: f64,
 }
 
-impl<T: Lanes> LaneStats<T> {
+impl<T: Real> LaneStats<T> {
     /// Empty statistics for the band `tolerance`.
     pub fn new(tolerance: f64) -> Self {
         let z = T::zero();
@@ -154,14 +154,14 @@ impl<T: Lanes> LaneStats<T> {
         self.count += 1;
         self.sum += dh;
         self.sum_sq += dh * dh;
-        let a = dh.simd_abs();
-        self.max_abs = self.max_abs.simd_max(a);
-        self.exceed += one.select(a.simd_gt(self.tolerance), zero);
-        let contact = force.map(|f| one.select(f.simd_gt(zero), zero));
+        let a = dh.abs();
+        self.max_abs = self.max_abs.max(a);
+        self.exceed += a.select_gt(self.tolerance, one, zero);
+        let contact = force.map(|f| f.select_gt(zero, one, zero));
         for i in 0..2 {
             let f = force[i];
             self.lifted[i] += one - contact[i];
-            self.min_force[i] = self.min_force[i].simd_min(f);
+            self.min_force[i] = self.min_force[i].min(f);
             self.force_sq[i] += f * f;
             if let Some(prev) = self.previous_contact {
                 self.liftoffs[i] += prev[i] * (one - contact[i]);
@@ -350,15 +350,15 @@ mod tests {
 
     #[test]
     fn lane_statistics_equal_the_scalar_ones_bit_for_bit() {
-        use simba::simd::WideF64x4;
-        let mut lanes = LaneStats::<WideF64x4>::new(0.02);
+        use crate::lanes::Pack;
+        let mut lanes = LaneStats::<Pack<4>>::new(0.02);
         let mut scalar = [RunStats::new(0.02); 4];
         for n in 0..1500 {
             let t = n as f64 * 0.013;
             let dh: [f64; 4] = std::array::from_fn(|l| 0.03 * (t * (1.0 + l as f64)).sin());
             let f0: [f64; 4] = std::array::from_fn(|l| (100.0 * (t * 0.7 + l as f64).cos()).max(0.0));
             let f1: [f64; 4] = std::array::from_fn(|l| 50.0 * (t * 1.3 - l as f64).sin());
-            lanes.push(WideF64x4::pack(dh), [WideF64x4::pack(f0), WideF64x4::pack(f1)]);
+            lanes.push(Pack(dh), [Pack(f0), Pack(f1)]);
             for l in 0..4 {
                 scalar[l].push(&Sample { depth_deviation: dh[l], roller_force: [f0[l], f1[l]] });
             }

@@ -51,7 +51,7 @@ fn rk4_on_the_implement_converges_at_fourth_order() {
         let run = |dt: f64| {
             let mut x = [eq.q[0] + 0.02, eq.q[1] - 0.01, 0.0, 0.0];
             for _ in 0..(0.2 / dt).round() as usize {
-                x = rk4::step(&x, dt, |_, y| {
+                x = rk4::step(&x, dt, |_: rk4::Stage, y: &[f64; 4]| {
                     let ev = imp.evaluate([y[0], y[1]], [y[2], y[3]], &soil);
                     [y[2], y[3], ev.qdd[0], ev.qdd[1]]
                 });

@@ -120,6 +120,41 @@ impl<'a> Track<'a> {
     }
 }
 
+/// The heights under one point at the step times, for the engine's sampling of one
+/// profile sample per step (dx = V₀·dt): the point sits a fixed `frac` past sample
+/// `n + i₀` at step n, so u_n = h[i₀+n] + frac·(h[i₀+n+1] − h[i₀+n]) with the same i₀
+/// and frac at every step — the linear profile between samples, read without a
+/// division or rounding per step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepReader<'a> {
+    heights: &'a [f64],
+    frac: f64,
+}
+
+impl<'a> StepReader<'a> {
+    /// Reader of point `p` of `track` for steps 0..=`last_step`; None unless the track
+    /// advances one sample per step and holds every sample those steps read.
+    pub fn new(track: &Track<'a>, p: usize, last_step: usize) -> Option<StepReader<'a>> {
+        if track.per_step != 1.0 || !(track.offset[p] >= 0.0) {
+            return None;
+        }
+        // `as` floors the non-negative offset
+        let first = track.offset[p] as usize;
+        let heights = track.heights[p].get(first..)?;
+        (heights.len() >= last_step + 2)
+            .then_some(StepReader { heights, frac: track.offset[p] - first as f64 })
+    }
+
+    /// The height at step `n` (0 beyond the track, which `new` rules out).
+    #[inline(always)]
+    pub fn at(&self, n: usize) -> f64 {
+        match (self.heights.get(n), self.heights.get(n + 1)) {
+            (Some(&a), Some(&b)) => a + self.frac * (b - a),
+            _ => 0.0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,6 +180,28 @@ mod tests {
         let front_now = tr.heights_at_step(0)[0];
         let rear_later = tr.heights_at_step(70)[1]; // 70 steps = 0.35 s = τ
         assert!((front_now - rear_later).abs() < 1e-14);
+    }
+
+    #[test]
+    fn the_step_reader_reads_what_the_track_reads() {
+        let prof: Vec<f64> = (0..300).map(|i| (0.37 * i as f64).sin()).collect();
+        let layout = Layout::new([0.4123, -0.3, 0.0771]);
+        let (speed, dt) = (3.0, 1e-3);
+        let tr = Track::new([&prof, &prof, &prof], &layout, speed, dt, speed * dt);
+        for p in 0..POINTS {
+            let r = StepReader::new(&tr, p, 40).unwrap();
+            for n in 0..=40 {
+                let (a, b) = (r.at(n), tr.heights_at_step(n)[p]);
+                // the track rounds the position n + offset (~300 samples: an ulp of
+                // 6e-14) before taking its fraction; the reader does not. With a slope
+                // of at most 0.37 per sample they agree to 2.1e-14
+                assert!((a - b).abs() <= 5e-14, "point {p} step {n}: {a} vs {b}");
+            }
+        }
+        // too few samples, or not one sample per step: no reader
+        assert!(StepReader::new(&tr, 0, 290).is_none());
+        let coarse = Track::new([&prof, &prof, &prof], &layout, speed, dt, 2.0 * speed * dt);
+        assert!(StepReader::new(&coarse, 0, 10).is_none());
     }
 
     #[test]

@@ -2,11 +2,11 @@
 //! terms h(q, q̇) and generalized forces Q(q, q̇, ξ, ξ̇) with the unilateral, possibly
 //! nonlinear roller contact, solved for q̈ = M⁻¹(Q − h).
 //!
-//! `evaluate` is generic over the scalar so the engine can advance four runs at once in
-//! `simba::simd::WideF64x4` lanes; the contact's `max`/`if` become lane-wise
-//! `simd_max`/`select`, and `simd_powf` is only called for an exponent p ≠ 1.
+//! `evaluate` is generic over the scalar ([`Real`]) so the engine can advance several
+//! runs at once in SIMD lanes ([`crate::lanes::Pack`]); the contact's `max`/`if` become
+//! lane-wise `max`/`select_gt`, and `powf` is only called for an exponent p ≠ 1.
 
-use nalgebra::SimdRealField;
+use crate::lanes::Real;
 
 use super::Implement;
 use super::kinematics::Frame;
@@ -21,7 +21,7 @@ pub struct SoilInput<T> {
     pub rate: [T; 3],
 }
 
-impl<T: SimdRealField<Element = f64> + Copy> SoilInput<T> {
+impl<T: Real> SoilInput<T> {
     /// Flat, still soil (ξ = ξ̇ = 0).
     pub fn flat() -> Self {
         SoilInput { height: [T::zero(); 3], rate: [T::zero(); 3] }
@@ -42,8 +42,8 @@ pub struct Evaluation<T> {
 impl Implement {
     /// The nonlinear model's accelerations, roller forces and working depth at state
     /// (q, q̇) over soil `soil`. For a parallelogram hitch `q[1]`, `qd[1]` are ignored.
-    #[inline]
-    pub fn evaluate<T: SimdRealField<Element = f64> + Copy>(
+    #[inline(always)]
+    pub fn evaluate<T: Real>(
         &self,
         q: [T; 2],
         qd: [T; 2],
@@ -55,7 +55,7 @@ impl Implement {
     /// As [`Implement::evaluate`] but with *bilateral* contact: F_i = k_i sgn(δ)|δ|^p_i +
     /// c_i δ̇_i, never clipped. A test and analysis switch (energy conservation,
     /// comparison with linear theory), not a physical soil.
-    pub fn evaluate_bilateral<T: SimdRealField<Element = f64> + Copy>(
+    pub fn evaluate_bilateral<T: Real>(
         &self,
         q: [T; 2],
         qd: [T; 2],
@@ -65,7 +65,7 @@ impl Implement {
     }
 
     #[inline(always)]
-    fn evaluate_with<T: SimdRealField<Element = f64> + Copy>(
+    fn evaluate_with<T: Real>(
         &self,
         q: [T; 2],
         qd: [T; 2],
@@ -92,12 +92,12 @@ impl Implement {
             let spring = if d.linear_contact[i] {
                 k * delta
             } else if bilateral {
-                k * delta.simd_abs().simd_powf(T::splat(roller.p)).simd_copysign(delta)
+                k * delta.abs().powf(roller.p).copysign(delta)
             } else {
-                k * delta.simd_max(zero).simd_powf(T::splat(roller.p))
+                k * delta.max(zero).powf(roller.p)
             };
             let raw = spring + T::splat(roller.c) * delta_rate;
-            let force = if bilateral { raw } else { raw.simd_max(zero).select(delta.simd_gt(zero), zero) };
+            let force = if bilateral { raw } else { delta.select_gt(zero, raw.max(zero), zero) };
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
             gf[1] += g[1];

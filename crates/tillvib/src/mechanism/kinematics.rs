@@ -2,7 +2,7 @@
 //! points E, W, O, O₁ in A's frame, and their Jacobians ∂r_P/∂q, generic over the
 //! scalar so that several runs can be evaluated at once in SIMD lanes.
 
-use nalgebra::SimdRealField;
+use crate::lanes::Real;
 
 use super::params::Offset;
 
@@ -34,11 +34,12 @@ pub(crate) struct Point<T> {
     pub jz: [T; 2],
 }
 
-impl<T: SimdRealField<Element = f64> + Copy> Frame<T> {
+impl<T: Real> Frame<T> {
+    #[inline(always)]
     pub fn new(h_a: f64, l_ab: f64, phi0: f64, q: [T; 2], pin: bool) -> Frame<T> {
         let l = T::splat(l_ab);
-        let (sa, ca) = (T::splat(phi0) + q[0]).simd_sin_cos();
-        let (sg, cg) = if pin { q[1].simd_sin_cos() } else { (T::zero(), T::one()) };
+        let (sa, ca) = (T::splat(phi0) + q[0]).sin_cos();
+        let (sg, cg) = if pin { q[1].sin_cos() } else { (T::zero(), T::one()) };
         Frame { sg, cg, bx: -(l * ca), bz: T::splat(h_a) - l * sa, dbx: l * sa, dbz: -(l * ca), pin }
     }
 
@@ -53,7 +54,7 @@ impl<T: SimdRealField<Element = f64> + Copy> Frame<T> {
     }
 }
 
-impl<T: SimdRealField<Element = f64> + Copy> Point<T> {
+impl<T: Real> Point<T> {
     /// Vertical velocity Ż = ∂Z/∂q · q̇.
     #[inline(always)]
     pub fn z_rate(&self, qd: [T; 2], pin: bool) -> T {

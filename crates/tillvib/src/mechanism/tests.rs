@@ -2,7 +2,7 @@
 //! agreement, hand-computable static cases and the presets' requirements.
 
 use nalgebra::DMatrix;
-use simba::simd::WideF64x4;
+use crate::lanes::Pack;
 
 use super::*;
 use crate::Error;
@@ -37,7 +37,7 @@ fn simd_lanes_equal_scalar_evaluations() {
         let qs = [[0.01, -0.02], [0.03, 0.01], [-0.05, 0.04], [0.0, 0.0]];
         let qds = [[0.1, -0.3], [0.0, 0.2], [-0.4, 0.1], [0.3, 0.0]];
         let hs = [[0.01, 0.0, -0.01], [0.0, 0.02, 0.01], [-0.03, 0.0, 0.0], [0.05, 0.04, 0.03]];
-        let lane = |f: &dyn Fn(usize) -> f64| WideF64x4::from([f(0), f(1), f(2), f(3)]);
+        let lane = |f: &dyn Fn(usize) -> f64| Pack([f(0), f(1), f(2), f(3)]);
         let q = [lane(&|i| qs[i][0]), lane(&|i| qs[i][1])];
         let qd = [lane(&|i| qds[i][0]), lane(&|i| qds[i][1])];
         let height = [lane(&|i| hs[i][0]), lane(&|i| hs[i][1]), lane(&|i| hs[i][2])];

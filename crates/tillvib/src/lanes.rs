@@ -1,0 +1,350 @@
+//! Runs advanced side by side in SIMD lanes.
+//!
+//! [`Real`] is the small set of real-number operations the implement's equations, the
+//! integrators and the statistics need. It is implemented by `f64` (one run, with the
+//! standard library's `sin`/`cos`) and by [`Pack<N>`] (N runs, one per lane). A `Pack`
+//! is a plain array with element-wise operations written as loops, so the compiler
+//! turns them into whatever vector instructions the enclosing function is compiled
+//! for: SSE2 on baseline x86-64, AVX2 or AVX-512 inside the engine's kernels that are
+//! selected at run time ([`crate::engine::dispatch`]).
+//!
+//! Every operation is lane-wise and uses only IEEE-exact `+ − × ÷`, comparisons and
+//! bit operations (no fused multiply-add, which Rust never forms on its own), so a
+//! lane's result depends only on its own inputs and is bit-identical for any `N` and any
+//! instruction set. `Pack`'s sine and cosine are [`sin_cos`] below, a branch-free
+//! vectorisable kernel, which differs from the standard library's by at most an ulp or
+//! two.
+
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// Most lanes of any packing the engine uses.
+pub const MAX_LANES: usize = 8;
+
+/// A real scalar that packs `WIDTH` runs.
+pub trait Real:
+    Copy
+    + Debug
+    + PartialEq
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// Number of runs advanced together.
+    const WIDTH: usize;
+    /// Every lane `v`.
+    fn splat(v: f64) -> Self;
+    /// Every lane 0.
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+    /// Every lane 1.
+    #[inline(always)]
+    fn one() -> Self {
+        Self::splat(1.0)
+    }
+    /// (sin, cos) lane-wise.
+    fn sin_cos(self) -> (Self, Self);
+    /// |x| lane-wise.
+    fn abs(self) -> Self;
+    /// The larger of the two per lane (`other` where either is NaN).
+    fn max(self, other: Self) -> Self;
+    /// The smaller of the two per lane (`other` where either is NaN).
+    fn min(self, other: Self) -> Self;
+    /// x^p lane-wise, for x ≥ 0.
+    fn powf(self, p: f64) -> Self;
+    /// |x| with the sign of `sign`, lane-wise.
+    fn copysign(self, sign: Self) -> Self;
+    /// `yes` in the lanes where `self > threshold`, else `no` (`no` for NaN).
+    fn select_gt(self, threshold: Self, yes: Self, no: Self) -> Self;
+    /// Lane `i` takes `a[i]` (entries from `WIDTH` on are ignored).
+    fn pack(a: [f64; MAX_LANES]) -> Self;
+    /// The lanes (entries from `WIDTH` on repeat lane 0).
+    fn unpack(self) -> [f64; MAX_LANES];
+}
+
+impl Real for f64 {
+    const WIDTH: usize = 1;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        if self > other { self } else { other }
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        if self < other { self } else { other }
+    }
+    #[inline(always)]
+    fn powf(self, p: f64) -> Self {
+        f64::powf(self, p)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
+    }
+    #[inline(always)]
+    fn select_gt(self, threshold: Self, yes: Self, no: Self) -> Self {
+        if self > threshold { yes } else { no }
+    }
+    #[inline(always)]
+    fn pack(a: [f64; MAX_LANES]) -> Self {
+        a[0]
+    }
+    #[inline(always)]
+    fn unpack(self) -> [f64; MAX_LANES] {
+        [self; MAX_LANES]
+    }
+}
+
+/// `N` runs, one per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pack<const N: usize>(pub [f64; N]);
+
+macro_rules! lane_op {
+    ($trait:ident, $method:ident, $assign:ident, $assign_method:ident, $op:tt) => {
+        impl<const N: usize> $trait for Pack<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: Self) -> Self {
+                Pack(std::array::from_fn(|i| self.0[i] $op o.0[i]))
+            }
+        }
+        impl<const N: usize> $assign for Pack<N> {
+            #[inline(always)]
+            fn $assign_method(&mut self, o: Self) {
+                for i in 0..N {
+                    self.0[i] = self.0[i] $op o.0[i];
+                }
+            }
+        }
+    };
+}
+
+lane_op!(Add, add, AddAssign, add_assign, +);
+lane_op!(Sub, sub, SubAssign, sub_assign, -);
+lane_op!(Mul, mul, MulAssign, mul_assign, *);
+
+impl<const N: usize> Div for Pack<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Pack(std::array::from_fn(|i| self.0[i] / o.0[i]))
+    }
+}
+
+impl<const N: usize> Neg for Pack<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Pack(self.0.map(|v| -v))
+    }
+}
+
+impl<const N: usize> Pack<N> {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Pack(self.0.map(f))
+    }
+}
+
+impl<const N: usize> Real for Pack<N> {
+    const WIDTH: usize = N;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Pack([v; N])
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; N];
+        let mut c = [0.0; N];
+        for i in 0..N {
+            (s[i], c[i]) = sin_cos(self.0[i]);
+        }
+        (Pack(s), Pack(c))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(|v| f64::from_bits(v.to_bits() & !SIGN))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Pack(std::array::from_fn(|i| if self.0[i] > o.0[i] { self.0[i] } else { o.0[i] }))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Pack(std::array::from_fn(|i| if self.0[i] < o.0[i] { self.0[i] } else { o.0[i] }))
+    }
+    #[inline(always)]
+    fn powf(self, p: f64) -> Self {
+        self.map(|v| v.powf(p))
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Pack(std::array::from_fn(|i| {
+            f64::from_bits((self.0[i].to_bits() & !SIGN) | (sign.0[i].to_bits() & SIGN))
+        }))
+    }
+    #[inline(always)]
+    fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
+        Pack(std::array::from_fn(|i| if self.0[i] > t.0[i] { yes.0[i] } else { no.0[i] }))
+    }
+    #[inline(always)]
+    fn pack(a: [f64; MAX_LANES]) -> Self {
+        Pack(std::array::from_fn(|i| a[i]))
+    }
+    #[inline(always)]
+    fn unpack(self) -> [f64; MAX_LANES] {
+        std::array::from_fn(|i| self.0[if i < N { i } else { 0 }])
+    }
+}
+
+const SIGN: u64 = 1 << 63;
+
+/// sin x and cos x without branches or table look-ups, so that a loop over lanes
+/// vectorises: x = k·π/2 + r with k the nearest integer to 2x/π (found by adding and
+/// subtracting 1.5·2⁵², exact for |2x/π| < 2⁵¹), r by a three-part Cody–Waite
+/// reduction, then fdlibm's minimax kernels for sin and cos on |r| ≤ π/4 and the
+/// quadrant k mod 4 (the low bits of the shifted sum) to pick and sign them.
+///
+/// Accurate to about an ulp for |x| up to 2²⁰·π/2 (the first part of π/2 has 33
+/// significant bits, so k·(π/2)₁ is exact there); beyond, the error grows with |x|
+/// (angles of an implement are a fraction of a radian). NaN and ±∞ give NaN.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5·2^52
+    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+    // fdlibm's π/2 = PIO2_1 + PIO2_2 + PIO2_3 (+ …), each part with trailing zeros
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+    const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+    let shifted = x * FRAC_2_PI + SHIFT;
+    let quadrant = shifted.to_bits() & 3;
+    let k = shifted - SHIFT;
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let r = r - k * PIO2_3T;
+    let z = r * r;
+    // fdlibm __kernel_sin (no tail term)
+    const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    let sin_poly = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let s = r + r * z * (S1 + z * sin_poly);
+    // fdlibm __kernel_cos (no tail term)
+    const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let cos_poly = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let c = w + (((1.0 - w) - hz) + z * cos_poly);
+    // quadrant q: sin x = (s, c, −s, −c)[q], cos x = (c, −s, −c, s)[q]
+    let swap = quadrant & 1 == 1;
+    let (sx, cx) = if swap { (c, s) } else { (s, c) };
+    let sin_sign = (quadrant & 2) << 62;
+    let cos_sign = ((quadrant + 1) & 2) << 62;
+    (f64::from_bits(sx.to_bits() ^ sin_sign), f64::from_bits(cx.to_bits() ^ cos_sign))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place between `a` and the correctly rounded
+    /// reference `b` (computed in f64 by the standard library, itself within an ulp).
+    fn ulps(a: f64, b: f64) -> f64 {
+        let ulp = f64::EPSILON * b.abs().max(f64::MIN_POSITIVE);
+        (a - b).abs() / ulp
+    }
+
+    #[test]
+    fn sin_cos_matches_the_standard_library() {
+        // a deterministic spread over the implement's range and far beyond: absolute
+        // error within a few 1e-16 everywhere, including near the zeros where a
+        // relative (ulp) measure is meaningless
+        let mut abs_worst: f64 = 0.0;
+        let mut x = -50.0;
+        while x < 50.0 {
+            let (s, c) = sin_cos(x);
+            let (rs, rc) = x.sin_cos();
+            abs_worst = abs_worst.max((s - rs).abs()).max((c - rc).abs());
+            x += 0.000_731;
+        }
+        assert!(abs_worst <= 4.0 * f64::EPSILON, "absolute error {abs_worst:e}");
+        // and within 2 ulps on the angles an implement takes
+        let mut x = -1.6;
+        while x < 1.6 {
+            let (s, c) = sin_cos(x);
+            let (rs, rc) = x.sin_cos();
+            if rs != 0.0 {
+                assert!(ulps(s, rs) <= 2.0, "sin {x}: {s} vs {rs}");
+            }
+            assert!(ulps(c, rc) <= 2.0, "cos {x}: {c} vs {rc}");
+            x += 0.000_0917;
+        }
+    }
+
+    #[test]
+    fn sin_cos_quadrants_and_specials() {
+        let q = std::f64::consts::FRAC_PI_2;
+        for (k, (s, c)) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0)].into_iter().enumerate() {
+            for sign in [1.0, -1.0] {
+                let x = sign * k as f64 * q;
+                let (gs, gc) = sin_cos(x);
+                assert!((gs - sign * s).abs() < 1e-15 && (gc - c).abs() < 1e-15, "{x}: {gs} {gc}");
+            }
+        }
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sin_cos(bad);
+            assert!(s.is_nan() && c.is_nan(), "{bad}");
+        }
+        // tiny angles: sin x = x exactly
+        assert_eq!(sin_cos(1e-200).0, 1e-200);
+    }
+
+    #[test]
+    fn packs_are_lane_wise() {
+        let a = Pack([1.0, -2.0, 3.5, f64::MIN_POSITIVE]);
+        let b = Pack([0.5, 4.0, -1.0, 2.0]);
+        assert_eq!((a + b).0, [1.5, 2.0, 2.5, 2.0]);
+        assert_eq!((a * b).0, [0.5, -8.0, -3.5, 2.0 * f64::MIN_POSITIVE]);
+        assert_eq!(a.max(b).0, [1.0, 4.0, 3.5, 2.0]);
+        assert_eq!(a.min(b).0, [0.5, -2.0, -1.0, f64::MIN_POSITIVE]);
+        assert_eq!(a.abs().0, [1.0, 2.0, 3.5, f64::MIN_POSITIVE]);
+        assert_eq!(b.copysign(a).0, [0.5, -4.0, 1.0, 2.0]);
+        assert_eq!(a.select_gt(b, Pack::splat(1.0), Pack::splat(0.0)).0, [1.0, 0.0, 1.0, 0.0]);
+        let nan = Pack([f64::NAN; 4]);
+        assert_eq!(nan.select_gt(b, Pack::splat(1.0), Pack::splat(0.0)).0, [0.0; 4]);
+        assert_eq!(Pack::<4>::pack(a.unpack()), a);
+        assert_eq!(Pack::<4>::pack([1.0; MAX_LANES]).unpack(), [1.0; MAX_LANES]);
+        assert_eq!(f64::pack(a.unpack()).unpack(), [1.0; MAX_LANES]);
+        // a lane's result does not depend on the width
+        let (s4, _) = Pack([0.3, 0.1, -0.2, 1.0]).sin_cos();
+        let (s8, _) = Pack([0.3, 0.1, -0.2, 1.0, 5.0, 6.0, 7.0, 8.0]).sin_cos();
+        assert_eq!(s4.0, [s8.0[0], s8.0[1], s8.0[2], s8.0[3]]);
+    }
+}
