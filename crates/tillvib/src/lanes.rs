@@ -63,8 +63,14 @@ pub trait Real:
     fn copysign(self, sign: Self) -> Self;
     /// `yes` in the lanes where `self > threshold`, else `no` (`no` for NaN).
     fn select_gt(self, threshold: Self, yes: Self, no: Self) -> Self;
+    /// The largest lane (NaN lanes are skipped unless all are NaN).
+    fn max_lane(self) -> f64;
+    /// Whether every lane is finite.
+    fn all_finite(self) -> bool;
     /// Lane `i` takes `a[i]` (entries from `WIDTH` on are ignored).
     fn pack(a: [f64; MAX_LANES]) -> Self;
+    /// Lane `i` takes `s[i]` (0 where `s` is too short).
+    fn load(s: &[f64]) -> Self;
     /// The lanes (entries from `WIDTH` on repeat lane 0).
     fn unpack(self) -> [f64; MAX_LANES];
 }
@@ -104,8 +110,20 @@ impl Real for f64 {
         if self > threshold { yes } else { no }
     }
     #[inline(always)]
+    fn max_lane(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        self.is_finite()
+    }
+    #[inline(always)]
     fn pack(a: [f64; MAX_LANES]) -> Self {
         a[0]
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        s.first().copied().unwrap_or(0.0)
     }
     #[inline(always)]
     fn unpack(self) -> [f64; MAX_LANES] {
@@ -206,8 +224,32 @@ impl<const N: usize> Real for Pack<N> {
         Pack(std::array::from_fn(|i| if self.0[i] > t.0[i] { yes.0[i] } else { no.0[i] }))
     }
     #[inline(always)]
+    fn max_lane(self) -> f64 {
+        let mut m = self.0[0];
+        for &v in &self.0[1..] {
+            m = if v > m || m.is_nan() { v } else { m };
+        }
+        m
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        // 0·x is ±0 for a finite x and NaN for ±∞ and NaN; the sum is NaN iff any is
+        let mut acc = 0.0;
+        for v in self.0 {
+            acc += 0.0 * v;
+        }
+        acc == 0.0
+    }
+    #[inline(always)]
     fn pack(a: [f64; MAX_LANES]) -> Self {
         Pack(std::array::from_fn(|i| a[i]))
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        match s.get(..N) {
+            Some(s) => Pack(std::array::from_fn(|i| s[i])),
+            None => Pack(std::array::from_fn(|i| s.get(i).copied().unwrap_or(0.0))),
+        }
     }
     #[inline(always)]
     fn unpack(self) -> [f64; MAX_LANES] {
@@ -227,6 +269,7 @@ const SIGN: u64 = 1 << 63;
 /// significant bits, so k·(π/2)₁ is exact there); beyond, the error grows with |x|
 /// (angles of an implement are a fraction of a radian). NaN and ±∞ give NaN.
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit
 pub fn sin_cos(x: f64) -> (f64, f64) {
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5·2^52
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
@@ -303,7 +346,7 @@ mod tests {
                 assert!(ulps(s, rs) <= 2.0, "sin {x}: {s} vs {rs}");
             }
             assert!(ulps(c, rc) <= 2.0, "cos {x}: {c} vs {rc}");
-            x += 0.000_0917;
+            x += 0.000_091_7;
         }
     }
 
@@ -337,6 +380,10 @@ mod tests {
         assert_eq!(a.abs().0, [1.0, 2.0, 3.5, f64::MIN_POSITIVE]);
         assert_eq!(b.copysign(a).0, [0.5, -4.0, 1.0, 2.0]);
         assert_eq!(a.select_gt(b, Pack::splat(1.0), Pack::splat(0.0)).0, [1.0, 0.0, 1.0, 0.0]);
+        assert_eq!(a.max_lane(), 3.5);
+        assert_eq!(Pack([f64::NAN, -1.0, f64::NAN, -3.0]).max_lane(), -1.0);
+        assert!(a.all_finite() && !Pack([1.0, f64::INFINITY, 0.0, 0.0]).all_finite());
+        assert!(!Pack([0.0, 0.0, f64::NAN, 0.0]).all_finite() && !f64::NEG_INFINITY.all_finite());
         let nan = Pack([f64::NAN; 4]);
         assert_eq!(nan.select_gt(b, Pack::splat(1.0), Pack::splat(0.0)).0, [0.0; 4]);
         assert_eq!(Pack::<4>::pack(a.unpack()), a);

@@ -118,12 +118,7 @@ impl Discretisation {
     /// One step, lane-wise for SIMD scalars.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
-    pub fn step<T: Real>(
-        &self,
-        x: &[T; MAX_STATE],
-        u0: &[T; INPUTS],
-        u1: &[T; INPUTS],
-    ) -> [T; MAX_STATE] {
+    pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
         std::array::from_fn(|i| {
             let mut acc = T::splat(0.0);
             for j in 0..MAX_STATE {

@@ -10,8 +10,8 @@
 //!   [`dispatch`]: which SIMD instruction set the run loops use.
 
 pub mod batch;
-pub mod dopri5;
 pub mod dispatch;
+pub mod dopri5;
 pub mod exact;
 pub mod rk4;
 pub mod run;

@@ -7,15 +7,15 @@
 //! Times are on the step grid t_n = n·dt, n = 0..=N with N = round(duration/dt); the
 //! statistics count the samples n ≥ n_w = ceil(warmup/dt).
 
-use crate::engine::dopri5::Dopri5;
 use crate::engine::dispatch::Isa;
+use crate::engine::dopri5::Dopri5;
 use crate::engine::exact::{self, Discretisation};
 use crate::engine::rk4::{self, Stage};
 use crate::engine::stats::{Histogram, LaneStats, RunStats, welch, welch_segment};
 use crate::engine::step::{self, ModeRates};
-use crate::engine::track::{Layout, Soil, StepReader, Track};
+use crate::engine::track::{LaneHeights, Layout, Soil, StepReader, Track};
 use crate::lanes::{MAX_LANES, Pack, Real};
-use crate::mechanism::{Implement, SoilInput};
+use crate::mechanism::{Implement, Posture, SoilInput};
 use crate::profile::{Field, Synthesizer, envelope};
 use crate::{Error, Result, error};
 use std::sync::Mutex;
@@ -422,11 +422,7 @@ impl Simulation {
         if let Some(s) = self.spare.lock().ok().and_then(|mut v| v.pop()) {
             return s;
         }
-        Scratch {
-            synth: self.synth.clone(),
-            profile: Vec::new(),
-            roller_track: Vec::new(),
-        }
+        Scratch { synth: self.synth.clone(), profile: Vec::new(), roller_track: Vec::new() }
     }
 
     /// Returns buffers to the pool for the next chunk.
@@ -526,7 +522,13 @@ impl Simulation {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn group_avx2(&self, scratch: &mut Scratch, seed: u64, runs: &[u64], keep: &[Keep]) -> Result<Vec<RunOutput>> {
+    fn group_avx2(
+        &self,
+        scratch: &mut Scratch,
+        seed: u64,
+        runs: &[u64],
+        keep: &[Keep],
+    ) -> Result<Vec<RunOutput>> {
         self.group_in::<Pack<4>>(scratch, seed, runs, keep)
     }
 
@@ -545,7 +547,9 @@ impl Simulation {
         scratch.profile.resize_with(scratch.profile.len().max(lanes), || vec![0.0; self.samples]);
         if self.settings.roller_envelope {
             let n = self.samples;
-            scratch.roller_track.resize_with(scratch.roller_track.len().max(lanes), || [vec![0.0; n], vec![0.0; n]]);
+            scratch
+                .roller_track
+                .resize_with(scratch.roller_track.len().max(lanes), || [vec![0.0; n], vec![0.0; n]]);
         }
         // profiles: lanes repeating a run copy it instead of generating it again
         for l in 0..lanes {
@@ -616,20 +620,6 @@ impl Simulation {
             .collect()
     }
 
-    /// Heights under the points of each lane at t_n, packed (spare lanes repeat the
-    /// last run).
-    #[inline(always)]
-    fn heights_lanes<T: Real>(readers: &[[StepReader<'_>; 3]], n: usize) -> [T; 3] {
-        let mut h = [[0.0; MAX_LANES]; 3];
-        for l in 0..MAX_LANES.min(T::WIDTH) {
-            let r = &readers[l.min(readers.len() - 1)];
-            for p in 0..3 {
-                h[p][l] = r[p].at(n);
-            }
-        }
-        h.map(T::pack)
-    }
-
     /// Start state of each lane: rest in the equilibrium on the heights at t = 0.
     fn start_lanes<T: Real>(&self, readers: &[[StepReader<'_>; 3]]) -> Result<[T; 4]> {
         let mut x = [[0.0; MAX_LANES]; 4];
@@ -658,12 +648,14 @@ impl Simulation {
         let inv_dt = T::splat(1.0 / self.dt);
         let half = T::splat(0.5);
         let depth_star = T::splat(self.depth_star);
-        let mut u0 = Self::heights_lanes::<T>(&readers, 0);
+        let mut heights = LaneHeights::new(&readers, T::WIDTH);
+        let mut u0: [T; 3] = heights.at(0);
         let flat = SoilInput::flat();
-        let mut rhs = Nonlinear { imp: &self.implement, soil: [flat; 3], first: None };
+        let base = self.implement.posture([x[0], x[1]]);
+        let mut rhs = Nonlinear { imp: &self.implement, soil: [flat; 3], first: None, base };
         for n in 0..self.steps {
             // first-order hold over the step: linear heights, constant rates
-            let u1 = Self::heights_lanes::<T>(&readers, n + 1);
+            let u1: [T; 3] = heights.at(n + 1);
             let rate = std::array::from_fn(|p| (u1[p] - u0[p]) * inv_dt);
             rhs.soil = [
                 SoilInput { height: u0, rate },
@@ -675,8 +667,9 @@ impl Simulation {
             if let Some(ev) = rhs.first {
                 out.push(n, ev.depth - depth_star, ev.roller_force, || ([x[0], x[1]], [x[2], x[3]]));
             }
-            let sum = (next[0] + next[1] + next[2] + next[3]).unpack();
-            if let Some(l) = (0..lanes).find(|&l| !sum[l].is_finite()) {
+            let sum = next[0] + next[1] + next[2] + next[3];
+            if !sum.all_finite() {
+                let l = (0..lanes).find(|&l| !sum.unpack()[l].is_finite()).unwrap_or(0);
                 return Err(self.diverged(runs, l, (n + 1) as f64 * self.dt));
             }
             x = next;
@@ -700,8 +693,8 @@ impl Simulation {
     ) -> Result<()> {
         let lanes = runs.len();
         let readers = self.readers(tracks)?;
-        let heights = |n: usize| -> [T; 3] { Self::heights_lanes::<T>(&readers, n) };
-        let mut u0 = heights(0);
+        let mut heights = LaneHeights::new(&readers, T::WIDTH);
+        let mut u0: [T; 3] = heights.at(0);
         // rest on the constant soil under the points at t = 0: K Δq = B u
         let mut x = [T::zero(); 4];
         for i in 0..lin.dof {
@@ -713,7 +706,7 @@ impl Simulation {
         let q_star = self.q_star.map(T::splat);
         let dof = lin.dof;
         for n in 0..=self.steps {
-            let u1 = heights(n + 1);
+            let u1: [T; 3] = heights.at(n + 1);
             // outputs at t_n; the rates are those of the input's linear piece [t_n, t_n+1]
             let mut dz_w = T::zero();
             let mut dz = [T::zero(); 2];
@@ -743,8 +736,9 @@ impl Simulation {
                 break;
             }
             let next = lin.disc.step(&x, &u0, &u1);
-            let sum = (next[0] + next[1] + next[2] + next[3]).unpack();
-            if let Some(l) = (0..lanes).find(|&l| !sum[l].is_finite()) {
+            let sum = next[0] + next[1] + next[2] + next[3];
+            if !sum.all_finite() {
+                let l = (0..lanes).find(|&l| !sum.unpack()[l].is_finite()).unwrap_or(0);
                 return Err(self.diverged(runs, l, (n + 1) as f64 * self.dt));
             }
             x = next;
@@ -802,11 +796,14 @@ impl Simulation {
 
 /// The nonlinear model as RK4's right-hand side over one step: the soil at the
 /// step's start, midpoint and end, and the evaluation at the start (the step's output
-/// sample) kept.
+/// sample) kept. The start stage computes the posture's sines and cosines; the inner
+/// stages, whose angles differ from it by about q̇·dt, take theirs from it by series
+/// ([`Implement::evaluate_near`]).
 struct Nonlinear<'a, T> {
     imp: &'a Implement,
     soil: [SoilInput<T>; 3],
     first: Option<crate::mechanism::Evaluation<T>>,
+    base: Posture<T>,
 }
 
 impl<T: Real> rk4::Rhs<T, 4> for &mut Nonlinear<'_, T> {
@@ -817,10 +814,16 @@ impl<T: Real> rk4::Rhs<T, 4> for &mut Nonlinear<'_, T> {
             Stage::Mid => &self.soil[1],
             Stage::End => &self.soil[2],
         };
-        let ev = self.imp.evaluate([y[0], y[1]], [y[2], y[3]], soil);
-        if stage == Stage::Start && self.first.is_none() {
-            self.first = Some(ev);
-        }
+        let ev = if stage == Stage::Start {
+            self.base = self.imp.posture([y[0], y[1]]);
+            let ev = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil);
+            if self.first.is_none() {
+                self.first = Some(ev);
+            }
+            ev
+        } else {
+            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil)
+        };
         [y[2], y[3], ev.qdd[0], ev.qdd[1]]
     }
 }

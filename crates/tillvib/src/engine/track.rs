@@ -14,6 +14,8 @@
 //! multiple of dx this is exactly the piecewise-linear profile; otherwise each corner
 //! is cut within one step, an O(dx²) change of the input.
 
+use crate::lanes::Real;
+
 /// Which soil point: index into the `[O, O₁, W]` arrays.
 pub const POINTS: usize = 3;
 
@@ -135,7 +137,7 @@ impl<'a> StepReader<'a> {
     /// Reader of point `p` of `track` for steps 0..=`last_step`; None unless the track
     /// advances one sample per step and holds every sample those steps read.
     pub fn new(track: &Track<'a>, p: usize, last_step: usize) -> Option<StepReader<'a>> {
-        if track.per_step != 1.0 || !(track.offset[p] >= 0.0) {
+        if track.per_step != 1.0 || track.offset[p].is_nan() || track.offset[p] < 0.0 {
             return None;
         }
         // `as` floors the non-negative offset
@@ -151,6 +153,63 @@ impl<'a> StepReader<'a> {
         match (self.heights.get(n), self.heights.get(n + 1)) {
             (Some(&a), Some(&b)) => a + self.frac * (b - a),
             _ => 0.0,
+        }
+    }
+
+    /// The heights at steps `start`, `start + 1`, … into every `stride`-th entry of
+    /// `out` (as many as fit; steps beyond the track are left alone).
+    #[inline(always)]
+    fn read_into(&self, start: usize, out: &mut [f64], stride: usize) {
+        let h = self.heights.get(start..).unwrap_or(&[]);
+        for (o, w) in out.iter_mut().step_by(stride).zip(h.windows(2)) {
+            *o = w[0] + self.frac * (w[1] - w[0]);
+        }
+    }
+}
+
+/// Steps per refill of a [`LaneHeights`] tile (3 points × 8 lanes × 8 bytes each:
+/// 24 KiB, within L1).
+const TILE_STEPS: usize = 128;
+
+/// The heights under O, O₁, W of up to [`crate::lanes::MAX_LANES`] runs at the step times, read
+/// lane-interleaved: each run's readers fill a tile of [`TILE_STEPS`] steps laid out
+/// step by step, point by point, lane by lane, so a step loads three packs instead of
+/// gathering 3 × lanes scattered values. Steps must be asked in increasing order
+/// (each step at most twice in a row: as the end of one step and the start of the next).
+#[derive(Debug)]
+pub struct LaneHeights<'a> {
+    readers: &'a [[StepReader<'a>; POINTS]],
+    width: usize,
+    start: usize,
+    tile: Vec<f64>,
+}
+
+impl<'a> LaneHeights<'a> {
+    /// For packs of `width` lanes; lanes beyond `readers.len()` repeat the last run.
+    pub fn new(readers: &'a [[StepReader<'a>; POINTS]], width: usize) -> Self {
+        LaneHeights { readers, width, start: usize::MAX, tile: vec![0.0; TILE_STEPS * POINTS * width] }
+    }
+
+    /// The three heights at step `n` as packs of the tile's width.
+    #[inline(always)]
+    pub fn at<T: Real>(&mut self, n: usize) -> [T; POINTS] {
+        if n < self.start || n - self.start >= TILE_STEPS {
+            self.fill(n);
+        }
+        let w = self.width;
+        let base = (n - self.start) * POINTS * w;
+        std::array::from_fn(|p| T::load(self.tile.get(base + p * w..).unwrap_or(&[])))
+    }
+
+    #[inline(always)]
+    fn fill(&mut self, start: usize) {
+        self.start = start;
+        let w = self.width;
+        for l in 0..w {
+            let r = &self.readers[l.min(self.readers.len().saturating_sub(1))];
+            for (p, reader) in r.iter().enumerate() {
+                reader.read_into(start, self.tile.get_mut(p * w + l..).unwrap_or(&mut []), POINTS * w);
+            }
         }
     }
 }

@@ -9,7 +9,7 @@
 use crate::lanes::Real;
 
 use super::Implement;
-use super::kinematics::Frame;
+use super::kinematics::{Frame, Posture};
 use super::params::Hitch;
 
 /// Soil under O (front roller), O₁ (rear roller) and W (working body), in that order.
@@ -43,30 +43,62 @@ impl Implement {
     /// The nonlinear model's accelerations, roller forces and working depth at state
     /// (q, q̇) over soil `soil`. For a parallelogram hitch `q[1]`, `qd[1]` are ignored.
     #[inline(always)]
-    pub fn evaluate<T: Real>(
+    pub fn evaluate<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
+        let p = &self.params;
+        let pin = p.hitch == Hitch::Pin;
+        self.evaluate_with(Frame::new(p.h_a, p.l_ab, p.phi0, q, pin), q, qd, soil, false)
+    }
+
+    /// The trigonometry of posture q, for [`Implement::evaluate_near`].
+    #[inline(always)]
+    pub fn posture<T: Real>(&self, q: [T; 2]) -> Posture<T> {
+        Posture::at(self.params.phi0, q, self.params.hitch == Hitch::Pin)
+    }
+
+    /// [`Implement::evaluate`] at a state near `base`: the sines and cosines of the
+    /// angles at q come from those of `base` by the addition formulas and series in the
+    /// small step ([`Posture::near`]), which saves the trigonometric calls of an
+    /// integrator's inner stages. Equal to `evaluate` up to round-off.
+    #[inline(always)]
+    pub fn evaluate_near<T: Real>(
         &self,
+        base: &Posture<T>,
         q: [T; 2],
         qd: [T; 2],
         soil: &SoilInput<T>,
     ) -> Evaluation<T> {
-        self.evaluate_with(q, qd, soil, false)
+        let p = &self.params;
+        let pin = p.hitch == Hitch::Pin;
+        let posture = base.near(p.phi0, q, pin);
+        self.evaluate_with(Frame::of(p.h_a, p.l_ab, &posture, pin), q, qd, soil, false)
+    }
+
+    /// [`Implement::evaluate`] with the trigonometry of q given.
+    #[inline(always)]
+    pub fn evaluate_at<T: Real>(
+        &self,
+        posture: &Posture<T>,
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+    ) -> Evaluation<T> {
+        let p = &self.params;
+        let pin = p.hitch == Hitch::Pin;
+        self.evaluate_with(Frame::of(p.h_a, p.l_ab, posture, pin), posture.q, qd, soil, false)
     }
 
     /// As [`Implement::evaluate`] but with *bilateral* contact: F_i = k_i sgn(δ)|δ|^p_i +
     /// c_i δ̇_i, never clipped. A test and analysis switch (energy conservation,
     /// comparison with linear theory), not a physical soil.
-    pub fn evaluate_bilateral<T: Real>(
-        &self,
-        q: [T; 2],
-        qd: [T; 2],
-        soil: &SoilInput<T>,
-    ) -> Evaluation<T> {
-        self.evaluate_with(q, qd, soil, true)
+    pub fn evaluate_bilateral<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
+        let p = &self.params;
+        let pin = p.hitch == Hitch::Pin;
+        self.evaluate_with(Frame::new(p.h_a, p.l_ab, p.phi0, q, pin), q, qd, soil, true)
     }
 
     #[inline(always)]
     fn evaluate_with<T: Real>(
         &self,
+        frame: Frame<T>,
         q: [T; 2],
         qd: [T; 2],
         soil: &SoilInput<T>,
@@ -76,7 +108,6 @@ impl Implement {
         let d = &self.derived;
         let pin = p.hitch == Hitch::Pin;
         let zero = T::zero();
-        let frame = Frame::new(p.h_a, p.l_ab, p.phi0, q, pin);
 
         // Gravity at E and the hitch torque on φ.
         let e = frame.point(p.e);

@@ -34,12 +34,81 @@ pub(crate) struct Point<T> {
     pub jz: [T; 2],
 }
 
+/// The sines and cosines of a posture: α = φ₀ + φ and γ at q.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Posture<T> {
+    /// The generalized coordinates (φ, γ), rad.
+    pub q: [T; 2],
+    sa: T,
+    ca: T,
+    sg: T,
+    cg: T,
+}
+
+/// Largest angle step, rad, that [`Posture::near`] takes by series (beyond it the
+/// trigonometric functions are called).
+pub const SERIES_STEP: f64 = 0.01;
+
+impl<T: Real> Posture<T> {
+    /// The posture at q (γ = 0 unless `pin`).
+    #[inline(always)]
+    pub fn at(phi0: f64, q: [T; 2], pin: bool) -> Posture<T> {
+        let (sa, ca) = (T::splat(phi0) + q[0]).sin_cos();
+        let (sg, cg) = if pin { q[1].sin_cos() } else { (T::zero(), T::one()) };
+        Posture { q, sa, ca, sg, cg }
+    }
+
+    /// The posture at q, from this one by the angle-addition formulas with the sine
+    /// and cosine of the small steps δ = q − self.q by their Taylor series (through
+    /// δ⁷ and δ⁸: for |δ| ≤ [`SERIES_STEP`] the first omitted terms, δ⁹/9! and
+    /// δ¹⁰/10!, are below 3e-24, far under an ulp). A lane with a larger step falls back
+    /// to [`Posture::at`] for the whole pack.
+    #[inline(always)]
+    pub fn near(&self, phi0: f64, q: [T; 2], pin: bool) -> Posture<T> {
+        let d = [q[0] - self.q[0], q[1] - self.q[1]];
+        let largest = if pin { d[0].abs().max(d[1].abs()) } else { d[0].abs() }.max_lane();
+        if largest.is_nan() || largest > SERIES_STEP {
+            return Posture::at(phi0, q, pin);
+        }
+        let (s0, c0) = small_sin_cos(d[0]);
+        let (sa, ca) = (self.sa * c0 + self.ca * s0, self.ca * c0 - self.sa * s0);
+        let (sg, cg) = if pin {
+            let (s1, c1) = small_sin_cos(d[1]);
+            (self.sg * c1 + self.cg * s1, self.cg * c1 - self.sg * s1)
+        } else {
+            (T::zero(), T::one())
+        };
+        Posture { q, sa, ca, sg, cg }
+    }
+}
+
+/// sin δ and cos δ by their Taylor series through δ⁷ and δ⁸, for |δ| ≤ 0.01.
+#[inline(always)]
+fn small_sin_cos<T: Real>(d: T) -> (T, T) {
+    let z = d * d;
+    let s = d
+        * (T::one()
+            - z * T::splat(1.0 / 6.0)
+                * (T::one() - z * T::splat(1.0 / 20.0) * (T::one() - z * T::splat(1.0 / 42.0))));
+    let c = T::one()
+        - z * T::splat(0.5)
+            * (T::one()
+                - z * T::splat(1.0 / 12.0)
+                    * (T::one() - z * T::splat(1.0 / 30.0) * (T::one() - z * T::splat(1.0 / 56.0))));
+    (s, c)
+}
+
 impl<T: Real> Frame<T> {
     #[inline(always)]
     pub fn new(h_a: f64, l_ab: f64, phi0: f64, q: [T; 2], pin: bool) -> Frame<T> {
+        Frame::of(h_a, l_ab, &Posture::at(phi0, q, pin), pin)
+    }
+
+    /// The frame of a posture whose trigonometry is known.
+    #[inline(always)]
+    pub fn of(h_a: f64, l_ab: f64, posture: &Posture<T>, pin: bool) -> Frame<T> {
         let l = T::splat(l_ab);
-        let (sa, ca) = (T::splat(phi0) + q[0]).sin_cos();
-        let (sg, cg) = if pin { q[1].sin_cos() } else { (T::zero(), T::one()) };
+        let Posture { sa, ca, sg, cg, .. } = *posture;
         Frame { sg, cg, bx: -(l * ca), bz: T::splat(h_a) - l * sa, dbx: l * sa, dbz: -(l * ca), pin }
     }
 

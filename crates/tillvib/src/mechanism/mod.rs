@@ -25,6 +25,7 @@ mod tests;
 
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
+pub use kinematics::{Posture, SERIES_STEP};
 pub use linear::{LinearModel, Mode};
 pub use params::{Hitch, ImplementParams, Roller};
 

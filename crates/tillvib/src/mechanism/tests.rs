@@ -1,8 +1,8 @@
 //! Unit tests of the mechanism core against finite differences, lane-wise SIMD
 //! agreement, hand-computable static cases and the presets' requirements.
 
-use nalgebra::DMatrix;
 use crate::lanes::Pack;
+use nalgebra::DMatrix;
 
 use super::*;
 use crate::Error;
@@ -46,15 +46,44 @@ fn simd_lanes_equal_scalar_evaluations() {
         for i in 0..4 {
             let s = soil(hs[i], [0.1 * hs[i][2], -0.2 * hs[i][0], hs[i][1]]);
             let one = imp.evaluate(qs[i], qds[i], &s);
-            let qdd0: [f64; 4] = wide.qdd[0].0.into();
-            let qdd1: [f64; 4] = wide.qdd[1].0.into();
-            let f0: [f64; 4] = wide.roller_force[0].0.into();
-            let depth: [f64; 4] = wide.depth.0.into();
+            let qdd0: [f64; 4] = wide.qdd[0].0;
+            let qdd1: [f64; 4] = wide.qdd[1].0;
+            let f0: [f64; 4] = wide.roller_force[0].0;
+            let depth: [f64; 4] = wide.depth.0;
             assert!((qdd0[i] - one.qdd[0]).abs() <= 1e-12 * one.qdd[0].abs().max(1.0));
             assert!((qdd1[i] - one.qdd[1]).abs() <= 1e-12 * one.qdd[1].abs().max(1.0));
             assert!((f0[i] - one.roller_force[0]).abs() <= 1e-9);
             assert!((depth[i] - one.depth).abs() <= 1e-15);
         }
+    }
+}
+
+#[test]
+fn evaluation_near_a_posture_equals_the_direct_one() {
+    for imp in presets() {
+        let q0 = imp.equilibrium().expect("equilibrium").q;
+        let base = imp.posture(q0);
+        let s = soil([0.01, -0.02, 0.005], [0.2, -0.1, 0.05]);
+        let qd = [0.3, -0.4];
+        let mut worst: f64 = 0.0;
+        for k in -20..=20 {
+            let d = k as f64 * 0.0005; // up to the series limit of 0.01 rad
+            let q = [q0[0] + d, q0[1] - 0.7 * d];
+            let near = imp.evaluate_near(&base, q, qd, &s);
+            let direct = imp.evaluate(q, qd, &s);
+            for i in 0..2 {
+                let scale = direct.qdd[i].abs().max(1.0);
+                worst = worst.max((near.qdd[i] - direct.qdd[i]).abs() / scale);
+                assert!((near.roller_force[i] - direct.roller_force[i]).abs() <= 1e-9);
+            }
+            assert!((near.depth - direct.depth).abs() <= 1e-15);
+        }
+        // the sines and cosines agree to an ulp or two, which the accelerations carry
+        // with the conditioning of M⁻¹(Q − h)
+        assert!(worst <= 1e-12, "relative difference {worst:e}");
+        // beyond the series limit the direct trigonometry is used, bit for bit
+        let far = [q0[0] + 0.3, q0[1] - 0.2];
+        assert_eq!(imp.evaluate_near(&base, far, qd, &s), imp.evaluate(far, qd, &s));
     }
 }
 
