@@ -1,0 +1,502 @@
+"""A numba port of tillvib's nonlinear implement model (MODEL.md §2.2-2.3) and a
+parallel fixed-step RK4 over it, as a user would write the baseline for
+``benches/compare.py``.
+
+- :func:`evaluate` is exactly what the Rust ``Implement::evaluate``
+  (``crates/tillvib/src/mechanism/dynamics.rs`` and ``kinematics.rs``) computes, in the
+  same operation order: exact kinematics of the hitch link and body, gravity at E, the
+  hitch torque, the unilateral roller contact F = max(0, k max(δ, 0)^p + c δ̇) for
+  δ > 0 (else 0), rolling resistance, the working-body force, and q̈ = M⁻¹(Q − h) for a
+  pin hitch (2 DOF) or M = m l_ab² for a parallelogram hitch (1 DOF).
+- :func:`params_of` builds its parameters from ``Implement.to_dict()`` plus the
+  quantities ``params.rs`` derives once (weight, m_phi, m_gamma, h_w_ref, which rollers
+  have a linear contact).
+- :func:`check_against_tillvib` compares :func:`evaluate` with
+  ``Implement.accelerations`` at random states.
+- :func:`rk4_nonlinear` integrates many runs in parallel (``prange``) with the
+  first-order-hold input of ``engine/track.rs`` and the RK4 step of ``engine/rk4.rs``,
+  streaming the per-run statistics of ``engine/stats.rs`` (no per-step allocation).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+G = 9.81  # crate::G
+
+# Columns of the per-run statistics written by rk4_nonlinear.
+STAT_COLUMNS = (
+    "count",
+    "sum",
+    "sum_sq",
+    "max_abs",
+    "exceed",
+    "lifted0",
+    "lifted1",
+    "liftoffs0",
+    "liftoffs1",
+    "min_force0",
+    "min_force1",
+    "force_sq0",
+    "force_sq1",
+    "diverged_at",  # first step whose state was not finite, -1 if none
+)
+_NSTAT = len(STAT_COLUMNS)
+
+
+class Params(NamedTuple):
+    """Everything ``Implement::evaluate`` reads: the parameters and their derived values."""
+
+    pin: bool
+    h_a: float
+    l_ab: float
+    phi0: float
+    m: float
+    e_x: float
+    e_z: float
+    w_x: float
+    w_z: float
+    o_x: float
+    o_z: float
+    o_r: float
+    o_k: float
+    o_c: float
+    o_p: float
+    o_f: float
+    o_lin: bool
+    o1_x: float
+    o1_z: float
+    o1_r: float
+    o1_k: float
+    o1_c: float
+    o1_p: float
+    o1_f: float
+    o1_lin: bool
+    c3: float
+    k3: float
+    p_z: float
+    p_x: float
+    k_h: float
+    c_h: float
+    tau_h: float
+    # derived once, as params.rs `Derived::new` does
+    weight: float
+    m_phi: float
+    m_gamma: float
+    h_w_ref: float
+
+
+def params_of(implement) -> Params:
+    """The numba parameters of a ``tillvib.Implement`` (from ``to_dict()``)."""
+    d = implement.to_dict()
+    ro, r1 = d["rollers"]
+    e_x, e_z = (float(v) for v in d["e"])
+    w_x, w_z = (float(v) for v in d["w"])
+    m, l_ab, h_a, phi0 = float(d["m"]), float(d["l_ab"]), float(d["h_a"]), float(d["phi0"])
+    z_w0 = h_a - l_ab * math.sin(phi0) + w_z
+    return Params(
+        pin=d["hitch"] == "pin",
+        h_a=h_a,
+        l_ab=l_ab,
+        phi0=phi0,
+        m=m,
+        e_x=e_x,
+        e_z=e_z,
+        w_x=w_x,
+        w_z=w_z,
+        o_x=float(ro["x"]),
+        o_z=float(ro["z"]),
+        o_r=float(ro["r"]),
+        o_k=float(ro["k"]),
+        o_c=float(ro["c"]),
+        o_p=float(ro["p"]),
+        o_f=float(ro["f"]),
+        o_lin=float(ro["p"]) == 1.0,
+        o1_x=float(r1["x"]),
+        o1_z=float(r1["z"]),
+        o1_r=float(r1["r"]),
+        o1_k=float(r1["k"]),
+        o1_c=float(r1["c"]),
+        o1_p=float(r1["p"]),
+        o1_f=float(r1["f"]),
+        o1_lin=float(r1["p"]) == 1.0,
+        c3=float(d["c3"]),
+        k3=float(d["k3"]),
+        p_z=float(d["p_z"]),
+        p_x=float(d["p_x"]),
+        k_h=float(d["k_h"]),
+        c_h=float(d["c_h"]),
+        tau_h=float(d["tau_h"]),
+        weight=m * G,
+        m_phi=m * l_ab * l_ab,
+        m_gamma=m * (e_x * e_x + e_z * e_z) + float(d["i_e"]),
+        h_w_ref=-z_w0,
+    )
+
+
+# ---- the right-hand side ------------------------------------------------------------
+
+
+@numba.njit(inline="always")
+def _rotated(pin, sg, cg, px, pz):
+    """R(γ) p (p itself for a parallelogram hitch)."""
+    if pin:
+        return cg * px - sg * pz, sg * px + cg * pz
+    return px, pz
+
+
+@numba.njit(inline="always")
+def _roller(pin, sg, cg, bz, dbx, dbz, qd0, qd1, x, z, r, k, c, p, f, lin, height, rate):
+    """Force of one roller and its generalized force (kinematics.rs `Point`)."""
+    rx, rz = _rotated(pin, sg, cg, x, z)
+    az = bz + rz
+    delta = height - az + r
+    # Ż = ∂Z/∂q · q̇ with jz = (dbz, rx)
+    z_rate = dbz * qd0 + rx * qd1 if pin else dbz * qd0
+    delta_rate = rate - z_rate
+    if lin:
+        spring = k * delta
+    else:
+        spring = k * max(delta, 0.0) ** p
+    raw = spring + c * delta_rate
+    force = max(raw, 0.0) if delta > 0.0 else 0.0
+    fx = -(f * force)
+    # J_Pᵀ F with jx = (dbx, −rz), jz = (dbz, rx)
+    return force, dbx * fx + dbz * force, -rz * fx + rx * force
+
+
+@numba.njit
+def evaluate(par, q0, q1, qd0, qd1, h_o, h_o1, h_w, r_o, r_o1, r_w):
+    """``Implement::evaluate``: (q̈_φ, q̈_γ, F_O, F_O1, h_W) at state (q, q̇) over soil
+    heights h and rates r under O, O₁, W. For a parallelogram hitch q1, qd1 are ignored
+    and q̈_γ = 0."""
+    pin = par.pin
+    lab = par.l_ab
+    sa = math.sin(par.phi0 + q0)
+    ca = math.cos(par.phi0 + q0)
+    if pin:
+        sg = math.sin(q1)
+        cg = math.cos(q1)
+    else:
+        sg = 0.0
+        cg = 1.0
+    bx = -(lab * ca)
+    bz = par.h_a - lab * sa
+    dbx = lab * sa
+    dbz = -(lab * ca)
+
+    # gravity at E and the hitch torque on φ
+    e_rx, e_rz = _rotated(pin, sg, cg, par.e_x, par.e_z)
+    fz = -par.weight
+    gf0 = dbx * 0.0 + dbz * fz
+    gf1 = -e_rz * 0.0 + e_rx * fz
+    gf0 += par.tau_h - par.k_h * q0 - par.c_h * qd0
+
+    f_o, g0, g1 = _roller(
+        pin, sg, cg, bz, dbx, dbz, qd0, qd1, par.o_x, par.o_z, par.o_r, par.o_k, par.o_c,
+        par.o_p, par.o_f, par.o_lin, h_o, r_o,
+    )  # fmt: skip
+    gf0 += g0
+    gf1 += g1
+    f_o1, g0, g1 = _roller(
+        pin, sg, cg, bz, dbx, dbz, qd0, qd1, par.o1_x, par.o1_z, par.o1_r, par.o1_k, par.o1_c,
+        par.o1_p, par.o1_f, par.o1_lin, h_o1, r_o1,
+    )  # fmt: skip
+    gf0 += g0
+    gf1 += g1
+
+    # working body: vertical soil force and draft at W
+    w_rx, w_rz = _rotated(pin, sg, cg, par.w_x, par.w_z)
+    depth = h_w - (bz + w_rz)
+    depth_rate = r_w - (dbz * qd0 + w_rx * qd1 if pin else dbz * qd0)
+    f_w = par.p_z + par.c3 * (depth - par.h_w_ref) + par.k3 * depth_rate
+    fx = -par.p_x
+    gf0 += dbx * fx + dbz * f_w
+    gf1 += -w_rz * fx + w_rx * f_w
+
+    if pin:
+        # h = m J_Eᵀ (J̇_E q̇), J̇_E q̇ = ∂²r_B/∂φ² φ̇² − R(γ) e γ̇²; J_E = [[dbx, −e_rz], [dbz, e_rx]]
+        m = par.m
+        pd2 = qd0 * qd0
+        gd2 = qd1 * qd1
+        acx = -bx * pd2 - e_rx * gd2
+        acz = dbx * pd2 - e_rz * gd2
+        h0 = m * (dbx * acx + dbz * acz)
+        h1 = m * (-e_rz * acx + e_rx * acz)
+        m12 = m * (dbx * -e_rz + dbz * e_rx)
+        m11 = par.m_phi
+        m22 = par.m_gamma
+        r0 = gf0 - h0
+        r1 = gf1 - h1
+        inv_det = 1.0 / (m11 * m22 - m12 * m12)
+        return (m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det, f_o, f_o1, depth
+    return gf0 / par.m_phi, 0.0, f_o, f_o1, depth
+
+
+# ---- the self-check -----------------------------------------------------------------
+
+
+def random_states(implement, n, rng):
+    """``n`` states near the flat equilibrium: q* ± 0.05 rad, q̇ ± 1 rad/s, soil heights
+    ± 3 cm and rates ± 0.5 m/s (enough for rollers to lift off or press in hard)."""
+    q_star = np.zeros(2)
+    q_star[: implement.dof] = implement.equilibrium().q
+    q = q_star + rng.uniform(-0.05, 0.05, (n, 2))
+    qd = rng.uniform(-1.0, 1.0, (n, 2))
+    if implement.dof == 1:
+        q[:, 1] = 0.0
+        qd[:, 1] = 0.0
+    h = rng.uniform(-0.03, 0.03, (n, 3))
+    hr = rng.uniform(-0.5, 0.5, (n, 3))
+    return q, qd, h, hr
+
+
+def check_against_tillvib(implement, n=200, seed=0, rel=1e-10):
+    """Compares :func:`evaluate` with ``Implement.accelerations`` at ``n`` random states.
+
+    Each output must agree to ``rel`` relative to max(|tillvib|, floor), with floors
+    g/l_ab for the accelerations (near equilibrium q̈ is a small difference of terms of
+    that size), the weight m g for the roller forces, and 1 m for the depth. Returns
+    a dict with the worst scaled errors (in units of ``rel``'s argument: error/scale),
+    how many states had each roller in contact, and ``ok``.
+    """
+    par = params_of(implement)
+    dof = implement.dof
+    rng = np.random.default_rng(seed)
+    q, qd, h, hr = random_states(implement, n, rng)
+    scales = {"qdd": G / par.l_ab, "roller_force": par.weight, "depth": 1.0}
+    worst = {"qdd": 0.0, "roller_force": 0.0, "depth": 0.0}
+    in_contact = [0, 0]
+    for i in range(n):
+        ref = implement.accelerations(list(q[i, :dof]), list(qd[i, :dof]), list(h[i]), list(hr[i]))
+        got = evaluate(par, q[i, 0], q[i, 1], qd[i, 0], qd[i, 1], *h[i], *hr[i])
+        pairs = {
+            "qdd": (np.asarray(got[:dof]), np.asarray(ref["qdd"])),
+            "roller_force": (np.asarray(got[2:4]), np.asarray(ref["roller_force"])),
+            "depth": (np.asarray([got[4]]), np.asarray([ref["depth"]])),
+        }
+        for key, (a, b) in pairs.items():
+            err = np.abs(a - b) / np.maximum(np.abs(b), scales[key])
+            worst[key] = max(worst[key], float(np.max(err)))
+        for r in range(2):
+            in_contact[r] += int(ref["roller_force"][r] > 0.0)
+    ok = all(v <= rel for v in worst.values()) and all(np.isfinite(list(worst.values())))
+    return {"worst": worst, "in_contact": in_contact, "states": n, "ok": ok}
+
+
+# ---- the integrator -----------------------------------------------------------------
+
+
+@numba.njit(inline="always")
+def _heights_at_step(prof, last, n, per_step, off_o, off_o1, off_w):
+    """Heights under O, O₁, W at t_n, linear between profile samples (track.rs)."""
+    pos = (n + 0.0) * per_step + off_o
+    i = min(int(pos), last)
+    f = pos - i
+    a = prof[i] + f * (prof[i + 1] - prof[i])
+    pos = (n + 0.0) * per_step + off_o1
+    i = min(int(pos), last)
+    f = pos - i
+    b = prof[i] + f * (prof[i + 1] - prof[i])
+    pos = (n + 0.0) * per_step + off_w
+    i = min(int(pos), last)
+    f = pos - i
+    c = prof[i] + f * (prof[i + 1] - prof[i])
+    return a, b, c
+
+
+@numba.njit(parallel=True, cache=True)
+def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, depth_star, tol, q0):
+    """Fixed-step RK4 of the nonlinear model over ``profiles`` (one row per run, all three
+    points reading the same track), run r from rest at ``q0[r]``. The input is the
+    first-order hold of engine/track.rs: heights at the step times under O, O₁, W
+    (``offsets`` in samples from the start of the track), linear in between, the rate
+    constant over the step. Statistics (``STAT_COLUMNS``) count samples n ≥
+    ``warmup_steps``, n = 0..steps, as engine/stats.rs does."""
+    runs = profiles.shape[0]
+    out = np.empty((runs, _NSTAT))
+    last = profiles.shape[1] - 2
+    off_o = offsets[0]
+    off_o1 = offsets[1]
+    off_w = offsets[2]
+    inv_dt = 1.0 / dt
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for r in numba.prange(runs):
+        prof = profiles[r]
+        x0 = q0[r, 0]
+        x1 = q0[r, 1]
+        x2 = 0.0
+        x3 = 0.0
+        cnt = 0
+        s_sum = 0.0
+        s_sq = 0.0
+        s_max = 0.0
+        exceed = 0
+        lifted0 = 0
+        lifted1 = 0
+        liftoffs0 = 0
+        liftoffs1 = 0
+        min_f0 = np.inf
+        min_f1 = np.inf
+        fsq0 = 0.0
+        fsq1 = 0.0
+        prev0 = False
+        prev1 = False
+        diverged = -1
+        u0o, u0o1, u0w = _heights_at_step(prof, last, 0, per_step, off_o, off_o1, off_w)
+        ro = 0.0
+        ro1 = 0.0
+        rw = 0.0
+        for n in range(steps + 1):
+            if n < steps:
+                u1o, u1o1, u1w = _heights_at_step(prof, last, n + 1, per_step, off_o, off_o1, off_w)
+                ro = (u1o - u0o) * inv_dt
+                ro1 = (u1o1 - u0o1) * inv_dt
+                rw = (u1w - u0w) * inv_dt
+            # k1, which is also the output sample at t_n (the last keeps the last rate)
+            a0, a1, f0, f1, depth = evaluate(par, x0, x1, x2, x3, u0o, u0o1, u0w, ro, ro1, rw)
+            if n >= warmup_steps:
+                dh = depth - depth_star
+                s_sum += dh
+                s_sq += dh * dh
+                ab = abs(dh)
+                s_max = max(s_max, ab)
+                exceed += ab > tol
+                c0 = f0 > 0.0
+                c1 = f1 > 0.0
+                lifted0 += not c0
+                lifted1 += not c1
+                min_f0 = min(min_f0, f0)
+                min_f1 = min(min_f1, f1)
+                fsq0 += f0 * f0
+                fsq1 += f1 * f1
+                if cnt > 0:
+                    liftoffs0 += prev0 and not c0
+                    liftoffs1 += prev1 and not c1
+                prev0 = c0
+                prev1 = c1
+                cnt += 1
+            if n == steps:
+                break
+            mo = 0.5 * (u0o + u1o)
+            mo1 = 0.5 * (u0o1 + u1o1)
+            mw = 0.5 * (u0w + u1w)
+            k10, k11, k12, k13 = x2, x3, a0, a1
+            y0 = x0 + half * k10
+            y1 = x1 + half * k11
+            y2 = x2 + half * k12
+            y3 = x3 + half * k13
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, ro, ro1, rw)
+            k20, k21, k22, k23 = y2, y3, a0, a1
+            y0 = x0 + half * k20
+            y1 = x1 + half * k21
+            y2 = x2 + half * k22
+            y3 = x3 + half * k23
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, ro, ro1, rw)
+            k30, k31, k32, k33 = y2, y3, a0, a1
+            y0 = x0 + dt * k30
+            y1 = x1 + dt * k31
+            y2 = x2 + dt * k32
+            y3 = x3 + dt * k33
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, u1o, u1o1, u1w, ro, ro1, rw)
+            x0 = x0 + sixth * (k10 + 2.0 * (k20 + k30) + y2)
+            x1 = x1 + sixth * (k11 + 2.0 * (k21 + k31) + y3)
+            x2 = x2 + sixth * (k12 + 2.0 * (k22 + k32) + a0)
+            x3 = x3 + sixth * (k13 + 2.0 * (k23 + k33) + a1)
+            if not math.isfinite(x0 + x1 + x2 + x3):
+                diverged = n + 1
+                break
+            u0o = u1o
+            u0o1 = u1o1
+            u0w = u1w
+        row = out[r]
+        row[0] = cnt
+        row[1] = s_sum
+        row[2] = s_sq
+        row[3] = s_max
+        row[4] = exceed
+        row[5] = lifted0
+        row[6] = lifted1
+        row[7] = liftoffs0
+        row[8] = liftoffs1
+        row[9] = min_f0
+        row[10] = min_f1
+        row[11] = fsq0
+        row[12] = fsq1
+        row[13] = diverged
+    return out
+
+
+class Setup(NamedTuple):
+    """What a run needs besides its profile: the step grid tillvib resolves."""
+
+    params: Params
+    steps: int
+    warmup_steps: int
+    samples: int
+    dt: float
+    dx: float
+    offsets: np.ndarray  # O, O₁, W from the rearmost point, in samples
+    per_step: float
+    depth_star: float
+
+
+def setup(implement, field, speed, duration, dt, warmup):
+    """The grid of ``tillvib.batch(implement, field, speed, duration, dt=dt,
+    warmup=warmup)``: N = round(T/dt) steps, n_w = ceil(warmup/dt) warm-up steps,
+    dx = V₀ dt, and the number of profile samples per run, read from
+    ``tillvib._core.Simulation`` so that the profiles are the very same (by hand: the track
+    span plus two steps, or the longest wave of the band if that is longer)."""
+    from tillvib import _core
+
+    sim = _core.Simulation(implement, field, speed, duration, dt=dt, warmup=warmup)
+    samples, dx = sim.profile_sampling
+    off = np.asarray(implement.track_offsets(), dtype=np.float64)
+    off = off - off.min()
+    return Setup(
+        params=params_of(implement),
+        steps=int(sim.steps),
+        warmup_steps=int(sim.steps) + 1 - int(sim.counted_samples),
+        samples=int(samples),
+        dt=float(sim.dt),
+        dx=float(dx),
+        offsets=off / dx,
+        per_step=speed * dt / dx,
+        depth_star=float(implement.equilibrium().working_depth),
+    )
+
+
+def start_states(implement, profiles, s):
+    """Rest in the static equilibrium on each run's heights at t = 0 (as tillvib starts)."""
+    last = profiles.shape[1] - 2
+    q0 = np.zeros((profiles.shape[0], 2))
+    for r in range(profiles.shape[0]):
+        u0 = _heights_at_step(profiles[r], last, 0, s.per_step, *s.offsets)
+        q0[r, : implement.dof] = implement.equilibrium(list(u0)).q
+    return q0
+
+
+def integrate(s, profiles, q0, tolerance=0.02):
+    """:func:`rk4_nonlinear` with the grid of ``s``: per-run statistics, one row per run."""
+    return rk4_nonlinear(
+        s.params,
+        profiles,
+        s.offsets,
+        s.per_step,
+        s.dt,
+        s.steps,
+        s.warmup_steps,
+        s.depth_star,
+        tolerance,
+        q0,
+    )
+
+
+def rms_depth_deviation(stats):
+    """Per-run RMS Δh from :func:`rk4_nonlinear`'s statistics."""
+    return np.sqrt(stats[:, 2] / stats[:, 0])
