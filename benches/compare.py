@@ -1,15 +1,30 @@
-"""Times tillvib's batch engine against what a user would otherwise write, on the same
-implement, profiles and step, and prints each alternative as a ratio to tillvib
-measured in the same process.
+"""Times tillvib's batch engine against what a user would otherwise write for the same
+implement, profiles and step, and prints each alternative as a ratio to tillvib measured
+in the same process (the machine may be shared: only the ratios are meaningful).
 
 - tillvib ``batch`` (nonlinear RK4 and exact linear), end to end: profile synthesis,
-  integration and per-run statistics;
-- a per-run ``scipy.integrate.solve_ivp`` loop (RK45, rtol 1e-6) over the *same
-  nonlinear model* (``Implement.accelerations``) and the same sampled profile;
-- an RK4 loop compiled with numba and run in parallel over runs (``prange``), over the
-  implement's *linear* model with the same first-order-hold input and step. Its
-  right-hand side is cheaper than the nonlinear one, so its ratio to tillvib's
-  nonlinear RK4 flatters numba. Profiles are pre-sampled and not timed for numba.
+  integration and per-run statistics (plus its pooled histogram).
+- numba, nonlinear (``benches/numba_model.py``): the *same nonlinear model* ported to
+  ``@njit`` (exactly ``Implement::evaluate``: exact kinematics, unilateral contact with
+  exponent p, gravity, hitch torque, working body), a fixed-step RK4 run in parallel
+  over runs (``prange``, ``numba.set_num_threads(--threads)``) with tillvib's
+  first-order-hold input (heights at the step times under O, O1, W, linear in
+  between, constant rate over the step) and step, each run from rest in the
+  equilibrium on its heights at t = 0, and streaming per-run statistics after the
+  warm-up (mean/RMS/max |Δh|, exceedance, lift-off time and count, min/RMS roller
+  force; no per-step allocation, no histogram). Timed (a) integration only, profiles
+  pre-sampled and start equilibria computed beforehand, and (b) end to end: profile
+  synthesis with ``Field.sample_runs`` (parallel; each row is exactly ``Field.sample``),
+  or with a ``Field.sample`` loop, then the start equilibria and the integration.
+  Before timing, its right-hand side is checked against ``Implement.accelerations``
+  at random states (1e-10 relative, both presets, also with p != 1), and its per-run
+  statistics against tillvib's for the same seed and runs (RMS Δh to 1e-6 relative);
+  the script exits non-zero if either fails.
+- numba, linear ODE: RK4 over the implement's *linear* model, same input and step,
+  profiles pre-sampled, not timed. Its right-hand side is cheaper than the nonlinear
+  one; compare it with tillvib linear.
+- a per-run ``scipy.integrate.solve_ivp`` loop (RK45, rtol 1e-6) over the same
+  nonlinear model (``Implement.accelerations``) and sampled profile.
 
 Build the extension optimised first: ``maturin develop --release``. Then
 ``python benches/compare.py [--runs 64] [--duration 30] [--threads 2]``.
@@ -20,7 +35,9 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +45,10 @@ import tillvib as tv
 
 SPEED = 3.0
 DT = 1e-3
+WARMUP = 0.5
+SEED = 1
+#: Largest accepted relative difference of numba's per-run RMS Δh from tillvib's.
+AGREEMENT = 1e-6
 
 
 def timed(fn, repeat=3):
@@ -40,6 +61,10 @@ def timed(fn, repeat=3):
     return best, out
 
 
+def load() -> str:
+    return "load average " + " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def point_inputs(imp, heights, dx, n_steps):
     off = np.asarray(imp.track_offsets())
     off = off - off.min()
@@ -48,7 +73,7 @@ def point_inputs(imp, heights, dx, n_steps):
     return np.stack([np.interp(SPEED * t + o, x, heights) for o in off], axis=1)
 
 
-def numba_kernel():
+def numba_linear_kernel():
     import numba
 
     @numba.njit(inline="always")
@@ -101,6 +126,69 @@ def numba_kernel():
     return rk4_linear
 
 
+def nonlinear_variants():
+    """The presets and each with contact exponents 1.5 and 2 (the presets' are 1)."""
+    out = []
+    for name in ("row-unit", "cultivator"):
+        out.append((name, tv.Implement.preset(name)))
+        d = tv.Implement.preset(name).to_dict()
+        for roller, p in zip(d["rollers"], (1.5, 2.0), strict=True):
+            roller["p"] = p
+        out.append((f"{name}, p = 1.5/2", tv.Implement.from_dict(d)))
+    return out
+
+
+def self_check(nm) -> bool:
+    """The numba right-hand side against ``Implement.accelerations`` (200 states each)."""
+    ok = True
+    print("self-check: numba rhs vs Implement.accelerations, 200 random states each")
+    for name, imp in nonlinear_variants():
+        res = nm.check_against_tillvib(imp, n=200, seed=0, rel=1e-10)
+        w = res["worst"]
+        print(
+            f"  {name:22s}: worst |diff|/max(|ref|, floor): q'' {w['qdd']:.1e}, "
+            f"F {w['roller_force']:.1e}, h_W {w['depth']:.1e}; rollers in contact in "
+            f"{res['in_contact'][0]}/{res['in_contact'][1]} of {res['states']} states  "
+            f"{'ok' if res['ok'] else 'FAILED'}"
+        )
+        ok &= res["ok"]
+    return ok
+
+
+def profiles_parallel(field, s, runs, threads):
+    rows = field.sample_runs((s.samples - 1) * s.dx, s.dx, SEED, list(range(runs)), threads)
+    return np.asarray(rows).reshape(runs, -1)
+
+
+def profiles_loop(field, s, runs):
+    return np.stack(
+        [field.sample((s.samples - 1) * s.dx, s.dx, seed=SEED, run=r) for r in range(runs)]
+    )
+
+
+def numba_end_to_end(nm, imp, field, s, runs, threads, parallel=True):
+    prof = profiles_parallel(field, s, runs, threads) if parallel else profiles_loop(field, s, runs)
+    return nm.integrate(s, prof, nm.start_states(imp, prof, s))
+
+
+def agreement(nm, st, ref) -> dict[str, float]:
+    """Largest differences of numba's per-run statistics from tillvib's batch."""
+    count = st[:, 0]
+
+    def rel(a, b):
+        return float(np.max(np.abs(a - b) / np.abs(b)))
+
+    return {
+        "diverged": float(np.sum(st[:, nm.STAT_COLUMNS.index("diverged_at")] >= 0)),
+        "samples": float(np.max(np.abs(count - ref.samples_per_run))),
+        "rms": rel(nm.rms_depth_deviation(st), ref.stats["rms_depth_deviation"]),
+        "max": rel(st[:, 3], ref.stats["max_abs_depth_deviation"]),
+        "exceed": float(np.max(np.abs(st[:, 4] / count - ref.stats["exceedance_fraction"]))),
+        "liftoffs": float(np.max(np.abs(st[:, 7:9] - ref.stats["liftoff_count"]))),
+        "min_force": float(np.max(np.abs(st[:, 9:11] - ref.stats["min_roller_force"]))),
+    }
+
+
 def scipy_runs(imp, field, runs, duration):
     from scipy.integrate import solve_ivp
 
@@ -109,7 +197,7 @@ def scipy_runs(imp, field, runs, duration):
     eq_flat = imp.equilibrium()
     dof = imp.dof
     for run in range(runs):
-        heights = field.sample(SPEED * (n_steps + 2) * DT + 25.0, dx, seed=1, run=run)
+        heights = field.sample(SPEED * (n_steps + 2) * DT + 25.0, dx, seed=SEED, run=run)
         u = point_inputs(imp, heights, dx, n_steps)
         rates = np.diff(u, axis=0) / DT
 
@@ -139,60 +227,104 @@ def main() -> None:
     p.add_argument("--scipy-runs", type=int, default=1)
     p.add_argument("--scipy-duration", type=float, default=2.0)
     args = p.parse_args()
+    # numba reads its thread pool size at import
     os.environ.setdefault("NUMBA_NUM_THREADS", str(args.threads))
+    import numba
+
+    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import numba_model as nm
+
+    if not self_check(nm):
+        sys.exit("the numba right-hand side does not match Implement.accelerations")
+
     field = tv.Field.iso8608("C")
-    rk4 = numba_kernel()
+    rk4_lin = numba_linear_kernel()
     steps = round(args.duration / DT)
-    print(f"{args.runs} runs x {steps} steps (dt = {DT} s, {SPEED} m/s, ISO C)", end="")
-    print(f", {args.threads} threads")
+    work = args.runs * steps
+    print(
+        f"\n{args.runs} runs x {steps} steps (dt = {DT} s, {SPEED} m/s, ISO C, seed {SEED}, "
+        f"warm-up {WARMUP} s), {args.threads} threads (numba: {numba.get_num_threads()}, "
+        f"layer {numba.config.THREADING_LAYER}); {load()}"
+    )
+    rows = []  # (preset, engine, run-steps/s, seconds, tillvib nonlinear/this, linear/this)
+    failed = False
     for name in ("row-unit", "cultivator"):
         imp = tv.Implement.preset(name)
         kw = dict(
             speed=SPEED,
             duration=args.duration,
             runs=args.runs,
+            seed=SEED,
             dt=DT,
             threads=args.threads,
-            warmup=0.5,
+            warmup=WARMUP,
         )
-        t_nl, _ = timed(lambda imp=imp, kw=kw: tv.batch(imp, field, model="nonlinear", **kw))
+        t_nl, ref = timed(lambda imp=imp, kw=kw: tv.batch(imp, field, model="nonlinear", **kw))
         t_li, _ = timed(lambda imp=imp, kw=kw: tv.batch(imp, field, model="linear", **kw))
-        work = args.runs * steps
-        print(f"\n{name}")
-        print(f"  tillvib nonlinear RK4 : {work / t_nl:10.3e} run-steps/s  ({t_nl:.3f} s)")
-        print(f"  tillvib linear exact  : {work / t_li:10.3e} run-steps/s  ({t_li:.3f} s)")
+        r_nl, r_li = work / t_nl, work / t_li
 
+        def row(engine, seconds, n=work, name=name, r_nl=r_nl, r_li=r_li):
+            rate = n / seconds
+            rows.append((name, engine, rate, seconds, r_nl / rate, r_li / rate))
+
+        row("tillvib nonlinear RK4 (end to end)", t_nl)
+        row("tillvib linear exact (end to end)", t_li)
+
+        # numba, nonlinear: same model, input, step, start and statistics
+        s = nm.setup(imp, field, SPEED, args.duration, DT, WARMUP)
+        prof = profiles_parallel(field, s, args.runs, args.threads)
+        one = field.sample((s.samples - 1) * s.dx, s.dx, seed=SEED, run=args.runs - 1)
+        if not np.array_equal(one, prof[-1]):
+            sys.exit("Field.sample_runs rows differ from Field.sample")
+        q0 = nm.start_states(imp, prof, s)
+        nm.integrate(s, prof[:2], q0[:2])  # compile (or load the cache) outside the timing
+        t_int, st = timed(functools.partial(nm.integrate, s, prof, q0))
+        agree = agreement(nm, st, ref)
+        good = (
+            agree["diverged"] == 0
+            and agree["samples"] == 0
+            and agree["rms"] <= AGREEMENT
+            and agree["liftoffs"] == 0
+        )
+        failed |= not good
+        print(
+            f"{name}: numba nonlinear vs tillvib batch, {args.runs} runs: RMS dh rel diff "
+            f"{agree['rms']:.1e}, max |dh| {agree['max']:.1e}, exceedance "
+            f"{agree['exceed']:.1e}, lift-off counts {agree['liftoffs']:.0f}, min roller force "
+            f"{agree['min_force']:.1e} N  {'ok' if good else 'FAILED'}"
+        )
+        row("numba nonlinear RK4, integration only", t_int)
+        e2e = functools.partial(numba_end_to_end, nm, imp, field, s, args.runs, args.threads)
+        t_e2e, _ = timed(e2e)
+        row("numba nonlinear RK4, end to end", t_e2e)
+        t_e2e_loop, _ = timed(functools.partial(e2e, parallel=False))
+        row("  same, profiles by a Field.sample loop", t_e2e_loop)
+
+        # numba, linear ODE over the same profiles
         lin = imp.linearize()
         a = lin.state_matrix()
         n = lin.dof
         minv = np.linalg.inv(lin.m)
         e = np.vstack([np.zeros((n, 3)), minv @ lin.b])
         f = np.vstack([np.zeros((n, 3)), minv @ lin.bd])
-        dx = SPEED * DT
-        u = np.stack(
-            [
-                point_inputs(
-                    imp, field.sample(SPEED * (steps + 2) * DT + 25.0, dx, seed=1, run=r), dx, steps
-                )
-                for r in range(args.runs)
-            ]
-        )
+        u = np.stack([point_inputs(imp, prof[r], s.dx, steps) for r in range(args.runs)])
         x0 = np.zeros((args.runs, 2 * n))
-        rk4(a, e, f, u[:2, :10].copy(), DT, x0[:2])  # compile outside the timing
-        t_nb, _ = timed(functools.partial(rk4, a, e, f, u, DT, x0))
-        rate_nb = work / t_nb
-        print(
-            f"  numba RK4 (linear ODE): {rate_nb:10.3e} run-steps/s  -> tillvib nonlinear is "
-            f"{t_nb and (work / t_nl) / rate_nb:.1f}x, linear {(work / t_li) / rate_nb:.1f}x"
-        )
+        rk4_lin(a, e, f, u[:2, :10].copy(), DT, x0[:2])  # compile outside the timing
+        t_nb, _ = timed(functools.partial(rk4_lin, a, e, f, u, DT, x0))
+        row("numba linear-ODE RK4, integration only", t_nb)
 
         sr, sd = args.scipy_runs, args.scipy_duration
         t_sp, _ = timed(functools.partial(scipy_runs, imp, field, sr, sd), repeat=1)
-        rate_sp = sr * round(sd / DT) / t_sp
-        print(
-            f"  scipy solve_ivp loop  : {rate_sp:10.3e} run-steps/s  -> tillvib nonlinear is "
-            f"{(work / t_nl) / rate_sp:.0f}x"
-        )
+        row(f"scipy solve_ivp loop ({sr} x {sd:g} s)", t_sp, n=sr * round(sd / DT))
+
+    print(f"\n{load()}")
+    head = f"{'':11s}{'':40s}{'run-steps/s':>12s}{'time, s':>9s}"
+    print(head + f"{'tillvib NL is':>15s}{'tillvib lin is':>16s}")
+    for preset, engine, rate, seconds, vs_nl, vs_li in rows:
+        print(f"{preset:11s}{engine:40s}{rate:12.3e}{seconds:9.3f}{vs_nl:14.2f}x{vs_li:15.2f}x")
+    if failed:
+        sys.exit("numba's per-run statistics do not agree with tillvib's")
 
 
 if __name__ == "__main__":
