@@ -1,6 +1,7 @@
 """Times tillvib's batch engine against what a user would otherwise write for the same
 implement, profiles and step, and prints each alternative as a ratio to tillvib measured
-in the same process (the machine may be shared: only the ratios are meaningful).
+in the same process (the machine may be shared: only the ratios are meaningful). Every
+figure is the best of ``--repeat`` rounds that run all the alternatives in turn.
 
 - tillvib ``batch`` (nonlinear RK4 and exact linear), end to end: profile synthesis,
   integration and per-run statistics (plus its pooled histogram).
@@ -13,16 +14,19 @@ in the same process (the machine may be shared: only the ratios are meaningful).
   equilibrium on its heights at t = 0, and streaming per-run statistics after the
   warm-up (mean/RMS/max |Δh|, exceedance, lift-off time and count, min/RMS roller
   force; no per-step allocation, no histogram). Timed (a) integration only, profiles
-  pre-sampled and start equilibria computed beforehand, and (b) end to end: profile
-  synthesis with ``Field.sample_runs`` (parallel; each row is exactly ``Field.sample``),
-  or with a ``Field.sample`` loop, then the start equilibria and the integration.
-  Before timing, its right-hand side is checked against ``Implement.accelerations``
+  pre-sampled and start equilibria computed beforehand, also compiled again with
+  ``fastmath=True``, and (b) end to end: profile synthesis with ``Field.sample_runs``
+  (parallel; each row is exactly ``Field.sample``), or with a ``Field.sample`` loop,
+  then the start equilibria and the integration.
+  Before any timing its right-hand side is checked against ``Implement.accelerations``
   at random states (1e-10 relative, both presets, also with p != 1), and its per-run
-  statistics against tillvib's for the same seed and runs (RMS Δh to 1e-6 relative);
-  the script exits non-zero if either fails.
-- numba, linear ODE: RK4 over the implement's *linear* model, same input and step,
-  profiles pre-sampled, not timed. Its right-hand side is cheaper than the nonlinear
-  one; compare it with tillvib linear.
+  statistics are compared with tillvib's for the same seed and runs (RMS Δh to 1e-6
+  relative; they agree to round-off); the script exits non-zero if either fails. The
+  profile length per run is read from ``tillvib._core.Simulation``, so the profiles
+  are tillvib's own.
+- numba, linear ODE: RK4 over the implement's *linear* model, same profiles, input and
+  step, from rest at the flat equilibrium, profiles pre-sampled, not timed. Its
+  right-hand side is cheaper than the nonlinear one; compare it with tillvib linear.
 - a per-run ``scipy.integrate.solve_ivp`` loop (RK45, rtol 1e-6) over the same
   nonlinear model (``Implement.accelerations``) and sampled profile.
 
@@ -59,6 +63,18 @@ def timed(fn, repeat=3):
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def interleaved(jobs, repeat):
+    """Best wall time of each job over ``repeat`` rounds, each round running every job
+    once in turn, so that a change of the machine's load hits all of them alike."""
+    best = dict.fromkeys(jobs, np.inf)
+    for _ in range(repeat):
+        for key, fn in jobs.items():
+            t0 = time.perf_counter()
+            fn()
+            best[key] = min(best[key], time.perf_counter() - t0)
+    return best
 
 
 def load() -> str:
@@ -224,6 +240,7 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=64)
     p.add_argument("--duration", type=float, default=30.0)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeat", type=int, default=5, help="timing rounds (best of)")
     p.add_argument("--scipy-runs", type=int, default=1)
     p.add_argument("--scipy-duration", type=float, default=2.0)
     args = p.parse_args()
@@ -260,46 +277,33 @@ def main() -> None:
             threads=args.threads,
             warmup=WARMUP,
         )
-        t_nl, ref = timed(lambda imp=imp, kw=kw: tv.batch(imp, field, model="nonlinear", **kw))
-        t_li, _ = timed(lambda imp=imp, kw=kw: tv.batch(imp, field, model="linear", **kw))
-        r_nl, r_li = work / t_nl, work / t_li
+        ref = tv.batch(imp, field, model="nonlinear", **kw)
 
-        def row(engine, seconds, n=work, name=name, r_nl=r_nl, r_li=r_li):
-            rate = n / seconds
-            rows.append((name, engine, rate, seconds, r_nl / rate, r_li / rate))
-
-        row("tillvib nonlinear RK4 (end to end)", t_nl)
-        row("tillvib linear exact (end to end)", t_li)
-
-        # numba, nonlinear: same model, input, step, start and statistics
+        # numba, nonlinear: same model, profiles, input, step, start and statistics
         s = nm.setup(imp, field, SPEED, args.duration, DT, WARMUP)
         prof = profiles_parallel(field, s, args.runs, args.threads)
         one = field.sample((s.samples - 1) * s.dx, s.dx, seed=SEED, run=args.runs - 1)
         if not np.array_equal(one, prof[-1]):
             sys.exit("Field.sample_runs rows differ from Field.sample")
         q0 = nm.start_states(imp, prof, s)
-        nm.integrate(s, prof[:2], q0[:2])  # compile (or load the cache) outside the timing
-        t_int, st = timed(functools.partial(nm.integrate, s, prof, q0))
-        agree = agreement(nm, st, ref)
-        good = (
-            agree["diverged"] == 0
-            and agree["samples"] == 0
-            and agree["rms"] <= AGREEMENT
-            and agree["liftoffs"] == 0
-        )
-        failed |= not good
-        print(
-            f"{name}: numba nonlinear vs tillvib batch, {args.runs} runs: RMS dh rel diff "
-            f"{agree['rms']:.1e}, max |dh| {agree['max']:.1e}, exceedance "
-            f"{agree['exceed']:.1e}, lift-off counts {agree['liftoffs']:.0f}, min roller force "
-            f"{agree['min_force']:.1e} N  {'ok' if good else 'FAILED'}"
-        )
-        row("numba nonlinear RK4, integration only", t_int)
+        fast = nm.rk4_fastmath()
+        # the first calls compile (or load the cache), outside the timing
+        for label, kernel in (("", None), (" (fastmath)", fast)):
+            agree = agreement(nm, nm.integrate(s, prof, q0, kernel=kernel), ref)
+            good = (
+                agree["diverged"] == 0
+                and agree["samples"] == 0
+                and agree["rms"] <= AGREEMENT
+                and agree["liftoffs"] == 0
+            )
+            failed |= not good
+            print(
+                f"{name}: numba nonlinear{label} vs tillvib batch, {args.runs} runs: "
+                f"RMS dh rel diff {agree['rms']:.1e}, max |dh| {agree['max']:.1e}, "
+                f"exceedance {agree['exceed']:.1e}, lift-off counts {agree['liftoffs']:.0f}, "
+                f"min roller force {agree['min_force']:.1e} N  {'ok' if good else 'FAILED'}"
+            )
         e2e = functools.partial(numba_end_to_end, nm, imp, field, s, args.runs, args.threads)
-        t_e2e, _ = timed(e2e)
-        row("numba nonlinear RK4, end to end", t_e2e)
-        t_e2e_loop, _ = timed(functools.partial(e2e, parallel=False))
-        row("  same, profiles by a Field.sample loop", t_e2e_loop)
 
         # numba, linear ODE over the same profiles
         lin = imp.linearize()
@@ -311,14 +315,38 @@ def main() -> None:
         u = np.stack([point_inputs(imp, prof[r], s.dx, steps) for r in range(args.runs)])
         x0 = np.zeros((args.runs, 2 * n))
         rk4_lin(a, e, f, u[:2, :10].copy(), DT, x0[:2])  # compile outside the timing
-        t_nb, _ = timed(functools.partial(rk4_lin, a, e, f, u, DT, x0))
-        row("numba linear-ODE RK4, integration only", t_nb)
 
+        jobs = {
+            "tillvib nonlinear RK4 (end to end)": functools.partial(
+                tv.batch, imp, field, model="nonlinear", **kw
+            ),
+            "tillvib linear exact (end to end)": functools.partial(
+                tv.batch, imp, field, model="linear", **kw
+            ),
+            "numba nonlinear RK4, integration only": functools.partial(nm.integrate, s, prof, q0),
+            "  same, fastmath=True": functools.partial(nm.integrate, s, prof, q0, kernel=fast),
+            "numba nonlinear RK4, end to end": e2e,
+            "  same, profiles by a Field.sample loop": functools.partial(e2e, parallel=False),
+            "numba linear-ODE RK4, integration only": functools.partial(
+                rk4_lin, a, e, f, u, DT, x0
+            ),
+        }
+        best = interleaved(jobs, args.repeat)
+        r_nl = work / best["tillvib nonlinear RK4 (end to end)"]
+        r_li = work / best["tillvib linear exact (end to end)"]
+
+        def row(engine, seconds, n=work, name=name, r_nl=r_nl, r_li=r_li):
+            rate = n / seconds
+            rows.append((name, engine, rate, seconds, r_nl / rate, r_li / rate))
+
+        for engine, seconds in best.items():
+            row(engine, seconds)
         sr, sd = args.scipy_runs, args.scipy_duration
         t_sp, _ = timed(functools.partial(scipy_runs, imp, field, sr, sd), repeat=1)
         row(f"scipy solve_ivp loop ({sr} x {sd:g} s)", t_sp, n=sr * round(sd / DT))
 
     print(f"\n{load()}")
+    print("ratios: tillvib's run-steps/s over the row's (> 1: tillvib is faster)")
     head = f"{'':11s}{'':40s}{'run-steps/s':>12s}{'time, s':>9s}"
     print(head + f"{'tillvib NL is':>15s}{'tillvib lin is':>16s}")
     for preset, engine, rate, seconds, vs_nl, vs_li in rows:

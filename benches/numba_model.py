@@ -21,6 +21,7 @@ parallel fixed-step RK4 over it, as a user would write the baseline for
 from __future__ import annotations
 
 import math
+import types
 from typing import NamedTuple
 
 import numba
@@ -481,9 +482,27 @@ def start_states(implement, profiles, s):
     return q0
 
 
-def integrate(s, profiles, q0, tolerance=0.02):
-    """:func:`rk4_nonlinear` with the grid of ``s``: per-run statistics, one row per run."""
-    return rk4_nonlinear(
+_FASTMATH_KERNEL = []
+
+
+def rk4_fastmath():
+    """:func:`rk4_nonlinear` and :func:`evaluate` compiled again with ``fastmath=True``
+    (reassociation, FMA contraction: what a user chasing speed would add). Same source;
+    results differ from the exact arithmetic by round-off. Not cached (numba's cache
+    does not key on the flags); compiled on the first call."""
+    if not _FASTMATH_KERNEL:
+        ev = numba.njit(fastmath=True)(evaluate.py_func)
+        fn = rk4_nonlinear.py_func
+        glb = {**fn.__globals__, "evaluate": ev}
+        body = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+        _FASTMATH_KERNEL.append(numba.njit(parallel=True, fastmath=True)(body))
+    return _FASTMATH_KERNEL[0]
+
+
+def integrate(s, profiles, q0, tolerance=0.02, kernel=None):
+    """:func:`rk4_nonlinear` (or ``kernel``, e.g. :func:`rk4_fastmath`) with the grid of
+    ``s``: per-run statistics, one row per run."""
+    return (kernel or rk4_nonlinear)(
         s.params,
         profiles,
         s.offsets,
