@@ -501,7 +501,15 @@ def rk4_fastmath():
 
 def integrate(s, profiles, q0, tolerance=0.02, kernel=None):
     """:func:`rk4_nonlinear` (or ``kernel``, e.g. :func:`rk4_fastmath`) with the grid of
-    ``s``: per-run statistics, one row per run."""
+    ``s``: per-run statistics, one row per run. The runs are handed to the threads four
+    at a time as they come free (as tillvib's work-stealing groups of four lanes are),
+    not split in equal halves up front, so a thread slowed by other load does not hold
+    up the rest."""
+    with numba.parallel_chunksize(4):
+        return _integrate(s, profiles, q0, tolerance, kernel)
+
+
+def _integrate(s, profiles, q0, tolerance, kernel):
     return (kernel or rk4_nonlinear)(
         s.params,
         profiles,
