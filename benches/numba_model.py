@@ -451,8 +451,9 @@ def setup(implement, field, speed, duration, dt, warmup):
     """The grid of ``tillvib.batch(implement, field, speed, duration, dt=dt,
     warmup=warmup)``: N = round(T/dt) steps, n_w = ceil(warmup/dt) warm-up steps,
     dx = V₀ dt, and the number of profile samples per run, read from
-    ``tillvib._core.Simulation`` so that the profiles are the very same (by hand: the track
-    span plus two steps, or the longest wave of the band if that is longer)."""
+    ``tillvib._core.Simulation`` so that the profiles are the very same (by hand: the
+    travel of N + 1 steps plus the track span, plus two samples, or the band's longest
+    wave if that is longer)."""
     from tillvib import _core
 
     sim = _core.Simulation(implement, field, speed, duration, dt=dt, warmup=warmup)
