@@ -63,8 +63,8 @@ pub trait Real:
     fn copysign(self, sign: Self) -> Self;
     /// `yes` in the lanes where `self > threshold`, else `no` (`no` for NaN).
     fn select_gt(self, threshold: Self, yes: Self, no: Self) -> Self;
-    /// The largest lane (NaN lanes are skipped unless all are NaN).
-    fn max_lane(self) -> f64;
+    /// Whether every lane is at most `limit` (false where a lane is NaN).
+    fn all_at_most(self, limit: f64) -> bool;
     /// Whether every lane is finite.
     fn all_finite(self) -> bool;
     /// Lane `i` takes `a[i]` (entries from `WIDTH` on are ignored).
@@ -110,8 +110,8 @@ impl Real for f64 {
         if self > threshold { yes } else { no }
     }
     #[inline(always)]
-    fn max_lane(self) -> f64 {
-        self
+    fn all_at_most(self, limit: f64) -> bool {
+        self <= limit
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
@@ -224,12 +224,12 @@ impl<const N: usize> Real for Pack<N> {
         Pack(std::array::from_fn(|i| if self.0[i] > t.0[i] { yes.0[i] } else { no.0[i] }))
     }
     #[inline(always)]
-    fn max_lane(self) -> f64 {
-        let mut m = self.0[0];
-        for &v in &self.0[1..] {
-            m = if v > m || m.is_nan() { v } else { m };
+    fn all_at_most(self, limit: f64) -> bool {
+        let mut all = true;
+        for v in self.0 {
+            all &= v <= limit;
         }
-        m
+        all
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
@@ -380,8 +380,8 @@ mod tests {
         assert_eq!(a.abs().0, [1.0, 2.0, 3.5, f64::MIN_POSITIVE]);
         assert_eq!(b.copysign(a).0, [0.5, -4.0, 1.0, 2.0]);
         assert_eq!(a.select_gt(b, Pack::splat(1.0), Pack::splat(0.0)).0, [1.0, 0.0, 1.0, 0.0]);
-        assert_eq!(a.max_lane(), 3.5);
-        assert_eq!(Pack([f64::NAN, -1.0, f64::NAN, -3.0]).max_lane(), -1.0);
+        assert!(a.all_at_most(3.5) && !a.all_at_most(3.4));
+        assert!(!Pack([f64::NAN, -1.0, -2.0, -3.0]).all_at_most(0.0) && !f64::NAN.all_at_most(1.0));
         assert!(a.all_finite() && !Pack([1.0, f64::INFINITY, 0.0, 0.0]).all_finite());
         assert!(!Pack([0.0, 0.0, f64::NAN, 0.0]).all_finite() && !f64::NEG_INFINITY.all_finite());
         let nan = Pack([f64::NAN; 4]);

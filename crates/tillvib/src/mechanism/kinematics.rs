@@ -66,8 +66,8 @@ impl<T: Real> Posture<T> {
     #[inline(always)]
     pub fn near(&self, phi0: f64, q: [T; 2], pin: bool) -> Posture<T> {
         let d = [q[0] - self.q[0], q[1] - self.q[1]];
-        let largest = if pin { d[0].abs().max(d[1].abs()) } else { d[0].abs() }.max_lane();
-        if largest.is_nan() || largest > SERIES_STEP {
+        let largest = if pin { d[0].abs().max(d[1].abs()) } else { d[0].abs() };
+        if !largest.all_at_most(SERIES_STEP) {
             return Posture::at(phi0, q, pin);
         }
         let (s0, c0) = small_sin_cos(d[0]);
