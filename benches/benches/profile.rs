@@ -15,6 +15,8 @@
 //! Cases: class C over the default band (0.05–10 cycles/m) at dx = 0.05 m (the
 //! coarsest spacing that resolves 10 cycles/m; 4096-tap kernel) and at dx = 2.5 mm
 //! (an engine step of 1 ms at 2.5 m/s; 65536-tap kernel, so 2^16 samples is one block).
+//! `2^15_dx0.003` is the batch engine's profile: dx = V0·dt at 3 m/s and dt = 1 ms,
+//! 2^15 samples (98 m, a 30 s run).
 //! `streamed` generates 2^22 samples per run (342 overlap-save blocks of 3·4096 at
 //! dx = 0.05 m).
 
@@ -60,6 +62,8 @@ fn one_thread(c: &mut Criterion) {
         ("2^16_dx0.0025", 1 << 16, 0.0025),
         // a short engine run: 40 m at 2.5 mm, shorter than the 65536-tap kernel
         ("16000_dx0.0025", 16_000, 0.0025),
+        // the batch engine's case: dx = V0·dt = 3 m/s × 1 ms, a 30 s run (~98 m)
+        ("2^15_dx0.003", 1 << 15, 0.003),
     ] {
         let mut synth = field.synthesizer(n, dx).expect("valid sampling");
         let mut out = vec![0.0; n];
