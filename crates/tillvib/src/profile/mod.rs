@@ -24,7 +24,7 @@ pub use measured::Measured;
 pub use spectrum::{IsoClass, IsoSpectrum, N0, OMEGA0};
 
 use crate::error::{Error, Result, finite, positive};
-use synth::{Kernel, Spectral};
+use synth::Synthesis;
 
 /// Default band of [`Field::iso8608`], cycles/m: wavelengths from 20 m down to 0.1 m.
 ///
@@ -180,7 +180,7 @@ impl Field {
                         ),
                     ));
                 }
-                synth::kernel_len(n_min, dx)?;
+                synth::synthesis_plan(spectrum, dx)?;
                 Ok(())
             }
             Source::Measured(m) => {
@@ -272,7 +272,7 @@ impl Field {
     fn synthesizer_unchecked(&self, n_samples: usize, dx: f64) -> Result<Synthesizer> {
         let inner = match &self.source {
             Source::Spectral { spectrum, .. } => {
-                Inner::Spectral(Box::new(Spectral::new(Kernel::new(spectrum, dx, n_samples)?)))
+                Inner::Spectral(Box::new(Synthesis::new(spectrum, dx, n_samples)?))
             }
             Source::Measured(m) => Inner::Measured(m.clone()),
         };
@@ -282,7 +282,7 @@ impl Field {
 
 #[derive(Debug, Clone)]
 enum Inner {
-    Spectral(Box<Spectral>),
+    Spectral(Box<Synthesis>),
     Measured(Measured),
 }
 
@@ -306,11 +306,24 @@ impl Synthesizer {
         self.dx
     }
 
-    /// Length of the synthesis kernel in samples (None for a measured field): the
-    /// block size of streamed generation, and the memory of the filter.
+    /// Length of the FIR synthesis kernel (None for a measured field), in samples of
+    /// the spacing it runs at: dx itself when [`Synthesizer::upsampling_factor`] is 1,
+    /// else the coarse spacing m·dx, the profile then being interpolated to dx (see
+    /// [`synth`]). It is the memory of the filter and sets the block size of streamed
+    /// generation at that spacing.
     pub fn kernel_len(&self) -> Option<usize> {
         match &self.inner {
             Inner::Spectral(s) => Some(s.kernel_taps()),
+            Inner::Measured(_) => None,
+        }
+    }
+
+    /// The factor m by which the profile is interpolated: it is synthesised at m·dx
+    /// and upsampled to dx when dx is fine enough that m = ⌊1/(4 n_max dx)⌋ ≥ 2, else
+    /// m = 1 (synthesised at dx). None for a measured field.
+    pub fn upsampling_factor(&self) -> Option<usize> {
+        match &self.inner {
+            Inner::Spectral(s) => Some(s.factor()),
             Inner::Measured(_) => None,
         }
     }
@@ -391,6 +404,40 @@ mod tests {
                     })
             });
             assert_eq!(got, serial, "threads = {threads}, batch = {batch}");
+        }
+    }
+
+    #[test]
+    fn fine_spacing_extends_the_same_profile_whatever_the_threads() {
+        // dx = 3 mm: synthesised at 24 mm (8192-tap kernel) and interpolated by 8
+        let f = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).unwrap();
+        let dx = 0.003;
+        let s = f.synthesizer(8000, dx).unwrap();
+        assert_eq!((s.upsampling_factor(), s.kernel_len()), (Some(8), Some(8192)));
+        // lengths on different coarse layouts agree to rounding; two runs longer than
+        // m·K fine samples share a layout and agree bit for bit
+        let short = f.sample(24.0, dx, 42, 7).unwrap();
+        let mid = f.sample(100.0, dx, 42, 7).unwrap();
+        let long = f.sample(250.0, dx, 42, 7).unwrap();
+        let longer = f.sample(300.0, dx, 42, 7).unwrap();
+        assert_eq!(long[..], longer[..long.len()]);
+        let scale = long.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for (x, y) in short.iter().chain(&mid).zip(long.iter().take(short.len()).chain(&long)) {
+            assert!((x - y).abs() < 1e-13 * scale, "{x} vs {y}");
+        }
+        // a synthesizer fills any length, past what it was made for, the same profile
+        let mut s = f.synthesizer(short.len(), dx).unwrap();
+        let mut buf = vec![0.0; mid.len()];
+        s.generate(42, 7, &mut buf);
+        assert_eq!(buf[..short.len()], short[..]);
+        for (x, y) in buf.iter().zip(&mid) {
+            assert!((x - y).abs() < 1e-13 * scale, "{x} vs {y}");
+        }
+        // rows are the single runs, whatever the threads and the order
+        let runs = [5, 0, 3, 9, 1];
+        let serial: Vec<f64> = runs.iter().flat_map(|&r| f.sample(24.0, dx, 11, r).unwrap()).collect();
+        for threads in [Some(1), Some(2), None] {
+            assert_eq!(f.sample_runs(24.0, dx, 11, &runs, threads).unwrap(), serial, "{threads:?}");
         }
     }
 

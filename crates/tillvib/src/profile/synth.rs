@@ -171,33 +171,271 @@ impl Spectral {
         self.kernel.taps()
     }
 
-    /// Fills `out` with the first `out.len()` samples of run `run` of `seed`.
-    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
+    /// Starts run `run` of `seed`: reads the kernel's memory, the K noise values before
+    /// index 0.
+    fn start(&mut self, seed: u64, run: u64) {
+        let k = self.kernel.taps;
+        self.noise.start(seed, run);
+        self.noise.read(-(k as i64), &mut self.previous_noise);
+    }
+
+    /// Output block `block`, its B samples: call after [`Spectral::start`] for blocks
+    /// 0, 1, 2, … in order (each block's noise memory is the previous block's noise).
+    fn next_block(&mut self, block: usize) -> &[f64] {
         let k = self.kernel.taps;
         let b = self.kernel.block;
         let nyquist = self.bins.len() - 1;
-        self.noise.start(seed, run);
-        // the kernel's memory before x = 0
-        self.noise.read(-(k as i64), &mut self.previous_noise);
+        let (past, fresh) = self.fft_in.split_at_mut(k);
+        past.copy_from_slice(&self.previous_noise);
+        self.noise.read((block * b) as i64, fresh);
+        // the last K noise values are the next block's past
+        self.previous_noise.copy_from_slice(&self.fft_in[b..]);
+        let _ = self.kernel.r2c.process_with_scratch(&mut self.fft_in, &mut self.bins, &mut self.scratch);
+        for (c, g) in self.bins.iter_mut().zip(self.kernel.spectrum.iter()) {
+            *c *= *g;
+        }
+        // exact zeros where a real signal's spectrum must be real
+        self.bins[0].im = 0.0;
+        self.bins[nyquist].im = 0.0;
+        let _ = self.kernel.c2r.process_with_scratch(&mut self.bins, &mut self.fft_out, &mut self.scratch);
+        // overlap-save: outputs from k on hold the linear convolution, no wrap-around
+        &self.fft_out[k..k + b]
+    }
+
+    /// Fills `out` with the first `out.len()` samples of run `run` of `seed`.
+    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
+        let b = self.kernel.block;
+        self.start(seed, run);
         for (block, part) in out.chunks_mut(b).enumerate() {
-            let (past, fresh) = self.fft_in.split_at_mut(k);
-            past.copy_from_slice(&self.previous_noise);
-            self.noise.read((block * b) as i64, fresh);
-            // the last K noise values are the next block's past
-            self.previous_noise.copy_from_slice(&self.fft_in[b..]);
-            let _ = self.kernel.r2c.process_with_scratch(&mut self.fft_in, &mut self.bins, &mut self.scratch);
-            for (c, g) in self.bins.iter_mut().zip(self.kernel.spectrum.iter()) {
-                *c *= *g;
-            }
-            // exact zeros where a real signal's spectrum must be real
-            self.bins[0].im = 0.0;
-            self.bins[nyquist].im = 0.0;
-            let _ =
-                self.kernel.c2r.process_with_scratch(&mut self.bins, &mut self.fft_out, &mut self.scratch);
-            // overlap-save: outputs from k on hold the linear convolution, no wrap-around
-            part.copy_from_slice(&self.fft_out[k..k + part.len()]);
+            let n = part.len();
+            part.copy_from_slice(&self.next_block(block)[..n]);
         }
     }
+}
+
+/// Coarse taps per phase of the interpolation filter (even).
+pub const INTERP_TAPS: usize = 12;
+/// Kaiser window parameter β of the interpolation filter.
+pub const INTERP_BETA: f64 = 9.0;
+/// Largest upsampling factor: a finer dx is synthesised at m = this, with more than
+/// four coarse samples per shortest wave.
+pub const MAX_FACTOR: usize = 1 << 16;
+
+/// The upsampling factor for a band ending at `n_max` sampled at `dx`:
+/// m = ⌊1/(4 n_max dx)⌋ when that is ≥ 2 (the profile is synthesised at m·dx and
+/// interpolated), else 1 (synthesised at dx itself).
+pub fn upsampling_factor(n_max: f64, dx: f64) -> usize {
+    let m = (1.0 / (4.0 * n_max * dx) * (1.0 + 1e-9)).floor();
+    if m >= 2.0 { (m as usize).min(MAX_FACTOR) } else { 1 }
+}
+
+/// The modified Bessel function I₀ by its power series (x ≤ ~20: converges in < 60
+/// terms to the last bit).
+fn bessel_i0(x: f64) -> f64 {
+    let q = 0.25 * x * x;
+    let (mut term, mut sum, mut k) = (1.0, 1.0, 1.0);
+    while term > sum * 1e-17 {
+        term *= q / (k * k);
+        sum += term;
+        k += 1.0;
+    }
+    sum
+}
+
+/// The Kaiser-windowed sinc prototype at fine offset `t` for factor `m`: cutoff at the
+/// coarse Nyquist frequency, window spanning T·m fine samples. Zero (exactly) at the
+/// other coarse samples and outside the window.
+fn windowed_sinc(t: i64, m: usize) -> f64 {
+    let half = (INTERP_TAPS * m) as f64 / 2.0;
+    let x = t as f64 / half;
+    if x.abs() >= 1.0 || (t != 0 && t % m as i64 == 0) {
+        return 0.0;
+    }
+    let sinc = if t == 0 {
+        1.0
+    } else {
+        let a = std::f64::consts::PI * t as f64 / m as f64;
+        a.sin() / a
+    };
+    sinc * bessel_i0(INTERP_BETA * (1.0 - x * x).sqrt()) / bessel_i0(INTERP_BETA)
+}
+
+/// The polyphase interpolation filter by an integer factor m (see module docs):
+/// fine sample j = q·m + r is `Σ_k φ_r[k] c[q + k]`, k < T, and sits at coarse
+/// position j/m + T/2 − 1.
+#[derive(Debug, Clone)]
+pub(crate) struct Interpolator {
+    factor: usize,
+    /// φ_r[k] at `k·m + r`: the weights of one coarse sample for all m phases are
+    /// contiguous, so the inner loop runs over phases.
+    phases: Arc<Vec<f64>>,
+}
+
+impl Interpolator {
+    pub(crate) fn new(factor: usize) -> Interpolator {
+        let (m, taps) = (factor, INTERP_TAPS);
+        let mut phases = vec![0.0; taps * m];
+        for r in 0..m {
+            let column = |k: usize| k * m + r;
+            for k in 0..taps {
+                let t = r as i64 + (m * (taps / 2 - 1)) as i64 - (m * k) as i64;
+                phases[column(k)] = windowed_sinc(t, m);
+            }
+            // a constant stays constant: every phase sums to one
+            let sum: f64 = (0..taps).map(|k| phases[column(k)]).sum();
+            for k in 0..taps {
+                phases[column(k)] /= sum;
+            }
+        }
+        Interpolator { factor, phases: Arc::new(phases) }
+    }
+
+    /// Coarse samples needed for `n` fine samples.
+    pub(crate) fn coarse_len(&self, n: usize) -> usize {
+        if n == 0 { 0 } else { (n - 1) / self.factor + INTERP_TAPS }
+    }
+
+    /// The filter as one fine-rate impulse response g(t), t = −T·m/2 … T·m/2 − 1 stored
+    /// at t + T·m/2: fine sample j = Σ_i g(j + (T/2 − 1)·m − i·m) c_i. For tests.
+    #[cfg(test)]
+    pub(crate) fn impulse_response(&self) -> Vec<f64> {
+        let (m, taps) = (self.factor, INTERP_TAPS);
+        let mut g = vec![0.0; taps * m];
+        for r in 0..m {
+            for k in 0..taps {
+                let t = r + m * (taps / 2 - 1) + m * taps / 2 - m * k;
+                g[t] = self.phases[k * m + r];
+            }
+        }
+        g
+    }
+}
+
+/// Fine samples `fine` (the m phases of one coarse step, or fewer at the end) from the
+/// T coarse samples they read.
+#[inline]
+fn interpolate(coarse: &[f64], phases: &[f64], fine: &mut [f64]) {
+    let m = phases.len() / INTERP_TAPS;
+    fine.fill(0.0);
+    for (&c, column) in coarse[..INTERP_TAPS].iter().zip(phases.chunks_exact(m)) {
+        for (y, &p) in fine.iter_mut().zip(column) {
+            *y += c * p;
+        }
+    }
+}
+
+/// A synthesizer at a coarse spacing m·dx followed by the interpolation filter: the
+/// coarse profile streams through a window of T − 1 + B samples.
+#[derive(Debug, Clone)]
+pub(crate) struct Multirate {
+    coarse: Spectral,
+    interpolator: Interpolator,
+    window: Vec<f64>,
+}
+
+impl Multirate {
+    pub(crate) fn new(spec: &IsoSpectrum, dx: f64, factor: usize, n_samples: usize) -> Result<Multirate> {
+        let interpolator = Interpolator::new(factor);
+        let kernel = Kernel::new(spec, factor as f64 * dx, interpolator.coarse_len(n_samples))?;
+        let window = vec![0.0; INTERP_TAPS - 1 + kernel.block];
+        Ok(Multirate { coarse: Spectral::new(kernel), interpolator, window })
+    }
+
+    /// Fills `out` with the first `out.len()` fine samples of run `run` of `seed`.
+    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
+        let m = self.interpolator.factor;
+        let phases = &self.interpolator.phases[..];
+        let steps = out.len().div_ceil(m); // coarse steps q with fine samples q·m .. (q+1)·m
+        self.coarse.start(seed, run);
+        // the window holds coarse samples [base, base + held)
+        let (mut base, mut held, mut q, mut block) = (0, 0, 0, 0);
+        while q < steps {
+            let fresh = self.coarse.next_block(block);
+            block += 1;
+            self.window[held..held + fresh.len()].copy_from_slice(fresh);
+            held += fresh.len();
+            // step q reads coarse q .. q + T
+            let ready = (base + held + 1).saturating_sub(INTERP_TAPS).min(steps);
+            let end = (ready * m).min(out.len());
+            if ready > q {
+                for (i, fine) in out[q * m..end].chunks_mut(m).enumerate() {
+                    let from = q + i - base;
+                    interpolate(&self.window[from..from + INTERP_TAPS], phases, fine);
+                }
+                q = ready;
+            }
+            // keep what the next steps read: fewer than T samples
+            self.window.copy_within(q - base..held, 0);
+            held -= q - base;
+            base = q;
+        }
+    }
+}
+
+/// How a synthetic profile is made at a given spacing: directly, or coarse and
+/// interpolated.
+#[derive(Debug, Clone)]
+pub(crate) enum Synthesis {
+    Direct(Spectral),
+    Multirate(Multirate),
+}
+
+impl Synthesis {
+    /// The synthesis of `spec` at `dx` laid out for runs of `n_samples`.
+    pub(crate) fn new(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Synthesis> {
+        let factor = upsampling_factor(spec.band().1, dx);
+        if factor < 2 {
+            Ok(Synthesis::Direct(Spectral::new(Kernel::new(spec, dx, n_samples)?)))
+        } else {
+            Ok(Synthesis::Multirate(Multirate::new(spec, dx, factor, n_samples)?))
+        }
+    }
+
+    /// Length of the FIR kernel, in samples of the spacing it runs at.
+    pub(crate) fn kernel_taps(&self) -> usize {
+        match self {
+            Synthesis::Direct(s) => s.kernel_taps(),
+            Synthesis::Multirate(s) => s.coarse.kernel_taps(),
+        }
+    }
+
+    /// The upsampling factor m (1: synthesised at dx itself).
+    pub(crate) fn factor(&self) -> usize {
+        match self {
+            Synthesis::Direct(_) => 1,
+            Synthesis::Multirate(s) => s.interpolator.factor,
+        }
+    }
+
+    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
+        match self {
+            Synthesis::Direct(s) => s.generate(seed, run, out),
+            Synthesis::Multirate(s) => s.generate(seed, run, out),
+        }
+    }
+}
+
+/// The kernel length and upsampling factor `spec` is synthesised with at `dx`, or the
+/// error that the kernel would be too long.
+pub(crate) fn synthesis_plan(spec: &IsoSpectrum, dx: f64) -> Result<(usize, usize)> {
+    let (n_min, n_max) = spec.band();
+    let factor = upsampling_factor(n_max, dx);
+    if factor < 2 {
+        return Ok((kernel_len(n_min, dx)?, 1));
+    }
+    let coarse_dx = factor as f64 * dx;
+    let taps = kernel_len(n_min, coarse_dx).map_err(|_| {
+        Error::invalid(
+            "band",
+            format!("({n_min}, {n_max})"),
+            format!(
+                "spans too many octaves to synthesise: at the coarse spacing {coarse_dx:.3e} m the kernel \
+                 needs more than {MAX_KERNEL} taps; raise n_min to >= {:.3e} cycles/m",
+                KERNEL_WAVES / (MAX_KERNEL as f64 * coarse_dx)
+            ),
+        )
+    })?;
+    Ok((taps, factor))
 }
 
 #[cfg(test)]
@@ -287,6 +525,250 @@ mod tests {
                 lo *= 2.0;
             }
         }
+    }
+
+    /// Max |Ĝ(f)/m − 1| over [0, f_c/4] and max |Ĝ(f)/m| over [3 f_c/4, m f_c/2] of the
+    /// interpolation filter, f_c the coarse rate (a zero-padded FFT of its taps).
+    fn interpolator_response(m: usize) -> (f64, f64) {
+        let g = Interpolator::new(m).impulse_response();
+        let fine = 1 << 16;
+        let mut planner = RealFftPlanner::<f64>::new();
+        let r2c = planner.plan_fft_forward(fine);
+        let mut padded = vec![0.0; fine];
+        padded[..g.len()].copy_from_slice(&g);
+        let mut spectrum = r2c.make_output_vec();
+        r2c.process(&mut padded, &mut spectrum).unwrap();
+        let (mut ripple, mut leak) = (0.0f64, 0.0f64);
+        for (i, c) in spectrum.iter().enumerate() {
+            let f = i as f64 * m as f64 / fine as f64; // in units of the coarse rate
+            let gain = c.norm() / m as f64;
+            if f <= 0.25 {
+                ripple = ripple.max((gain - 1.0).abs());
+            } else if f >= 0.75 {
+                leak = leak.max(gain);
+            }
+        }
+        (ripple, leak)
+    }
+
+    #[test]
+    fn upsampling_factor_follows_the_band_end() {
+        assert_eq!(upsampling_factor(10.0, 0.05), 1);
+        assert_eq!(upsampling_factor(10.0, 0.025), 1);
+        assert_eq!(upsampling_factor(10.0, 0.0125), 2); // 1/(4·10·0.0125) = 2 to rounding
+        assert_eq!(upsampling_factor(10.0, 0.003), 8);
+        assert_eq!(upsampling_factor(10.0, 0.0025), 10);
+        assert_eq!(upsampling_factor(10.0, 1e-12), MAX_FACTOR);
+        // the coarse rate keeps >= 4 samples per shortest wave
+        for dx in [0.0125, 0.01, 0.003, 0.0025, 0.001] {
+            let m = upsampling_factor(10.0, dx) as f64;
+            assert!(4.0 * 10.0 * m * dx <= 1.0 + 1e-9, "dx {dx}");
+        }
+    }
+
+    #[test]
+    fn interpolator_keeps_constants_and_phase_zero_is_the_coarse_sample() {
+        for m in [2, 3, 8, 17] {
+            let interp = Interpolator::new(m);
+            for r in 0..m {
+                let sum: f64 = (0..INTERP_TAPS).map(|k| interp.phases[k * m + r]).sum();
+                assert!((sum - 1.0).abs() < 1e-15, "m {m} phase {r}: {sum}");
+            }
+            // phase 0 sits on coarse sample T/2 − 1 of its window
+            for k in 0..INTERP_TAPS {
+                assert_eq!(interp.phases[k * m], if k == INTERP_TAPS / 2 - 1 { 1.0 } else { 0.0 });
+            }
+            // the filter is symmetric about t = 0 (index T·m/2); its first tap is zero
+            let g = interp.impulse_response();
+            let c = INTERP_TAPS * m / 2;
+            assert_eq!(g[0], 0.0);
+            for t in 1..c {
+                assert!((g[c + t] - g[c - t]).abs() < 1e-15, "m {m} t {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn interpolator_passband_is_flat_and_images_are_suppressed() {
+        // passband [0, f_c/4] ⊇ [0, n_max], stopband [3 f_c/4, …] ⊆ [f_c − n_max, …]
+        for m in [2, 3, 4, 8, 10, 17, 64] {
+            let (ripple, leak) = interpolator_response(m);
+            assert!(ripple < 1e-4, "m {m}: passband ripple {ripple:.3e}");
+            assert!(leak < 10f64.powf(-80.0 / 20.0), "m {m}: stopband {:.1} dB", 20.0 * leak.log10());
+        }
+    }
+
+    /// The coarse profile, interpolated by the direct sum over the fine-rate filter.
+    fn direct_multirate(spec: &IsoSpectrum, dx: f64, m: usize, seed: u64, run: u64, n: usize) -> Vec<f64> {
+        let interp = Interpolator::new(m);
+        let nc = interp.coarse_len(n);
+        let mut coarse = Spectral::new(Kernel::new(spec, m as f64 * dx, nc).unwrap());
+        let mut c = vec![0.0; nc];
+        coarse.generate(seed, run, &mut c);
+        let g = interp.impulse_response();
+        let half = (INTERP_TAPS * m / 2) as i64;
+        let shift = ((INTERP_TAPS / 2 - 1) * m) as i64;
+        (0..n)
+            .map(|j| {
+                (0..nc)
+                    .filter_map(|i| {
+                        let t = j as i64 + shift - (i * m) as i64;
+                        (-half..half).contains(&t).then(|| g[(t + half) as usize] * c[i])
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn multirate_equals_direct_interpolation_whatever_the_layout() {
+        // lengths that end mid-step and on a step, layouts made for shorter, equal and
+        // longer runs, several coarse blocks: the streamed window has no seam
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.5, 10.0)).unwrap();
+        let dx = 0.003;
+        let m = upsampling_factor(10.0, dx);
+        assert_eq!(m, 8);
+        let n = 9 * 1024 * m + 5;
+        let want = direct_multirate(&spec, dx, m, 4, 1, n);
+        let scale = want.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for made_for in [1, 100, 5000, n, 10 * n] {
+            let Synthesis::Multirate(mut s) = Synthesis::new(&spec, dx, made_for).unwrap() else {
+                panic!("dx = 3 mm is synthesised coarse");
+            };
+            for len in [n, n - 5, 37] {
+                let mut got = vec![0.0; len];
+                s.generate(4, 1, &mut got);
+                for (j, (a, b)) in got.iter().zip(&want).enumerate() {
+                    assert!((a - b).abs() < 1e-13 * scale, "made for {made_for}, j {j}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    /// The expected variance of each fine phase r, Σ_k Σ_k' φ_r[k] φ_r[k'] R(k − k'),
+    /// with R the autocovariance of the coarse kernel's output.
+    fn phase_variances(spec: &IsoSpectrum, dx: f64) -> Vec<f64> {
+        let m = upsampling_factor(spec.band().1, dx);
+        let coarse_dx = m as f64 * dx;
+        let h = kernel_taps(spec, kernel_len(spec.band().0, coarse_dx).unwrap(), coarse_dx);
+        let autocov: Vec<f64> =
+            (0..INTERP_TAPS).map(|d| h.iter().zip(&h[d..]).map(|(a, b)| a * b).sum()).collect();
+        let interp = Interpolator::new(m);
+        let phi = |k: usize, r: usize| interp.phases[k * m + r];
+        (0..m)
+            .map(|r| {
+                let mut v = 0.0;
+                for k in 0..INTERP_TAPS {
+                    for l in 0..INTERP_TAPS {
+                        v += phi(k, r) * phi(l, r) * autocov[k.abs_diff(l)];
+                    }
+                }
+                v
+            })
+            .collect()
+    }
+
+    #[test]
+    fn multirate_variance_is_the_band_variance() {
+        // exact, from the coarse taps and the filter: every phase of the cyclostationary
+        // fine profile has the band's variance to the filter's passband ripple
+        for (w, band, dx) in [
+            (2.0, (0.05, 10.0), 0.003),
+            (2.0, (0.05, 10.0), 0.0025),
+            (2.0, (0.5, 5.0), 0.02),
+            (3.0, (0.011, 2.83), 0.01),
+            (1.5, (0.2, 3.0), 0.004),
+            (0.0, (0.1, 10.0), 0.001),
+        ] {
+            let spec = IsoSpectrum::new(1e-4, w, band).unwrap();
+            let m = upsampling_factor(band.1, dx);
+            assert!(m >= 2);
+            let vars = phase_variances(&spec, dx);
+            assert_eq!(vars.len(), m);
+            for (r, v) in vars.iter().enumerate() {
+                let rel = v / spec.variance() - 1.0;
+                assert!(rel.abs() < 1e-3, "w {w}, band {band:?}, dx {dx}, phase {r}: {rel:.3e}");
+            }
+        }
+    }
+
+    /// The fine profile's exact one-sided PSD, 2 dx/m |F̂(n)|², F the combined filter
+    /// from the noise to the fine samples (coarse taps upsampled by m, then g), on a
+    /// grid of `fine` points.
+    fn multirate_psd(spec: &IsoSpectrum, dx: f64, fine: usize) -> (Vec<f64>, f64) {
+        let m = upsampling_factor(spec.band().1, dx);
+        let coarse_dx = m as f64 * dx;
+        let h = kernel_taps(spec, kernel_len(spec.band().0, coarse_dx).unwrap(), coarse_dx);
+        let g = Interpolator::new(m).impulse_response();
+        let mut combined = vec![0.0; fine];
+        for (i, hi) in h.iter().enumerate() {
+            for (t, gt) in g.iter().enumerate() {
+                combined[i * m + t] += hi * gt;
+            }
+        }
+        let mut planner = RealFftPlanner::<f64>::new();
+        let r2c = planner.plan_fft_forward(fine);
+        let mut spectrum = r2c.make_output_vec();
+        r2c.process(&mut combined, &mut spectrum).unwrap();
+        let psd = spectrum.iter().map(|c| 2.0 * dx / m as f64 * c.norm_sqr()).collect();
+        (psd, 1.0 / (fine as f64 * dx))
+    }
+
+    #[test]
+    fn multirate_psd_matches_target_per_octave_and_images_are_suppressed() {
+        for (w, band, dx) in
+            [(2.0, (0.05, 10.0), 0.003), (3.0, (0.2, 10.0), 0.0125), (1.5, (0.1, 4.0), 0.004)]
+        {
+            let spec = IsoSpectrum::new(256e-6, w, band).unwrap();
+            let m = upsampling_factor(band.1, dx);
+            let (psd, dn) = multirate_psd(&spec, dx, 1 << 20);
+            let mut lo = band.0;
+            while lo * 2.0 <= band.1 * (1.0 + 1e-12) {
+                let (mut sum, mut count) = (0.0, 0);
+                for (i, p) in psd.iter().enumerate() {
+                    let n = i as f64 * dn;
+                    if n >= lo && n < 2.0 * lo {
+                        sum += p;
+                        count += 1;
+                    }
+                }
+                let mean_psd = sum / count as f64;
+                let target = spec.integral(lo, 2.0 * lo) / lo;
+                assert!((mean_psd / target - 1.0).abs() < 0.05, "w {w}, octave {lo}: {mean_psd} vs {target}");
+                lo *= 2.0;
+            }
+            // the images of the band about multiples of the coarse rate: >= 60 dB below
+            // the smallest in-band level G_d(n_max)
+            let stop = 1.0 / (m as f64 * dx) - band.1;
+            let worst = psd
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| i as f64 * dn >= stop)
+                .map(|(_, p)| *p)
+                .fold(0.0, f64::max);
+            let floor = spec.psd_at(band.1);
+            assert!(worst < 1e-6 * floor, "w {w}: images at {:.1} dB", 10.0 * (worst / floor).log10());
+        }
+    }
+
+    #[test]
+    fn coarse_spacing_is_only_used_when_fine() {
+        // m < 2: the direct synthesis at dx, the same numbers as the kernel at dx itself
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.05, 10.0)).unwrap();
+        for (dx, n) in [(0.05, 401), (0.025, 5000)] {
+            let synth = Synthesis::new(&spec, dx, n).unwrap();
+            assert_eq!((synth.factor(), synth.kernel_taps()), (1, kernel_len(0.05, dx).unwrap()));
+            let Synthesis::Direct(mut s) = synth else { panic!("dx {dx} is synthesised directly") };
+            let mut reference = Spectral::new(Kernel::new(&spec, dx, n).unwrap());
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            s.generate(3, 2, &mut a);
+            reference.generate(3, 2, &mut b);
+            assert_eq!(a, b);
+        }
+        let synth = Synthesis::new(&spec, 0.003, 1 << 15).unwrap();
+        // the engine's case: 8192 taps at 24 mm instead of 65536 at 3 mm
+        assert_eq!((synth.factor(), synth.kernel_taps()), (8, 8192));
+        assert_eq!(synthesis_plan(&spec, 0.003).unwrap(), (8192, 8));
     }
 
     #[test]
