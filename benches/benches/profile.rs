@@ -16,14 +16,14 @@
 //! coarsest spacing that resolves 10 cycles/m; 4096-tap kernel) and at dx = 2.5 mm
 //! (an engine step of 1 ms at 2.5 m/s; 65536-tap kernel, so 2^16 samples is one block).
 //! `2^15_dx0.003` is the batch engine's profile: dx = V0·dt at 3 m/s and dt = 1 ms,
-//! 2^15 samples (98 m, a 30 s run).
+//! 2^15 samples (98 m), and 30 000 (a 30 s run).
 //! `streamed` generates 2^22 samples per run (342 overlap-save blocks of 3·4096 at
 //! dx = 0.05 m).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use rayon::prelude::*;
 use tillvib::profile::{DEFAULT_BAND, Field, IsoClass, envelope};
 
@@ -57,6 +57,9 @@ fn cpu_timed(iters: u64, mut f: impl FnMut()) -> Duration {
 fn one_thread(c: &mut Criterion) {
     let field = class_c();
     let mut group = c.benchmark_group("profile/one_thread");
+    // the same number of runs in every sample: schedstat advances at scheduler ticks,
+    // so a sample of a few sub-millisecond runs (criterion's linear mode) can read zero
+    group.sampling_mode(SamplingMode::Flat);
     for (name, n, dx) in [
         ("2^16_dx0.05", 1usize << 16, 0.05),
         ("2^16_dx0.0025", 1 << 16, 0.0025),
@@ -64,6 +67,7 @@ fn one_thread(c: &mut Criterion) {
         ("16000_dx0.0025", 16_000, 0.0025),
         // the batch engine's case: dx = V0·dt = 3 m/s × 1 ms, a 30 s run (~98 m)
         ("2^15_dx0.003", 1 << 15, 0.003),
+        ("30000_dx0.003", 30_000, 0.003),
     ] {
         let mut synth = field.synthesizer(n, dx).expect("valid sampling");
         let mut out = vec![0.0; n];

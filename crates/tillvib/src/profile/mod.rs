@@ -9,7 +9,8 @@
 //!
 //! - [`spectrum`]: the ISO 8608 classes, the power law, its integrals, Φ(Ω) conversion.
 //! - [`rng`]: per-(seed, run, block) white noise, the root of reproducibility.
-//! - [`synth`]: the synthesis filter and its streamed overlap-save evaluation.
+//! - [`synth`]: the synthesis filter, its streamed overlap-save evaluation, and the
+//!   interpolation that makes fine spacings from a coarse synthesis.
 //! - [`measured`]: surveyed profiles and their resampling.
 //! - [`envelope`](mod@envelope): the rigid-roller envelope.
 
@@ -206,8 +207,9 @@ impl Field {
     /// Heights at x = i·dx covering [0, length] ([`sample_count`] samples) for run `run`
     /// of campaign `seed`: the same numbers whatever else is computed, by whom, in which
     /// order. A longer length extends the same profile (to rounding; bit for bit when
-    /// both are longer than the synthesis kernel). A measured field returns its
-    /// survey resampled (seed and run do not change it).
+    /// both are longer than the synthesis kernel, which at a fine dx runs at m·dx:
+    /// then both longer than about m·K samples, see [`Synthesizer::upsampling_factor`]).
+    /// A measured field returns its survey resampled (seed and run do not change it).
     pub fn sample(&self, length: f64, dx: f64, seed: u64, run: u64) -> Result<Vec<f64>> {
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;

@@ -1,18 +1,22 @@
-//! Spectral synthesis of random profiles (MODEL.md §3): filtered white noise.
+//! Spectral synthesis of random profiles (MODEL.md §3): filtered white noise, made at
+//! the requested spacing dx, or at a coarser one and interpolated when dx is fine.
 //!
-//! A profile is `ξ_j = Σ_{m<K} h_m ε_{j-m}`: a fixed FIR kernel `h` applied to an
-//! infinite sequence of independent standard normals `ε` (see [`super::rng`]). The
-//! result is a strictly stationary Gaussian process — every sample is the same linear
-//! combination of i.i.d. noise — so it has no ends, no period, and no seams: a longer
-//! request extends the same profile, and blocks are only a way to compute it.
+//! # The FIR synthesis at a spacing d
 //!
-//! The kernel is designed in the frequency domain on the grid `n_k = k/(K dx)`,
+//! A profile sampled at d is `ξ_j = Σ_{m<K} h_m ε_{j-m}`: a fixed FIR kernel `h`
+//! applied to an infinite sequence of independent standard normals `ε` (see
+//! [`super::rng`]). The result is a strictly stationary Gaussian process — every sample
+//! is the same linear combination of i.i.d. noise — so it has no ends, no period, and
+//! no seams: a longer request extends the same profile, and blocks are only a way to
+//! compute it.
+//!
+//! The kernel is designed in the frequency domain on the grid `n_k = k/(K d)`,
 //! k = 0..K/2: each grid point gets the exact integral `P_k` of the target `G_d` over
 //! its cell `[n_k - Δn/2, n_k + Δn/2] ∩ band`, and `|H_k|² = K P_k / 2` (`K P_k` at
 //! k = 0 and K/2), zero phase, shifted by K/2 to be causal. By Parseval the expected
 //! variance is `Σ h_m² = Σ P_k = ∫ G_d dn over the band` exactly (the cells tile
-//! [0, 1/(2dx)] ⊇ band), and the PSD equals the cell averages at every grid point.
-//! `K` is the power of two ≥ 8/(n_min dx), so the grid puts ≥ 8 cells below 2 n_min
+//! [0, 1/(2d)] ⊇ band), and the PSD equals the cell averages at every grid point.
+//! `K` is the power of two ≥ 8/(n_min d), so the grid puts ≥ 8 cells below 2 n_min
 //! and the sharp lower band edge leaks at most ~4 % of the lowest octave below n_min
 //! (the leak falls as 1/K; 4 % is the worst case over where n_min falls in its cell).
 //!
@@ -22,13 +26,58 @@
 //! samples, B is the smallest of K/8, K/4, K/2, 7K/8, K that holds n (5-smooth FFT
 //! sizes, so a short run does not pay for a 2K transform), else B = 3K (a third less
 //! FFT work per sample than B = K on long and streamed profiles). Output block b reads
-//! the noise [bB − K, (b+1)B). The layout depends only on (field, dx, n_samples), so the arithmetic for a
-//! sample never depends on who computes it or in which order: results are
-//! bit-identical across thread counts and batch sizes on one CPU type. The noise does
-//! not depend on the layout at all, so two lengths with different layouts give the same
-//! profile up to FFT rounding (~1e-16 relative). (The FFT library picks SIMD code paths
-//! by CPU at run time; across CPUs with different SIMD support results agree to
-//! rounding.)
+//! the noise [bB − K, (b+1)B). The layout depends only on (field, dx, n_samples), so
+//! the arithmetic for a sample never depends on who computes it or in which order:
+//! results are bit-identical across thread counts and batch sizes on one CPU type. The
+//! noise does not depend on the layout at all, so two lengths with different layouts
+//! give the same profile up to FFT rounding (~1e-16 relative). (The FFT library picks
+//! SIMD code paths by CPU at run time; across CPUs with different SIMD support results
+//! agree to rounding.)
+//!
+//! # Which spacing is synthesised
+//!
+//! The band ends at n_max, so a fine dx (the engine samples at V0·dt, ~3 mm) oversamples
+//! it many times over, and a kernel of 8/(n_min dx) taps at dx (65 536 at 3 mm) would
+//! cost most of a run. With m = ⌊1/(4 n_max dx)⌋ (capped at [`MAX_FACTOR`]):
+//!
+//! - m < 2: the profile is synthesised at d = dx as above — nothing else happens.
+//! - m ≥ 2: it is synthesised at the coarse spacing d = dx_c = m·dx (kernel designed
+//!   for dx_c; ≥ 4 coarse samples per shortest wave, so the band ends at ≤ f_c/4 of
+//!   the coarse rate f_c = 1/dx_c) and upsampled by m with a fixed polyphase filter:
+//!   fine sample j = q·m + r (0 ≤ r < m) is `ξ_j = Σ_{k<T} φ_r[k] c_{q+k}`, c the
+//!   coarse profile, T = [`INTERP_TAPS`] = 12. Fine sample j sits at coarse position
+//!   j/m + T/2 − 1, so coarse sample T/2 − 1 is at x = 0 and every fine sample reads
+//!   coarse samples with index ≥ 0 only.
+//!
+//! The phases are a Kaiser-windowed sinc: g(t) = sinc(t/m)·I₀(β√(1 − (2t/(Tm))²))/I₀(β),
+//! |t| < Tm/2 fine samples, β = [`INTERP_BETA`] = 9, cutoff at f_c/2, `φ_r[k] =
+//! g(r + m(T/2 − 1 − k))`, each phase then divided by its sum so that a constant stays
+//! constant (which also puts zeros of the filter at every multiple of f_c, under the
+//! images of the strongest, longest waves). Phase 0 is the coarse sample itself.
+//! Measured (`interpolator_passband_is_flat_and_images_are_suppressed`): the passband
+//! [0, f_c/4] ⊇ [0, n_max] is flat to 6.5e-5 in amplitude (5.9e-5 for m ≥ 4); the
+//! stopband [3f_c/4, 1/(2dx)] ⊇ [f_c − n_max, 1/(2dx)] is attenuated by ≥ 83.8 dB
+//! (m = 2; ≥ 86.8 dB for m ≥ 4).
+//!
+//! Exactness at m ≥ 2: the fine profile is Gaussian and cyclostationary with period m
+//! (each phase r is its own fixed combination of the same i.i.d. noise) rather than
+//! strictly stationary. The expected variance of phase r is `Σ_k Σ_l φ_r[k] φ_r[l]
+//! R(k − l)`, R the autocovariance of the coarse profile (R(0) = ∫ G_d dn exactly):
+//! it equals ∫ G_d dn to the passband ripple, within 1.1e-4 relative in every case
+//! tested (`multirate_variance_is_the_band_variance`, bound 1e-3). The PSD averaged
+//! over the phases is the coarse one times |Ĝ(n)/m|²: in the band the same as a direct
+//! synthesis to ~1e-4, and above f_c − n_max (the images) at least 67 dB below
+//! G_d(n_max) (77 dB for the default band at 3 mm).
+//!
+//! The coarse stage's short-run blocks also come in 9K/16 and 11K/16 (transforms of
+//! 25K/16 and 27K/16), to fill the wide gap between K/2 and 7K/8 (a 2^15-sample run at
+//! m = 8 needs 4107 coarse samples); the direct synthesis keeps its layouts, and so its
+//! numbers. The coarse profile streams block by block through a window of T − 1 + B
+//! coarse samples, so a synthesizer fills any length without allocating. The
+//! layout (m, the coarse kernel and blocks, made for ⌊(n − 1)/m⌋ + T coarse samples)
+//! depends only on (field, dx, n_samples) and every fine sample is summed in one fixed
+//! order, so results stay bit-identical across threads and batches; two lengths agree
+//! bit for bit when their coarse layouts are the same, else to FFT rounding.
 
 use std::sync::Arc;
 
@@ -63,12 +112,21 @@ pub fn kernel_len(n_min: f64, dx: f64) -> Result<usize> {
     Ok((taps as usize).max(MIN_KERNEL).next_power_of_two())
 }
 
-/// Output block length for a K-tap kernel and runs of `n_samples` (see module docs).
-pub(crate) fn block_len(taps: usize, n_samples: usize) -> usize {
+/// Output blocks for runs of at most K samples, in sixteenths of K: K/8, K/4, K/2,
+/// 7K/8, K (transforms of 9K/8, 5K/4, 3K/2, 15K/8, 2K: 5-smooth).
+const BLOCKS: [usize; 5] = [2, 4, 8, 14, 16];
+/// The same for the coarse stage of a multirate synthesis, with 9K/16 and 11K/16
+/// (transforms 25K/16 and 27K/16) in the wide gap after K/2: a fine run of 2^15
+/// samples at m = 8 needs 4107 coarse samples, just over K/2 = 4096.
+const COARSE_BLOCKS: [usize; 7] = [2, 4, 8, 9, 11, 14, 16];
+
+/// Output block length for a K-tap kernel and runs of `n_samples` among `blocks` (see
+/// module docs).
+fn block_among(blocks: &[usize], taps: usize, n_samples: usize) -> usize {
     if n_samples > taps {
         return 3 * taps;
     }
-    [1, 2, 4, 7, 8].iter().map(|m| m * taps / 8).find(|&b| b >= n_samples).unwrap_or(taps)
+    blocks.iter().map(|m| m * taps / 16).find(|&b| b >= n_samples).unwrap_or(taps)
 }
 
 /// The FIR kernel's spectrum on the K + B grid, pre-scaled for the unnormalised
@@ -116,9 +174,18 @@ pub(crate) fn kernel_taps(spec: &IsoSpectrum, taps: usize, dx: f64) -> Vec<f64> 
 impl Kernel {
     /// The kernel of `spec` at `dx`, laid out for runs of `n_samples`.
     pub(crate) fn new(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
+        Kernel::with_blocks(&BLOCKS, spec, dx, n_samples)
+    }
+
+    /// The same for the coarse stage of a multirate synthesis (more block sizes).
+    pub(crate) fn coarse(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
+        Kernel::with_blocks(&COARSE_BLOCKS, spec, dx, n_samples)
+    }
+
+    fn with_blocks(blocks: &[usize], spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
         let (n_min, _) = spec.band();
         let taps = kernel_len(n_min, dx)?;
-        let block = block_len(taps, n_samples);
+        let block = block_among(blocks, taps, n_samples);
         let size = taps + block;
         let h = kernel_taps(spec, taps, dx);
         let mut planner = RealFftPlanner::<f64>::new();
@@ -176,20 +243,26 @@ impl Spectral {
     fn start(&mut self, seed: u64, run: u64) {
         let k = self.kernel.taps;
         self.noise.start(seed, run);
-        self.noise.read(-(k as i64), &mut self.previous_noise);
+        self.noise.read(-(k as i64), &mut self.fft_in[..k]);
     }
 
     /// Output block `block`, its B samples: call after [`Spectral::start`] for blocks
-    /// 0, 1, 2, … in order (each block's noise memory is the previous block's noise).
-    fn next_block(&mut self, block: usize) -> &[f64] {
+    /// 0, 1, 2, … in order, with `more` if another block follows (each block's noise
+    /// memory is the previous block's noise).
+    fn next_block(&mut self, block: usize, more: bool) -> &[f64] {
         let k = self.kernel.taps;
         let b = self.kernel.block;
         let nyquist = self.bins.len() - 1;
         let (past, fresh) = self.fft_in.split_at_mut(k);
-        past.copy_from_slice(&self.previous_noise);
+        if block > 0 {
+            past.copy_from_slice(&self.previous_noise);
+        }
         self.noise.read((block * b) as i64, fresh);
-        // the last K noise values are the next block's past
-        self.previous_noise.copy_from_slice(&self.fft_in[b..]);
+        if more {
+            // the last K noise values are the next block's past (the transform
+            // overwrites its input)
+            self.previous_noise.copy_from_slice(&self.fft_in[b..]);
+        }
         let _ = self.kernel.r2c.process_with_scratch(&mut self.fft_in, &mut self.bins, &mut self.scratch);
         for (c, g) in self.bins.iter_mut().zip(self.kernel.spectrum.iter()) {
             *c *= *g;
@@ -205,10 +278,11 @@ impl Spectral {
     /// Fills `out` with the first `out.len()` samples of run `run` of `seed`.
     pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
         let b = self.kernel.block;
+        let blocks = out.len().div_ceil(b);
         self.start(seed, run);
         for (block, part) in out.chunks_mut(b).enumerate() {
             let n = part.len();
-            part.copy_from_slice(&self.next_block(block)[..n]);
+            part.copy_from_slice(&self.next_block(block, block + 1 < blocks)[..n]);
         }
     }
 }
@@ -260,34 +334,86 @@ fn windowed_sinc(t: i64, m: usize) -> f64 {
     sinc * bessel_i0(INTERP_BETA * (1.0 - x * x).sqrt()) / bessel_i0(INTERP_BETA)
 }
 
-/// The polyphase interpolation filter by an integer factor m (see module docs):
-/// fine sample j = q·m + r is `Σ_k φ_r[k] c[q + k]`, k < T, and sits at coarse
-/// position j/m + T/2 − 1.
+/// Half the taps of a phase: the folded sums and differences of a step's window.
+const HALF: usize = INTERP_TAPS / 2;
+
+/// Phase pairs evaluated together: their accumulators stay in registers and the loop
+/// over them vectorises.
+const LANES: usize = 4;
+
+/// The weights of `LANES` phase pairs (r, m − r), r = 1 + g·LANES + l, folded (see
+/// [`Interpolator`]): `even[k][l]` multiplies c_k + c_{T−1−k}, `odd[k][l]` multiplies
+/// c_k − c_{T−1−k}, k < T/2.
+#[derive(Debug, Clone, Copy)]
+struct PairGroup {
+    even: [[f64; LANES]; HALF],
+    odd: [[f64; LANES]; HALF],
+}
+
+/// The polyphase interpolation filter by an integer factor m (see module docs): fine
+/// sample j = q·m + r is `Σ_k φ_r[k] c_{q+k}`, k < T, and sits at coarse position
+/// j/m + T/2 − 1.
+///
+/// The filter is symmetric, so phase m − r is phase r reversed: with s_k = c_k +
+/// c_{T−1−k} and d_k = c_k − c_{T−1−k} (k < T/2), `ξ_r = Σ e_k s_k + Σ o_k d_k` and
+/// `ξ_{m−r} = Σ e_k s_k − Σ o_k d_k`, e and o the even and odd halves of φ_r: T
+/// multiply-adds give two fine samples. Phase 0 is the coarse sample c_{T/2−1} itself.
 #[derive(Debug, Clone)]
 pub(crate) struct Interpolator {
     factor: usize,
-    /// φ_r[k] at `k·m + r`: the weights of one coarse sample for all m phases are
-    /// contiguous, so the inner loop runs over phases.
-    phases: Arc<Vec<f64>>,
+    /// The phases 1 ..= m/2 folded, in groups of `LANES` (zero past m/2); the phases
+    /// past m/2 are their mirror images and phase 0 is the identity.
+    groups: Arc<Vec<PairGroup>>,
 }
 
 impl Interpolator {
     pub(crate) fn new(factor: usize) -> Interpolator {
         let (m, taps) = (factor, INTERP_TAPS);
-        let mut phases = vec![0.0; taps * m];
-        for r in 0..m {
-            let column = |k: usize| k * m + r;
-            for k in 0..taps {
-                let t = r as i64 + (m * (taps / 2 - 1)) as i64 - (m * k) as i64;
-                phases[column(k)] = windowed_sinc(t, m);
-            }
-            // a constant stays constant: every phase sums to one
-            let sum: f64 = (0..taps).map(|k| phases[column(k)]).sum();
-            for k in 0..taps {
-                phases[column(k)] /= sum;
+        let phases: Vec<[f64; INTERP_TAPS]> = (0..=m / 2)
+            .map(|r| {
+                let mut phase = [0.0; INTERP_TAPS];
+                for (k, w) in phase.iter_mut().enumerate() {
+                    let t = r as i64 + (m * (taps / 2 - 1)) as i64 - (m * k) as i64;
+                    *w = windowed_sinc(t, m);
+                }
+                // a constant stays constant: every phase sums to one
+                let sum: f64 = phase.iter().sum();
+                phase.iter_mut().for_each(|w| *w /= sum);
+                phase
+            })
+            .collect();
+        let zero = PairGroup { even: [[0.0; LANES]; HALF], odd: [[0.0; LANES]; HALF] };
+        let mut groups = vec![zero; (m / 2).div_ceil(LANES)];
+        for (r, phase) in phases.iter().enumerate().skip(1) {
+            let (group, lane) = (&mut groups[(r - 1) / LANES], (r - 1) % LANES);
+            for k in 0..HALF {
+                let (a, b) = (phase[k], phase[taps - 1 - k]);
+                group.even[k][lane] = 0.5 * (a + b);
+                // the middle phase (m even) is its own mirror image
+                group.odd[k][lane] = if 2 * r == m { 0.0 } else { 0.5 * (a - b) };
             }
         }
-        Interpolator { factor, phases: Arc::new(phases) }
+        Interpolator { factor, groups: Arc::new(groups) }
+    }
+
+    /// φ_r[k], the weight of coarse sample q + k in fine sample q·m + r, as the folded
+    /// weights apply it (to rounding: e_k ± o_k). For tests.
+    #[cfg(test)]
+    pub(crate) fn weight(&self, r: usize, k: usize) -> f64 {
+        let m = self.factor;
+        if r == 0 {
+            return if k == HALF - 1 { 1.0 } else { 0.0 };
+        }
+        // phase m − r is phase r reversed
+        let (r, k) = if 2 * r > m { (m - r, INTERP_TAPS - 1 - k) } else { (r, k) };
+        let group = &self.groups[(r - 1) / LANES];
+        let lane = (r - 1) % LANES;
+        if k < HALF {
+            group.even[k][lane] + group.odd[k][lane]
+        } else {
+            let k = INTERP_TAPS - 1 - k;
+            group.even[k][lane] - group.odd[k][lane]
+        }
     }
 
     /// Coarse samples needed for `n` fine samples.
@@ -304,22 +430,45 @@ impl Interpolator {
         for r in 0..m {
             for k in 0..taps {
                 let t = r + m * (taps / 2 - 1) + m * taps / 2 - m * k;
-                g[t] = self.phases[k * m + r];
+                g[t] = self.weight(r, k);
             }
         }
         g
     }
-}
 
-/// Fine samples `fine` (the m phases of one coarse step, or fewer at the end) from the
-/// T coarse samples they read.
-#[inline]
-fn interpolate(coarse: &[f64], phases: &[f64], fine: &mut [f64]) {
-    let m = phases.len() / INTERP_TAPS;
-    fine.fill(0.0);
-    for (&c, column) in coarse[..INTERP_TAPS].iter().zip(phases.chunks_exact(m)) {
-        for (y, &p) in fine.iter_mut().zip(column) {
-            *y += c * p;
+    /// The m fine samples of one coarse step from the T coarse samples they read.
+    #[inline]
+    fn step(&self, coarse: &[f64; INTERP_TAPS], fine: &mut [f64]) {
+        let m = self.factor;
+        let half = m / 2;
+        let (mut sum, mut diff) = ([0.0; HALF], [0.0; HALF]);
+        for k in 0..HALF {
+            sum[k] = coarse[k] + coarse[INTERP_TAPS - 1 - k];
+            diff[k] = coarse[k] - coarse[INTERP_TAPS - 1 - k];
+        }
+        fine[0] = coarse[HALF - 1];
+        for (g, group) in self.groups.iter().enumerate() {
+            let (mut even, mut odd) = ([0.0; LANES], [0.0; LANES]);
+            for k in 0..HALF {
+                for l in 0..LANES {
+                    even[l] += group.even[k][l] * sum[k];
+                    odd[l] += group.odd[k][l] * diff[k];
+                }
+            }
+            // whole arrays first, then the stores, so the lanes stay one vector
+            let (mut plus, mut minus) = ([0.0; LANES], [0.0; LANES]);
+            for l in 0..LANES {
+                plus[l] = even[l] + odd[l];
+                minus[l] = even[l] - odd[l];
+            }
+            // phases 1 + first … forwards, m − 1 − first … backwards (at m/2, m even,
+            // both are the same number: its odd half is zero)
+            let first = g * LANES;
+            let valid = (half - first).min(LANES);
+            fine[1 + first..][..valid].copy_from_slice(&plus[..valid]);
+            for (y, &v) in fine[m - first - valid..m - first].iter_mut().rev().zip(&minus[..valid]) {
+                *y = v;
+            }
         }
     }
 }
@@ -331,39 +480,46 @@ pub(crate) struct Multirate {
     coarse: Spectral,
     interpolator: Interpolator,
     window: Vec<f64>,
+    /// One step's m fine samples, for a last step cut short.
+    last_step: Vec<f64>,
 }
 
 impl Multirate {
     pub(crate) fn new(spec: &IsoSpectrum, dx: f64, factor: usize, n_samples: usize) -> Result<Multirate> {
         let interpolator = Interpolator::new(factor);
-        let kernel = Kernel::new(spec, factor as f64 * dx, interpolator.coarse_len(n_samples))?;
+        let kernel = Kernel::coarse(spec, factor as f64 * dx, interpolator.coarse_len(n_samples))?;
         let window = vec![0.0; INTERP_TAPS - 1 + kernel.block];
-        Ok(Multirate { coarse: Spectral::new(kernel), interpolator, window })
+        Ok(Multirate { coarse: Spectral::new(kernel), interpolator, window, last_step: vec![0.0; factor] })
     }
 
     /// Fills `out` with the first `out.len()` fine samples of run `run` of `seed`.
     pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
         let m = self.interpolator.factor;
-        let phases = &self.interpolator.phases[..];
         let steps = out.len().div_ceil(m); // coarse steps q with fine samples q·m .. (q+1)·m
+        let b = self.coarse.kernel.block;
+        let blocks = self.interpolator.coarse_len(out.len()).div_ceil(b);
         self.coarse.start(seed, run);
         // the window holds coarse samples [base, base + held)
-        let (mut base, mut held, mut q, mut block) = (0, 0, 0, 0);
-        while q < steps {
-            let fresh = self.coarse.next_block(block);
-            block += 1;
-            self.window[held..held + fresh.len()].copy_from_slice(fresh);
-            held += fresh.len();
+        let (mut base, mut held, mut q) = (0, 0, 0);
+        for block in 0..blocks {
+            let fresh = self.coarse.next_block(block, block + 1 < blocks);
+            self.window[held..held + b].copy_from_slice(fresh);
+            held += b;
             // step q reads coarse q .. q + T
             let ready = (base + held + 1).saturating_sub(INTERP_TAPS).min(steps);
-            let end = (ready * m).min(out.len());
-            if ready > q {
-                for (i, fine) in out[q * m..end].chunks_mut(m).enumerate() {
-                    let from = q + i - base;
-                    interpolate(&self.window[from..from + INTERP_TAPS], phases, fine);
+            for q in q..ready {
+                let Some(coarse) = self.window[q - base..].first_chunk() else { break };
+                match out.get_mut(q * m..(q + 1) * m) {
+                    Some(fine) => self.interpolator.step(coarse, fine),
+                    None => {
+                        self.interpolator.step(coarse, &mut self.last_step);
+                        let rest = &mut out[q * m..];
+                        let n = rest.len();
+                        rest.copy_from_slice(&self.last_step[..n]);
+                    }
                 }
-                q = ready;
             }
+            q = q.max(ready);
             // keep what the next steps read: fewer than T samples
             self.window.copy_within(q - base..held, 0);
             held -= q - base;
@@ -571,12 +727,18 @@ mod tests {
         for m in [2, 3, 8, 17] {
             let interp = Interpolator::new(m);
             for r in 0..m {
-                let sum: f64 = (0..INTERP_TAPS).map(|k| interp.phases[k * m + r]).sum();
+                let sum: f64 = (0..INTERP_TAPS).map(|k| interp.weight(r, k)).sum();
                 assert!((sum - 1.0).abs() < 1e-15, "m {m} phase {r}: {sum}");
+            }
+            // as evaluated (folded): a constant in, the same constant out
+            let mut fine = vec![0.0; m];
+            interp.step(&[0.7; INTERP_TAPS], &mut fine);
+            for (r, y) in fine.iter().enumerate() {
+                assert!((y - 0.7).abs() < 1e-15, "m {m} phase {r}: {y}");
             }
             // phase 0 sits on coarse sample T/2 − 1 of its window
             for k in 0..INTERP_TAPS {
-                assert_eq!(interp.phases[k * m], if k == INTERP_TAPS / 2 - 1 { 1.0 } else { 0.0 });
+                assert_eq!(interp.weight(0, k), if k == INTERP_TAPS / 2 - 1 { 1.0 } else { 0.0 });
             }
             // the filter is symmetric about t = 0 (index T·m/2); its first tap is zero
             let g = interp.impulse_response();
@@ -654,7 +816,7 @@ mod tests {
         let autocov: Vec<f64> =
             (0..INTERP_TAPS).map(|d| h.iter().zip(&h[d..]).map(|(a, b)| a * b).sum()).collect();
         let interp = Interpolator::new(m);
-        let phi = |k: usize, r: usize| interp.phases[k * m + r];
+        let phi = |k: usize, r: usize| interp.weight(r, k);
         (0..m)
             .map(|r| {
                 let mut v = 0.0;
@@ -766,8 +928,11 @@ mod tests {
             assert_eq!(a, b);
         }
         let synth = Synthesis::new(&spec, 0.003, 1 << 15).unwrap();
-        // the engine's case: 8192 taps at 24 mm instead of 65536 at 3 mm
+        // the engine's case: 8192 taps at 24 mm instead of 65536 at 3 mm; its 4107
+        // coarse samples fit a block of 9K/16 (a transform of 12800, not 15360)
         assert_eq!((synth.factor(), synth.kernel_taps()), (8, 8192));
+        let Synthesis::Multirate(ref multirate) = synth else { panic!("dx = 3 mm is synthesised coarse") };
+        assert_eq!(multirate.coarse.kernel.block, 9 * 8192 / 16);
         assert_eq!(synthesis_plan(&spec, 0.003).unwrap(), (8192, 8));
     }
 
