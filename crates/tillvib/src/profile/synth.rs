@@ -436,8 +436,18 @@ impl Interpolator {
         g
     }
 
+    /// Consecutive whole steps: `fine` holds m samples per step, step i reading
+    /// `coarse[i..i + T]`.
+    fn steps(&self, coarse: &[f64], fine: &mut [f64]) {
+        for (window, step) in coarse.windows(INTERP_TAPS).zip(fine.chunks_exact_mut(self.factor)) {
+            if let Some(window) = window.first_chunk() {
+                self.step(window, step);
+            }
+        }
+    }
+
     /// The m fine samples of one coarse step from the T coarse samples they read.
-    #[inline]
+    #[inline(always)]
     fn step(&self, coarse: &[f64; INTERP_TAPS], fine: &mut [f64]) {
         let m = self.factor;
         let half = m / 2;
@@ -507,19 +517,24 @@ impl Multirate {
             held += b;
             // step q reads coarse q .. q + T
             let ready = (base + held + 1).saturating_sub(INTERP_TAPS).min(steps);
-            for q in q..ready {
-                let Some(coarse) = self.window[q - base..].first_chunk() else { break };
-                match out.get_mut(q * m..(q + 1) * m) {
-                    Some(fine) => self.interpolator.step(coarse, fine),
-                    None => {
-                        self.interpolator.step(coarse, &mut self.last_step);
-                        let rest = &mut out[q * m..];
-                        let n = rest.len();
-                        rest.copy_from_slice(&self.last_step[..n]);
+            if ready > q {
+                // whole steps in one call (the filter stays in cache and registers), then
+                // a last one cut short by the end of `out`
+                let end = (ready * m).min(out.len());
+                let fine = &mut out[q * m..end];
+                let whole = fine.len() / m;
+                let coarse = &self.window[q - base..];
+                self.interpolator.steps(coarse, &mut fine[..whole * m]);
+                if whole < ready - q {
+                    if let Some(last) = coarse[whole..].first_chunk() {
+                        self.interpolator.step(last, &mut self.last_step);
                     }
+                    let rest = &mut fine[whole * m..];
+                    let n = rest.len();
+                    rest.copy_from_slice(&self.last_step[..n]);
                 }
+                q = ready;
             }
-            q = q.max(ready);
             // keep what the next steps read: fewer than T samples
             self.window.copy_within(q - base..held, 0);
             held -= q - base;
