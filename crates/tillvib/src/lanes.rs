@@ -6,7 +6,7 @@
 //! is a plain array with element-wise operations written as loops, so the compiler
 //! turns them into whatever vector instructions the enclosing function is compiled
 //! for: SSE2 on baseline x86-64, AVX2 or AVX-512 inside the engine's kernels that are
-//! selected at run time ([`crate::engine::dispatch`]).
+//! selected at run time ([`crate::dispatch`]).
 //!
 //! Every operation is lane-wise and uses only IEEE-exact `+ − × ÷`, comparisons and
 //! bit operations (no fused multiply-add, which Rust never forms on its own), so a

@@ -10,7 +10,8 @@
 //! - [`mechanism`]: the planar rigid-body implement, its nonlinear equations of motion,
 //!   static equilibrium and exact linearisation (MODEL.md §2).
 //! - [`profile`]: random and measured field profiles (MODEL.md §3).
-//! - [`lanes`]: several runs advanced side by side in SIMD lanes.
+//! - [`lanes`]: several runs advanced side by side in SIMD lanes; [`dispatch`]: the
+//!   SIMD instruction set the hot loops are compiled for, chosen at run time.
 //! - [`engine`]: integration of the equations of motion over profiles, one run or
 //!   many, with per-run statistics (MODEL.md §2.5, §2.7).
 //!
@@ -19,6 +20,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod dispatch;
 pub mod engine;
 pub mod error;
 pub mod lanes;

@@ -7,10 +7,8 @@
 //! - [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
 //! - [`track`]: the profile under the points O, O₁, W; [`step`]: step and warm-up.
 //! - [`run`]: one run (start, integration, outputs); [`batch`]: many, on all cores;
-//!   [`dispatch`]: which SIMD instruction set the run loops use.
 
 pub mod batch;
-pub mod dispatch;
 pub mod dopri5;
 pub mod exact;
 pub mod rk4;

@@ -23,7 +23,7 @@ pub enum Stage {
 /// implement it on a struct instead, with an `inline(always)` method: a closure's body
 /// is a function of its own, compiled for the baseline instruction set and called
 /// four times per step, whereas the method is inlined into the SIMD kernel of the
-/// instruction set at hand ([`crate::engine::dispatch`]).
+/// instruction set at hand ([`crate::dispatch`]).
 pub trait Rhs<T, const N: usize> {
     /// x' at the given stage of the step and state.
     fn eval(&mut self, stage: Stage, x: &[T; N]) -> [T; N];

@@ -7,7 +7,7 @@
 //! Times are on the step grid t_n = n·dt, n = 0..=N with N = round(duration/dt); the
 //! statistics count the samples n ≥ n_w = ceil(warmup/dt).
 
-use crate::engine::dispatch::Isa;
+use crate::dispatch::Isa;
 use crate::engine::dopri5::Dopri5;
 use crate::engine::exact::{self, Discretisation};
 use crate::engine::rk4::{self, Stage};

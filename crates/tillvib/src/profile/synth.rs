@@ -86,6 +86,7 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
 use super::rng::NoiseReader;
 use super::spectrum::IsoSpectrum;
+use crate::dispatch::Isa;
 use crate::error::{Error, Result};
 
 /// The kernel covers at least this many of the longest waves of the band.
@@ -437,8 +438,38 @@ impl Interpolator {
     }
 
     /// Consecutive whole steps: `fine` holds m samples per step, step i reading
-    /// `coarse[i..i + T]`.
+    /// `coarse[i..i + T]`. Runs on the widest instruction set of [`Isa::current`],
+    /// with the same bits on each.
+    #[allow(unsafe_code)]
     fn steps(&self, coarse: &[f64], fine: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if Isa::current() >= Isa::Avx512 {
+                // SAFETY: the CPU has AVX-512 F/DQ/VL, AVX2 and FMA (`Isa::supported`).
+                return unsafe { self.steps_avx512(coarse, fine) };
+            }
+            if Isa::current() >= Isa::Avx2 {
+                // SAFETY: the CPU has AVX2 and FMA (`Isa::supported`).
+                return unsafe { self.steps_avx2(coarse, fine) };
+            }
+        }
+        self.steps_here(coarse, fine)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn steps_avx512(&self, coarse: &[f64], fine: &mut [f64]) {
+        self.steps_here(coarse, fine)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn steps_avx2(&self, coarse: &[f64], fine: &mut [f64]) {
+        self.steps_here(coarse, fine)
+    }
+
+    #[inline(always)]
+    fn steps_here(&self, coarse: &[f64], fine: &mut [f64]) {
         for (window, step) in coarse.windows(INTERP_TAPS).zip(fine.chunks_exact_mut(self.factor)) {
             if let Some(window) = window.first_chunk() {
                 self.step(window, step);
@@ -734,6 +765,19 @@ mod tests {
         for dx in [0.0125, 0.01, 0.003, 0.0025, 0.001] {
             let m = upsampling_factor(10.0, dx) as f64;
             assert!(4.0 * 10.0 * m * dx <= 1.0 + 1e-9, "dx {dx}");
+        }
+    }
+
+    #[test]
+    fn the_dispatched_interpolation_gives_the_baseline_bits() {
+        for m in [2, 5, 8, 13] {
+            let ip = Interpolator::new(m);
+            let coarse: Vec<f64> = (0..200).map(|i| (0.37 * i as f64).sin() + 1e-3 * i as f64).collect();
+            let steps = coarse.len() - INTERP_TAPS + 1;
+            let (mut a, mut b) = (vec![0.0; steps * m], vec![0.0; steps * m]);
+            ip.steps(&coarse, &mut a);
+            ip.steps_here(&coarse, &mut b);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "m = {m}");
         }
     }
 

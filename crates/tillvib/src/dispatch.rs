@@ -1,10 +1,11 @@
-//! Which SIMD instruction set the engine's kernels run on, chosen once per process.
+//! Which SIMD instruction set the hot loops run on, chosen once per process.
 //!
-//! The run loops are generic over [`crate::lanes::Real`] and marked `inline(always)`,
-//! so each entry point below compiles a whole copy of them for its instruction set:
-//! four runs per group on baseline x86-64 (SSE2) and with AVX2, eight with AVX-512.
-//! Every path performs the same IEEE operations per lane (no fused multiply-add), so
-//! a run's numbers are bit-identical whichever path computes them.
+//! The engine's run loops are generic over [`crate::lanes::Real`] and marked
+//! `inline(always)`, so each entry point (`engine::run`) compiles a whole copy of them
+//! for its instruction set: four runs per group on baseline x86-64 (SSE2) and with
+//! AVX2, eight with AVX-512. The profile's interpolation filter (`profile::synth`) is
+//! compiled the same way. Every path performs the same IEEE operations per lane (no
+//! fused multiply-add), so the numbers are bit-identical whichever path computes them.
 //!
 //! The widest set the CPU has is used; the environment variable `TILLVIB_SIMD`
 //! (`baseline`, `avx2` or `avx512`) caps it, for comparisons and benchmarks.
