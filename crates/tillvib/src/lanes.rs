@@ -233,12 +233,13 @@ impl<const N: usize> Real for Pack<N> {
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
-        // 0·x is ±0 for a finite x and NaN for ±∞ and NaN; the sum is NaN iff any is
-        let mut acc = 0.0;
+        // 0·x is ±0 for a finite x and NaN for ±∞ and NaN; lane-wise compares, no
+        // chain of dependent additions
+        let mut all = true;
         for v in self.0 {
-            acc += 0.0 * v;
+            all &= 0.0 * v == 0.0;
         }
-        acc == 0.0
+        all
     }
     #[inline(always)]
     fn pack(a: [f64; MAX_LANES]) -> Self {
