@@ -42,7 +42,7 @@ pub enum Model {
 /// Integrator of the nonlinear model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// Classic fixed-step RK4, four runs per SIMD lane group.
+    /// Classic fixed-step RK4, four or eight runs per SIMD lane group.
     Rk4,
     /// Adaptive Dormand–Prince 5(4), one run at a time (the accuracy reference).
     Dopri5,
