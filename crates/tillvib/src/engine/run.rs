@@ -481,8 +481,8 @@ impl Simulation {
         self.group_on(Isa::current(), scratch, seed, runs, keep)
     }
 
-    /// [`Simulation::group`] on instruction set `isa` (which the CPU must support:
-    /// anything above [`Isa::supported`] runs on the baseline).
+    /// [`Simulation::group`] on instruction set `isa`, capped at what the CPU supports
+    /// ([`Isa::supported`]).
     #[allow(unsafe_code)]
     fn group_on(
         &self,
