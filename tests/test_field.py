@@ -153,7 +153,9 @@ def test_fine_spacing_extends_the_same_profile_whatever_the_threads():
     # a longer profile extends the same one: to rounding across coarse layouts, bit for
     # bit when both are longer than m*K = 65536 samples (the same layout)
     longer = f.sample(120.0, dx, 5, run=3)
-    np.testing.assert_allclose(longer[: one.shape[1]], one[3], rtol=0, atol=1e-13 * np.abs(one[3]).max())
+    np.testing.assert_allclose(
+        longer[: one.shape[1]], one[3], rtol=0, atol=1e-13 * np.abs(one[3]).max()
+    )
     long = f.sample(250.0, dx, 5, run=3)
     np.testing.assert_array_equal(f.sample(300.0, dx, 5, run=3)[: long.size], long)
     np.testing.assert_allclose(long[: longer.size], longer, rtol=0, atol=1e-13 * np.abs(long).max())
