@@ -264,6 +264,11 @@ def main() -> None:
         f"warm-up {WARMUP} s), {args.threads} threads (numba: {numba.get_num_threads()}, "
         f"layer {numba.config.THREADING_LAYER}); {load()}"
     )
+    simd = tv.simd()
+    print(
+        f"tillvib SIMD: {simd['isa']} ({simd['lanes']} runs per group; "
+        f"CPU supports {simd['supported']})"
+    )
     rows = []  # (preset, engine, run-steps/s, seconds, tillvib nonlinear/this, linear/this)
     failed = False
     for name in ("row-unit", "cultivator"):

@@ -19,7 +19,9 @@ from tillvib.design import identify, optimize, sensitivity, sweep  # design stud
 from tillvib.field import Field  # profile (MODEL.md §3)
 from tillvib.implement import Implement
 from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (MODEL.md §2.7)
-from tillvib.simulate import BatchResult, Trace, batch, simulate  # engine (MODEL.md §2.5, §2.7)
+
+# engine (MODEL.md §2.5, §2.7)
+from tillvib.simulate import BatchResult, Trace, batch, simd, simulate
 
 __all__ = [
     "BatchResult",
@@ -39,6 +41,7 @@ __all__ = [
     "optimize",
     "paper",
     "sensitivity",
+    "simd",
     "simulate",
     "sweep",
 ]

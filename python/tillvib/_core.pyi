@@ -124,6 +124,8 @@ def roller_envelope(
 
 from typing import final  # noqa: E402
 
+def engine_simd() -> dict[str, object]: ...
+
 @final
 class Simulation:
     """A validated simulation set-up (step, warm-up and profile sampling resolved)."""

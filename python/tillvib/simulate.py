@@ -244,6 +244,17 @@ def simulate(
     )
 
 
+def simd() -> dict[str, Any]:
+    """The SIMD instruction set the engine runs on, chosen when it is first used.
+
+    ``{"isa": "avx512" | "avx2" | "baseline", "lanes": runs advanced together,
+    "supported": the widest this CPU has}``. The environment variable
+    ``TILLVIB_SIMD`` (read once, before the first run) caps the choice; the results
+    are bit-identical on every level (``docs/engine.md``).
+    """
+    return dict(_core.engine_simd())
+
+
 def _run_indices(runs: int | range | Iterable[int]) -> IntArray:
     if isinstance(runs, (int, np.integer)):
         if runs < 1:

@@ -5,6 +5,7 @@
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use tillvib::dispatch::Isa;
 use tillvib::engine::batch::{Chunk, Pool};
 use tillvib::engine::run::{Keep, Method, Model, RunOutput, Settings, Simulation, Trace};
 use tillvib::engine::stats::{Histogram, RunStats};
@@ -211,7 +212,20 @@ impl PySimulation {
     }
 }
 
+/// The SIMD instruction set the engine runs on: its name, runs per group, and the
+/// widest the CPU supports.
+#[pyfunction]
+fn engine_simd(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let (current, supported) = (Isa::current(), Isa::supported());
+    let d = PyDict::new(py);
+    d.set_item("isa", current.name())?;
+    d.set_item("lanes", current.lanes())?;
+    d.set_item("supported", supported.name())?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulation>()?;
+    m.add_function(wrap_pyfunction!(engine_simd, m)?)?;
     Ok(())
 }
