@@ -44,12 +44,11 @@ impl Implement {
     /// (q, q̇) over soil `soil`. For a parallelogram hitch `q[1]`, `qd[1]` are ignored.
     #[inline(always)]
     pub fn evaluate<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        let p = &self.params;
-        let pin = p.hitch == Hitch::Pin;
-        self.evaluate_with(Frame::new(p.h_a, p.l_ab, p.phi0, q, pin), q, qd, soil, false)
+        self.evaluate_with(&self.posture(q), qd, soil, false)
     }
 
-    /// The trigonometry of posture q, for [`Implement::evaluate_near`].
+    /// The trigonometry of posture q, for [`Implement::evaluate_at`] and
+    /// [`Implement::evaluate_near`].
     #[inline(always)]
     pub fn posture<T: Real>(&self, q: [T; 2]) -> Posture<T> {
         Posture::at(self.params.phi0, q, self.params.hitch == Hitch::Pin)
@@ -67,39 +66,27 @@ impl Implement {
         qd: [T; 2],
         soil: &SoilInput<T>,
     ) -> Evaluation<T> {
-        let p = &self.params;
-        let pin = p.hitch == Hitch::Pin;
-        let posture = base.near(p.phi0, q, pin);
-        self.evaluate_with(Frame::of(p.h_a, p.l_ab, &posture, pin), q, qd, soil, false)
+        let posture = base.near(self.params.phi0, q, self.params.hitch == Hitch::Pin);
+        self.evaluate_with(&posture, qd, soil, false)
     }
 
-    /// [`Implement::evaluate`] with the trigonometry of q given.
+    /// [`Implement::evaluate`] at the state of a posture whose trigonometry is known.
     #[inline(always)]
-    pub fn evaluate_at<T: Real>(
-        &self,
-        posture: &Posture<T>,
-        qd: [T; 2],
-        soil: &SoilInput<T>,
-    ) -> Evaluation<T> {
-        let p = &self.params;
-        let pin = p.hitch == Hitch::Pin;
-        self.evaluate_with(Frame::of(p.h_a, p.l_ab, posture, pin), posture.q, qd, soil, false)
+    pub fn evaluate_at<T: Real>(&self, posture: &Posture<T>, qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
+        self.evaluate_with(posture, qd, soil, false)
     }
 
     /// As [`Implement::evaluate`] but with *bilateral* contact: F_i = k_i sgn(δ)|δ|^p_i +
     /// c_i δ̇_i, never clipped. A test and analysis switch (energy conservation,
     /// comparison with linear theory), not a physical soil.
     pub fn evaluate_bilateral<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        let p = &self.params;
-        let pin = p.hitch == Hitch::Pin;
-        self.evaluate_with(Frame::new(p.h_a, p.l_ab, p.phi0, q, pin), q, qd, soil, true)
+        self.evaluate_with(&self.posture(q), qd, soil, true)
     }
 
     #[inline(always)]
     fn evaluate_with<T: Real>(
         &self,
-        frame: Frame<T>,
-        q: [T; 2],
+        posture: &Posture<T>,
         qd: [T; 2],
         soil: &SoilInput<T>,
         bilateral: bool,
@@ -108,6 +95,8 @@ impl Implement {
         let d = &self.derived;
         let pin = p.hitch == Hitch::Pin;
         let zero = T::zero();
+        let q = posture.q;
+        let frame = Frame::of(p.h_a, p.l_ab, posture, pin);
 
         // Gravity at E and the hitch torque on φ.
         let e = frame.point(p.e);
