@@ -247,14 +247,19 @@ mod tests {
         let layout = Layout::new([0.4123, -0.3, 0.0771]);
         let (speed, dt) = (3.0, 1e-3);
         let tr = Track::new([&prof, &prof, &prof], &layout, speed, dt, speed * dt);
+        // the track rounds the position n + offset before taking its fraction, the
+        // reader does not: the fractions differ by up to half an ulp of the largest
+        // position, the heights by that times the largest step between samples (plus
+        // the round-off of the interpolation itself)
+        let largest_position = 40.0 + layout.span / (speed * dt);
+        let ulp = f64::EPSILON * 2f64.powi(largest_position.log2().floor() as i32);
+        let slope = prof.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+        let bound = 0.5 * ulp * slope + 4.0 * f64::EPSILON;
         for p in 0..POINTS {
             let r = StepReader::new(&tr, p, 40).unwrap();
             for n in 0..=40 {
                 let (a, b) = (r.at(n), tr.heights_at_step(n)[p]);
-                // the track rounds the position n + offset (~300 samples: an ulp of
-                // 6e-14) before taking its fraction; the reader does not. With a slope
-                // of at most 0.37 per sample they agree to 2.1e-14
-                assert!((a - b).abs() <= 5e-14, "point {p} step {n}: {a} vs {b}");
+                assert!((a - b).abs() <= bound, "point {p} step {n}: {a} vs {b} (bound {bound:e})");
             }
         }
         // too few samples, or not one sample per step: no reader

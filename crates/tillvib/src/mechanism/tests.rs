@@ -78,9 +78,11 @@ fn evaluation_near_a_posture_equals_the_direct_one() {
             }
             assert!((near.depth - direct.depth).abs() <= 1e-15);
         }
-        // the sines and cosines agree to an ulp or two, which the accelerations carry
-        // with the conditioning of M⁻¹(Q − h)
-        assert!(worst <= 1e-12, "relative difference {worst:e}");
+        // the sines and cosines agree to an ulp or two (ε ≈ 2.2e-16); through the
+        // contact deflections that is k·l·ε ≈ 1.2e5 N/m · 0.6 m · 2.2e-16 ≈ 2e-11 N on
+        // forces of order m·g ≈ 2e3 N, about 1e-14 relative per term: a few terms give
+        // the bound (measured: 1.1e-14)
+        assert!(worst <= 1e-13, "relative difference {worst:e}");
         // beyond the series limit the direct trigonometry is used, bit for bit
         let far = [q0[0] + 0.3, q0[1] - 0.2];
         assert_eq!(imp.evaluate_near(&base, far, qd, &s), imp.evaluate(far, qd, &s));
