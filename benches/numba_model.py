@@ -91,6 +91,13 @@ class Params(NamedTuple):
     h_w_ref: float
 
 
+def _roller_fields(prefix: str, r: dict) -> dict:
+    """One roller's fields of :class:`Params`, named ``<prefix>_x`` … ``<prefix>_lin``."""
+    fields = {f"{prefix}_{k}": float(r[k]) for k in ("x", "z", "r", "k", "c", "p", "f")}
+    fields[f"{prefix}_lin"] = float(r["p"]) == 1.0
+    return fields
+
+
 def params_of(implement) -> Params:
     """The numba parameters of a ``tillvib.Implement`` (from ``to_dict()``)."""
     d = implement.to_dict()
@@ -109,22 +116,8 @@ def params_of(implement) -> Params:
         e_z=e_z,
         w_x=w_x,
         w_z=w_z,
-        o_x=float(ro["x"]),
-        o_z=float(ro["z"]),
-        o_r=float(ro["r"]),
-        o_k=float(ro["k"]),
-        o_c=float(ro["c"]),
-        o_p=float(ro["p"]),
-        o_f=float(ro["f"]),
-        o_lin=float(ro["p"]) == 1.0,
-        o1_x=float(r1["x"]),
-        o1_z=float(r1["z"]),
-        o1_r=float(r1["r"]),
-        o1_k=float(r1["k"]),
-        o1_c=float(r1["c"]),
-        o1_p=float(r1["p"]),
-        o1_f=float(r1["f"]),
-        o1_lin=float(r1["p"]) == 1.0,
+        **_roller_fields("o", ro),
+        **_roller_fields("o1", r1),
         c3=float(d["c3"]),
         k3=float(d["k3"]),
         p_z=float(d["p_z"]),
