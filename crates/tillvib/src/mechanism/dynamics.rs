@@ -72,7 +72,12 @@ impl Implement {
 
     /// [`Implement::evaluate`] at the state of a posture whose trigonometry is known.
     #[inline(always)]
-    pub fn evaluate_at<T: Real>(&self, posture: &Posture<T>, qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
+    pub fn evaluate_at<T: Real>(
+        &self,
+        posture: &Posture<T>,
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+    ) -> Evaluation<T> {
         self.evaluate_with(posture, qd, soil, false)
     }
 
