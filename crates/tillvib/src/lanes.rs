@@ -16,7 +16,12 @@
 //! two.
 
 use std::fmt::Debug;
+
+#[cfg(target_arch = "x86_64")]
+mod x86;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+#[cfg(target_arch = "x86_64")]
+pub(crate) use x86::{F64x4, F64x8};
 
 /// Most lanes of any packing the engine uses.
 pub const MAX_LANES: usize = 8;
@@ -73,6 +78,9 @@ pub trait Real:
     fn load(s: &[f64]) -> Self;
     /// The lanes (entries from `WIDTH` on repeat lane 0).
     fn unpack(self) -> [f64; MAX_LANES];
+    /// Each lane truncated toward zero, for lanes holding values in [0, 2³¹) (others
+    /// give an unspecified index); entries from `WIDTH` on repeat lane 0.
+    fn indices(self) -> [usize; MAX_LANES];
 }
 
 impl Real for f64 {
@@ -129,6 +137,24 @@ impl Real for f64 {
     fn unpack(self) -> [f64; MAX_LANES] {
         [self; MAX_LANES]
     }
+    #[inline(always)]
+    fn indices(self) -> [usize; MAX_LANES] {
+        [self as usize; MAX_LANES]
+    }
+}
+
+/// `[f(0), …, f(N − 1)]` by a plain loop, always inlined. Hot code builds its small
+/// arrays of lanes with this rather than `std::array::from_fn`, whose machinery LLVM
+/// may leave out of line together with the closure — and a closure compiled out of
+/// line loses the caller's instruction set (every register operation in it becomes a
+/// call).
+#[inline(always)]
+pub fn each<T: Real, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut a = [T::zero(); N];
+    for (i, v) in a.iter_mut().enumerate() {
+        *v = f(i);
+    }
+    a
 }
 
 /// `N` runs, one per lane.
@@ -140,8 +166,9 @@ macro_rules! lane_op {
         impl<const N: usize> $trait for Pack<N> {
             type Output = Self;
             #[inline(always)]
-            fn $method(self, o: Self) -> Self {
-                Pack(std::array::from_fn(|i| self.0[i] $op o.0[i]))
+            fn $method(mut self, o: Self) -> Self {
+                self.$assign_method(o);
+                self
             }
         }
         impl<const N: usize> $assign for Pack<N> {
@@ -162,23 +189,32 @@ lane_op!(Mul, mul, MulAssign, mul_assign, *);
 impl<const N: usize> Div for Pack<N> {
     type Output = Self;
     #[inline(always)]
-    fn div(self, o: Self) -> Self {
-        Pack(std::array::from_fn(|i| self.0[i] / o.0[i]))
+    fn div(mut self, o: Self) -> Self {
+        for i in 0..N {
+            self.0[i] /= o.0[i];
+        }
+        self
     }
 }
 
 impl<const N: usize> Neg for Pack<N> {
     type Output = Self;
     #[inline(always)]
-    fn neg(self) -> Self {
-        Pack(self.0.map(|v| -v))
+    fn neg(mut self) -> Self {
+        for v in &mut self.0 {
+            *v = -*v;
+        }
+        self
     }
 }
 
 impl<const N: usize> Pack<N> {
     #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Pack(self.0.map(f))
+    fn map(mut self, f: impl Fn(f64) -> f64) -> Self {
+        for v in &mut self.0 {
+            *v = f(*v);
+        }
+        self
     }
 }
 
@@ -202,26 +238,36 @@ impl<const N: usize> Real for Pack<N> {
         self.map(|v| f64::from_bits(v.to_bits() & !SIGN))
     }
     #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        Pack(std::array::from_fn(|i| if self.0[i] > o.0[i] { self.0[i] } else { o.0[i] }))
+    fn max(mut self, o: Self) -> Self {
+        for i in 0..N {
+            self.0[i] = if self.0[i] > o.0[i] { self.0[i] } else { o.0[i] };
+        }
+        self
     }
     #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        Pack(std::array::from_fn(|i| if self.0[i] < o.0[i] { self.0[i] } else { o.0[i] }))
+    fn min(mut self, o: Self) -> Self {
+        for i in 0..N {
+            self.0[i] = if self.0[i] < o.0[i] { self.0[i] } else { o.0[i] };
+        }
+        self
     }
     #[inline(always)]
     fn powf(self, p: f64) -> Self {
         self.map(|v| v.powf(p))
     }
     #[inline(always)]
-    fn copysign(self, sign: Self) -> Self {
-        Pack(std::array::from_fn(|i| {
-            f64::from_bits((self.0[i].to_bits() & !SIGN) | (sign.0[i].to_bits() & SIGN))
-        }))
+    fn copysign(mut self, sign: Self) -> Self {
+        for i in 0..N {
+            self.0[i] = f64::from_bits((self.0[i].to_bits() & !SIGN) | (sign.0[i].to_bits() & SIGN));
+        }
+        self
     }
     #[inline(always)]
-    fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
-        Pack(std::array::from_fn(|i| if self.0[i] > t.0[i] { yes.0[i] } else { no.0[i] }))
+    fn select_gt(self, t: Self, yes: Self, mut no: Self) -> Self {
+        for i in 0..N {
+            no.0[i] = if self.0[i] > t.0[i] { yes.0[i] } else { no.0[i] };
+        }
+        no
     }
     #[inline(always)]
     fn all_at_most(self, limit: f64) -> bool {
@@ -243,18 +289,38 @@ impl<const N: usize> Real for Pack<N> {
     }
     #[inline(always)]
     fn pack(a: [f64; MAX_LANES]) -> Self {
-        Pack(std::array::from_fn(|i| a[i]))
+        let mut p = [0.0; N];
+        p.copy_from_slice(&a[..N]);
+        Pack(p)
     }
     #[inline(always)]
     fn load(s: &[f64]) -> Self {
         match s.get(..N) {
-            Some(s) => Pack(std::array::from_fn(|i| s[i])),
-            None => Pack(std::array::from_fn(|i| s.get(i).copied().unwrap_or(0.0))),
+            Some(s) => {
+                let mut p = [0.0; N];
+                p.copy_from_slice(s);
+                Pack(p)
+            }
+            None => {
+                let mut p = [0.0; N];
+                p[..s.len()].copy_from_slice(s);
+                Pack(p)
+            }
         }
     }
     #[inline(always)]
     fn unpack(self) -> [f64; MAX_LANES] {
-        std::array::from_fn(|i| self.0[if i < N { i } else { 0 }])
+        let mut a = [self.0[0]; MAX_LANES];
+        a[..N].copy_from_slice(&self.0);
+        a
+    }
+    #[inline(always)]
+    fn indices(self) -> [usize; MAX_LANES] {
+        let mut a = [self.0[0] as usize; MAX_LANES];
+        for (i, v) in a.iter_mut().zip(self.0) {
+            *i = v as usize;
+        }
+        a
     }
 }
 
@@ -270,38 +336,19 @@ const SIGN: u64 = 1 << 63;
 /// significant bits, so k·(π/2)₁ is exact there); beyond, the error grows with |x|
 /// (angles of an implement are a fraction of a radian). NaN and ±∞ give NaN.
 #[inline(always)]
-#[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5·2^52
-    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
-    // fdlibm's π/2 = PIO2_1 + PIO2_2 + PIO2_3 (+ …), each part with trailing zeros
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
-    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
-    const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
-    const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
-    let shifted = x * FRAC_2_PI + SHIFT;
+    let k = &SIN_COS;
+    let shifted = x * k.frac_2_pi + k.shift;
     let quadrant = shifted.to_bits() & 3;
-    let k = shifted - SHIFT;
-    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
-    let r = r - k * PIO2_3T;
+    let n = shifted - k.shift;
+    let r = ((x - n * k.pio2[0]) - n * k.pio2[1]) - n * k.pio2[2];
+    let r = r - n * k.pio2[3];
     let z = r * r;
-    // fdlibm __kernel_sin (no tail term)
-    const S1: f64 = -1.666_666_666_666_663_243_48e-01;
-    const S2: f64 = 8.333_333_333_322_489_461_24e-03;
-    const S3: f64 = -1.984_126_982_985_794_931_34e-04;
-    const S4: f64 = 2.755_731_370_707_006_767_89e-06;
-    const S5: f64 = -2.505_076_025_340_686_341_95e-08;
-    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-    let sin_poly = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
-    let s = r + r * z * (S1 + z * sin_poly);
-    // fdlibm __kernel_cos (no tail term)
-    const C1: f64 = 4.166_666_666_666_660_190_37e-02;
-    const C2: f64 = -1.388_888_888_887_410_957_49e-03;
-    const C3: f64 = 2.480_158_728_947_672_941_78e-05;
-    const C4: f64 = -2.755_731_435_139_066_330_35e-07;
-    const C5: f64 = 2.087_572_321_298_174_827_90e-09;
-    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
-    let cos_poly = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let [s1, s2, s3, s4, s5, s6] = k.sin;
+    let sin_poly = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
+    let s = r + r * z * (s1 + z * sin_poly);
+    let [c1, c2, c3, c4, c5, c6] = k.cos;
+    let cos_poly = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     let c = w + (((1.0 - w) - hz) + z * cos_poly);
@@ -312,6 +359,48 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let cos_sign = ((quadrant + 1) & 2) << 62;
     (f64::from_bits(sx.to_bits() ^ sin_sign), f64::from_bits(cx.to_bits() ^ cos_sign))
 }
+
+/// The constants of [`sin_cos`], shared with the register kernels of `x86`.
+pub(crate) struct SinCosConstants {
+    /// 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits.
+    pub shift: f64,
+    /// 2/π.
+    pub frac_2_pi: f64,
+    /// fdlibm's π/2 = PIO2_1 + PIO2_2 + PIO2_3 + PIO2_3T, each part with trailing zeros.
+    pub pio2: [f64; 4],
+    /// fdlibm's __kernel_sin S1..S6 (no tail term).
+    pub sin: [f64; 6],
+    /// fdlibm's __kernel_cos C1..C6 (no tail term).
+    pub cos: [f64; 6],
+}
+
+#[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit
+pub(crate) const SIN_COS: SinCosConstants = SinCosConstants {
+    shift: 6_755_399_441_055_744.0,
+    frac_2_pi: std::f64::consts::FRAC_2_PI,
+    pio2: [
+        1.570_796_326_734_125_614_17,
+        6.077_100_506_303_965_976_6e-11,
+        2.022_266_248_711_166_455_8e-21,
+        8.478_427_660_368_899_569_97e-32,
+    ],
+    sin: [
+        -1.666_666_666_666_663_243_48e-01,
+        8.333_333_333_322_489_461_24e-03,
+        -1.984_126_982_985_794_931_34e-04,
+        2.755_731_370_707_006_767_89e-06,
+        -2.505_076_025_340_686_341_95e-08,
+        1.589_690_995_211_550_102_21e-10,
+    ],
+    cos: [
+        4.166_666_666_666_660_190_37e-02,
+        -1.388_888_888_887_410_957_49e-03,
+        2.480_158_728_947_672_941_78e-05,
+        -2.755_731_435_139_066_330_35e-07,
+        2.087_572_321_298_174_827_90e-09,
+        -1.135_964_755_778_819_482_65e-11,
+    ],
+};
 
 #[cfg(test)]
 mod tests {

@@ -16,7 +16,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::lanes::Real;
+use crate::lanes::{Real, each};
 
 use crate::{Error, Result};
 
@@ -119,7 +119,7 @@ impl Discretisation {
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
-        std::array::from_fn(|i| {
+        each(|i| {
             let mut acc = T::splat(0.0);
             for j in 0..MAX_STATE {
                 acc += T::splat(self.phi[i][j]) * x[j];

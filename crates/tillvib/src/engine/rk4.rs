@@ -4,7 +4,7 @@
 //! runs in SIMD lanes ([`crate::lanes::Pack`]): every operation is lane-wise, so a lane's
 //! result depends only on its own inputs, never on its neighbours.
 
-use crate::lanes::Real;
+use crate::lanes::{Real, each};
 
 /// Where in the step a right-hand side is evaluated: at t, t + dt/2 (twice) or t + dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,13 +51,13 @@ where
     let sixth = T::splat(dt / 6.0);
     let two = T::splat(2.0);
     let k1 = f.eval(Stage::Start, x);
-    let x2: [T; N] = std::array::from_fn(|i| x[i] + half * k1[i]);
+    let x2: [T; N] = each(|i| x[i] + half * k1[i]);
     let k2 = f.eval(Stage::Mid, &x2);
-    let x3: [T; N] = std::array::from_fn(|i| x[i] + half * k2[i]);
+    let x3: [T; N] = each(|i| x[i] + half * k2[i]);
     let k3 = f.eval(Stage::Mid, &x3);
-    let x4: [T; N] = std::array::from_fn(|i| x[i] + h * k3[i]);
+    let x4: [T; N] = each(|i| x[i] + h * k3[i]);
     let k4 = f.eval(Stage::End, &x4);
-    std::array::from_fn(|i| x[i] + sixth * (k1[i] + two * (k2[i] + k3[i]) + k4[i]))
+    each(|i| x[i] + sixth * (k1[i] + two * (k2[i] + k3[i]) + k4[i]))
 }
 
 /// The largest step for which RK4 is stable on a linear system whose fastest

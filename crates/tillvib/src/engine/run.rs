@@ -11,10 +11,12 @@ use crate::dispatch::Isa;
 use crate::engine::dopri5::Dopri5;
 use crate::engine::exact::{self, Discretisation};
 use crate::engine::rk4::{self, Stage};
-use crate::engine::stats::{Histogram, LaneStats, RunStats, welch, welch_segment};
+use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
 use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, Soil, StepReader, Track};
-use crate::lanes::{MAX_LANES, Pack, Real};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{F64x4, F64x8};
+use crate::lanes::{MAX_LANES, Pack, Real, each};
 use crate::mechanism::{Implement, Posture, SoilInput};
 use crate::profile::{Field, Synthesizer, envelope};
 use crate::{Error, Result, error};
@@ -200,9 +202,8 @@ impl Drop for Lease<'_> {
     }
 }
 
-/// What one lane keeps beyond its statistics.
+/// What one lane keeps beyond its statistics and histogram.
 struct Extras {
-    histogram: Histogram,
     series: Option<Vec<f64>>,
     trace: Option<Trace>,
 }
@@ -211,7 +212,9 @@ struct Extras {
 /// spectrum series and trace of each lane.
 struct Outputs<T> {
     stats: LaneStats<T>,
+    histograms: LaneHistograms,
     lanes: Vec<Extras>,
+    spectra: bool,
     tracing: bool,
     decimate: usize,
     warmup_steps: usize,
@@ -224,14 +227,15 @@ impl<T: Real> Outputs<T> {
         let tol = sim.settings.tolerance;
         Outputs {
             stats: LaneStats::new(tol),
+            histograms: LaneHistograms::new(tol, keep.len()),
             lanes: keep
                 .iter()
                 .map(|k| Extras {
-                    histogram: Histogram::new(tol),
                     series: k.spectrum.then(|| Vec::with_capacity(counted)),
                     trace: (k.decimate > 0).then(Trace::default),
                 })
                 .collect(),
+            spectra: keep.iter().any(|k| k.spectrum),
             tracing: keep.iter().any(|k| k.decimate > 0),
             // traces share one decimation per group (a batch records with one)
             decimate: keep.iter().map(|k| k.decimate).max().unwrap_or(1).max(1),
@@ -246,11 +250,13 @@ impl<T: Real> Outputs<T> {
     fn push(&mut self, n: usize, dh: T, force: [T; 2], state: impl FnOnce() -> ([T; 2], [T; 2])) {
         if n >= self.warmup_steps {
             self.stats.push(dh, force);
-            let d = dh.unpack();
-            for (l, e) in self.lanes.iter_mut().enumerate() {
-                e.histogram.push(d[l]);
-                if let Some(v) = e.series.as_mut() {
-                    v.push(d[l]);
+            self.histograms.push(dh);
+            if self.spectra {
+                let d = dh.unpack();
+                for (l, e) in self.lanes.iter_mut().enumerate() {
+                    if let Some(v) = e.series.as_mut() {
+                        v.push(d[l]);
+                    }
                 }
             }
         }
@@ -271,7 +277,7 @@ impl<T: Real> Outputs<T> {
 
     fn finish(self, runs: &[u64]) -> Vec<RunOutput> {
         let dt = self.dt;
-        let stats = self.stats;
+        let (stats, histograms) = (self.stats, self.histograms);
         self.lanes
             .into_iter()
             .zip(runs)
@@ -279,7 +285,7 @@ impl<T: Real> Outputs<T> {
             .map(|(l, (e, &run))| RunOutput {
                 run,
                 stats: stats.lane(l),
-                histogram: e.histogram,
+                histogram: histograms.lane(l),
                 spectrum: e.series.map(|x| welch(&x, dt, welch_segment(x.len())).1),
                 trace: e.trace,
             })
@@ -517,7 +523,7 @@ impl Simulation {
         runs: &[u64],
         keep: &[Keep],
     ) -> Result<Vec<RunOutput>> {
-        self.group_in::<Pack<8>>(scratch, seed, runs, keep)
+        self.group_in::<F64x8>(scratch, seed, runs, keep)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -529,7 +535,7 @@ impl Simulation {
         runs: &[u64],
         keep: &[Keep],
     ) -> Result<Vec<RunOutput>> {
-        self.group_in::<Pack<4>>(scratch, seed, runs, keep)
+        self.group_in::<F64x4>(scratch, seed, runs, keep)
     }
 
     /// Up to `T::WIDTH` runs side by side in the lanes of `T`. Inlined into each
@@ -648,7 +654,7 @@ impl Simulation {
         let inv_dt = T::splat(1.0 / self.dt);
         let half = T::splat(0.5);
         let depth_star = T::splat(self.depth_star);
-        let mut heights = LaneHeights::new(&readers, T::WIDTH);
+        let heights = LaneHeights::new(&readers, T::WIDTH, self.steps + 1);
         let mut u0: [T; 3] = heights.at(0);
         let flat = SoilInput::flat();
         let base = self.implement.posture([x[0], x[1]]);
@@ -656,10 +662,10 @@ impl Simulation {
         for n in 0..self.steps {
             // first-order hold over the step: linear heights, constant rates
             let u1: [T; 3] = heights.at(n + 1);
-            let rate = std::array::from_fn(|p| (u1[p] - u0[p]) * inv_dt);
+            let rate = each(|p| (u1[p] - u0[p]) * inv_dt);
             rhs.soil = [
                 SoilInput { height: u0, rate },
-                SoilInput { height: std::array::from_fn(|p| half * (u0[p] + u1[p])), rate },
+                SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
                 SoilInput { height: u1, rate },
             ];
             rhs.first = None;
@@ -693,7 +699,7 @@ impl Simulation {
     ) -> Result<()> {
         let lanes = runs.len();
         let readers = self.readers(tracks)?;
-        let mut heights = LaneHeights::new(&readers, T::WIDTH);
+        let heights = LaneHeights::new(&readers, T::WIDTH, self.steps + 1);
         let mut u0: [T; 3] = heights.at(0);
         // rest on the constant soil under the points at t = 0: K Δq = B u
         let mut x = [T::zero(); 4];
@@ -719,7 +725,7 @@ impl Simulation {
                 }
             }
             let dh = u0[2] - dz_w;
-            let force: [T; 2] = std::array::from_fn(|r| {
+            let force: [T; 2] = each(|r| {
                 let rate = (u1[r] - u0[r]) * inv_dt;
                 T::splat(lin.load[r])
                     + T::splat(lin.stiffness[r]) * (u0[r] - dz[r])

@@ -7,7 +7,7 @@
 
 use realfft::RealFftPlanner;
 
-use crate::lanes::{MAX_LANES, Real};
+use crate::lanes::{MAX_LANES, Real, each};
 
 /// One output sample of a run: what the statistics and a trace are made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,7 +157,7 @@ impl<T: Real> LaneStats<T> {
         let a = dh.abs();
         self.max_abs = self.max_abs.max(a);
         self.exceed += a.select_gt(self.tolerance, one, zero);
-        let contact = force.map(|f| f.select_gt(zero, one, zero));
+        let contact: [T; 2] = each(|i| force[i].select_gt(zero, one, zero));
         for i in 0..2 {
             let f = force[i];
             self.lifted[i] += one - contact[i];
@@ -236,6 +236,58 @@ impl Histogram {
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a += b;
         }
+    }
+}
+
+/// The [`Histogram`]s of `lanes` runs in one table, filled a pack of values at a time:
+/// each lane's bin is the one [`Histogram::push`] picks (the same arithmetic, the
+/// position clamped to [0, BINS − 1] before truncation instead of after), so each
+/// lane's counts equal those its own histogram would hold. Counts are kept bin by bin,
+/// lane by lane, for every lane of the widest pack.
+#[derive(Debug, Clone)]
+pub struct LaneHistograms {
+    counts: Vec<u64>,
+    lanes: usize,
+    lo: f64,
+    inv_width: f64,
+    tolerance: f64,
+}
+
+impl LaneHistograms {
+    /// Empty histograms for `lanes` runs (at most the pack width) and band `tolerance`.
+    pub fn new(tolerance: f64, lanes: usize) -> Self {
+        let one = Histogram::new(tolerance);
+        LaneHistograms {
+            counts: vec![0; MAX_LANES * Histogram::BINS],
+            lanes,
+            lo: one.lo,
+            inv_width: one.inv_width,
+            tolerance,
+        }
+    }
+
+    /// Counts one value per lane (lanes beyond `lanes` are ignored).
+    #[inline(always)]
+    pub fn push<T: Real>(&mut self, values: T) {
+        let b = (values - T::splat(self.lo)) * T::splat(self.inv_width);
+        // max takes 0 for NaN, as `as usize` does; then truncation floors
+        let b = b.max(T::zero()).min(T::splat((Histogram::BINS - 1) as f64));
+        let bins = b.indices();
+        for (l, &bin) in bins.iter().enumerate().take(self.lanes.min(T::WIDTH)) {
+            if let Some(c) = self.counts.get_mut(bin * MAX_LANES + l) {
+                *c += 1;
+            }
+        }
+    }
+
+    /// The histogram of lane `lane`.
+    pub fn lane(&self, lane: usize) -> Histogram {
+        let mut h = Histogram::new(self.tolerance);
+        let l = lane.min(self.lanes.saturating_sub(1));
+        for (c, bin) in h.counts.iter_mut().zip(self.counts.chunks_exact(MAX_LANES)) {
+            *c = bin[l];
+        }
+        h
     }
 }
 
@@ -329,6 +381,35 @@ mod tests {
         assert_eq!(h.counts[195], 1); // 0.191 in [0.19, 0.192)
         assert_eq!(h.counts[199], 1); // 5 (clamped)
         assert_eq!(h.counts.iter().sum::<u64>(), 7);
+    }
+
+    fn lane_histograms_agree<T: Real>() {
+        let tol = 0.02;
+        let edges = Histogram::edges(tol);
+        // every edge and its neighbours, the tails, NaN and the infinities
+        let mut v: Vec<f64> = edges.iter().flat_map(|&e| [e, e.next_down(), e.next_up()]).collect();
+        v.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300, 1e300, -0.0, 5.0, -5.0]);
+        for lanes in 1..=T::WIDTH {
+            let mut table = LaneHistograms::new(tol, lanes);
+            let mut one: Vec<Histogram> = (0..lanes).map(|_| Histogram::new(tol)).collect();
+            for s in 0..v.len() {
+                let x: [f64; MAX_LANES] = std::array::from_fn(|l| v[(s + 37 * l) % v.len()]);
+                table.push(T::pack(x));
+                for (l, h) in one.iter_mut().enumerate() {
+                    h.push(x[l]);
+                }
+            }
+            for (l, h) in one.iter().enumerate() {
+                assert_eq!(&table.lane(l), h, "lane {l} of {lanes}");
+            }
+        }
+    }
+
+    #[test]
+    fn lane_histograms_count_as_one_histogram_per_run() {
+        lane_histograms_agree::<f64>();
+        lane_histograms_agree::<crate::lanes::Pack<4>>();
+        lane_histograms_agree::<crate::lanes::Pack<8>>();
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! multiple of dx this is exactly the piecewise-linear profile; otherwise each corner
 //! is cut within one step, an O(dx²) change of the input.
 
-use crate::lanes::Real;
+use crate::lanes::{MAX_LANES, Real};
 
 /// Which soil point: index into the `[O, O₁, W]` arrays.
 pub const POINTS: usize = 3;
@@ -155,62 +155,89 @@ impl<'a> StepReader<'a> {
             _ => 0.0,
         }
     }
-
-    /// The heights at steps `start`, `start + 1`, … into every `stride`-th entry of
-    /// `out` (as many as fit; steps beyond the track are left alone).
-    #[inline(always)]
-    fn read_into(&self, start: usize, out: &mut [f64], stride: usize) {
-        let h = self.heights.get(start..).unwrap_or(&[]);
-        for (o, w) in out.iter_mut().step_by(stride).zip(h.windows(2)) {
-            *o = w[0] + self.frac * (w[1] - w[0]);
-        }
-    }
 }
 
-/// Steps per refill of a [`LaneHeights`] tile (3 points × 8 lanes × 8 bytes each:
-/// 24 KiB, within L1).
-const TILE_STEPS: usize = 128;
-
-/// The heights under O, O₁, W of up to [`crate::lanes::MAX_LANES`] runs at the step times, read
-/// lane-interleaved: each run's readers fill a tile of [`TILE_STEPS`] steps laid out
-/// step by step, point by point, lane by lane, so a step loads three packs instead of
-/// gathering 3 × lanes scattered values. Steps must be asked in increasing order
-/// (each step at most twice in a row: as the end of one step and the start of the next).
+/// The heights under O, O₁, W of up to [`crate::lanes::MAX_LANES`] runs at the step
+/// times, read from lane-interleaved copies of the runs' profiles: sample i of lane l
+/// at `i·width + l`, so a point's height at a step is two packed loads and
+/// u = a + frac·(b − a) on all lanes at once — the arithmetic of [`StepReader::at`],
+/// lane by lane, bit for bit.
+///
+/// Points that read the same profile (all three, unless the rollers read their
+/// envelopes) share one copy: the profile is interleaved once per lane group, about
+/// one store per run and sample.
 #[derive(Debug)]
-pub struct LaneHeights<'a> {
-    readers: &'a [[StepReader<'a>; POINTS]],
+pub struct LaneHeights {
     width: usize,
-    start: usize,
-    tile: Vec<f64>,
+    /// Interleaved profiles.
+    sources: Vec<Vec<f64>>,
+    /// Per point: its source and the row of its step 0.
+    rows: [(usize, usize); POINTS],
+    /// Per point: each lane's fraction past the sample (lanes beyond the runs repeat
+    /// the last).
+    frac: [[f64; MAX_LANES]; POINTS],
 }
 
-impl<'a> LaneHeights<'a> {
-    /// For packs of `width` lanes; lanes beyond `readers.len()` repeat the last run.
-    pub fn new(readers: &'a [[StepReader<'a>; POINTS]], width: usize) -> Self {
-        LaneHeights { readers, width, start: usize::MAX, tile: vec![0.0; TILE_STEPS * POINTS * width] }
-    }
-
-    /// The three heights at step `n` as packs of the tile's width.
-    #[inline(always)]
-    pub fn at<T: Real>(&mut self, n: usize) -> [T; POINTS] {
-        if n < self.start || n - self.start >= TILE_STEPS {
-            self.fill(n);
+impl LaneHeights {
+    /// For packs of `width` lanes and steps 0..=`last_step`; lanes beyond
+    /// `readers.len()` repeat the last run. The readers must hold steps
+    /// 0..=`last_step` (as [`StepReader::new`] checks).
+    pub fn new(readers: &[[StepReader<'_>; POINTS]], width: usize, last_step: usize) -> Self {
+        let lane = |l: usize| &readers[l.min(readers.len().saturating_sub(1))];
+        let end = |r: &StepReader<'_>| r.heights.as_ptr_range().end;
+        // point p reads the source of point q when, in every lane, both are suffixes of
+        // one array (the same end) at the same distance
+        let shares = |p: usize, q: usize| {
+            let d = |l: usize| lane(l)[q].heights.len() as isize - lane(l)[p].heights.len() as isize;
+            (0..width).all(|l| end(&lane(l)[p]) == end(&lane(l)[q]) && d(l) == d(0))
+        };
+        let len = |p: usize| lane(0)[p].heights.len();
+        // groups of points on one source, each named by its first member
+        let mut group = [0usize; POINTS];
+        for p in 0..POINTS {
+            group[p] = (0..p).find(|&q| group[q] == q && shares(p, q)).unwrap_or(p);
         }
-        let w = self.width;
-        let base = (n - self.start) * POINTS * w;
-        std::array::from_fn(|p| T::load(self.tile.get(base + p * w..).unwrap_or(&[])))
-    }
-
-    #[inline(always)]
-    fn fill(&mut self, start: usize) {
-        self.start = start;
-        let w = self.width;
-        for l in 0..w {
-            let r = &self.readers[l.min(self.readers.len().saturating_sub(1))];
-            for (p, reader) in r.iter().enumerate() {
-                reader.read_into(start, self.tile.get_mut(p * w + l..).unwrap_or(&mut []), POINTS * w);
+        let mut sources = Vec::new();
+        let mut rows = [(0, 0); POINTS];
+        for g in (0..POINTS).filter(|&g| group[g] == g) {
+            let members = || (0..POINTS).filter(move |&m| group[m] == g);
+            // the longest suffix holds every member's step 0
+            let leader = members().max_by_key(|&m| len(m)).unwrap_or(g);
+            let needed = members().map(|m| len(leader) - len(m) + last_step + 2).max().unwrap_or(0);
+            let rows_held = needed.min(len(leader));
+            let src: [&[f64]; MAX_LANES] = std::array::from_fn(|l| {
+                lane(l.min(width - 1))[leader].heights.get(..rows_held).unwrap_or(&[])
+            });
+            let mut buf = Vec::with_capacity(rows_held * width);
+            for i in 0..rows_held {
+                buf.extend(src[..width].iter().map(|s| s.get(i).copied().unwrap_or(0.0)));
             }
+            for m in members() {
+                rows[m] = (sources.len(), len(leader) - len(m));
+            }
+            sources.push(buf);
         }
+        let frac = std::array::from_fn(|p| std::array::from_fn(|l| lane(l)[p].frac));
+        LaneHeights { width, sources, rows, frac }
+    }
+
+    /// The three heights at step `n` as packs of the lanes' width (0 beyond the steps
+    /// the readers hold).
+    #[inline(always)]
+    pub fn at<T: Real>(&self, n: usize) -> [T; POINTS] {
+        // spelled out, not a closure: a closure LLVM leaves out of line would lose the
+        // caller's instruction set
+        [self.point(0, n), self.point(1, n), self.point(2, n)]
+    }
+
+    #[inline(always)]
+    fn point<T: Real>(&self, p: usize, n: usize) -> T {
+        let w = self.width;
+        let (s, r) = self.rows[p];
+        let src = self.sources.get(s).map_or(&[][..], Vec::as_slice);
+        let a = T::load(src.get((r + n) * w..).unwrap_or(&[]));
+        let b = T::load(src.get((r + n + 1) * w..).unwrap_or(&[]));
+        a + T::pack(self.frac[p]) * (b - a)
     }
 }
 
@@ -266,6 +293,54 @@ mod tests {
         assert!(StepReader::new(&tr, 0, 290).is_none());
         let coarse = Track::new([&prof, &prof, &prof], &layout, speed, dt, 2.0 * speed * dt);
         assert!(StepReader::new(&coarse, 0, 10).is_none());
+    }
+
+    fn lane_heights_agree<T: Real>() {
+        let layout = Layout::new([0.4123, -0.3, 0.0771]);
+        let (speed, dt) = (3.0, 1e-3);
+        let last = 250;
+        let profile =
+            |k: usize, f: f64| -> Vec<f64> { (0..600).map(|i| (f * i as f64 + k as f64).sin()).collect() };
+        let profiles: Vec<Vec<f64>> = (0..3).map(|k| profile(k, 0.37)).collect();
+        let rollers: Vec<[Vec<f64>; 2]> = (0..3).map(|k| [profile(k, 0.11), profile(k, 0.23)]).collect();
+        for envelope in [false, true] {
+            let tracks: Vec<Track<'_>> = (0..3)
+                .map(|k| {
+                    let p = profiles[k].as_slice();
+                    let h = if envelope {
+                        [rollers[k][0].as_slice(), rollers[k][1].as_slice(), p]
+                    } else {
+                        [p; 3]
+                    };
+                    Track::new(h, &layout, speed, dt, speed * dt)
+                })
+                .collect();
+            for lanes in 1..=3 {
+                let readers: Vec<[StepReader<'_>; POINTS]> = tracks[..lanes]
+                    .iter()
+                    .map(|tr| std::array::from_fn(|p| StepReader::new(tr, p, last).unwrap()))
+                    .collect();
+                let heights = LaneHeights::new(&readers, T::WIDTH, last);
+                assert_eq!(heights.sources.len(), if envelope { 3 } else { 1 });
+                for n in 0..=last {
+                    let u: [T; POINTS] = heights.at(n);
+                    for (p, up) in u.iter().enumerate() {
+                        let got = up.unpack();
+                        for l in 0..T::WIDTH {
+                            // lanes beyond the runs repeat the last run
+                            let want = readers[l.min(lanes - 1)][p].at(n);
+                            assert_eq!(got[l].to_bits(), want.to_bits(), "step {n} point {p} lane {l}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lane_heights_read_what_each_run_s_readers_read() {
+        lane_heights_agree::<crate::lanes::Pack<4>>();
+        lane_heights_agree::<crate::lanes::Pack<8>>();
     }
 
     #[test]
