@@ -23,9 +23,10 @@ use crate::{Error, Result, error};
 use std::sync::Mutex;
 
 /// Most time steps one run may take (2^24, 4.7 h of simulated time at dt = 1 ms).
-/// Every thread of a batch holds its lanes' profiles (up to 4 lanes × 3 tracks of
-/// about as many samples as steps, 8 bytes each): 1.6 GB at this limit. Longer
-/// stretches of field are simulated as several runs.
+/// Every thread of a batch holds its lanes' profiles (up to 8 lanes × 3 tracks of
+/// about as many samples as steps, 8 bytes each) and, while a lane group runs, one
+/// lane-interleaved copy of each distinct track: up to 6.4 GB per thread at this limit
+/// (a lone run: 0.8 GB). Longer stretches of field are simulated as several runs.
 pub const MAX_STEPS: usize = 1 << 24;
 
 /// Most profile samples one run may read (the steps plus the track span and, for a

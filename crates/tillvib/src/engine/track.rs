@@ -165,10 +165,13 @@ impl<'a> StepReader<'a> {
 ///
 /// Points that read the same profile (all three, unless the rollers read their
 /// envelopes) share one copy: the profile is interleaved once per lane group, about
-/// one store per run and sample.
+/// one store per run and sample. Only the runs given are copied (a lone run costs one
+/// copy of its profile, not one per lane); the lanes beyond them repeat the last run.
 #[derive(Debug)]
 pub struct LaneHeights {
     width: usize,
+    /// Runs interleaved (≤ width).
+    stride: usize,
     /// Interleaved profiles.
     sources: Vec<Vec<f64>>,
     /// Per point: its source and the row of its step 0.
@@ -183,13 +186,14 @@ impl LaneHeights {
     /// `readers.len()` repeat the last run. The readers must hold steps
     /// 0..=`last_step` (as [`StepReader::new`] checks).
     pub fn new(readers: &[[StepReader<'_>; POINTS]], width: usize, last_step: usize) -> Self {
+        let stride = readers.len().clamp(1, width.max(1));
         let lane = |l: usize| &readers[l.min(readers.len().saturating_sub(1))];
         let end = |r: &StepReader<'_>| r.heights.as_ptr_range().end;
         // point p reads the source of point q when, in every lane, both are suffixes of
         // one array (the same end) at the same distance
         let shares = |p: usize, q: usize| {
             let d = |l: usize| lane(l)[q].heights.len() as isize - lane(l)[p].heights.len() as isize;
-            (0..width).all(|l| end(&lane(l)[p]) == end(&lane(l)[q]) && d(l) == d(0))
+            (0..stride).all(|l| end(&lane(l)[p]) == end(&lane(l)[q]) && d(l) == d(0))
         };
         let len = |p: usize| lane(0)[p].heights.len();
         // groups of points on one source, each named by its first member
@@ -205,12 +209,11 @@ impl LaneHeights {
             let leader = members().max_by_key(|&m| len(m)).unwrap_or(g);
             let needed = members().map(|m| len(leader) - len(m) + last_step + 2).max().unwrap_or(0);
             let rows_held = needed.min(len(leader));
-            let src: [&[f64]; MAX_LANES] = std::array::from_fn(|l| {
-                lane(l.min(width - 1))[leader].heights.get(..rows_held).unwrap_or(&[])
-            });
-            let mut buf = Vec::with_capacity(rows_held * width);
+            let src: [&[f64]; MAX_LANES] =
+                std::array::from_fn(|l| lane(l)[leader].heights.get(..rows_held).unwrap_or(&[]));
+            let mut buf = Vec::with_capacity(rows_held * stride);
             for i in 0..rows_held {
-                buf.extend(src[..width].iter().map(|s| s.get(i).copied().unwrap_or(0.0)));
+                buf.extend(src[..stride].iter().map(|s| s.get(i).copied().unwrap_or(0.0)));
             }
             for m in members() {
                 rows[m] = (sources.len(), len(leader) - len(m));
@@ -218,7 +221,7 @@ impl LaneHeights {
             sources.push(buf);
         }
         let frac = std::array::from_fn(|p| std::array::from_fn(|l| lane(l)[p].frac));
-        LaneHeights { width, sources, rows, frac }
+        LaneHeights { width, stride, sources, rows, frac }
     }
 
     /// The three heights at step `n` as packs of the lanes' width (0 beyond the steps
@@ -232,12 +235,25 @@ impl LaneHeights {
 
     #[inline(always)]
     fn point<T: Real>(&self, p: usize, n: usize) -> T {
-        let w = self.width;
         let (s, r) = self.rows[p];
-        let src = self.sources.get(s).map_or(&[][..], Vec::as_slice);
-        let a = T::load(src.get((r + n) * w..).unwrap_or(&[]));
-        let b = T::load(src.get((r + n + 1) * w..).unwrap_or(&[]));
+        let (a, b): (T, T) = (self.row(s, r + n), self.row(s, r + n + 1));
         a + T::pack(self.frac[p]) * (b - a)
+    }
+
+    /// Row `i` of source `s` as a pack (zeros beyond the rows held).
+    #[inline(always)]
+    fn row<T: Real>(&self, s: usize, i: usize) -> T {
+        let w = self.stride;
+        let held = self.sources.get(s).and_then(|v| v.get(i * w..)).unwrap_or(&[]);
+        if w == self.width {
+            return T::load(held);
+        }
+        // fewer runs than lanes: the missing lanes repeat the last run
+        let mut a = [0.0; MAX_LANES];
+        for (l, v) in a.iter_mut().enumerate() {
+            *v = held.get(l.min(w - 1)).copied().unwrap_or(0.0);
+        }
+        T::pack(a)
     }
 }
 
@@ -301,10 +317,11 @@ mod tests {
         let last = 250;
         let profile =
             |k: usize, f: f64| -> Vec<f64> { (0..600).map(|i| (f * i as f64 + k as f64).sin()).collect() };
-        let profiles: Vec<Vec<f64>> = (0..3).map(|k| profile(k, 0.37)).collect();
-        let rollers: Vec<[Vec<f64>; 2]> = (0..3).map(|k| [profile(k, 0.11), profile(k, 0.23)]).collect();
+        let profiles: Vec<Vec<f64>> = (0..T::WIDTH).map(|k| profile(k, 0.37)).collect();
+        let rollers: Vec<[Vec<f64>; 2]> =
+            (0..T::WIDTH).map(|k| [profile(k, 0.11), profile(k, 0.23)]).collect();
         for envelope in [false, true] {
-            let tracks: Vec<Track<'_>> = (0..3)
+            let tracks: Vec<Track<'_>> = (0..T::WIDTH)
                 .map(|k| {
                     let p = profiles[k].as_slice();
                     let h = if envelope {
@@ -315,7 +332,8 @@ mod tests {
                     Track::new(h, &layout, speed, dt, speed * dt)
                 })
                 .collect();
-            for lanes in 1..=3 {
+            // fewer runs than lanes (the rest repeat the last run) and a full pack
+            for lanes in 1..=T::WIDTH {
                 let readers: Vec<[StepReader<'_>; POINTS]> = tracks[..lanes]
                     .iter()
                     .map(|tr| std::array::from_fn(|p| StepReader::new(tr, p, last).unwrap()))

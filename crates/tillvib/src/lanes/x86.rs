@@ -29,6 +29,8 @@ use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use super::{MAX_LANES, Real, SIN_COS as K};
 
+const _: () = assert!(MAX_LANES >= 8, "the register types unpack into MAX_LANES");
+
 /// Four runs in one AVX register (used with AVX2 and FMA enabled; no FMA is formed).
 #[derive(Clone, Copy)]
 pub(crate) struct F64x4(__m256d);
@@ -416,6 +418,8 @@ impl Real for F64x8 {
         let mut a = [0.0; MAX_LANES];
         // SAFETY: see the module documentation; `a` has room for 8 values.
         unsafe { _mm512_storeu_pd(a.as_mut_ptr(), self.0) };
+        let first = a[0];
+        a[8..].fill(first);
         a
     }
     #[inline(always)]
@@ -424,6 +428,8 @@ impl Real for F64x8 {
         // SAFETY: see the module documentation (AVX-512 DQ for the conversion); `a` has
         // room for 8 values.
         unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), _mm512_cvttpd_epu64(self.0)) };
+        let first = a[0];
+        a[8..].fill(first);
         a.map(|v| v as usize)
     }
 }
