@@ -2,18 +2,22 @@
 //!
 //! [`Real`] is the small set of real-number operations the implement's equations, the
 //! integrators and the statistics need. It is implemented by `f64` (one run, with the
-//! standard library's `sin`/`cos`) and by [`Pack<N>`] (N runs, one per lane). A `Pack`
-//! is a plain array with element-wise operations written as loops, so the compiler
-//! turns them into whatever vector instructions the enclosing function is compiled
-//! for: SSE2 on baseline x86-64, AVX2 or AVX-512 inside the engine's kernels that are
-//! selected at run time ([`crate::dispatch`]).
+//! standard library's `sin`/`cos`), by [`Pack<N>`] (N runs, one per lane: a plain array
+//! with element-wise loops, for the baseline instruction set) and, on x86-64, by the
+//! crate-private register types `F64x4` (AVX) and `F64x8` (AVX-512) that the
+//! dispatched kernels use ([`crate::dispatch`]; see `lanes/x86.rs` for why plain arrays
+//! are not enough there).
 //!
 //! Every operation is lane-wise and uses only IEEE-exact `+ − × ÷`, comparisons and
 //! bit operations (no fused multiply-add, which Rust never forms on its own), so a
-//! lane's result depends only on its own inputs and is bit-identical for any `N` and any
-//! instruction set. `Pack`'s sine and cosine are [`sin_cos`] below, a branch-free
-//! vectorisable kernel, which differs from the standard library's by at most an ulp or
+//! lane's result depends only on its own inputs and is bit-identical for any width and
+//! any instruction set. The lane types' sine and cosine are [`sin_cos`] below, a
+//! branch-free kernel, which differs from the standard library's by at most an ulp or
 //! two.
+//!
+//! In code generic over `Real` that runs inside the dispatched kernels, build small
+//! arrays with [`each`] (or spell them out), not `std::array::from_fn`: a closure LLVM
+//! leaves out of line is compiled without the kernel's instruction set.
 
 use std::fmt::Debug;
 
