@@ -341,30 +341,82 @@ const SIGN: u64 = 1 << 63;
 /// (angles of an implement are a fraction of a radian). NaN and ±∞ give NaN.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    let k = &SIN_COS;
-    let shifted = x * k.frac_2_pi + k.shift;
-    let quadrant = shifted.to_bits() & 3;
-    let n = shifted - k.shift;
-    let r = ((x - n * k.pio2[0]) - n * k.pio2[1]) - n * k.pio2[2];
-    let r = r - n * k.pio2[3];
-    let z = r * r;
-    let [s1, s2, s3, s4, s5, s6] = k.sin;
-    let sin_poly = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
-    let s = r + r * z * (s1 + z * sin_poly);
-    let [c1, c2, c3, c4, c5, c6] = k.cos;
-    let cos_poly = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let c = w + (((1.0 - w) - hz) + z * cos_poly);
-    // quadrant q: sin x = (s, c, −s, −c)[q], cos x = (c, −s, −c, s)[q]
-    let swap = quadrant & 1 == 1;
-    let (sx, cx) = if swap { (c, s) } else { (s, c) };
-    let sin_sign = (quadrant & 2) << 62;
-    let cos_sign = ((quadrant + 1) & 2) << 62;
-    (f64::from_bits(sx.to_bits() ^ sin_sign), f64::from_bits(cx.to_bits() ^ cos_sign))
+    sin_cos_kernel(x)
 }
 
-/// The constants of [`sin_cos`], shared with the register kernels of `x86`.
+/// The bit operations the [`sin_cos`] kernel and the sign handling of the register
+/// lane types need, per lane type (on a lane's bit pattern).
+pub(crate) trait Bits: Real {
+    /// Bitwise x XOR m.
+    fn flip(self, m: Self) -> Self;
+    /// Bitwise x AND m.
+    fn mask(self, m: Self) -> Self;
+    /// Bitwise x OR m.
+    fn join(self, m: Self) -> Self;
+    /// The two low bits of each lane's bit pattern, as the integers 0..=3 in the low bits.
+    fn low2(self) -> Self;
+    /// Per lane: `b` where the integer in the low bits of `q` (from [`Bits::low2`]) is
+    /// odd, else `a`.
+    fn pick_odd(q: Self, a: Self, b: Self) -> Self;
+    /// Per lane: (q & 2) << 62 and ((q + 1) & 2) << 62 for the integer q of [`Bits::low2`].
+    fn quadrant_signs(q: Self) -> (Self, Self);
+}
+
+impl Bits for f64 {
+    #[inline(always)]
+    fn flip(self, m: Self) -> Self {
+        f64::from_bits(self.to_bits() ^ m.to_bits())
+    }
+    #[inline(always)]
+    fn mask(self, m: Self) -> Self {
+        f64::from_bits(self.to_bits() & m.to_bits())
+    }
+    #[inline(always)]
+    fn join(self, m: Self) -> Self {
+        f64::from_bits(self.to_bits() | m.to_bits())
+    }
+    #[inline(always)]
+    fn low2(self) -> Self {
+        f64::from_bits(self.to_bits() & 3)
+    }
+    #[inline(always)]
+    fn pick_odd(q: Self, a: Self, b: Self) -> Self {
+        if q.to_bits() & 1 == 1 { b } else { a }
+    }
+    #[inline(always)]
+    fn quadrant_signs(q: Self) -> (Self, Self) {
+        let q = q.to_bits();
+        (f64::from_bits((q & 2) << 62), f64::from_bits(((q + 1) & 2) << 62))
+    }
+}
+
+/// The kernel of [`sin_cos`] on every lane of `T`: the scalar function and the register
+/// lane types run this one body, so they perform the same operations in the same order.
+#[inline(always)]
+pub(crate) fn sin_cos_kernel<T: Bits>(x: T) -> (T, T) {
+    let k = &SIN_COS;
+    let c = T::splat;
+    let shifted = x * c(k.frac_2_pi) + c(k.shift);
+    let quadrant = shifted.low2();
+    let n = shifted - c(k.shift);
+    let r = ((x - n * c(k.pio2[0])) - n * c(k.pio2[1])) - n * c(k.pio2[2]);
+    let r = r - n * c(k.pio2[3]);
+    let z = r * r;
+    let [s1, s2, s3, s4, s5, s6] = k.sin.map(c);
+    let sin_poly = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
+    let s = r + r * z * (s1 + z * sin_poly);
+    let [c1, c2, c3, c4, c5, c6] = k.cos.map(c);
+    let cos_poly = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
+    let hz = c(0.5) * z;
+    let w = c(1.0) - hz;
+    let cs = w + (((c(1.0) - w) - hz) + z * cos_poly);
+    // quadrant q: sin x = (s, c, −s, −c)[q], cos x = (c, −s, −c, s)[q]
+    let (sx, cx) = (T::pick_odd(quadrant, s, cs), T::pick_odd(quadrant, cs, s));
+    let (sin_sign, cos_sign) = T::quadrant_signs(quadrant);
+    (sx.flip(sin_sign), cx.flip(cos_sign))
+}
+
+/// The constants of [`sin_cos`].
 pub(crate) struct SinCosConstants {
     /// 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits.
     pub shift: f64,

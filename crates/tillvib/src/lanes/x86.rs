@@ -10,7 +10,8 @@
 //!
 //! Each operation does per lane exactly what `Pack` and `f64` do — the same IEEE
 //! `+ − × ÷` (never fused), comparisons with the same NaN rules, the same bit
-//! operations and the same [`super::sin_cos`] kernel, step for step — so results are
+//! operations, and the one sine/cosine kernel body (`super::sin_cos_kernel`, which is
+//! also [`super::sin_cos`]) — so results are
 //! bit-identical (tested below and through the engine's instruction-set tests).
 //!
 //! # Safety
@@ -27,7 +28,7 @@ use std::arch::x86_64::*;
 use std::fmt;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-use super::{MAX_LANES, Real, SIN_COS as K};
+use super::{Bits, MAX_LANES, Real, sin_cos_kernel};
 
 const _: () = assert!(MAX_LANES >= 8, "the register types unpack into MAX_LANES");
 
@@ -113,23 +114,6 @@ macro_rules! arith {
 
 arith!(F64x4, _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
 arith!(F64x8, _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, _mm512_div_pd);
-
-/// The bit operations [`sin_cos_lanes`] and the sign handling need, per type.
-trait Bits: Real {
-    /// Bitwise x XOR m.
-    fn flip(self, m: Self) -> Self;
-    /// Bitwise x AND m.
-    fn mask(self, m: Self) -> Self;
-    /// Bitwise x OR m.
-    fn join(self, m: Self) -> Self;
-    /// The two low bits of each lane's bit pattern, as the integers 0..=3 in the low bits.
-    fn low2(self) -> Self;
-    /// Per lane: `b` where the integer in the low bits of `q` (from [`Bits::low2`]) is
-    /// odd, else `a`.
-    fn pick_odd(q: Self, a: Self, b: Self) -> Self;
-    /// Per lane: (q & 2) << 62 and ((q + 1) & 2) << 62 for the integer q of [`Bits::low2`].
-    fn quadrant_signs(q: Self) -> (Self, Self);
-}
 
 impl Bits for F64x4 {
     #[inline(always)]
@@ -220,27 +204,35 @@ impl Bits for F64x8 {
     }
 }
 
-/// [`super::sin_cos`] on every lane: the same operations in the same order.
+/// |x| for the register types: the sign bit cleared.
 #[inline(always)]
-fn sin_cos_lanes<T: Bits>(x: T) -> (T, T) {
-    let c = T::splat;
-    let shifted = x * c(K.frac_2_pi) + c(K.shift);
-    let quadrant = shifted.low2();
-    let k = shifted - c(K.shift);
-    let r = ((x - k * c(K.pio2[0])) - k * c(K.pio2[1])) - k * c(K.pio2[2]);
-    let r = r - k * c(K.pio2[3]);
-    let z = r * r;
-    let [s1, s2, s3, s4, s5, s6] = K.sin.map(c);
-    let sin_poly = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
-    let s = r + r * z * (s1 + z * sin_poly);
-    let [c1, c2, c3, c4, c5, c6] = K.cos.map(c);
-    let cos_poly = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
-    let hz = c(0.5) * z;
-    let w = c(1.0) - hz;
-    let cs = w + (((c(1.0) - w) - hz) + z * cos_poly);
-    let (sx, cx) = (T::pick_odd(quadrant, s, cs), T::pick_odd(quadrant, cs, s));
-    let (sin_sign, cos_sign) = T::quadrant_signs(quadrant);
-    (sx.flip(sin_sign), cx.flip(cos_sign))
+fn abs_bits<T: Bits>(x: T) -> T {
+    x.mask(T::splat(f64::from_bits(!SIGN)))
+}
+
+/// |x| with the sign bit of `sign`, for the register types.
+#[inline(always)]
+fn copysign_bits<T: Bits>(x: T, sign: T) -> T {
+    abs_bits(x).join(sign.mask(T::splat(-0.0)))
+}
+
+/// x^p lane by lane with the standard library's `powf`.
+#[inline(always)]
+fn powf_lanes<T: Real>(x: T, p: f64) -> T {
+    let mut a = x.unpack();
+    for v in &mut a {
+        *v = v.powf(p);
+    }
+    T::pack(a)
+}
+
+/// The values of a slice shorter than the lanes, padded with zeros.
+#[inline(always)]
+fn load_padded<T: Real>(s: &[f64]) -> T {
+    let mut a = [0.0; MAX_LANES];
+    let n = s.len().min(MAX_LANES);
+    a[..n].copy_from_slice(&s[..n]);
+    T::pack(a)
 }
 
 impl Real for F64x4 {
@@ -252,11 +244,11 @@ impl Real for F64x4 {
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        sin_cos_lanes(self)
+        sin_cos_kernel(self)
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        self.mask(F64x4::splat(f64::from_bits(!SIGN)))
+        abs_bits(self)
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
@@ -271,16 +263,11 @@ impl Real for F64x4 {
     }
     #[inline(always)]
     fn powf(self, p: f64) -> Self {
-        let mut a = self.unpack();
-        for v in &mut a {
-            *v = v.powf(p);
-        }
-        F64x4::pack(a)
+        powf_lanes(self, p)
     }
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
-        let s = F64x4::splat(-0.0);
-        self.abs().join(sign.mask(s))
+        copysign_bits(self, sign)
     }
     #[inline(always)]
     fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
@@ -311,11 +298,7 @@ impl Real for F64x4 {
         match s.get(..4) {
             // SAFETY: see the module documentation; the slice holds 4 values.
             Some(s) => F64x4(unsafe { _mm256_loadu_pd(s.as_ptr()) }),
-            None => {
-                let mut a = [0.0; MAX_LANES];
-                a[..s.len()].copy_from_slice(s);
-                F64x4::pack(a)
-            }
+            None => load_padded(s),
         }
     }
     #[inline(always)]
@@ -349,11 +332,11 @@ impl Real for F64x8 {
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        sin_cos_lanes(self)
+        sin_cos_kernel(self)
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        self.mask(F64x8::splat(f64::from_bits(!SIGN)))
+        abs_bits(self)
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
@@ -367,16 +350,11 @@ impl Real for F64x8 {
     }
     #[inline(always)]
     fn powf(self, p: f64) -> Self {
-        let mut a = self.unpack();
-        for v in &mut a {
-            *v = v.powf(p);
-        }
-        F64x8::pack(a)
+        powf_lanes(self, p)
     }
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
-        let s = F64x8::splat(-0.0);
-        self.abs().join(sign.mask(s))
+        copysign_bits(self, sign)
     }
     #[inline(always)]
     fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
@@ -406,11 +384,7 @@ impl Real for F64x8 {
         match s.get(..8) {
             // SAFETY: see the module documentation; the slice holds 8 values.
             Some(s) => F64x8(unsafe { _mm512_loadu_pd(s.as_ptr()) }),
-            None => {
-                let mut a = [0.0; MAX_LANES];
-                a[..s.len()].copy_from_slice(s);
-                F64x8::pack(a)
-            }
+            None => load_padded(s),
         }
     }
     #[inline(always)]
