@@ -655,7 +655,7 @@ impl Simulation {
         let inv_dt = T::splat(1.0 / self.dt);
         let half = T::splat(0.5);
         let depth_star = T::splat(self.depth_star);
-        let heights = LaneHeights::new(&readers, T::WIDTH, self.steps + 1);
+        let heights = LaneHeights::<T>::new(&readers, self.steps + 1);
         let mut u0: [T; 3] = heights.at(0);
         let flat = SoilInput::flat();
         let base = self.implement.posture([x[0], x[1]]);
@@ -700,7 +700,7 @@ impl Simulation {
     ) -> Result<()> {
         let lanes = runs.len();
         let readers = self.readers(tracks)?;
-        let heights = LaneHeights::new(&readers, T::WIDTH, self.steps + 1);
+        let heights = LaneHeights::<T>::new(&readers, self.steps + 1);
         let mut u0: [T; 3] = heights.at(0);
         // rest on the constant soil under the points at t = 0: K Δq = B u
         let mut x = [T::zero(); 4];

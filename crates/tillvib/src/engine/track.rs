@@ -159,7 +159,7 @@ impl<'a> StepReader<'a> {
 
 /// The heights under O, O₁, W of up to [`crate::lanes::MAX_LANES`] runs at the step
 /// times, read from lane-interleaved copies of the runs' profiles: sample i of lane l
-/// at `i·width + l`, so a point's height at a step is two packed loads and
+/// at `i·T::WIDTH + l`, so a point's height at a step is two packed loads and
 /// u = a + frac·(b − a) on all lanes at once — the arithmetic of [`StepReader::at`],
 /// lane by lane, bit for bit.
 ///
@@ -168,9 +168,8 @@ impl<'a> StepReader<'a> {
 /// one store per run and sample. Only the runs given are copied (a lone run costs one
 /// copy of its profile, not one per lane); the lanes beyond them repeat the last run.
 #[derive(Debug)]
-pub struct LaneHeights {
-    width: usize,
-    /// Runs interleaved (≤ width).
+pub struct LaneHeights<T> {
+    /// Runs interleaved (≤ `T::WIDTH`).
     stride: usize,
     /// Interleaved profiles.
     sources: Vec<Vec<f64>>,
@@ -178,15 +177,14 @@ pub struct LaneHeights {
     rows: [(usize, usize); POINTS],
     /// Per point: each lane's fraction past the sample (lanes beyond the runs repeat
     /// the last).
-    frac: [[f64; MAX_LANES]; POINTS],
+    frac: [T; POINTS],
 }
 
-impl LaneHeights {
-    /// For packs of `width` lanes and steps 0..=`last_step`; lanes beyond
-    /// `readers.len()` repeat the last run. The readers must hold steps
-    /// 0..=`last_step` (as [`StepReader::new`] checks).
-    pub fn new(readers: &[[StepReader<'_>; POINTS]], width: usize, last_step: usize) -> Self {
-        let stride = readers.len().clamp(1, width.max(1));
+impl<T: Real> LaneHeights<T> {
+    /// For steps 0..=`last_step`; lanes beyond `readers.len()` repeat the last run. The
+    /// readers must hold steps 0..=`last_step` (as [`StepReader::new`] checks).
+    pub fn new(readers: &[[StepReader<'_>; POINTS]], last_step: usize) -> Self {
+        let stride = readers.len().clamp(1, T::WIDTH);
         let lane = |l: usize| &readers[l.min(readers.len().saturating_sub(1))];
         let end = |r: &StepReader<'_>| r.heights.as_ptr_range().end;
         // point p reads the source of point q when, in every lane, both are suffixes of
@@ -220,32 +218,32 @@ impl LaneHeights {
             }
             sources.push(buf);
         }
-        let frac = std::array::from_fn(|p| std::array::from_fn(|l| lane(l)[p].frac));
-        LaneHeights { width, stride, sources, rows, frac }
+        let frac = std::array::from_fn(|p| T::pack(std::array::from_fn(|l| lane(l)[p].frac)));
+        LaneHeights { stride, sources, rows, frac }
     }
 
     /// The three heights at step `n` as packs of the lanes' width (0 beyond the steps
     /// the readers hold).
     #[inline(always)]
-    pub fn at<T: Real>(&self, n: usize) -> [T; POINTS] {
+    pub fn at(&self, n: usize) -> [T; POINTS] {
         // spelled out, not a closure: a closure LLVM leaves out of line would lose the
         // caller's instruction set
         [self.point(0, n), self.point(1, n), self.point(2, n)]
     }
 
     #[inline(always)]
-    fn point<T: Real>(&self, p: usize, n: usize) -> T {
+    fn point(&self, p: usize, n: usize) -> T {
         let (s, r) = self.rows[p];
-        let (a, b): (T, T) = (self.row(s, r + n), self.row(s, r + n + 1));
-        a + T::pack(self.frac[p]) * (b - a)
+        let (a, b) = (self.row(s, r + n), self.row(s, r + n + 1));
+        a + self.frac[p] * (b - a)
     }
 
     /// Row `i` of source `s` as a pack (zeros beyond the rows held).
     #[inline(always)]
-    fn row<T: Real>(&self, s: usize, i: usize) -> T {
+    fn row(&self, s: usize, i: usize) -> T {
         let w = self.stride;
         let held = self.sources.get(s).and_then(|v| v.get(i * w..)).unwrap_or(&[]);
-        if w == self.width {
+        if w == T::WIDTH {
             return T::load(held);
         }
         // fewer runs than lanes: the missing lanes repeat the last run
@@ -338,10 +336,10 @@ mod tests {
                     .iter()
                     .map(|tr| std::array::from_fn(|p| StepReader::new(tr, p, last).unwrap()))
                     .collect();
-                let heights = LaneHeights::new(&readers, T::WIDTH, last);
+                let heights = LaneHeights::<T>::new(&readers, last);
                 assert_eq!(heights.sources.len(), if envelope { 3 } else { 1 });
                 for n in 0..=last {
-                    let u: [T; POINTS] = heights.at(n);
+                    let u = heights.at(n);
                     for (p, up) in u.iter().enumerate() {
                         let got = up.unpack();
                         for l in 0..T::WIDTH {
