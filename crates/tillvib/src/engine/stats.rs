@@ -222,11 +222,7 @@ impl Histogram {
     /// Counts one value.
     #[inline(always)]
     pub fn push(&mut self, value: f64) {
-        // truncation floors for b ≥ 0; `as` saturates below 0 (and NaN) to bin 0, and
-        // `min` puts the upper tail in the last bin
-        let b = (value - self.lo) * self.inv_width;
-        let i = (b as usize).min(Self::BINS - 1);
-        if let Some(c) = self.counts.get_mut(i) {
+        if let Some(c) = self.counts.get_mut(bins(value, self.lo, self.inv_width)[0]) {
             *c += 1;
         }
     }
@@ -239,11 +235,21 @@ impl Histogram {
     }
 }
 
-/// The [`Histogram`]s of `lanes` runs in one table, filled a pack of values at a time:
-/// each lane's bin is the one [`Histogram::push`] picks (the same arithmetic, the
-/// position clamped to [0, BINS − 1] before truncation instead of after), so each
-/// lane's counts equal those its own histogram would hold. Counts are kept bin by bin,
-/// lane by lane, for every lane of the widest pack.
+/// The bin of each lane's value in a histogram starting at `lo` with bins of width
+/// 1/`inv_width`: the position clamped to [0, BINS − 1] (NaN to 0, the tails into the
+/// outer bins), then truncated. [`Histogram::push`] and [`LaneHistograms::push`] both
+/// use it.
+#[inline(always)]
+fn bins<T: Real>(values: T, lo: f64, inv_width: f64) -> [usize; MAX_LANES] {
+    let b = (values - T::splat(lo)) * T::splat(inv_width);
+    // max takes 0 for NaN; truncation then floors
+    b.max(T::zero()).min(T::splat((Histogram::BINS - 1) as f64)).indices()
+}
+
+/// The [`Histogram`]s of `lanes` runs in one table, filled a pack of values at a time
+/// with the bins of [`Histogram::push`], so each lane's counts equal those its own
+/// histogram would hold. Counts are kept bin by bin, lane by lane, for every lane of
+/// the widest pack.
 #[derive(Debug, Clone)]
 pub struct LaneHistograms {
     counts: Vec<u64>,
@@ -269,11 +275,8 @@ impl LaneHistograms {
     /// Counts one value per lane (lanes beyond `lanes` are ignored).
     #[inline(always)]
     pub fn push<T: Real>(&mut self, values: T) {
-        let b = (values - T::splat(self.lo)) * T::splat(self.inv_width);
-        // max takes 0 for NaN, as `as usize` does; then truncation floors
-        let b = b.max(T::zero()).min(T::splat((Histogram::BINS - 1) as f64));
-        let bins = b.indices();
-        for (l, &bin) in bins.iter().enumerate().take(self.lanes.min(T::WIDTH)) {
+        let at = bins(values, self.lo, self.inv_width);
+        for (l, &bin) in at.iter().enumerate().take(self.lanes.min(T::WIDTH)) {
             if let Some(c) = self.counts.get_mut(bin * MAX_LANES + l) {
                 *c += 1;
             }
