@@ -10,33 +10,104 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from os import PathLike
-from typing import Any
+from pathlib import Path
+from typing import Any, Union
 
 import numpy as np
 import numpy.typing as npt
 
+from tillvib import _core
 from tillvib._core import Field as _CoreField
 from tillvib._core import ParameterError, roller_envelope
+from tillvib.errors import invalid, unknown
 
-#: Default band of :meth:`Field.iso8608` and :meth:`Field.psd`, cycles/m: wavelengths
-#: 20 m down to 0.1 m (see docs/profiles.md for why).
-DEFAULT_BAND: tuple[float, float] = (0.05, 10.0)
+#: The one default band of every field, cycles/m: wavelengths 20 m down to 0.1 m
+#: (docs/model.md §3 says why). Defined by the core (``tillvib::profile::DEFAULT_BAND``).
+DEFAULT_BAND: tuple[float, float] = (float(_core.DEFAULT_BAND[0]), float(_core.DEFAULT_BAND[1]))
 
-#: Reference spatial frequency of ISO 8608, cycles/m.
-N0 = 0.1
+#: Reference spatial frequency of ISO 8608, cycles/m (``tillvib::profile::N0``).
+N0: float = float(_core.N0)
 
-#: ISO 8608 class letters, k = 0 (A) ... 7 (H).
-ISO_CLASSES: tuple[str, ...] = ("A", "B", "C", "D", "E", "F", "G", "H")
+#: ISO 8608 class letters, k = 0 (A) ... 7 (H), as the core lists them.
+ISO_CLASSES: tuple[str, ...] = tuple(_core.ISO_CLASSES)
+
+#: The forms a field may be given in, wherever tillvib takes one (see :func:`as_field`).
+FieldLike = Union["Field", str, Mapping[str, Any]]
 
 
 def iso_gd0(cls: str) -> float:
-    """The class's geometric-mean ``G_d(n0) = 16·4^k × 1e-6`` m³ (MODEL.md §3)."""
-    letter = str(cls).strip().upper()
-    if letter not in ISO_CLASSES:
-        raise ParameterError(
-            f"parameter `class` = {cls!r} is invalid: must be one of {', '.join(ISO_CLASSES)}"
-        )
-    return 16e-6 * 4.0 ** ISO_CLASSES.index(letter)
+    """The class's geometric-mean ``G_d(n0) = 16·4^k × 1e-6`` m³ (docs/model.md §3),
+    as the core defines it."""
+    return float(Field.iso8608(str(cls)).gd0)  # type: ignore[arg-type]
+
+
+def as_field(
+    spec: Any, *, parameter: str = "field", base_dir: str | PathLike[str] | None = None
+) -> Field:
+    """The :class:`Field` a user means, from any accepted form. Every entry point that
+    takes a field calls this once, at its edge, so that the same input is the same
+    surface everywhere.
+
+    - a :class:`Field` (returned as it is);
+    - an ISO 8608 class letter, ``"C"``: :meth:`Field.iso8608` with w = 2 over
+      :data:`DEFAULT_BAND`;
+    - a mapping, as in a TOML ``[field]`` table: ``{"class": "C", "w": 2.0,
+      "band": [n_min, n_max]}``, ``{"gd0": 256e-6, "w": 2.0, "band": ...}``,
+      ``{"measured": "survey.csv"}`` (relative to ``base_dir``), or the
+      :meth:`Field.to_dict` form with ``"kind"``.
+
+    Anything else is a :class:`tillvib.ParameterError` naming ``parameter``.
+    """
+    if isinstance(spec, Field):
+        return spec
+    if isinstance(spec, _CoreField):
+        return Field.from_dict(_as_dict(spec))
+    if isinstance(spec, str):
+        return Field.iso8608(spec)
+    if isinstance(spec, Mapping):
+        if "kind" in spec:
+            return Field.from_dict(spec)
+        allowed = ("band", "class", "gd0", "measured", "w")
+        extra = sorted(str(k) for k in spec if k not in allowed)
+        if extra:
+            raise unknown(f"{parameter}.{extra[0]}", allowed)
+        given = [k for k in ("class", "gd0", "measured") if k in spec]
+        if len(given) != 1:
+            raise invalid(
+                parameter,
+                dict(spec),
+                "give exactly one of class (ISO 8608 A-H), gd0 (G_d(n0), m^3) or "
+                "measured (a CSV file of x, z)",
+            )
+        if given[0] == "measured":
+            if len(spec) > 1:
+                raise invalid(
+                    parameter, dict(spec), "a measured field takes no w or band: the survey is it"
+                )
+            path = Path(spec["measured"])
+            if base_dir is not None and not path.is_absolute():
+                path = Path(base_dir) / path
+            return Field.from_csv(path)
+        w = spec.get("w", 2.0)
+        if isinstance(w, bool) or not isinstance(w, (int, float)):
+            raise invalid(f"{parameter}.w", w, "must be a number (the waviness, 2 for ISO 8608)")
+        band = spec.get("band")
+        if given[0] == "class":
+            if not isinstance(spec["class"], str):
+                raise invalid(
+                    f"{parameter}.class", spec["class"], "must be an ISO 8608 letter A..H"
+                )
+            return Field.iso8608(spec["class"], w, band)
+        gd0 = spec["gd0"]
+        if isinstance(gd0, bool) or not isinstance(gd0, (int, float)):
+            raise invalid(f"{parameter}.gd0", gd0, "must be a number: G_d(n0) in m^3")
+        return Field.psd(gd0, w, band)
+    raise invalid(
+        parameter,
+        spec,
+        "give a tillvib.Field, an ISO 8608 class letter such as 'C', or a table such as "
+        "{'class': 'C', 'band': [0.05, 10.0]}",
+    )
 
 
 def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:

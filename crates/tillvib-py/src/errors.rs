@@ -7,9 +7,16 @@
 //! ├── IntegrationError                   step too large, diverged run
 //! └── ConvergenceError                   an iteration that did not converge
 //! ```
+//!
+//! Every exception carries its facts as attributes, so that no caller parses a
+//! message back: `parameter`, `value` (the offending value as shown), `fix`, `path`
+//! and `line` (for configuration files) on every `TillvibError`, and `run`, `time`,
+//! `safe_dt` on an `IntegrationError`. An attribute that does not apply is `None`
+//! (the class attribute); `tillvib.errors` builds the same exceptions from Python.
 
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
+use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use tillvib::Error;
 
@@ -39,18 +46,54 @@ create_exception!(
     "An iterative computation (equilibrium, identification) did not converge."
 );
 
-/// Converts a core error into the matching Python exception.
+/// The attributes every `TillvibError` has (`None` unless set).
+pub const ERROR_ATTRIBUTES: [&str; 5] = ["parameter", "value", "fix", "path", "line"];
+/// The attributes an `IntegrationError` adds.
+pub const INTEGRATION_ATTRIBUTES: [&str; 3] = ["run", "time", "safe_dt"];
+
+/// Converts a core error into the matching Python exception, its facts as attributes.
 pub fn to_py(err: Error) -> PyErr {
     let msg = err.to_string();
-    match err {
-        Error::InvalidParameter { .. } | Error::UnknownParameter { .. } | Error::MissingParameter { .. } => {
-            ParameterError::new_err(msg)
+    Python::attach(|py| {
+        let (exc, attrs): (PyErr, Vec<(&str, Py<PyAny>)>) = match err {
+            Error::InvalidParameter { name, value, expected } => (
+                ParameterError::new_err(msg),
+                vec![("parameter", object(py, name)), ("value", object(py, value)), ("fix", object(py, expected))],
+            ),
+            Error::UnknownParameter { name, known } => (
+                ParameterError::new_err(msg),
+                vec![("parameter", object(py, name)), ("fix", object(py, format!("known parameters: {known}")))],
+            ),
+            Error::MissingParameter { name, hint } => {
+                (ParameterError::new_err(msg), vec![("parameter", object(py, name)), ("fix", object(py, hint))])
+            }
+            Error::StaticallyUnstable { .. } | Error::NoEquilibrium { .. } => (UnstableError::new_err(msg), vec![]),
+            Error::StepTooLarge { dt, safe_dt, .. } => (
+                IntegrationError::new_err(msg),
+                vec![
+                    ("parameter", object(py, "dt")),
+                    ("value", object(py, dt.to_string())),
+                    ("safe_dt", object(py, safe_dt)),
+                ],
+            ),
+            Error::Diverged { run, time, .. } => {
+                (IntegrationError::new_err(msg), vec![("run", object(py, run)), ("time", object(py, time))])
+            }
+            Error::NotConverged { .. } => (ConvergenceError::new_err(msg), vec![]),
+            _ => (TillvibError::new_err(msg), vec![]),
+        };
+        let instance = exc.value(py);
+        for (name, value) in attrs {
+            // Setting an attribute on a fresh exception instance cannot fail; if it
+            // did, the exception would still carry its message.
+            let _ = instance.setattr(name, value);
         }
-        Error::StaticallyUnstable { .. } | Error::NoEquilibrium { .. } => UnstableError::new_err(msg),
-        Error::StepTooLarge { .. } | Error::Diverged { .. } => IntegrationError::new_err(msg),
-        Error::NotConverged { .. } => ConvergenceError::new_err(msg),
-        _ => TillvibError::new_err(msg),
-    }
+        exc
+    })
+}
+
+fn object<'py, T: IntoPyObject<'py>>(py: Python<'py>, value: T) -> Py<PyAny> {
+    value.into_bound_py_any(py).map(Bound::unbind).unwrap_or_else(|_| py.None())
 }
 
 /// `?`-friendly conversion of a core result.
@@ -67,10 +110,18 @@ impl<T> IntoPyResult<T> for tillvib::Result<T> {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
-    m.add("TillvibError", py.get_type::<TillvibError>())?;
+    let base = py.get_type::<TillvibError>();
+    for name in ERROR_ATTRIBUTES {
+        base.setattr(name, py.None())?;
+    }
+    let integration = py.get_type::<IntegrationError>();
+    for name in INTEGRATION_ATTRIBUTES {
+        integration.setattr(name, py.None())?;
+    }
+    m.add("TillvibError", base)?;
     m.add("ParameterError", py.get_type::<ParameterError>())?;
     m.add("UnstableError", py.get_type::<UnstableError>())?;
-    m.add("IntegrationError", py.get_type::<IntegrationError>())?;
+    m.add("IntegrationError", integration)?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     Ok(())
 }

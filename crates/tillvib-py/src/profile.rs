@@ -198,6 +198,9 @@ fn roller_envelope<'py>(
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyField>()?;
+    m.add("DEFAULT_BAND", DEFAULT_BAND)?;
+    m.add("ISO_CLASSES", IsoClass::ALL.iter().map(|c| c.letter().to_string()).collect::<Vec<_>>())?;
+    m.add("N0", profile::spectrum::N0)?;
     m.add_function(wrap_pyfunction!(roller_envelope, m)?)?;
     Ok(())
 }
