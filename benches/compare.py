@@ -224,7 +224,7 @@ def scipy_runs(imp, field, runs, duration):
             q = [y[0], y[1] if dof == 2 else 0.0]
             qd = [y[2], y[3] if dof == 2 else 0.0]
             ev = imp.accelerations(q, qd, h, rates[n])
-            return [y[2], y[3], ev["qdd"][0], ev["qdd"][1] if dof == 2 else 0.0]
+            return [y[2], y[3], ev.qdd[0], ev.qdd[1] if dof == 2 else 0.0]
 
         q0 = imp.equilibrium(u[0]).q
         y0 = [q0[0], q0[1] if dof == 2 else 0.0, 0.0, 0.0]

@@ -269,15 +269,15 @@ def check_against_tillvib(implement, n=200, seed=0, rel=1e-10):
         ref = implement.accelerations(list(q[i, :dof]), list(qd[i, :dof]), list(h[i]), list(hr[i]))
         got = evaluate(par, q[i, 0], q[i, 1], qd[i, 0], qd[i, 1], *h[i], *hr[i])
         pairs = {
-            "qdd": (np.asarray(got[:dof]), np.asarray(ref["qdd"])),
-            "roller_force": (np.asarray(got[2:4]), np.asarray(ref["roller_force"])),
-            "depth": (np.asarray([got[4]]), np.asarray([ref["depth"]])),
+            "qdd": (np.asarray(got[:dof]), np.asarray(ref.qdd)),
+            "roller_force": (np.asarray(got[2:4]), np.asarray(ref.roller_force)),
+            "depth": (np.asarray([got[4]]), np.asarray([ref.depth])),
         }
         for key, (a, b) in pairs.items():
             err = np.abs(a - b) / np.maximum(np.abs(b), scales[key])
             worst[key] = max(worst[key], float(np.max(err)))
         for r in range(2):
-            in_contact[r] += int(ref["roller_force"][r] > 0.0)
+            in_contact[r] += int(ref.roller_force[r] > 0.0)
     ok = all(v <= rel for v in worst.values()) and all(np.isfinite(list(worst.values())))
     return {"worst": worst, "in_contact": in_contact, "states": n, "ok": ok}
 

@@ -22,7 +22,10 @@ from tillvib.design import with_params
 
 L_AB = np.round(np.arange(0.15, 1.201, 0.05), 3)
 E_X = np.round(-np.arange(0.05, 0.651, 0.05), 3)  # centre of mass behind B
-FIELDS = ("C", "E")
+#: ISO 8608's own classification band, cycles/m. The study was made over it (before
+#: tillvib had one default band, docs/model.md §3.2), so it names it explicitly.
+ISO_BAND = (0.011, 2.83)
+FIELDS = {cls: tillvib.Field.iso8608(cls, band=ISO_BAND) for cls in ("C", "E")}
 SPEEDS = (2.0, 3.0)  # m/s: 7.2 and 10.8 km/h
 METRICS = ["rms_depth_deviation", "exceedance_probability", "liftoff_share", "natural_frequency"]
 
@@ -35,9 +38,9 @@ def study(implement: tillvib.Implement, label: str) -> dict:
     e_z = implement.to_dict()["e"][1]
     print(f"\n=== {label}: hitch = {implement.hitch}, e_z = {e_z} m ===")
     tables = {}
-    for cls in FIELDS:
+    for cls, field in FIELDS.items():
         for v in SPEEDS:
-            t = tillvib.sweep(implement, {"l_ab": L_AB, "e.0": E_X}, cls, v, metric=METRICS)
+            t = tillvib.sweep(implement, {"l_ab": L_AB, "e.0": E_X}, field, v, metric=METRICS)
             tables[(cls, v)] = t
             rms = t.grid("rms_depth_deviation")
             valid = t.grid("valid")
@@ -106,12 +109,12 @@ def main() -> None:
     # The nonlinear answer where the Gaussian one is doubtful (class E: the rollers'
     # linear forces go negative a quarter of the time): Monte-Carlo campaigns.
     print("\nnonlinear Monte-Carlo, row-unit preset, 2 m/s, 64 runs x 30 s per point:")
-    for cls in FIELDS:
+    for cls, field in FIELDS.items():
         grid = {"l_ab": [0.2, 0.3, 0.5, 0.8, 1.2]}
         names = ["rms_depth_deviation", "exceedance_probability", "liftoff_share"]
-        lin = tillvib.sweep(row, grid, cls, 2.0, metric=names)
+        lin = tillvib.sweep(row, grid, field, 2.0, metric=names)
         mc = tillvib.sweep(
-            row, grid, cls, 2.0, metric=names, method="montecarlo", runs=64, duration=30.0
+            row, grid, field, 2.0, metric=names, method="montecarlo", runs=64, duration=30.0
         )
         print(f"  class {cls}:")
         for i, la in enumerate(grid["l_ab"]):

@@ -201,8 +201,11 @@ def fake_batch(
 def install(monkeypatch):
     """Put the double in place of tillvib's engine, implement and field."""
     import tillvib
+    import tillvib.montecarlo
 
     monkeypatch.setattr(tillvib, "batch", fake_batch, raising=False)
     monkeypatch.setattr(tillvib, "simulate", fake_simulate, raising=False)
     monkeypatch.setattr(tillvib, "Implement", FakeImplement, raising=False)
     monkeypatch.setattr(tillvib, "Field", FakeField, raising=False)
+    # the campaign converts its field at the edge; the double's field is its own
+    monkeypatch.setattr(tillvib.montecarlo, "as_field", lambda f, **_: f)

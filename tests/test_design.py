@@ -13,10 +13,11 @@ from hypothesis import strategies as st
 from scipy.signal import lsim
 
 import tillvib
+import tillvib.field
 from tillvib import ParameterError
 from tillvib.design import get_param, linear_metrics, numeric_paths, with_params
 from tillvib.design.identify import state_space
-from tillvib.design.metrics import _variance, field_psd, roller_force_frf
+from tillvib.field import DEFAULT_BAND
 
 ROW = tillvib.Implement.preset("row-unit")
 CULT = tillvib.Implement.preset("cultivator")
@@ -67,13 +68,17 @@ def test_sweep_rejects_bad_metric_method_values():
         tillvib.sweep(ROW, {"l_ab": [0.4]}, "C", 2.0, runs=10)
 
 
-def test_iso_class_letters_follow_model_md():
-    # MODEL.md §3: G_d(n0) = 16 * 4^k * 1e-6 m^3, k = 0 (A) ... 7 (H)
+def test_iso_class_letters_follow_the_spec():
+    # docs/model.md §3.1: G_d(n0) = 16 * 4^k * 1e-6 m^3, k = 0 (A) ... 7 (H); a letter
+    # means the same field in the design layer as everywhere else
     for k, cls in enumerate("ABCDEFGH"):
-        spec, g, band = field_psd(cls)
-        assert spec["gd0"] == pytest.approx(16e-6 * 4**k, rel=1e-15)
-        assert g(np.array([0.1]))[0] == pytest.approx(16e-6 * 4**k, rel=1e-15)
-        assert band == (0.011, 2.83)
+        field = tillvib.field.as_field(cls)
+        assert field.gd0 == pytest.approx(16e-6 * 4**k, rel=1e-15)
+        assert field.psd_at(0.1) == pytest.approx(16e-6 * 4**k, rel=1e-15)
+        assert field.band == DEFAULT_BAND
+        assert linear_metrics(ROW, cls, 3.0)["rms_depth_deviation"] == ROW.depth_rms(
+            3.0, tillvib.Field.iso8608(cls)
+        )
 
 
 def test_analytic_sweep_equals_depth_variance_point_by_point():
@@ -96,29 +101,11 @@ def test_exceedance_is_the_gaussian_tail_of_depth_variance():
         ROW, {"h_a": [0.45, 0.5]}, "E", 3.0, metric="exceedance_probability", tolerance=tol
     )
     for h_a, p in zip(table["h_a"], table["exceedance_probability"], strict=True):
-        sigma = math.sqrt(with_params(ROW, {"h_a": h_a}).depth_variance(3.0, field_psd("E")[0]))
+        sigma = math.sqrt(with_params(ROW, {"h_a": h_a}).depth_variance(3.0, "E"))
         # P(|X| > tol) for X ~ N(0, sigma^2), written with the normal CDF
         phi = 0.5 * (1.0 + math.erf(tol / (sigma * math.sqrt(2.0))))
         assert p == pytest.approx(2.0 * (1.0 - phi), rel=1e-9)
         assert 0.0 < p < 1.0
-
-
-def test_own_quadrature_agrees_with_depth_variance():
-    # the roller-force variance uses its own quadrature: check it on the depth transfer
-    for imp, speed in ((ROW, 2.0), (CULT, 3.5)):
-        lin = imp.linearize()
-        delays = np.asarray(imp.track_delays(speed))
-        _, g, band = field_psd(CLASS_C)
-        modes = [(m.natural_frequency, m.damping_ratio) for m in imp.modes()]
-        ours = _variance(
-            lambda f, lin=lin, d=delays: roller_force_frf(lin, d, f)[1][:, None],
-            g,
-            band,
-            speed,
-            modes,
-            float(delays.max() - delays.min()),
-        )[0]
-        assert ours == pytest.approx(imp.depth_variance(speed, CLASS_C), rel=1e-7)
 
 
 @pytest.mark.parametrize("imp", [ROW, CULT], ids=["row-unit", "cultivator"])
@@ -131,7 +118,7 @@ def test_roller_force_transfer_matches_a_harmonic_time_response(imp):
     omega = 2 * np.pi * f
     lin = imp.linearize()
     delays = np.asarray(imp.track_delays(speed))
-    hf, hh = roller_force_frf(lin, delays, np.array([f]))
+    hf, hh = imp.roller_force_frf([f], speed), imp.depth_frf([f], speed)
     a, b, c, d, minv_bd = state_space(lin)
     t = np.arange(0.0, 30.0, 1e-3)
     u = np.sin(omega * (t[:, None] - delays[None, :]))  # each point sees the track later

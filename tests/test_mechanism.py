@@ -172,9 +172,9 @@ def test_accelerations_match_an_independent_lagrangian(
     # Measured over 3000 draws: absolute error ≤ 1.7e-11 g/l_ab, relative ≤ 7e-11
     # (on partly cancelled components). The floor is 3e-10 of the natural scale g/l_ab.
     floor = 3e-10 * 9.81 / p["l_ab"]
-    np.testing.assert_allclose(got["qdd"], want, rtol=1e-9, atol=floor)
-    np.testing.assert_allclose(got["roller_force"], want_force, rtol=1e-9, atol=1e-9)
-    assert got["depth"] == pytest.approx(want_depth, rel=1e-12, abs=1e-14)
+    np.testing.assert_allclose(got.qdd, want, rtol=1e-9, atol=floor)
+    np.testing.assert_allclose(got.roller_force, want_force, rtol=1e-9, atol=1e-9)
+    assert got.depth == pytest.approx(want_depth, rel=1e-12, abs=1e-14)
 
 
 @pytest.mark.parametrize("name", ["row-unit", "cultivator"])
@@ -186,8 +186,8 @@ def test_some_drawn_states_have_a_lifted_roller(name):
         imp.to_dict(), [-0.08, 0.05], [0, 0], [-0.05, -0.05, 0], [0, 0, 0]
     )
     assert 0.0 in want_force
-    np.testing.assert_allclose(got["roller_force"], want_force)
-    np.testing.assert_allclose(got["qdd"], want, rtol=1e-10)
+    np.testing.assert_allclose(got.roller_force, want_force)
+    np.testing.assert_allclose(got.qdd, want, rtol=1e-10)
 
 
 def conservative(name: str, exponent: float) -> dict:
@@ -234,7 +234,7 @@ def test_energy_is_conserved_without_dissipation(name, exponent):
         q = np.zeros(2)
         qd = np.zeros(2)
         q[:n], qd[:n] = y[:n], y[n:]
-        return np.concatenate([y[n:], imp.accelerations(q, qd, bilateral=True)["qdd"]])
+        return np.concatenate([y[n:], imp.accelerations(q, qd, bilateral=True).qdd])
 
     y0 = np.concatenate([q0, np.full(n, 0.3)])
     sol = solve_ivp(

@@ -136,7 +136,7 @@ def assert_static_equilibrium(imp, eq, heights=(0.0, 0.0, 0.0)):
     round-off (~1e-14 of m·g·l_ab)."""
     q = list(eq.q) + [0.0] * (2 - imp.dof)
     out = imp.accelerations(q, [0.0, 0.0], list(heights), [0.0, 0.0, 0.0])
-    qdd = np.asarray(out["qdd"])[: imp.dof]
+    qdd = np.asarray(out.qdd)[: imp.dof]
     force = np.atleast_2d(imp.linearize().m) @ qdd
     d = imp.to_dict()
     scale = d["m"] * 9.81 * d["l_ab"]
@@ -225,4 +225,4 @@ def test_equilibrium_converges_or_says_why(name, scale, heights):
     assert eq.residual < 1e-9
     assert_static_equilibrium(imp, eq, heights)
     out = imp.accelerations(list(eq.q) + [0.0] * (2 - imp.dof), [0.0, 0.0], list(heights))
-    np.testing.assert_allclose(out["roller_force"], eq.roller_load, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out.roller_force, eq.roller_load, rtol=1e-9, atol=1e-9)

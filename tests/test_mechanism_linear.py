@@ -5,11 +5,13 @@ response spectrum and variance against an independent dense quadrature."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
+import tillvib
 from tillvib import Implement
 
 G = 9.81
@@ -41,7 +43,7 @@ def test_linearisation_matches_central_differences(case):
     q0[:n] = lin.equilibrium.q
 
     def acc(q=q0, qd=(0.0, 0.0), h=(0.0, 0.0, 0.0), r=(0.0, 0.0, 0.0)):
-        return imp.accelerations(list(q), list(qd), list(h), list(r))["qdd"]
+        return imp.accelerations(list(q), list(qd), list(h), list(r)).qdd
 
     # central differences: truncation ~ eps² |q'''| and round-off ~ 1e-16 |q̈|/eps;
     # eps = 1e-6 keeps both below 1e-7 of each matrix's scale
@@ -64,8 +66,8 @@ def test_linearisation_matches_central_differences(case):
     # the depth and roller Jacobians, from the nonlinear working depth
     dh = [
         (
-            imp.accelerations(q0 + eps * np.eye(2)[j], [0, 0])["depth"]
-            - imp.accelerations(q0 - eps * np.eye(2)[j], [0, 0])["depth"]
+            imp.accelerations(q0 + eps * np.eye(2)[j], [0, 0]).depth
+            - imp.accelerations(q0 - eps * np.eye(2)[j], [0, 0]).depth
         )
         / (2 * eps)
         for j in range(n)
@@ -172,12 +174,71 @@ def iso_psd(n):
     return 256e-6 * (np.asarray(n) / 0.1) ** -2.0
 
 
-class FieldLike:
-    band = (0.05, 2.0)
+def direct_response(imp: Implement, freq_hz: np.ndarray, speed: float) -> np.ndarray:
+    """(F, 3) complex: depth deviation and both roller forces per unit track amplitude,
+    by a direct complex solve of the linear model written out here (docs/model.md §2.4,
+    §2.8): F_i − F_i* = (k_t,i + iω c_i)(U_i − ∂Z_i/∂q·Δq)."""
+    lin = imp.linearize()
+    tau = delays(imp, speed)
+    w = 2 * math.pi * np.atleast_1d(freq_hz)
+    u = np.exp(-1j * w[:, None] * tau[None, :])
+    rhs = np.einsum("ij,fj->fi", lin.b, u) + 1j * w[:, None] * np.einsum("ij,fj->fi", lin.bd, u)
+    dyn = lin.k[None] - w[:, None, None] ** 2 * lin.m[None] + 1j * w[:, None, None] * lin.c[None]
+    dq = np.linalg.solve(dyn, rhs[..., None])[..., 0]
+    depth = u[:, 2] - dq @ lin.depth_q
+    rel = u[:, :2] - dq @ lin.roller_q.T
+    force = (lin.roller_stiffness[None] + 1j * w[:, None] * lin.roller_damping[None]) * rel
+    return np.column_stack([depth, force])
 
-    def psd_at(self, n):
-        n = np.asarray(n)
-        return np.where((n >= 0.05) & (n <= 2.0), iso_psd(n), 0.0)
+
+@pytest.mark.parametrize("name", Implement.PRESETS)
+def test_roller_force_frf_equals_a_direct_complex_solve(name):
+    imp = Implement.preset(name)
+    f = np.geomspace(0.01, 50.0, 40)
+    for speed in (1.0, 3.5):
+        want = direct_response(imp, f, speed)
+        np.testing.assert_allclose(imp.depth_frf(f, speed), want[:, 0], rtol=1e-12, atol=0)
+        got = imp.roller_force_frf(f, speed)
+        assert got.shape == (f.size, 2)
+        np.testing.assert_allclose(got, want[:, 1:], rtol=1e-12, atol=0)
+    # any shape in, the same shape out (with a trailing roller axis for the forces)
+    grid = np.linspace(0.5, 5.0, 6).reshape(2, 3)
+    assert imp.depth_frf(grid, 2.0).shape == (2, 3)
+    assert imp.roller_force_frf(grid, 2.0).shape == (2, 3, 2)
+
+
+@pytest.mark.parametrize("name", Implement.PRESETS)
+@pytest.mark.parametrize("speed", [1.5, 3.3])
+def test_variances_against_an_independent_scipy_quadrature(name, speed):
+    """σ² of depth and of both roller forces, from the core's one quadrature, against
+    scipy's adaptive quad of the directly solved responses (pieces at every 0.05
+    cycles/m and at the resonances), to 1e-8."""
+    from scipy.integrate import quad
+
+    imp = Implement.preset(name)
+    band = (0.05, 10.0)
+    v = imp.variance(speed, {"gd0": 256e-6, "w": 2.0, "band": band})
+    resonances = [m.natural_frequency / speed for m in imp.modes()]
+    edges = np.unique(np.concatenate([np.arange(band[0], band[1], 0.05), [band[1]], resonances]))
+    edges = edges[(edges >= band[0]) & (edges <= band[1])]
+
+    def integrand(n: float, k: int) -> float:
+        return float(np.abs(direct_response(imp, np.array([speed * n]), speed)[0, k]) ** 2) * float(
+            iso_psd(n)
+        )
+
+    want = [
+        sum(
+            quad(integrand, a, b, args=(k,), epsabs=0.0, epsrel=1e-12, limit=200)[0]
+            for a, b in itertools.pairwise(edges)
+        )
+        for k in range(3)
+    ]
+    assert v.depth == pytest.approx(want[0], rel=1e-8)
+    assert v.roller_force[0] == pytest.approx(want[1], rel=1e-8)
+    assert v.roller_force[1] == pytest.approx(want[2], rel=1e-8)
+    assert v.depth_rms == math.sqrt(v.depth)
+    np.testing.assert_array_equal(v.roller_force_rms, np.sqrt(v.roller_force))
 
 
 @pytest.mark.parametrize("name", Implement.PRESETS)
@@ -185,35 +246,34 @@ def test_spectrum_and_variance(name):
     imp = Implement.preset(name)
     speed = 3.0
     band = (0.05, 2.0)
+    spec = {"gd0": 256e-6, "w": 2.0, "band": band}
     f = np.array([0.5, 2.0, 5.0])
-    s = imp.depth_spectrum(f, speed, {"gd0": 256e-6, "w": 2.0, "band": band})
-    want = np.abs(direct_frf(imp, f, speed)) ** 2 * iso_psd(f / speed) / speed
-    np.testing.assert_allclose(s, want, rtol=1e-10)
-    assert imp.depth_spectrum([10.0], speed, {"gd0": 256e-6, "w": 2.0, "band": band})[0] == 0.0
+    s = imp.depth_spectrum(f, speed, spec)
+    want = np.abs(direct_response(imp, f, speed)) ** 2 * iso_psd(f / speed)[:, None] / speed
+    np.testing.assert_allclose(s, want[:, 0], rtol=1e-10)
+    sf = imp.linearize().roller_force_spectrum(f, speed, tillvib.Field.psd(**spec))
+    np.testing.assert_allclose(sf, want[:, 1:], rtol=1e-10)
+    assert imp.depth_spectrum([10.0], speed, spec)[0] == 0.0
 
-    var = imp.depth_variance(speed, {"gd0": 256e-6, "w": 2.0, "band": band})
+    var = imp.depth_variance(speed, spec)
     # independent: trapezoid over 2e5 log-spaced points of the directly solved FRF;
     # its error ~ (Δ ln n)² × curvature, below 1e-7 here
     n = np.geomspace(*band, 200_001)
-    lin = imp.linearize()
-    tau = delays(imp, speed)
-    w = 2 * math.pi * speed * n
-    u = np.exp(-1j * w[:, None] * tau[None, :])
-    rhs = np.einsum("ij,fj->fi", lin.b, u) + 1j * w[:, None] * np.einsum("ij,fj->fi", lin.bd, u)
-    dyn = lin.k[None] - w[:, None, None] ** 2 * lin.m[None] + 1j * w[:, None, None] * lin.c[None]
-    dq = np.linalg.solve(dyn, rhs[..., None])[..., 0]
-    h = u[:, 2] - dq @ lin.depth_q
+    h = direct_response(imp, speed * n, speed)[:, 0]
     y, x = np.abs(h) ** 2 * iso_psd(n) * n, np.log(n)
     reference = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
     assert var == pytest.approx(reference, rel=1e-6)
-    assert imp.depth_variance(speed, iso_psd, band=band) == pytest.approx(var, rel=1e-9)
-    assert imp.depth_variance(speed, FieldLike()) == pytest.approx(var, rel=1e-9)
-    assert imp.depth_rms(speed, FieldLike()) == pytest.approx(math.sqrt(var), rel=1e-9)
+    assert imp.depth_rms(speed, tillvib.Field.psd(**spec)) == math.sqrt(var)
+
+
+def test_a_measured_field_has_no_analytic_variance():
+    field = tillvib.Field.measured([0.0, 1.0, 2.0], [0.0, 0.01, 0.0])
+    with pytest.raises(tillvib.ParameterError) as err:
+        Implement.preset("row-unit").depth_variance(3.0, field)
+    assert err.value.parameter == "field"
 
 
 def test_variance_accepts_a_field():
-    import tillvib
-
     imp = Implement.preset("cultivator")
     field = tillvib.Field.psd(256e-6, 2.0, (0.05, 2.0))
     want = imp.depth_variance(3.0, {"gd0": 256e-6, "w": 2.0, "band": (0.05, 2.0)})

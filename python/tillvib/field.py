@@ -63,6 +63,8 @@ def as_field(
     if isinstance(spec, _CoreField):
         return Field.from_dict(_as_dict(spec))
     if isinstance(spec, str):
+        if spec.strip().upper() not in ISO_CLASSES:
+            raise invalid(parameter, spec, "an ISO 8608 class letter is one of A..H")
         return Field.iso8608(spec)
     if isinstance(spec, Mapping):
         if "kind" in spec:
@@ -93,11 +95,10 @@ def as_field(
             raise invalid(f"{parameter}.w", w, "must be a number (the waviness, 2 for ISO 8608)")
         band = spec.get("band")
         if given[0] == "class":
-            if not isinstance(spec["class"], str):
-                raise invalid(
-                    f"{parameter}.class", spec["class"], "must be an ISO 8608 letter A..H"
-                )
-            return Field.iso8608(spec["class"], w, band)
+            letter = spec["class"]
+            if not isinstance(letter, str) or letter.strip().upper() not in ISO_CLASSES:
+                raise invalid(f"{parameter}.class", letter, "must be an ISO 8608 letter A..H")
+            return Field.iso8608(letter, w, band)
         gd0 = spec["gd0"]
         if isinstance(gd0, bool) or not isinstance(gd0, (int, float)):
             raise invalid(f"{parameter}.gd0", gd0, "must be a number: G_d(n0) in m^3")

@@ -29,6 +29,7 @@ import numpy as np
 from tillvib import ParameterError, TillvibError, __version__
 from tillvib import campaign_stats as cs
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
+from tillvib.field import as_field
 from tillvib.simulate import ROLLER_KEYS, STAT_KEYS  # per-run figures (MODEL.md §2.7)
 
 ROLLERS = ("front", "rear")
@@ -244,6 +245,7 @@ def monte_carlo(
     is stored; calling again with the same arguments resumes. The result does not depend
     on the executor, the shard size or an interruption, bit for bit.
     """
+    field = as_field(field)
     runs = _count("runs", runs, 1)
     seed = _count("seed", seed, 0)
     if seed >= 2**64:

@@ -14,9 +14,9 @@
 //! `safe_dt` on an `IntegrationError`. An attribute that does not apply is `None`
 //! (the class attribute); `tillvib.errors` builds the same exceptions from Python.
 
+use pyo3::IntoPyObjectExt;
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
-use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use tillvib::Error;
 
@@ -58,16 +58,26 @@ pub fn to_py(err: Error) -> PyErr {
         let (exc, attrs): (PyErr, Vec<(&str, Py<PyAny>)>) = match err {
             Error::InvalidParameter { name, value, expected } => (
                 ParameterError::new_err(msg),
-                vec![("parameter", object(py, name)), ("value", object(py, value)), ("fix", object(py, expected))],
+                vec![
+                    ("parameter", object(py, name)),
+                    ("value", object(py, value)),
+                    ("fix", object(py, expected)),
+                ],
             ),
             Error::UnknownParameter { name, known } => (
                 ParameterError::new_err(msg),
-                vec![("parameter", object(py, name)), ("fix", object(py, format!("known parameters: {known}")))],
+                vec![
+                    ("parameter", object(py, name)),
+                    ("fix", object(py, format!("known parameters: {known}"))),
+                ],
             ),
-            Error::MissingParameter { name, hint } => {
-                (ParameterError::new_err(msg), vec![("parameter", object(py, name)), ("fix", object(py, hint))])
+            Error::MissingParameter { name, hint } => (
+                ParameterError::new_err(msg),
+                vec![("parameter", object(py, name)), ("fix", object(py, hint))],
+            ),
+            Error::StaticallyUnstable { .. } | Error::NoEquilibrium { .. } => {
+                (UnstableError::new_err(msg), vec![])
             }
-            Error::StaticallyUnstable { .. } | Error::NoEquilibrium { .. } => (UnstableError::new_err(msg), vec![]),
             Error::StepTooLarge { dt, safe_dt, .. } => (
                 IntegrationError::new_err(msg),
                 vec![

@@ -6,6 +6,7 @@
 
 mod engine;
 mod errors;
+mod linear;
 mod mechanism;
 mod paper;
 mod profile;
@@ -23,6 +24,7 @@ mod _core {
         errors::register(m)?;
         paper::register(m)?;
         mechanism::register(m)?;
+        linear::register(m)?;
         profile::register(m)?;
         engine::register(m)?;
         Ok(())

@@ -3,14 +3,16 @@
 //! the parameter. Results come back as dicts and NumPy arrays; the public
 //! `tillvib.Implement` subclass wraps them.
 
-use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray1};
+use std::sync::OnceLock;
+
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyComplex, PyDict, PyList, PyType};
+use pyo3::types::{PyBool, PyDict, PyList, PyType};
 use tillvib::Error;
-use tillvib::mechanism::{Equilibrium, Hitch, Implement, ImplementParams, LinearModel, Roller, SoilInput};
+use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Roller, SoilInput};
 
 use crate::errors::{IntoPyResult, to_py};
+use crate::linear::{PyEquilibrium, PyEvaluation, PyLinearModel, PyMode};
 
 const TOP_KEYS: [&str; 17] = [
     "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
@@ -203,44 +205,6 @@ fn params_dict<'py>(py: Python<'py>, p: &ImplementParams) -> PyResult<Bound<'py,
     Ok(d)
 }
 
-fn equilibrium_dict<'py>(py: Python<'py>, eq: &Equilibrium, dof: usize) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("q", PyArray1::from_slice(py, &eq.q[..dof]))?;
-    d.set_item("roller_load", PyArray1::from_slice(py, &eq.roller_load))?;
-    d.set_item("penetration", PyArray1::from_slice(py, &eq.penetration))?;
-    d.set_item("in_contact", eq.in_contact.to_vec())?;
-    d.set_item("working_depth", eq.working_depth)?;
-    d.set_item("residual", eq.residual)?;
-    d.set_item("warnings", eq.warnings.clone())?;
-    Ok(d)
-}
-
-macro_rules! matrix {
-    ($py:expr, $m:expr) => {{
-        let m = $m;
-        let rows: Vec<Vec<f64>> =
-            (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
-        PyArray2::from_vec2($py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
-    }};
-}
-
-fn linear_dict<'py>(py: Python<'py>, lin: &LinearModel) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("dof", lin.dof)?;
-    d.set_item("m", matrix!(py, &lin.m)?)?;
-    d.set_item("c", matrix!(py, &lin.c)?)?;
-    d.set_item("k", matrix!(py, &lin.k)?)?;
-    d.set_item("b", matrix!(py, &lin.b)?)?;
-    d.set_item("bd", matrix!(py, &lin.bd)?)?;
-    d.set_item("depth_q", PyArray1::from_slice(py, lin.depth_q.as_slice()))?;
-    let rq: Vec<Vec<f64>> = lin.roller_q.iter().map(|v| v.iter().copied().collect()).collect();
-    d.set_item("roller_q", PyArray2::from_vec2(py, &rq).map_err(|e| PyValueError::new_err(e.to_string()))?)?;
-    d.set_item("roller_stiffness", PyArray1::from_slice(py, &lin.roller_stiffness))?;
-    d.set_item("roller_damping", PyArray1::from_slice(py, &lin.roller_damping))?;
-    d.set_item("equilibrium", equilibrium_dict(py, &lin.equilibrium, lin.dof)?)?;
-    Ok(d)
-}
-
 fn state(name: &str, values: &[f64], dof: usize) -> PyResult<[f64; 2]> {
     if values.len() != dof && values.len() != 2 {
         return Err(to_py(Error::invalid(
@@ -273,13 +237,18 @@ fn triple(name: &str, values: &[f64]) -> PyResult<[f64; 3]> {
 pub struct PyImplement {
     /// The validated core implement (engine bindings read it through `PyRef`).
     pub inner: Implement,
+    /// The linear model, linearised once on first use (the implement is immutable).
+    linear: OnceLock<tillvib::Result<LinearModel>>,
 }
 
 impl PyImplement {
-    /// The core implement.
-    #[allow(dead_code)]
-    pub fn implement(&self) -> &Implement {
-        &self.inner
+    fn wrap(inner: Implement) -> PyImplement {
+        PyImplement { inner, linear: OnceLock::new() }
+    }
+
+    /// The linear model about the flat-soil equilibrium, computed once.
+    fn linear(&self) -> PyResult<&LinearModel> {
+        self.linear.get_or_init(|| self.inner.linearize()).as_ref().map_err(|e| to_py(e.clone()))
     }
 }
 
@@ -292,7 +261,7 @@ impl PyImplement {
             Some(p) => parse(p)?,
             None => return Err(missing("hitch")),
         };
-        Ok(PyImplement { inner: Implement::new(params).py()? })
+        Ok(PyImplement::wrap(Implement::new(params).py()?))
     }
 
     /// Builds an implement from a parameter dict (MODEL.md §2.6 names).
@@ -347,17 +316,16 @@ impl PyImplement {
         (x[0], x[1], x[2])
     }
 
-    /// The nonlinear model at one state: {"qdd", "roller_force", "depth"}.
+    /// The nonlinear model at one state (docs/model.md §2.3).
     #[pyo3(signature = (q, qd, heights = vec![0.0; 3], rates = vec![0.0; 3], bilateral = false))]
-    fn accelerations<'py>(
+    fn accelerations(
         &self,
-        py: Python<'py>,
         q: Vec<f64>,
         qd: Vec<f64>,
         heights: Vec<f64>,
         rates: Vec<f64>,
         bilateral: bool,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<PyEvaluation> {
         let dof = self.inner.dof();
         let soil = SoilInput { height: triple("heights", &heights)?, rate: triple("rates", &rates)? };
         let (q, qd) = (state("q", &q, dof)?, state("qd", &qd, dof)?);
@@ -366,62 +334,30 @@ impl PyImplement {
         } else {
             self.inner.evaluate(q, qd, &soil)
         };
-        let d = PyDict::new(py);
-        d.set_item("qdd", PyArray1::from_slice(py, &e.qdd[..dof]))?;
-        d.set_item("roller_force", PyArray1::from_slice(py, &e.roller_force))?;
-        d.set_item("depth", e.depth)?;
-        Ok(d)
+        Ok(PyEvaluation { qdd: e.qdd, roller_force: e.roller_force, depth: e.depth, dof })
     }
 
     /// Static equilibrium for constant soil heights [O, O1, W] (flat soil by default).
     #[pyo3(signature = (heights = vec![0.0; 3]))]
-    fn equilibrium<'py>(&self, py: Python<'py>, heights: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
-        let eq = self.inner.equilibrium_on(triple("heights", &heights)?).py()?;
-        equilibrium_dict(py, &eq, self.inner.dof())
+    fn equilibrium(&self, heights: Vec<f64>) -> PyResult<PyEquilibrium> {
+        let inner = self.inner.equilibrium_on(triple("heights", &heights)?).py()?;
+        Ok(PyEquilibrium { inner, dof: self.inner.dof() })
     }
 
-    /// Exact linearisation about the flat-soil equilibrium, as a dict of arrays.
-    fn linearize<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let lin = self.inner.linearize().py()?;
-        linear_dict(py, &lin)
+    /// The exact linear model about the flat-soil equilibrium (linearised once).
+    fn linearize(&self) -> PyResult<PyLinearModel> {
+        Ok(PyLinearModel { inner: self.linear()?.clone(), hitch: self.inner.hitch() })
     }
 
-    /// Modes of the linear model, slowest first, as a list of dicts.
-    fn modes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let lin = self.inner.linearize().py()?;
-        let out = PyList::empty(py);
-        for m in lin.modes() {
-            let d = PyDict::new(py);
-            d.set_item("eigenvalue", PyComplex::from_doubles(py, m.eigenvalue.re, m.eigenvalue.im))?;
-            d.set_item("natural_frequency", m.natural_frequency)?;
-            d.set_item("damping_ratio", m.damping_ratio)?;
-            d.set_item("damped_frequency", m.damped_frequency)?;
-            let shape: Vec<Complex64> = m.shape.iter().map(|c| Complex64::new(c.re, c.im)).collect();
-            d.set_item("shape", PyArray1::from_vec(py, shape))?;
-            d.set_item("overdamped", m.overdamped)?;
-            out.append(d)?;
-        }
-        Ok(out)
+    /// Modes of the linear model, slowest first.
+    fn modes(&self) -> PyResult<Vec<PyMode>> {
+        Ok(self.linear()?.modes().into_iter().map(|inner| PyMode { inner }).collect())
     }
 
     /// Delays τ of O, O1, W behind the front-most point at `speed` (m/s), s.
     fn track_delays(&self, speed: f64) -> PyResult<(f64, f64, f64)> {
         let t = self.inner.track_delays(speed).py()?;
         Ok((t[0], t[1], t[2]))
-    }
-
-    /// Complex transfer from the soil track to the depth deviation at `freq_hz`.
-    fn depth_frf<'py>(
-        &self,
-        py: Python<'py>,
-        freq_hz: PyReadonlyArray1<'py, f64>,
-        speed: f64,
-    ) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
-        let freq = freq_hz.as_slice()?.to_vec();
-        let inner = &self.inner;
-        let h = py.detach(|| inner.depth_frf(&freq, speed)).py()?;
-        let h: Vec<Complex64> = h.iter().map(|c| Complex64::new(c.re, c.im)).collect();
-        Ok(PyArray1::from_vec(py, h))
     }
 }
 

@@ -27,6 +27,7 @@ pub mod lanes;
 pub mod mechanism;
 pub mod paper;
 pub mod profile;
+pub mod quadrature;
 
 pub use error::{Error, Result};
 

@@ -46,11 +46,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser as the tomli package
+    import tomli as tomllib  # type: ignore[no-redef]
 
 from tillvib._core import ParameterError
-from tillvib.design.metrics import field_psd
 from tillvib.design.paths import with_params
+from tillvib.field import as_field
 from tillvib.implement import Implement
 
 __all__ = ["load_study"]
@@ -165,7 +169,7 @@ def load_study(path: str | Path, kind: str) -> dict[str, Any]:
     if "band" in field:
         field["band"] = tuple(field["band"])
     try:
-        field_psd(field)
+        field = as_field(field, base_dir=path.parent)
     except ParameterError as err:
         raise ParameterError(f"{source}: [field]: {err}") from None
     out: dict[str, Any] = {"implement": _implement(data["implement"], source), "field": field}

@@ -19,11 +19,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import field_psd
 from tillvib.design.paths import with_params
+from tillvib.field import as_field
 from tillvib.implement import Implement
 
-__all__ = ["MONTECARLO_METRICS", "montecarlo_point", "to_field"]
+__all__ = ["MONTECARLO_METRICS", "montecarlo_point"]
 
 #: The metrics the Monte-Carlo method estimates.
 MONTECARLO_METRICS = (
@@ -37,16 +37,6 @@ MONTECARLO_METRICS = (
 )
 
 _CAMPAIGN_KEYS = {"runs", "duration", "seed", "model", "dt", "executor", "shard_size"}
-
-
-def to_field(field: Any) -> Any:
-    """A :class:`tillvib.Field` for the engine from any accepted field spec."""
-    if hasattr(field, "psd_at") and hasattr(field, "sample"):
-        return field
-    from tillvib.field import Field
-
-    spec, _, _ = field_psd(field)
-    return Field.psd(spec["gd0"], spec["w"], tuple(spec["band"]))
 
 
 def montecarlo_point(
@@ -75,7 +65,7 @@ def montecarlo_point(
         if not all(eq.in_contact):
             raise ParameterError("roller lifted at equilibrium: " + "; ".join(eq.warnings))
         result = monte_carlo(
-            imp, to_field(field), speed, tolerance=tolerance, progress=False, **options
+            imp, as_field(field), speed, tolerance=tolerance, progress=False, **options
         )
         modes = [m.natural_frequency for m in imp.modes() if not m.overdamped]
     except TillvibError as err:

@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import METRIC_GROUPS, METRICS, field_psd, linear_metrics
+from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics
 from tillvib.design.paths import get_param, with_params
+from tillvib.field import as_field
 from tillvib.implement import Implement
 
 __all__ = ["OptimizationResult", "optimize"]
@@ -182,7 +183,7 @@ def optimize(
             f"parameter `objective` = {objective!r} is invalid: a metric of "
             f"{', '.join(METRICS)} or a callable"
         )
-    field_psd(field)
+    field = as_field(field)
     cons = _constraint_functions(constraints or {})
     width = upper - lower
     cache: dict[tuple[float, ...], tuple[float, dict[str, float] | None]] = {}

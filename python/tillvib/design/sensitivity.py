@@ -21,6 +21,7 @@ from typing import Any
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRICS, linear_metrics
 from tillvib.design.paths import get_param, numeric_paths, with_params
+from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 
 __all__ = ["SensitivityResult", "sensitivity"]
@@ -66,7 +67,7 @@ class SensitivityResult:
 
 def sensitivity(
     implement: Implement,
-    field: Any,
+    field: FieldLike,
     speed: float,
     metric: str | Callable[[Implement, Any, float], float] = "rms_depth_deviation",
     params: Sequence[str] | None = None,
@@ -83,6 +84,7 @@ def sensitivity(
             f"parameter `metric` = {metric!r} is invalid: a metric of {', '.join(METRICS)} "
             "or a callable"
         )
+    field = as_field(field)
     paths = list(params) if params is not None else numeric_paths(implement)
     for p in paths:
         get_param(implement, p)

@@ -19,8 +19,9 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import field_psd, linear_metrics, metric_columns
+from tillvib.design.metrics import linear_metrics, metric_columns
 from tillvib.design.paths import get_param, with_params
+from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 
 __all__ = ["SweepTable", "sweep"]
@@ -96,14 +97,15 @@ class SweepTable:
         return pd.DataFrame(self.columns)
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
-        """Writes the table as CSV (reasons quoted)."""
+        """Writes the table as CSV (reasons quoted), numbers at full precision (a float
+        reads back to the same bits)."""
         import csv
 
         with open(path, "w", newline="") as f:
             out = csv.writer(f)
             out.writerow(self.columns)
             for i in range(len(self)):
-                out.writerow([_fmt(v[i]) for v in self.columns.values()])
+                out.writerow([_fmt(v[i], exact=True) for v in self.columns.values()])
 
     def to_text(self, columns: Sequence[str] | None = None) -> str:
         """A plain-text table for the terminal."""
@@ -136,9 +138,9 @@ class SweepTable:
         )
 
 
-def _fmt(v: Any) -> str:
+def _fmt(v: Any, exact: bool = False) -> str:
     if isinstance(v, (float, np.floating)):
-        return f"{float(v):.6g}"
+        return repr(float(v)) if exact else f"{float(v):.6g}"
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "no"
     return str(v)
@@ -189,7 +191,7 @@ def _analytic_point(
 def sweep(
     implement: Implement,
     params: Mapping[str, Sequence[float]],
-    field: Any,
+    field: FieldLike,
     speed: float,
     metric: Metric = DEFAULT_METRICS,
     method: str = "analytic",
@@ -200,7 +202,8 @@ def sweep(
     """Evaluates ``metric`` on the full grid of ``params`` (paths → values, in order;
     the pseudo-path ``"speed"`` sweeps the travel speed, m/s).
 
-    ``field``: an ISO 8608 class letter, a PSD dict or a :class:`tillvib.Field`.
+    ``field``: a :class:`tillvib.Field`, an ISO 8608 class letter or a table, as
+    :func:`tillvib.field.as_field` takes it.
     ``metric``: column names of :data:`tillvib.design.metrics.METRICS` (or the groups
     ``"natural_frequency"`` …), or a picklable callable ``(implement, field, speed) ->
     float | dict``. ``method="analytic"`` uses the linear model (Gaussian statistics,
@@ -223,7 +226,7 @@ def sweep(
         )
     if not math.isfinite(float(speed)) or float(speed) <= 0.0:
         raise ParameterError(f"parameter `speed` = {speed} is invalid: must be > 0 m/s")
-    field_psd(field)  # a bad field fails here, not at every grid point
+    field = as_field(field)  # one surface for every grid point; a bad field fails here
     columns_wanted = None if callable(metric) else metric_columns(metric)
     grid = list(itertools.product(*(axes[n] for n in names)))
     points = [dict(zip(names, map(float, p), strict=True)) for p in grid]

@@ -35,6 +35,9 @@ pub struct LinearModel {
     pub roller_damping: [f64; 2],
     /// The equilibrium linearised about.
     pub equilibrium: Equilibrium,
+    /// X of O, O₁, W relative to A in the reference posture, m: with the travel speed
+    /// they give the track delays of the frequency responses.
+    pub track_offsets: [f64; 3],
 }
 
 /// One mode of the linear model (MODEL.md §2.4).
@@ -214,6 +217,7 @@ impl Implement {
                 if st.in_contact[1] { p.rollers[1].c } else { 0.0 },
             ],
             equilibrium,
+            track_offsets: self.track_offsets(),
         }
     }
 }

@@ -9,7 +9,8 @@
 //!   scalar for SIMD lanes);
 //! - `equilibrium`: [`Implement::equilibrium`], [`Implement::equilibrium_on`];
 //! - `linear`: [`Implement::linearize`], [`LinearModel::modes`];
-//! - `frf`: [`Implement::depth_frf`];
+//! - `frf`: the frequency responses of depth and roller forces, their spectra and
+//!   spectral variances ([`LinearModel::response`], [`LinearModel::variance`]);
 //! - [`presets`]: the documented example implements.
 
 mod dynamics;
@@ -25,6 +26,7 @@ mod tests;
 
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
+pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
 pub use kinematics::{Posture, SERIES_STEP};
 pub use linear::{LinearModel, Mode};
 pub use params::{Hitch, ImplementParams, Roller};

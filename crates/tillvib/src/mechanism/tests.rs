@@ -284,3 +284,38 @@ fn track_offsets_and_delays() {
     assert!((tau[1] - (p.rollers[0].x - p.rollers[1].x) / 2.0).abs() < 1e-15);
     assert!(imp.track_delays(0.0).is_err());
 }
+
+#[test]
+fn variance_is_the_integral_of_the_spectra() {
+    // The one quadrature against a plain trapezoid of the spectra over a dense log grid
+    // in f (error ~ (Δ ln f)² × curvature, about 1e-7 here).
+    use crate::profile::IsoSpectrum;
+    let spectrum = IsoSpectrum::new(256e-6, 2.0, (0.05, 10.0)).unwrap();
+    for name in super::presets::NAMES {
+        let lin = Implement::preset(name).unwrap().linearize().unwrap();
+        let speed = 2.5;
+        let v = lin.variance(speed, &spectrum, 1e-10).unwrap();
+        let n = 200_001;
+        let (lo, hi) = ((0.05 * speed) as f64, 10.0 * speed);
+        let f: Vec<f64> = (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect();
+        let s = lin.spectra(&f, speed, &spectrum).unwrap();
+        let mut total = [0.0; 3];
+        for i in 1..n {
+            let dl = (f[i] / f[i - 1]).ln();
+            for k in 0..3 {
+                total[k] += 0.5 * dl * (s[i][k] * f[i] + s[i - 1][k] * f[i - 1]);
+            }
+        }
+        let got = [v.depth, v.roller_force[0], v.roller_force[1]];
+        for k in 0..3 {
+            assert!((got[k] - total[k]).abs() <= 1e-6 * total[k], "{name} [{k}]: {} vs {}", got[k], total[k]);
+        }
+        // P(|X| > σ) and P(|X| > 2σ) of a normal variable (tables: 0.3173105078629141,
+        // 0.04550026389635842)
+        let sigma = v.depth_rms();
+        assert!((v.exceedance_probability(sigma).unwrap() - 0.3173105078629141).abs() < 1e-15);
+        assert!((v.exceedance_probability(2.0 * sigma).unwrap() - 0.04550026389635842).abs() < 1e-15);
+        let p = v.liftoff_probability();
+        assert!(p.iter().all(|x| (0.0..0.5).contains(x)));
+    }
+}
