@@ -296,7 +296,7 @@ fn variance_is_the_integral_of_the_spectra() {
         let speed = 2.5;
         let v = lin.variance(speed, &spectrum, 1e-10).unwrap();
         let n = 200_001;
-        let (lo, hi) = ((0.05 * speed) as f64, 10.0 * speed);
+        let (lo, hi) = (0.05 * speed, 10.0 * speed);
         let f: Vec<f64> = (0..n).map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64)).collect();
         let s = lin.spectra(&f, speed, &spectrum).unwrap();
         let mut total = [0.0; 3];
