@@ -1,11 +1,11 @@
 """Type stubs of the tillvib._core extension module (checked by mypy.stubtest in CI)."""
 
 from collections.abc import Sequence
-from typing import Any, Self, final
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
-from typing_extensions import disjoint_base
+from typing_extensions import Self, disjoint_base
 
 __version__: str
 

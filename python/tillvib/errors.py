@@ -35,7 +35,7 @@ __all__ = [
     "unknown",
 ]
 
-E = TypeVar("E", bound=BaseException)
+E = TypeVar("E", bound=TillvibError)
 
 
 def invalid(
@@ -89,9 +89,9 @@ def located(err: E, path: str | os.PathLike[str], line: int | None, *, key: str 
         if getattr(err, name, None) is not None:
             setattr(located_err, name, getattr(err, name))
     if key is not None:
-        located_err.parameter = key  # type: ignore[attr-defined]
-    located_err.path = os.fspath(path)  # type: ignore[attr-defined]
-    located_err.line = line  # type: ignore[attr-defined]
+        located_err.parameter = key
+    located_err.path = os.fspath(path)
+    located_err.line = line
     return located_err
 
 

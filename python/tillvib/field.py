@@ -114,7 +114,7 @@ def as_field(
 def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:
     """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, of an ISO-form spectrum."""
     n = omega / (2.0 * math.pi)
-    return gd0 * (n / N0) ** (-w) / (2.0 * math.pi)
+    return gd0 * float((n / N0) ** (-w)) / (2.0 * math.pi)
 
 
 class Field(_CoreField):
@@ -235,7 +235,7 @@ class Field(_CoreField):
     def __hash__(self) -> int:
         return hash(repr(self))
 
-    def psd_at(self, n: npt.ArrayLike) -> Any:  # type: ignore[override]
+    def psd_at(self, n: npt.ArrayLike) -> Any:
         """One-sided ``G_d(n)``, m³, at spatial frequency ``n`` (cycles/m): a float for
         a scalar, an array of the same shape for an array; 0 outside the band."""
         arr = np.asarray(n, dtype=float)
@@ -307,7 +307,7 @@ def welch_psd(
     (n in cycles/m, G_d in m³). Hann segments of ``segment_length`` metres (default: a
     quarter of the profile, as a power of two of samples), 50 % overlap, mean removed.
     Rows of a 2-D array are separate profiles; their estimates are averaged."""
-    from scipy import signal  # type: ignore[import-untyped]
+    from scipy import signal
 
     h = np.atleast_2d(np.asarray(heights, dtype=float))
     n = h.shape[-1]

@@ -93,7 +93,7 @@ def modes_section(implement: Any) -> list[dict[str, Any]] | dict[str, str]:
 def build_report(result: Any, source: str = "") -> dict[str, Any]:
     """Everything ``report.json`` holds (JSON-ready)."""
     summary = result.summary()
-    return _plain(
+    report: dict[str, Any] = _plain(
         {
             "tillvib_version": __version__,
             "source": source,
@@ -103,6 +103,7 @@ def build_report(result: Any, source: str = "") -> dict[str, Any]:
             "statistics": summary,
         }
     )
+    return report
 
 
 def _mm(x: Any) -> str:

@@ -5,13 +5,14 @@ Bode-style PNG of its depth frequency response (MODEL.md §2.4)."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from tillvib import ParameterError
 from tillvib.implement import Implement
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Adds the ``modes`` and ``frf`` subcommands."""
     modes = subparsers.add_parser(
         "modes",
@@ -110,7 +111,7 @@ def run_modes(args: argparse.Namespace) -> int:
     return 0
 
 
-def _shape(shape, names) -> str:
+def _shape(shape: Iterable[complex], names: Sequence[str]) -> str:
     return ", ".join(
         f"{n}: {abs(v):.3f}∠{_deg(v):+.0f}°" for n, v in zip(names, shape, strict=True)
     )

@@ -79,7 +79,7 @@ def linear_metrics(
         err = ParameterError(
             f"{' and '.join(lifted)} roller lifted at equilibrium: " + "; ".join(eq.warnings)
         )
-        err.parameter = "rollers"  # type: ignore[attr-defined]
+        err.parameter = "rollers"
         raise err
     v = lin.variance(speed, as_field(field))
     p_lift = [float(p) for p in v.liftoff_probability]

@@ -31,7 +31,7 @@ def _mark_tolerance(ax: Any, tol_mm: float, data_max: float) -> None:
     )
 
 
-def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None):
+def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> Any:
     """Four panels: the distribution of the runs' RMS depth deviation (campaign RMS
     with its 95 % interval, the analytic linear σ, the tolerance); the pooled
     distribution of Δh with the ±tolerance band; exceedance — the pooled probability

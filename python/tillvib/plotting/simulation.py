@@ -56,5 +56,5 @@ def plot_trace(trace: Trace, path: str | None = None, ax: Axes | None = None) ->
     else:
         a0.set_xlabel("time t [s]")
     if path is not None:
-        fig.savefig(path, dpi=120)
+        fig.figure.savefig(path, dpi=120)
     return fig
