@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tillvib.field import DEFAULT_BAND
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = subparsers.add_parser(
@@ -24,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         nargs=2,
         metavar=("N_MIN", "N_MAX"),
         default=None,
-        help="spatial-frequency band, cycles/m (default 0.05 10)",
+        help=f"spatial-frequency band, cycles/m (default {DEFAULT_BAND[0]:g} {DEFAULT_BAND[1]:g})",
     )
     p.add_argument("--length", type=float, default=None, help="m (default: max(200, 5/n_min))")
     p.add_argument("--dx", type=float, default=None, help="spacing, m (default: 1/(4 n_max))")
