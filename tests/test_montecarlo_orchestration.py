@@ -124,15 +124,19 @@ def test_checkpoint_of_another_campaign_is_refused_naming_what_differs(setup, tm
         monte_carlo(other, field, 3.0, 2.0, 5, seed=7, checkpoint=ckpt, progress=False)
 
 
-def test_shard_file_of_another_campaign_is_refused(setup, tmp_path):
+def test_shard_file_of_another_campaign_is_not_used(setup, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    campaign(setup, checkpoint=a, runs=4, shard_size=4)
+    reference = campaign(setup, checkpoint=a, runs=4, shard_size=4)
     campaign(setup, checkpoint=b, runs=4, shard_size=4, seed=8)
-    # a shard copied from another campaign's directory is not silently used
+    # a shard copied from another campaign's directory is not silently used: it is
+    # set aside with a warning and its runs are computed again
     (a / "shard-000000000000-000000000004.npz").unlink()
     (b / "shard-000000000000-000000000004.npz").rename(a / "shard-000000000000-000000000004.npz")
-    with pytest.raises(ParameterError, match="parameter hash"):
-        campaign(setup, checkpoint=a, runs=4, shard_size=4)
+    with pytest.warns(RuntimeWarning, match="another campaign"):
+        again = campaign(setup, checkpoint=a, runs=4, shard_size=4)
+    assert again.computed_runs == 4
+    assert_identical(reference, again)
+    assert (a / "shard-000000000000-000000000004.npz.rejected").exists()
 
 
 def test_a_damaged_shard_file_is_computed_again(setup, tmp_path):
@@ -140,7 +144,7 @@ def test_a_damaged_shard_file_is_computed_again(setup, tmp_path):
     ckpt = tmp_path / "ckpt"
     campaign(setup, checkpoint=ckpt, shard_size=5)
     (ckpt / "shard-000000000005-000000000010.npz").write_bytes(b"not a zip file")
-    with pytest.warns(RuntimeWarning, match="unreadable"):
+    with pytest.warns(RuntimeWarning, match="not a zip.*computed again"):
         again = campaign(setup, checkpoint=ckpt, shard_size=5)
     assert again.computed_runs == 5
     assert_identical(reference, again)

@@ -7,6 +7,15 @@ whole shard or does not exist: an interruption at any moment (Ctrl-C, a killed p
 a lost worker) loses at most the shards still running. ``DIR/manifest.json`` holds every
 parameter of the campaign and their hash; a directory made with other parameters is
 refused, naming each parameter that differs.
+
+A checkpoint cannot lie: each shard file also records its run range, its row count and
+a SHA-256 of its contents, all verified when a campaign resumes; a shard that is empty,
+truncated, damaged, of another campaign, or whose contents do not match its name is
+moved aside (renamed ``*.npz.rejected``) with a warning and its runs are computed
+again. The directory is probed for writability before the first run, and one process
+at a time holds it: a second campaign on the same directory is refused while the first
+runs (an advisory ``flock`` on ``DIR/.lock``, released when the campaign ends or its
+process dies; on systems without ``fcntl`` no lock is taken).
 """
 
 from __future__ import annotations
@@ -16,16 +25,21 @@ import json
 import os
 import re
 import warnings
-import zipfile
-from collections.abc import Iterable, Mapping
+import weakref
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tillvib import ParameterError, __version__
+from tillvib.errors import invalid
+from tillvib.npzfile import NpzError, content_hash, read_npz
 
 MANIFEST = "manifest.json"
+LOCK = ".lock"
+#: Members every shard file carries besides the statistics (see :meth:`Checkpoint.write`).
+SHARD_CHECKS = ("parameter_hash", "shard_range", "shard_rows", "content_hash")
 _SHARD_RE = re.compile(r"^shard-(\d{12})-(\d{12})\.npz$")
 
 
@@ -76,7 +90,7 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
     """Write a file through `write(fh)` into a temporary sibling, then rename it into
     place: a reader sees the old file or the whole new one, never a partial one."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -95,26 +109,46 @@ class Checkpoint:
     """One campaign's checkpoint directory (created if missing)."""
 
     def __init__(self, directory: str | os.PathLike[str], parameters: Mapping[str, Any]):
+        if not os.fspath(directory).strip():
+            raise invalid(
+                "checkpoint", os.fspath(directory), "give a directory path (created if missing)"
+            )
         self.directory = Path(directory)
         self.parameters = canonical(parameters)
         self.hash = parameter_hash(self.parameters)
         if self.directory.exists() and not self.directory.is_dir():
-            raise ParameterError(
-                f"checkpoint={str(self.directory)!r} is a file, not a directory: "
-                "give a directory path (it is created if missing)"
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                "is a file, not a directory: give a directory path (created if missing)",
             )
-        self.directory.mkdir(parents=True, exist_ok=True)
-        manifest = self.directory / MANIFEST
-        if manifest.exists():
-            self._check_manifest(manifest)
-        else:
-            body = {
-                "tillvib_version": __version__,
-                "parameter_hash": self.hash,
-                "parameters": self.parameters,
-            }
-            text = json.dumps(body, indent=2, sort_keys=True).encode("utf-8")
-            atomic_write(manifest, lambda fh: fh.write(text))
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            probe = self.directory / f".write-test-{os.getpid()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as err:
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                f"is not a writable directory ({err.strerror or err}); give one you can write to",
+            ) from None
+        self._lock()
+        try:
+            manifest = self.directory / MANIFEST
+            if manifest.exists():
+                self._check_manifest(manifest)
+            else:
+                body = {
+                    "tillvib_version": __version__,
+                    "parameter_hash": self.hash,
+                    "parameters": self.parameters,
+                }
+                text = json.dumps(body, indent=2, sort_keys=True).encode("utf-8")
+                atomic_write(manifest, lambda fh: fh.write(text))
+        except BaseException:
+            self.close()  # a refused directory is not left locked
+            raise
 
     def _check_manifest(self, manifest: Path) -> None:
         try:
@@ -143,6 +177,35 @@ class Checkpoint:
             f"parameters ({detail}); resume with the same parameters or use a new directory"
         )
 
+    def _lock(self) -> None:
+        """Holds ``DIR/.lock`` for this object's life: another process's campaign on the
+        same directory is refused while this one runs."""
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return
+        fd = os.open(self.directory / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 64).decode("ascii", "replace").strip() or "another process"
+            os.close(fd)
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                f"is in use by a running campaign (process {holder}); wait for it to "
+                "finish (its shards are then reused) or give another directory",
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode("ascii"))
+        self._release = weakref.finalize(self, os.close, fd)
+
+    def close(self) -> None:
+        """Releases the directory's lock (also done when the object is collected)."""
+        release = getattr(self, "_release", None)
+        if release is not None:
+            release()
+
     def shard_path(self, start: int, stop: int) -> Path:
         return self.directory / f"shard-{start:012d}-{stop:012d}.npz"
 
@@ -156,10 +219,14 @@ class Checkpoint:
         return sorted(ranges)
 
     def write(self, start: int, stop: int, shard: Mapping[str, np.ndarray]) -> None:
+        """Stores a finished shard with its run range, row count and content hash."""
         arrays = dict(shard)
+        arrays["content_hash"] = np.array(content_hash(arrays))
         arrays["parameter_hash"] = np.array(self.hash)
+        arrays["shard_range"] = np.array([start, stop], dtype=np.int64)
+        arrays["shard_rows"] = np.array(stop - start, dtype=np.int64)
 
-        def write(fh):
+        def write(fh: Any) -> None:
             np.savez(fh, **arrays)
 
         atomic_write(self.shard_path(start, stop), write)
@@ -172,24 +239,46 @@ class Checkpoint:
         for start, stop in self.finished():
             try:
                 readable[(start, stop)] = self.read(start, stop)
-            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+            except ParameterError as err:
+                path = self.shard_path(start, stop)
+                rejected = path.with_name(path.name + ".rejected")
+                try:
+                    os.replace(path, rejected)
+                    where = f"moved to {rejected.name}"
+                except OSError:
+                    where = "left in place"
                 warnings.warn(
-                    f"{self.shard_path(start, stop)} is unreadable ({err}); its runs "
-                    "are computed again",
+                    f"{err}; its runs {start}..{stop - 1} are computed again ({where})",
                     RuntimeWarning,
                     stacklevel=3,
                 )
         return [(a, b, readable[(a, b)]) for a, b in select_cover(readable, runs)]
 
     def read(self, start: int, stop: int) -> dict[str, np.ndarray]:
+        """The shard [start, stop) as written, after verifying it: a
+        :class:`tillvib.ParameterError` (``path`` set) says what is wrong otherwise."""
         path = self.shard_path(start, stop)
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
-        if str(arrays.pop("parameter_hash")) != self.hash:
-            raise ParameterError(
-                f"{path} belongs to another campaign (its parameter hash differs from the "
-                "manifest's); remove it or use a new checkpoint directory"
+        arrays = read_npz(path, (*SHARD_CHECKS, "run"), "a checkpoint shard")
+
+        def wrong(problem: str) -> NpzError:
+            err = NpzError(f"{path}: {problem}")
+            err.path = str(path)
+            err.parameter = "checkpoint"
+            return err
+
+        checks = {name: arrays.pop(name) for name in SHARD_CHECKS}
+        if str(checks["parameter_hash"]) != self.hash:
+            raise wrong("belongs to another campaign (its parameter hash differs)")
+        if checks["shard_range"].tolist() != [start, stop]:
+            raise wrong(
+                f"holds runs {checks['shard_range'].tolist()}, its name says [{start}, {stop})"
             )
+        if int(checks["shard_rows"]) != stop - start:
+            raise wrong(f"records {int(checks['shard_rows'])} rows for {stop - start} runs")
+        if str(checks["content_hash"]) != content_hash(arrays):
+            raise wrong("its contents do not match their recorded hash (changed or damaged)")
+        if not np.array_equal(arrays["run"], np.arange(start, stop, dtype=np.int64)):
+            raise wrong(f"its run column is not {start}..{stop - 1}")
         return arrays
 
 

@@ -29,7 +29,9 @@ import numpy as np
 from tillvib import ParameterError, TillvibError, __version__
 from tillvib import campaign_stats as cs
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
+from tillvib.errors import located
 from tillvib.field import as_field
+from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import ROLLER_KEYS, STAT_KEYS  # per-run figures (MODEL.md §2.7)
 
 ROLLERS = ("front", "rear")
@@ -270,34 +272,37 @@ def monte_carlo(
     task = _ShardTask(implement, field, speed, duration, seed, model, dt, tolerance)
 
     store = Checkpoint(checkpoint, parameters) if checkpoint is not None else None
-    shards: list[tuple[int, int, dict[str, np.ndarray]]] = []
-    if store is not None:
-        shards = store.load_finished(runs)
-    resumed = sum(stop - start for start, stop, _ in shards)
-    todo = missing_ranges(runs, [(a, b) for a, b, _ in shards], shard_size)
-
-    def finish(start: int, stop: int, shard: dict[str, np.ndarray]) -> None:
+    try:
+        shards: list[tuple[int, int, dict[str, np.ndarray]]] = []
         if store is not None:
-            store.write(start, stop, shard)
-        shards.append((start, stop, shard))
+            shards = store.load_finished(runs)
+        resumed = sum(stop - start for start, stop, _ in shards)
+        todo = missing_ranges(runs, [(a, b) for a, b, _ in shards], shard_size)
 
-    began = time.perf_counter()
-    with _progress_bar(runs, resumed, progress) as bar:
-        if executor is None:
-            for start, stop in todo:
-                finish(start, stop, _run_shard(task, start, stop, bar.update))
-        else:
-            futures = {executor.submit(_run_shard, task, a, b): (a, b) for a, b in todo}
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    start, stop = futures[future]
-                    finish(start, stop, future.result())
-                    bar.update(stop - start)
-            finally:
-                for future in futures:
-                    future.cancel()
-    wall_time = time.perf_counter() - began
+        def finish(start: int, stop: int, shard: dict[str, np.ndarray]) -> None:
+            if store is not None:
+                store.write(start, stop, shard)
+            shards.append((start, stop, shard))
 
+        began = time.perf_counter()
+        with _progress_bar(runs, resumed, progress) as bar:
+            if executor is None:
+                for start, stop in todo:
+                    finish(start, stop, _run_shard(task, start, stop, bar.update))
+            else:
+                futures = {executor.submit(_run_shard, task, a, b): (a, b) for a, b in todo}
+                try:
+                    for future in concurrent.futures.as_completed(futures):
+                        start, stop = futures[future]
+                        finish(start, stop, future.result())
+                        bar.update(stop - start)
+                finally:
+                    for future in futures:
+                        future.cancel()
+        wall_time = time.perf_counter() - began
+    finally:
+        if store is not None:
+            store.close()  # the directory is free for the next campaign
     merged = _merge(shards, runs)
     return MonteCarloResult(
         implement=implement,
@@ -565,25 +570,54 @@ class MonteCarloResult:
         """Read a file written by :meth:`save`."""
         import tillvib
 
-        with np.load(Path(path), allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
+        required = ("metadata", "histogram_edges", "histogram_counts", "spectrum_freq", "spectra")
+        arrays = read_npz(path, required, "a saved MonteCarloResult")
+
+        def bad(problem: str) -> NpzError:
+            err = NpzError(f"{path}: {problem}")
+            err.path = os.fspath(path)
+            err.parameter = "path"
+            return err
+
         try:
             meta = json.loads(str(arrays.pop("metadata")))
-        except KeyError as err:
-            raise ParameterError(f"{path} is not a saved MonteCarloResult (no metadata)") from err
-        if meta.get("format") != FORMAT:
-            raise ParameterError(
-                f"{path}: unknown format {meta.get('format')!r}, expected {FORMAT}"
-            )
-        params = meta["parameters"]
+            if meta.get("format") != FORMAT:
+                raise bad(f"unknown format {meta.get('format')!r}, expected {FORMAT}")
+            params = meta["parameters"]
+            runs = int(params["campaign"]["runs"])
+            fields = ("samples_per_run", "dt", "warmup", "wall_time", "computed_runs")
+            missing = [k for k in (*fields, "tillvib_version") if k not in meta]
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            raise bad(f"its metadata is not a campaign's ({type(err).__name__}: {err})") from None
+        if missing:
+            raise bad(f"its metadata lacks {', '.join(missing)}")
         table = {
             key.removeprefix("table."): value
             for key, value in arrays.items()
             if key.startswith("table.")
         }
+        absent = [k for k in ("run", *STAT_KEYS) if k not in table]
+        if absent:
+            raise bad(f"its table lacks the column(s) {', '.join(absent)}")
+        short = [k for k, v in table.items() if v.ndim == 0 or v.shape[0] != runs]
+        if short:
+            raise bad(
+                f"the metadata says {runs} runs, but the column(s) {', '.join(short)} disagree"
+            )
+        if not np.array_equal(table["run"], np.arange(runs)):
+            raise bad(f"its run column is not 0..{runs - 1}")
+        if arrays["histogram_counts"].size != arrays["histogram_edges"].size - 1:
+            raise bad("its histogram counts do not match its bin edges")
+        try:
+            implement = tillvib.Implement.from_dict(params["implement"])
+            field = tillvib.Field.from_dict(params["field"])
+        except TillvibError as err:
+            raise located(err, path, None) from None
+        except (KeyError, TypeError) as err:
+            raise bad(f"its metadata has no valid implement and field ({err})") from None
         return cls(
-            implement=tillvib.Implement.from_dict(params["implement"]),
-            field=tillvib.Field.from_dict(params["field"]),
+            implement=implement,
+            field=field,
             parameters=params,
             table=table,
             samples_per_run=meta["samples_per_run"],

@@ -1,0 +1,106 @@
+"""Reading tillvib's NPZ files (saved campaign results, checkpoint shards) so that a
+damaged or foreign file is explained, not met with a zip or pickle traceback.
+
+:func:`read_npz` checks, before any array is inflated, that the file exists, is a zip
+archive, holds the members asked for, that each member is a plain ``.npy`` array (no
+Python objects: nothing is ever unpickled) and that the arrays' declared sizes add up
+to no more than :data:`MAX_NPZ_BYTES`; only then does it read them. Every failure is a
+:class:`NpzError` (a :class:`tillvib.ParameterError`) whose ``path`` attribute names the
+file and whose message says what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import zipfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from tillvib.errors import ParameterError
+
+__all__ = ["MAX_NPZ_BYTES", "NpzError", "content_hash", "read_npz"]
+
+#: Largest total of declared array sizes :func:`read_npz` inflates, bytes (8 GiB): a
+#: million-run campaign table is about 100 MB, so anything near this is not one of
+#: tillvib's files.
+MAX_NPZ_BYTES = 8 * 2**30
+
+
+class NpzError(ParameterError):
+    """A tillvib NPZ file that cannot be used; ``path`` names it."""
+
+
+def _fail(path: Path, problem: str) -> NpzError:
+    err = NpzError(f"{path}: {problem}")
+    err.path = os.fspath(path)
+    err.parameter = "path"
+    err.fix = problem
+    return err
+
+
+def read_npz(
+    path: str | os.PathLike[str],
+    required: Iterable[str],
+    what: str,
+    limit: int = MAX_NPZ_BYTES,
+) -> dict[str, npt.NDArray[np.generic]]:
+    """Every array of the NPZ file ``path``, after checking it is ``what`` (for the
+    messages, e.g. "a saved MonteCarloResult") with the ``required`` members."""
+    p = Path(path)
+    if not p.exists():
+        raise _fail(p, f"no such file (expected {what})")
+    if not p.is_file():
+        raise _fail(p, f"not a file (expected {what})")
+    if p.stat().st_size == 0:
+        raise _fail(p, f"the file is empty (expected {what})")
+    if not zipfile.is_zipfile(p):
+        raise _fail(p, f"not a zip/NPZ archive, so not {what} (truncated or another file?)")
+    try:
+        with zipfile.ZipFile(p) as archive:
+            members = {info.filename.removesuffix(".npy"): info for info in archive.infolist()}
+            missing = [name for name in required if name not in members]
+            if missing:
+                raise _fail(p, f"not {what}: it lacks {', '.join(sorted(missing))}")
+            total = 0
+            for name, info in members.items():
+                with archive.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    header = (
+                        np.lib.format.read_array_header_1_0
+                        if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0
+                    )
+                    shape, _, dtype = header(fh, max_header_size=10_000)
+                if dtype.hasobject:
+                    raise _fail(
+                        p, f"member {name!r} holds Python objects; tillvib never reads those"
+                    )
+                nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+                if nbytes > info.file_size:
+                    raise _fail(
+                        p, f"member {name!r} is truncated ({info.file_size} of {nbytes} bytes)"
+                    )
+                total += nbytes
+            if total > limit:
+                raise _fail(p, f"its arrays would take {total} bytes, over the {limit}-byte budget")
+        with np.load(p, allow_pickle=False) as data:
+            return {key: data[key] for key in data.files}
+    except NpzError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
+        raise _fail(p, f"damaged ({type(err).__name__}: {err}); not readable as {what}") from None
+
+
+def content_hash(arrays: Mapping[str, npt.NDArray[np.generic]]) -> str:
+    """SHA-256 of the arrays' names, dtypes, shapes and bytes, in name order: equal for
+    equal contents, whatever the file's compression or member order."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
