@@ -1,0 +1,152 @@
+"""Strict checks of the plain inputs every entry point takes — seeds, run indices and
+selections, counts, thread numbers, flags, options — so that nothing is silently
+coerced: a float is not an integer (``seed=1.7`` is refused, not truncated), a string is
+not a run list, ``"no"`` is not ``False``. numpy integers and booleans are accepted as
+what they are. Each rejection is a :class:`tillvib.ParameterError` naming the parameter,
+the value and the range (docs/model.md §4.6 lists the ranges).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tillvib.errors import invalid
+
+__all__ = [
+    "MAX_INDEX",
+    "MAX_SEED",
+    "MAX_THREADS",
+    "choice",
+    "flag",
+    "integer",
+    "number",
+    "run_selection",
+    "seed",
+    "threads",
+]
+
+#: Largest seed: the engine's random streams are keyed by unsigned 64-bit integers.
+MAX_SEED = 2**64 - 1
+#: Largest run index: run selections travel as int64 arrays.
+MAX_INDEX = 2**63 - 1
+#: Most worker threads a call may ask for. More threads than cores only costs time.
+MAX_THREADS = 1024
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def integer(name: str, value: Any, minimum: int = 0, maximum: int = MAX_INDEX) -> int:
+    """``value`` as an ``int`` if it is an integer (Python or numpy, not a bool or a
+    float) in ``[minimum, maximum]``."""
+    if not _is_integer(value):
+        raise invalid(
+            name,
+            value,
+            f"must be an integer from {minimum} to {maximum} (not {type(value).__name__})",
+        )
+    i = int(value)
+    if not minimum <= i <= maximum:
+        raise invalid(name, value, f"must be an integer from {minimum} to {maximum}")
+    return i
+
+
+def number(name: str, value: Any, *, positive: bool = False, minimum: float | None = None) -> float:
+    """``value`` as a finite ``float`` (an int or float, Python or numpy; not a bool or
+    a string), > 0 if ``positive``, ≥ ``minimum`` if given."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise invalid(name, value, f"must be a number (not {type(value).__name__})")
+    x = float(value)
+    if not math.isfinite(x):
+        raise invalid(name, value, "must be a finite number")
+    if positive and x <= 0.0:
+        raise invalid(name, value, "must be greater than zero")
+    if minimum is not None and x < minimum:
+        raise invalid(name, value, f"must be at least {minimum}")
+    return x
+
+
+def flag(name: str, value: Any) -> bool:
+    """``value`` if it is a ``bool`` (or numpy bool): ``"no"`` or ``0`` are refused."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise invalid(name, value, "must be True or False")
+    return bool(value)
+
+
+def choice(name: str, value: Any, choices: Sequence[str]) -> str:
+    """``value`` if it is one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise invalid(name, value, "must be one of " + ", ".join(repr(c) for c in choices))
+    return value
+
+
+def seed(name: str, value: Any) -> int:
+    """A campaign seed: an integer from 0 to :data:`MAX_SEED`."""
+    return integer(name, value, 0, MAX_SEED)
+
+
+def threads(name: str, value: Any) -> int | None:
+    """``None`` (every core) or an integer from 1 to :data:`MAX_THREADS`."""
+    return None if value is None else integer(name, value, 1, MAX_THREADS)
+
+
+def run_selection(
+    name: str, value: Any, *, maximum_runs: int | None = None
+) -> npt.NDArray[np.int64]:
+    """Run indices from a count ``n`` (runs 0 … n−1), a ``range`` with a positive step,
+    or a sequence/1-D array of integers; ascending, distinct, from 0 to
+    :data:`MAX_INDEX`. ``maximum_runs`` bounds how many (for memory budgets)."""
+    if _is_integer(value):
+        n = integer(name, value, 1, MAX_INDEX)
+        if maximum_runs is not None and n > maximum_runs:
+            raise invalid(name, value, f"is more than the {maximum_runs} runs this call can hold")
+        return np.arange(n, dtype=np.int64)
+    if isinstance(value, range):
+        if value.step <= 0 or len(value) == 0 or value.start < 0 or value[-1] > MAX_INDEX:
+            raise invalid(
+                name, value, f"must be a non-empty ascending range of run indices 0 … {MAX_INDEX}"
+            )
+        if maximum_runs is not None and len(value) > maximum_runs:
+            raise invalid(name, value, f"is more than the {maximum_runs} runs this call can hold")
+        return np.arange(value.start, value.stop, value.step, dtype=np.int64)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Iterable, np.ndarray)):
+        raise invalid(name, value, "must be a count, a range or a sequence of integer run indices")
+    items = np.asarray(value) if isinstance(value, np.ndarray) else list(value)
+    if isinstance(items, np.ndarray):
+        if items.ndim != 1 or not (np.issubdtype(items.dtype, np.integer)):
+            raise invalid(
+                name,
+                f"an array of {items.dtype} with shape {items.shape}",
+                "must be a 1-D array of integer run indices",
+            )
+        idx = items.astype(np.int64)
+        if items.size and (
+            np.issubdtype(items.dtype, np.unsignedinteger) and items.max() > MAX_INDEX
+        ):
+            raise invalid(name, int(items.max()), f"run indices go up to {MAX_INDEX}")
+    else:
+        if maximum_runs is not None and len(items) > maximum_runs:
+            raise invalid(
+                name, f"{len(items)} runs", f"is more than the {maximum_runs} this call can hold"
+            )
+        idx = np.asarray([integer(f"{name}[{i}]", v) for i, v in enumerate(items)], dtype=np.int64)
+    if idx.size == 0:
+        raise invalid(name, value, "must select at least one run")
+    if (idx < 0).any() or (np.diff(idx) <= 0).any():
+        raise invalid(
+            name,
+            value,
+            "run indices must be non-negative, distinct and ascending (e.g. range(1000, 2000))",
+        )
+    if maximum_runs is not None and idx.size > maximum_runs:
+        raise invalid(
+            name, f"{idx.size} runs", f"is more than the {maximum_runs} this call can hold"
+        )
+    return idx
