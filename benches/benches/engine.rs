@@ -8,7 +8,7 @@
 use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use tillvib::engine::batch::Pool;
+use tillvib::engine::batch::{Control, Pool, Recording};
 use tillvib::engine::run::{Model, Settings, Simulation};
 use tillvib::mechanism::Implement;
 use tillvib::profile::{DEFAULT_BAND, Field, IsoClass};
@@ -25,6 +25,12 @@ fn simulation(preset: &str, model: Model) -> Simulation {
     Simulation::new(&imp, &field, &s).expect("simulation")
 }
 
+/// Runs 0..RUNS of campaign 1, statistics only.
+fn batch(sim: &Simulation, pool: &Pool) -> tillvib::engine::batch::Batch {
+    let runs: Vec<u64> = (0..RUNS).collect();
+    sim.run_batch(pool, 1, &runs, &Recording::default(), &Control::new()).expect("batch")
+}
+
 fn campaign(c: &mut Criterion) {
     let pool = Pool::new(Some(2)).expect("pool");
     let mut g = c.benchmark_group("engine/campaign");
@@ -33,9 +39,7 @@ fn campaign(c: &mut Criterion) {
         for (label, model) in [("rk4", Model::Nonlinear), ("linear", Model::Linear)] {
             let sim = simulation(preset, model);
             g.throughput(Throughput::Elements(RUNS * sim.steps() as u64));
-            g.bench_function(BenchmarkId::new(label, preset), |b| {
-                b.iter(|| black_box(sim.batch(&pool, 1, 0..RUNS, 8, |_| Ok(())).expect("batch")))
-            });
+            g.bench_function(BenchmarkId::new(label, preset), |b| b.iter(|| black_box(batch(&sim, &pool))));
         }
     }
     g.finish();
@@ -78,9 +82,7 @@ fn integration(c: &mut Criterion) {
             s.model = model;
             let sim = Simulation::new(&imp, &survey, &s).expect("simulation");
             g.throughput(Throughput::Elements(RUNS * sim.steps() as u64));
-            g.bench_function(BenchmarkId::new(label, preset), |b| {
-                b.iter(|| black_box(sim.batch(&pool, 1, 0..RUNS, 8, |_| Ok(())).expect("batch")))
-            });
+            g.bench_function(BenchmarkId::new(label, preset), |b| b.iter(|| black_box(batch(&sim, &pool))));
         }
     }
     g.finish();

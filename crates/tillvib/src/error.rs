@@ -74,6 +74,15 @@ pub enum Error {
         /// Iterations, residual, and what may help.
         detail: String,
     },
+    /// A batch was stopped through its [`crate::engine::batch::Control`] (e.g. on
+    /// Ctrl-C) before every run finished; its partial results are discarded.
+    #[error("cancelled after {finished} of {total} runs; nothing was returned")]
+    Cancelled {
+        /// Runs that had finished when the batch stopped.
+        finished: usize,
+        /// Runs asked for.
+        total: usize,
+    },
 }
 
 /// Result with the core's [`Error`].

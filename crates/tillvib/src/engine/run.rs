@@ -8,6 +8,7 @@
 //! statistics count the samples n ≥ n_w = ceil(warmup/dt).
 
 use crate::dispatch::Isa;
+use crate::engine::batch::Control;
 use crate::engine::dopri5::Dopri5;
 use crate::engine::exact::{self, Discretisation};
 use crate::engine::rk4::{self, Stage};
@@ -20,7 +21,8 @@ use crate::lanes::{MAX_LANES, Pack, Real, each};
 use crate::mechanism::{Implement, Posture, SoilInput};
 use crate::profile::{Field, Synthesizer, envelope};
 use crate::{Error, Result, error};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Most time steps one run may take (2^24, 4.7 h of simulated time at dt = 1 ms).
 /// Every thread of a batch holds its lanes' profiles (up to 8 lanes × 3 tracks of
@@ -187,6 +189,8 @@ pub struct Scratch {
     synth: Synthesizer,
     profile: Vec<Vec<f64>>,
     roller_track: Vec<[Vec<f64>; 2]>,
+    /// The cancel flag of the batch this thread works for.
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 /// Buffers borrowed by one rayon job, returned to the pool when it ends.
@@ -220,10 +224,11 @@ struct Outputs<T> {
     decimate: usize,
     warmup_steps: usize,
     dt: f64,
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 impl<T: Real> Outputs<T> {
-    fn new(sim: &Simulation, keep: &[Keep]) -> Outputs<T> {
+    fn new(sim: &Simulation, keep: &[Keep], cancel: Option<Arc<AtomicBool>>) -> Outputs<T> {
         let counted = sim.counted_samples();
         let tol = sim.settings.tolerance;
         Outputs {
@@ -242,6 +247,18 @@ impl<T: Real> Outputs<T> {
             decimate: keep.iter().map(|k| k.decimate).max().unwrap_or(1).max(1),
             warmup_steps: sim.warmup_steps,
             dt: sim.dt,
+            cancel,
+        }
+    }
+
+    /// Whether the batch was cancelled; looked at every 1024 steps (about a millisecond).
+    #[inline(always)]
+    fn cancelled(&self, n: usize) -> Result<()> {
+        match &self.cancel {
+            Some(c) if n.is_multiple_of(1024) && c.load(Ordering::Relaxed) => {
+                Err(Error::Cancelled { finished: 0, total: self.lanes.len() })
+            }
+            _ => Ok(()),
         }
     }
 
@@ -429,11 +446,12 @@ impl Simulation {
         if let Some(s) = self.spare.lock().ok().and_then(|mut v| v.pop()) {
             return s;
         }
-        Scratch { synth: self.synth.clone(), profile: Vec::new(), roller_track: Vec::new() }
+        Scratch { synth: self.synth.clone(), profile: Vec::new(), roller_track: Vec::new(), cancel: None }
     }
 
     /// Returns buffers to the pool for the next chunk.
-    fn give_back(&self, scratch: Scratch) {
+    fn give_back(&self, mut scratch: Scratch) {
+        scratch.cancel = None;
         if let Ok(mut v) = self.spare.lock() {
             v.push(scratch);
         }
@@ -448,8 +466,9 @@ impl Simulation {
     }
 
     /// Runs `runs` (in lane groups of four, each group on one thread), keeping for each
-    /// what `keep(run)` says. Outputs in the order of `runs`.
-    pub fn runs<K>(&self, seed: u64, runs: &[u64], keep: K) -> Result<Vec<RunOutput>>
+    /// what `keep(run)` says. Outputs in the order of `runs`. `control` counts the
+    /// finished runs; once it is cancelled the groups stop ([`Error::Cancelled`]).
+    pub fn runs<K>(&self, seed: u64, runs: &[u64], keep: K, control: &Control) -> Result<Vec<RunOutput>>
     where
         K: Fn(u64) -> Keep + Sync,
     {
@@ -458,13 +477,24 @@ impl Simulation {
         let groups: Vec<Result<Vec<RunOutput>>> = runs
             .par_chunks(lanes)
             .map_init(
-                || Lease { sim: self, scratch: Some(self.scratch()) },
+                || {
+                    let mut scratch = self.scratch();
+                    scratch.cancel = Some(control.flag());
+                    Lease { sim: self, scratch: Some(scratch) }
+                },
                 |lease, chunk| {
+                    if control.is_cancelled() {
+                        return Err(Error::Cancelled { finished: 0, total: runs.len() });
+                    }
                     let keeps: Vec<Keep> = chunk.iter().map(|&r| keep(r)).collect();
-                    match lease.scratch.as_mut() {
+                    let out = match lease.scratch.as_mut() {
                         Some(s) => self.group(s, seed, chunk, &keeps),
                         None => Err(Error::invalid("runs", chunk.len(), "lost its buffers")),
+                    };
+                    if out.is_ok() {
+                        control.add_finished(chunk.len());
                     }
+                    out
                 },
             )
             .collect();
@@ -585,21 +615,22 @@ impl Simulation {
             .collect();
         let runs = &runs[..lanes];
         let keep = &keep[..lanes];
+        let cancel = scratch.cancel.clone();
         Ok(match (self.settings.model, self.settings.method, &self.linear) {
             (Model::Linear, _, Some(lin)) => {
-                let mut out = Outputs::<T>::new(self, keep);
+                let mut out = Outputs::<T>::new(self, keep, cancel);
                 self.linear_lanes::<T>(lin, &tracks, runs, &mut out)?;
                 out.finish(runs)
             }
             (Model::Nonlinear, Method::Rk4, _) => {
-                let mut out = Outputs::<T>::new(self, keep);
+                let mut out = Outputs::<T>::new(self, keep, cancel);
                 self.rk4_lanes::<T>(&tracks, runs, &mut out)?;
                 out.finish(runs)
             }
             _ => {
                 let mut all = Vec::with_capacity(lanes);
                 for l in 0..lanes {
-                    let mut out = Outputs::<f64>::new(self, &keep[l..=l]);
+                    let mut out = Outputs::<f64>::new(self, &keep[l..=l], cancel.clone());
                     self.dopri5_run(&tracks[l], runs[l], &mut out)?;
                     all.extend(out.finish(&runs[l..=l]));
                 }
@@ -661,6 +692,7 @@ impl Simulation {
         let base = self.implement.posture([x[0], x[1]]);
         let mut rhs = Nonlinear { imp: &self.implement, soil: [flat; 3], first: None, base };
         for n in 0..self.steps {
+            out.cancelled(n)?;
             // first-order hold over the step: linear heights, constant rates
             let u1: [T; 3] = heights.at(n + 1);
             let rate = each(|p| (u1[p] - u0[p]) * inv_dt);
@@ -713,6 +745,7 @@ impl Simulation {
         let q_star = self.q_star.map(T::splat);
         let dof = lin.dof;
         for n in 0..=self.steps {
+            out.cancelled(n)?;
             let u1: [T; 3] = heights.at(n + 1);
             // outputs at t_n; the rates are those of the input's linear piece [t_n, t_n+1]
             let mut dz_w = T::zero();
@@ -768,6 +801,7 @@ impl Simulation {
             out.push(n, ev.depth - self.depth_star, ev.roller_force, || ([x[0], x[1]], [x[2], x[3]]));
         };
         for n in 0..self.steps {
+            out.cancelled(n)?;
             let x = solver.x;
             sample(out, n, &x, track.at(n, 0.0));
             solver.input_changed();
@@ -996,7 +1030,7 @@ mod tests {
             bad[1000] = f64::NAN; // 3 m into the profile
             let tracks: Vec<Track<'_>> =
                 [&good, &bad].iter().map(|p| Track::new([p, p, p], &sim.layout, 3.0, sim.dt, dx)).collect();
-            let mut out = Outputs::<Pack<4>>::new(&sim, &[Keep::default(); 2]);
+            let mut out = Outputs::<Pack<4>>::new(&sim, &[Keep::default(); 2], None);
             let err = match model {
                 Model::Nonlinear => sim.rk4_lanes(&tracks, &[7, 8], &mut out),
                 Model::Linear => {

@@ -1,7 +1,7 @@
-//! Tests of the engine on the real implement model: determinism over threads and chunks,
+//! Tests of the engine on the real implement model: determinism over threads and calls,
 //! the convergence of RK4 on the implement, RK4 against Dormand–Prince, lift-off.
 
-use super::batch::Pool;
+use super::batch::{Batch, Control, Pool, Recording};
 use super::rk4;
 use super::run::{Keep, Method, Model, Settings, Simulation};
 use crate::mechanism::{Implement, SoilInput};
@@ -19,15 +19,21 @@ fn settings(model: Model, dt: f64, duration: f64) -> Settings {
 }
 
 #[test]
-fn statistics_do_not_depend_on_threads_chunks_or_lane_partners() {
+fn statistics_do_not_depend_on_threads_calls_or_lane_partners() {
     let imp = Implement::preset("cultivator").unwrap();
     for model in [Model::Nonlinear, Model::Linear] {
         let sim = Simulation::new(&imp, &class(IsoClass::D), &settings(model, 1e-3, 2.0)).unwrap();
         let one = Pool::new(Some(1)).unwrap();
         let two = Pool::new(Some(2)).unwrap();
-        let a = sim.batch(&one, 5, 0..11, 11, |_| Ok(())).unwrap();
-        let b = sim.batch(&two, 5, 0..11, 3, |_| Ok(())).unwrap();
-        let c = sim.batch(&two, 5, 0..11, 5, |_| Ok(())).unwrap();
+        let all: Vec<u64> = (0..11).collect();
+        let batch = |pool: &Pool, runs: &[u64]| {
+            sim.run_batch(pool, 5, runs, &Recording::default(), &Control::new()).unwrap()
+        };
+        let a = batch(&one, &all);
+        let b = batch(&two, &all);
+        // the same runs in two calls, split where a lane group would not be
+        let (c1, c2) = (batch(&two, &all[..5]), batch(&two, &all[5..]));
+        let c = Batch { stats: [c1.stats, c2.stats].concat(), ..a.clone() };
         assert_eq!(a.stats, b.stats);
         assert_eq!(a.stats, c.stats);
         assert_eq!(a.histogram, b.histogram);
