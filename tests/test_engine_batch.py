@@ -1,9 +1,10 @@
-"""Batches and their outputs: reproducibility over threads and chunks, agreement with
+"""Batches and their outputs: reproducibility over threads and calls, agreement with
 single runs and with statistics recomputed from traces, lift-off, spectra, errors."""
 
 from __future__ import annotations
 
 import re
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -31,12 +32,17 @@ def same_stats(a, b):
 
 
 @pytest.mark.parametrize("model", ["nonlinear", "linear"])
-def test_identical_for_any_thread_count_and_chunk_size(cultivator, model):
+def test_identical_for_any_thread_count_and_call_split(cultivator, model):
     field = tv.Field.iso8608("D")
-    kw = dict(speed=SPEED, duration=2.0, runs=range(3, 14), seed=7, model=model, dt=1e-3)
-    one = tv.batch(cultivator, field, threads=1, chunk_size=11, **kw)
-    two = tv.batch(cultivator, field, threads=2, chunk_size=3, **kw)
-    odd = tv.batch(cultivator, field, threads=2, chunk_size=5, **kw)
+    kw = dict(speed=SPEED, duration=2.0, seed=7, model=model, dt=1e-3)
+    one = tv.batch(cultivator, field, runs=range(3, 14), threads=1, **kw)
+    two = tv.batch(cultivator, field, runs=range(3, 14), threads=2, **kw)
+    # the same runs in two calls, split inside what would be a lane group
+    head = tv.batch(cultivator, field, runs=range(3, 8), threads=2, **kw)
+    tail = tv.batch(cultivator, field, runs=range(8, 14), threads=2, **kw)
+    odd = SimpleNamespace(
+        stats={k: np.concatenate([head.stats[k], tail.stats[k]]) for k in STAT_KEYS}
+    )
     same_stats(one.stats, two.stats)
     same_stats(one.stats, odd.stats)
     np.testing.assert_array_equal(one.histogram_counts, two.histogram_counts)
@@ -119,12 +125,14 @@ def test_spectra_match_scipy_welch_and_the_histogram_is_pooled(row_unit):
     assert res.histogram_counts.sum() == 4 * res.samples_per_run
 
 
-def test_progress_is_called_per_chunk(cultivator):
-    seen = []
-    tv.batch(
-        cultivator, tv.Field.iso8608("C"), SPEED, 1.5, runs=10, chunk_size=4, progress=seen.append
-    )
-    assert seen == [4, 4, 2]
+def test_chunk_size_is_deprecated_and_changes_nothing(cultivator):
+    field = tv.Field.iso8608("C")
+    plain = tv.batch(cultivator, field, SPEED, 1.5, runs=10)
+    with pytest.warns(DeprecationWarning, match="chunk_size"):
+        chunked = tv.batch(cultivator, field, SPEED, 1.5, runs=10, chunk_size=4)
+    same_stats(plain.stats, chunked.stats)
+    with pytest.raises(tv.ParameterError, match="`chunk_size`"):
+        tv.batch(cultivator, field, SPEED, 1.5, runs=10, chunk_size=0)
 
 
 def test_step_too_large_gives_the_safe_step(cultivator):

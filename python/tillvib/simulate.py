@@ -2,15 +2,18 @@
 
 :func:`simulate` integrates one run and returns its :class:`Trace`; :func:`batch`
 integrates many runs on all cores, streaming per-run statistics (no time series kept
-except for the runs in ``record``) into a :class:`BatchResult`. Both call the Rust
-engine with the GIL released; a batch runs in chunks, so ``progress`` is called and
-Ctrl-C is honoured between them. A run's figures depend only on ``(seed, run)``: the
-same for any thread count or chunk size, and the same in :func:`simulate` as in
-:func:`batch`.
+except for the runs in ``record``) into a :class:`BatchResult`. Both hand the whole run
+list to the Rust engine, which runs it with the GIL released while this thread reports
+``progress`` and honours Ctrl-C (``KeyboardInterrupt`` within a second) every 50 ms.
+A run's figures depend only on ``(seed, run)``: the same for any thread count, and the
+same in :func:`simulate` as in :func:`batch`. The engine's typed results
+(``_core.Batch``, ``_core.Trace``) are composed here into :class:`BatchResult` and
+:class:`Trace`; the statistics' names and units are the engine's ``STATISTICS``.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -30,31 +33,17 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Per-run statistics (MODEL.md §2.7); the roller figures have two columns, front, rear.
-STAT_KEYS = (
-    "mean_depth_deviation",
-    "rms_depth_deviation",
-    "max_abs_depth_deviation",
-    "exceedance_fraction",
-    "liftoff_fraction",
-    "liftoff_count",
-    "min_roller_force",
-    "rms_roller_force",
-)
+#: Per-run statistics (MODEL.md §2.7), defined once in the engine: each has a
+#: ``name``, ``unit``, ``per_roller`` (two columns, front, rear) and ``dtype``.
+STATISTICS: tuple[_core.Statistic, ...] = _core.STATISTICS
+#: Their names, in order (derived from :data:`STATISTICS`).
+STAT_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS)
 #: The per-roller figures among them (arrays of shape (R, 2): front, rear).
-ROLLER_KEYS = STAT_KEYS[4:]
-
-#: Runs per chunk of a batch when not given: enough to keep the threads busy, few
-#: enough that progress and Ctrl-C come several times a second.
-DEFAULT_CHUNK = 64
+ROLLER_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.per_roller)
 
 
-def _columns(raw: dict[str, Any]) -> dict[str, np.ndarray]:
-    out: dict[str, np.ndarray] = {}
-    for key in STAT_KEYS:
-        col = np.asarray(raw[key])
-        out[key] = col.reshape(-1, 2) if key in ROLLER_KEYS else col
-    return out
+def _columns(raw: _core.RunStatistics) -> dict[str, np.ndarray]:
+    return {key: raw[key] for key in STAT_KEYS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,13 +73,13 @@ class Trace:
     _stats: dict[str, Any] = field(repr=False)
 
     @classmethod
-    def _from_raw(cls, raw: dict[str, Any], stats: dict[str, Any], **meta: Any) -> Trace:
-        force = np.asarray(raw["roller_force"]).reshape(-1, 2)
+    def _from_core(cls, raw: _core.Trace, stats: dict[str, Any], **meta: Any) -> Trace:
+        force = raw.roller_force
         return cls(
-            t=np.asarray(raw["t"]),
-            q=np.asarray(raw["q"]).reshape(-1, 2),
-            qd=np.asarray(raw["qd"]).reshape(-1, 2),
-            depth_deviation=np.asarray(raw["depth_deviation"]),
+            t=raw.t,
+            q=raw.q,
+            qd=raw.qd,
+            depth_deviation=raw.depth_deviation,
             roller_force=force,
             in_contact=force > 0.0,
             _stats=stats,
@@ -228,10 +217,10 @@ def simulate(
         rtol,
         None,
     )
-    raw = sim.run(int(seed), int(run), decimate=int(decimate), spectrum=False)
-    stats = _row(_columns(raw["stats"]), 0)
-    return Trace._from_raw(
-        raw["trace"],
+    out = sim.run(int(seed), int(run), decimate=int(decimate), spectrum=False)
+    stats = _row(_columns(out.statistics), 0)
+    return Trace._from_core(
+        out.traces[0],
         stats,
         dt=sim.dt,
         warmup=sim.warmup,
@@ -293,11 +282,23 @@ def batch(
     """Integrates runs ``runs`` (a count: 0..runs) of campaign ``seed``, keeping per-run
     statistics, the pooled histogram, the spectra of ``spectrum_runs`` and the traces
     of ``record``. Settings as in :func:`simulate`; ``threads`` (default: all cores)
-    and ``chunk_size`` change only the speed, never a result. ``progress(n)`` is called
-    after each chunk with the number of runs it finished."""
+    changes only the speed, never a result. ``progress(n)`` is called from this thread
+    every 50 ms or so with the number of runs finished since its last call (the calls
+    add up to the number of runs); an exception it raises stops the batch. Ctrl-C stops
+    the engine's threads and raises ``KeyboardInterrupt`` within a second.
+
+    ``chunk_size`` is deprecated and has no effect: the engine runs the whole list at
+    once, and progress and Ctrl-C no longer depend on it."""
     idx = _run_indices(runs)
-    if chunk_size is not None and int(chunk_size) < 1:
-        raise ParameterError(f"parameter `chunk_size` = {chunk_size} is invalid: must be >= 1")
+    if chunk_size is not None:
+        if int(chunk_size) < 1:
+            raise ParameterError(f"parameter `chunk_size` = {chunk_size} is invalid: must be >= 1")
+        warnings.warn(
+            "tillvib.batch(chunk_size=...) has no effect and will be removed: the engine "
+            "runs the whole run list at once and reports progress as runs finish",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     sim = _prepare(
         implement,
         field,
@@ -322,56 +323,41 @@ def batch(
                 f"parameter `{name}` = {missing[:5]!r} is invalid: "
                 "every run listed must be one of `runs`"
             )
-    chunk = int(chunk_size) if chunk_size is not None else DEFAULT_CHUNK
-    n = idx.size
-    stats: dict[str, np.ndarray] = {}
-    for key in STAT_KEYS:
-        shape = (n, 2) if key in ROLLER_KEYS else (n,)
-        stats[key] = np.empty(shape, dtype=np.int64 if key == "liftoff_count" else np.float64)
+    out = sim.batch(
+        int(seed),
+        idx.tolist(),
+        record=record_set,
+        decimate=int(decimate),
+        spectrum_runs=sorted(set(spec_list)),
+        progress=progress,
+    )
+    stats = _columns(out.statistics)
     edges = np.asarray(sim.histogram_edges())
-    counts = np.zeros(edges.size - 1, dtype=np.int64)
-    spectra_by_run: dict[int, FloatArray] = {}
-    raw_traces: dict[int, tuple[dict[str, Any], int]] = {}
-    for start in range(0, n, chunk):
-        part = idx[start : start + chunk]
-        lo, hi = int(part[0]), int(part[-1])
-        rec = [r for r in record_set if lo <= r <= hi]
-        spec = [r for r in spec_list if lo <= r <= hi]
-        out = sim.runs(
-            int(seed), part.tolist(), record=rec, decimate=int(decimate), spectrum_runs=spec
-        )
-        cols = _columns(out["stats"])
-        for key in STAT_KEYS:
-            stats[key][start : start + part.size] = cols[key]
-        counts += np.asarray(out["histogram_counts"])
-        spectra_by_run.update({int(r): np.asarray(s) for r, s in out["spectra"].items()})
-        for r, t in out["traces"].items():
-            raw_traces[int(r)] = (t, start + int(np.searchsorted(part, r)))
-        if progress is not None:
-            progress(int(part.size))
     freq = np.asarray(sim.spectrum_frequencies())
-    spectra = np.array([spectra_by_run[r] for r in spec_list]).reshape(len(spec_list), freq.size)
+    # the engine gives the spectra in run order; they are reported in the order asked
+    row_of = {int(r): i for i, r in enumerate(out.spectrum_runs)}
+    spectra = out.spectra[[row_of[r] for r in spec_list]].reshape(len(spec_list), freq.size)
     traces = {
-        r: Trace._from_raw(
+        t.run: Trace._from_core(
             t,
-            _row(stats, row),
+            _row(stats, int(np.searchsorted(idx, t.run))),
             dt=sim.dt,
             warmup=sim.warmup,
-            run=r,
+            run=t.run,
             seed=int(seed),
             model=model,
             method=method,
             tolerance=float(tolerance),
             decimate=int(decimate),
         )
-        for r, (t, row) in raw_traces.items()
+        for t in out.traces
     }
     return BatchResult(
         runs=idx,
         stats=stats,
         samples_per_run=int(sim.counted_samples),
         histogram_edges=edges,
-        histogram_counts=counts,
+        histogram_counts=out.histogram_counts,
         spectrum_freq=freq,
         spectra=spectra,
         spectrum_runs=np.asarray(spec_list, dtype=np.int64),

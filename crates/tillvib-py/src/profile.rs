@@ -6,8 +6,10 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray1, PyRea
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use tillvib::Error;
+use tillvib::engine::batch::{self, Control, Pool};
 use tillvib::profile::{self, DEFAULT_BAND, Field, IsoClass};
 
+use crate::engine::interruptible;
 use crate::errors::IntoPyResult;
 
 fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
@@ -133,7 +135,8 @@ impl PyField {
         self.inner.check_sampling(length, dx).py()
     }
 
-    /// Heights at x = i*dx covering [0, length] for run `run` of `seed`.
+    /// Heights at x = i*dx covering [0, length] for run `run` of `seed`, made with the
+    /// GIL released; Ctrl-C raises `KeyboardInterrupt` once the profile is done.
     #[pyo3(signature = (length, dx, seed, run=0))]
     fn sample<'py>(
         &self,
@@ -144,12 +147,13 @@ impl PyField {
         run: u64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let field = &self.inner;
-        let v = py.detach(|| field.sample(length, dx, seed, run)).py()?;
+        let v = interruptible(py, &Control::new(), None, || field.sample(length, dx, seed, run))?.py()?;
         Ok(v.into_pyarray(py))
     }
 
-    /// Heights of several runs, one row each, generated in parallel (`threads` worker
-    /// threads, default all); identical whatever `threads` is.
+    /// Heights of several runs, one row each, generated in parallel on the engine's
+    /// threads (`threads` of them, default all); identical whatever `threads` is.
+    /// Ctrl-C stops the threads before their next profile and raises `KeyboardInterrupt`.
     #[pyo3(signature = (length, dx, seed, runs, threads=None))]
     fn sample_runs<'py>(
         &self,
@@ -161,8 +165,11 @@ impl PyField {
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = profile::sample_count(length, dx).py()?;
+        let pool = Pool::new(threads).py()?;
         let field = &self.inner;
-        let data = py.detach(|| field.sample_runs(length, dx, seed, &runs, threads)).py()?;
+        let control = Control::new();
+        let work = || batch::sample_runs(field, length, dx, seed, &runs, &pool, &control);
+        let data = interruptible(py, &control, None, work)?.py()?;
         let rows = runs.len();
         let arr =
             Array2::from_shape_vec((rows, n), data).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
