@@ -210,6 +210,9 @@ def test_progress_bar_on_a_terminal(setup, monkeypatch, capsys):
     [
         ({"runs": 0}, "runs"),
         ({"runs": 2.5}, "runs"),
+        ({"runs": True}, "runs"),
+        ({"seed": 1.7}, "seed"),
+        ({"progress": "no"}, "progress"),
         ({"speed": -1.0}, "speed"),
         ({"duration": float("nan")}, "duration"),
         ({"tolerance": 0.0}, "tolerance"),
@@ -221,8 +224,9 @@ def test_progress_bar_on_a_terminal(setup, monkeypatch, capsys):
     ],
 )
 def test_bad_arguments_name_the_parameter(setup, kw, name):
-    with pytest.raises(ParameterError, match=rf"^{name}="):
+    with pytest.raises(ParameterError, match=rf"`{name}`") as err:
         campaign(setup, **kw)
+    assert err.value.parameter == name
 
 
 def test_summary_reports_intervals_and_the_linear_reference(setup):

@@ -8,7 +8,7 @@ dictionary/CSV I/O and vectorised helpers live here, the numerics in the core.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
 from pathlib import Path
 from typing import Any, Union
@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
+from tillvib import validate as check
 from tillvib._core import Field as _CoreField
 from tillvib._core import ParameterError, roller_envelope
 from tillvib.errors import invalid, unknown
@@ -246,19 +247,22 @@ class Field(_CoreField):
         """Heights (m) at x = i·dx covering [0, length] for run ``run`` of campaign
         ``seed``: the same numbers whatever else is computed, by whom, in which order.
         A measured field returns its survey resampled (seed and run do not change it)."""
-        return super().sample(length, dx, _index("seed", seed), _index("run", run))
+        return super().sample(
+            length, dx, check.seed("seed", seed), check.integer("run", run, 0, check.MAX_SEED)
+        )
 
     def sample_runs(
         self, length: float, dx: float, seed: int, runs: Any, threads: int | None = None
     ) -> npt.NDArray[np.float64]:
         """The profiles of several runs, one row each (in the order of ``runs``), made
         in parallel; each row equals :meth:`sample` of its run, whatever ``threads``."""
-        run_list = [_index("runs[i]", r) for r in np.asarray(runs).ravel().tolist()]
-        if threads is not None and int(threads) < 1:
-            raise ParameterError(
-                f"parameter `threads` = {threads} is invalid: give 1 or more, or None for all"
-            )
-        return super().sample_runs(length, dx, _index("seed", seed), run_list, threads)
+        if isinstance(runs, (str, bytes)) or not isinstance(runs, (Iterable, np.ndarray)):
+            raise invalid("runs", runs, "must be a sequence of integer run indices")
+        items = np.asarray(runs).ravel().tolist() if isinstance(runs, np.ndarray) else list(runs)
+        run_list = [check.integer(f"runs[{i}]", r, 0, check.MAX_SEED) for i, r in enumerate(items)]
+        return super().sample_runs(
+            length, dx, check.seed("seed", seed), run_list, check.threads("threads", threads)
+        )
 
     def phi_at(self, omega: npt.ArrayLike) -> Any:
         """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, at Ω (rad/m)."""
@@ -318,18 +322,6 @@ def welch_psd(
     seg = int(min(max(seg, 8), n))
     freq, pxx = signal.welch(h, fs=1.0 / dx, nperseg=seg, axis=-1)
     return freq, pxx.mean(axis=0)
-
-
-def _index(name: str, value: Any) -> int:
-    try:
-        i = int(value)
-    except (TypeError, ValueError):
-        i = -1
-    if i != value or not 0 <= i < 2**64:
-        raise ParameterError(
-            f"parameter `{name}` = {value!r} is invalid: must be an integer from 0 to 2**64 - 1"
-        )
-    return i
 
 
 def _band(band: Sequence[float] | None) -> tuple[float, float]:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import concurrent.futures
 import json
 import math
-import numbers
 import os
 import sys
 import time
@@ -28,8 +27,9 @@ import numpy as np
 
 from tillvib import ParameterError, TillvibError, __version__
 from tillvib import campaign_stats as cs
+from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
-from tillvib.errors import located
+from tillvib.errors import invalid, located
 from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import ROLLER_KEYS, STAT_KEYS  # per-run figures (MODEL.md §2.7)
@@ -43,28 +43,6 @@ FORMAT = "tillvib.MonteCarloResult/1"
 
 
 # ---------------------------------------------------------------- validation
-
-
-def _count(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ParameterError(
-            f"{name}={value!r} must be an integer (got {type(value).__name__}); "
-            f"give a whole number >= {minimum}"
-        )
-    if int(value) < minimum:
-        raise ParameterError(f"{name}={value!r} must be >= {minimum}")
-    return int(value)
-
-
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(
-            f"{name}={value!r} must be a number (got {type(value).__name__}); give a value > 0"
-        )
-    x = float(value)
-    if not math.isfinite(x) or x <= 0.0:
-        raise ParameterError(f"{name}={value!r} must be finite and > 0")
-    return x
 
 
 def default_shard_size(runs: int) -> int:
@@ -248,23 +226,25 @@ def monte_carlo(
     on the executor, the shard size or an interruption, bit for bit.
     """
     field = as_field(field)
-    runs = _count("runs", runs, 1)
-    seed = _count("seed", seed, 0)
-    if seed >= 2**64:
-        raise ParameterError(f"seed={seed} must be below 2**64")
-    speed = _positive("speed", speed)
-    duration = _positive("duration", duration)
-    tolerance = _positive("tolerance", tolerance)
-    dt = None if dt is None else _positive("dt", dt)
-    if model not in MODELS:
-        raise ParameterError(f"model={model!r} is not one of {', '.join(map(repr, MODELS))}")
+    runs = check.integer("runs", runs, 1, check.MAX_INDEX)
+    seed = check.seed("seed", seed)
+    speed = check.number("speed", speed, positive=True)
+    duration = check.number("duration", duration, positive=True)
+    tolerance = check.number("tolerance", tolerance, positive=True)
+    dt = None if dt is None else check.number("dt", dt, positive=True)
+    model = check.choice("model", model, MODELS)
+    progress = check.flag("progress", progress)
     shard_size = (
-        default_shard_size(runs) if shard_size is None else _count("shard_size", shard_size, 1)
+        default_shard_size(runs)
+        if shard_size is None
+        else check.integer("shard_size", shard_size, 1, check.MAX_INDEX)
     )
     if executor is not None and not callable(getattr(executor, "submit", None)):
-        raise ParameterError(
-            f"executor={executor!r} has no submit(): give a concurrent.futures.Executor, "
-            "e.g. dask.distributed.Client(...).get_executor(), or None"
+        raise invalid(
+            "executor",
+            executor,
+            "has no submit(): give a concurrent.futures.Executor, e.g. "
+            "dask.distributed.Client(...).get_executor(), or None",
         )
     parameters = campaign_parameters(
         implement, field, speed, duration, runs, seed, model, dt, tolerance
@@ -512,7 +492,7 @@ class MonteCarloResult:
         ``stats()`` equal row ``i`` of the table exactly."""
         import tillvib
 
-        run = _count("i", i, 0)
+        run = check.integer("i", i)
         if run >= self.runs:
             raise ParameterError(f"i={i} is not a run of this campaign (0 … {self.runs - 1})")
         c = self.parameters["campaign"]

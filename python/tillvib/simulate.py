@@ -22,7 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
-from tillvib._core import ParameterError
+from tillvib import validate as check
+from tillvib.errors import invalid
+from tillvib.field import FieldLike, as_field
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -127,9 +129,14 @@ class BatchResult:
     tolerance: float
 
 
+#: The models and nonlinear integrators the engine offers.
+MODELS = ("nonlinear", "linear")
+METHODS = ("rk4", "dopri5")
+
+
 def _prepare(
     implement: Implement,
-    field: Field,
+    field: FieldLike,
     speed: float,
     duration: float,
     dt: float | None,
@@ -141,29 +148,27 @@ def _prepare(
     rtol: float,
     threads: int | None,
 ) -> _core.Simulation:
+    """The engine's simulation set-up, after every input is checked strictly (nothing
+    coerced: see :mod:`tillvib.validate`); the field in any form :func:`as_field` takes."""
     if not isinstance(implement, _core.Implement):
-        raise ParameterError(
-            f"parameter `implement` = {implement!r} is invalid: must be a tillvib.Implement "
-            "(e.g. tillvib.Implement.preset('row-unit'))"
-        )
-    if not isinstance(field, _core.Field):
-        raise ParameterError(
-            f"parameter `field` = {field!r} is invalid: must be a tillvib.Field "
-            "(e.g. tillvib.Field.iso8608('C'))"
+        raise invalid(
+            "implement",
+            implement,
+            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
     return _core.Simulation(
         implement,
-        field,
-        float(speed),
-        float(duration),
-        dt=None if dt is None else float(dt),
-        model=model,
-        method=method,
-        warmup=None if warmup is None else float(warmup),
-        tolerance=float(tolerance),
-        roller_envelope=bool(roller_envelope),
-        rtol=float(rtol),
-        threads=threads,
+        as_field(field),
+        check.number("speed", speed, positive=True),
+        check.number("duration", duration, positive=True),
+        dt=None if dt is None else check.number("dt", dt, positive=True),
+        model=check.choice("model", model, MODELS),
+        method=check.choice("method", method, METHODS),
+        warmup=None if warmup is None else check.number("warmup", warmup, minimum=0.0),
+        tolerance=check.number("tolerance", tolerance, positive=True),
+        roller_envelope=check.flag("roller_envelope", roller_envelope),
+        rtol=check.number("rtol", rtol, positive=True),
+        threads=check.threads("threads", threads),
     )
 
 
@@ -199,10 +204,9 @@ def simulate(
     :class:`tillvib.IntegrationError` for a step too large (the message gives a safe
     one) or a diverging run.
     """
-    if int(decimate) < 1:
-        raise ParameterError(
-            f"parameter `decimate` = {decimate} is invalid: must be an integer >= 1"
-        )
+    seed = check.seed("seed", seed)
+    run = check.integer("run", run)
+    decimate = check.integer("decimate", decimate, 1)
     sim = _prepare(
         implement,
         field,
@@ -217,7 +221,7 @@ def simulate(
         rtol,
         None,
     )
-    out = sim.run(int(seed), int(run), decimate=int(decimate), spectrum=False)
+    out = sim.run(seed, run, decimate=decimate, spectrum=False)
     stats = _row(_columns(out.statistics), 0)
     return Trace._from_core(
         out.traces[0],
@@ -242,20 +246,6 @@ def simd() -> dict[str, Any]:
     are bit-identical on every level (``docs/engine.md``).
     """
     return dict(_core.engine_simd())
-
-
-def _run_indices(runs: int | range | Iterable[int]) -> IntArray:
-    if isinstance(runs, (int, np.integer)):
-        if runs < 1:
-            raise ParameterError(f"parameter `runs` = {runs} is invalid: must be at least 1")
-        return np.arange(int(runs), dtype=np.int64)
-    idx = np.asarray(list(runs), dtype=np.int64)
-    if idx.size == 0 or (idx < 0).any() or (np.diff(idx) <= 0).any():
-        raise ParameterError(
-            f"parameter `runs` = {runs!r} is invalid: must be a count or ascending, distinct, "
-            "non-negative run indices (e.g. range(1000, 2000))"
-        )
-    return idx
 
 
 def batch(
@@ -289,10 +279,13 @@ def batch(
 
     ``chunk_size`` is deprecated and has no effect: the engine runs the whole list at
     once, and progress and Ctrl-C no longer depend on it."""
-    idx = _run_indices(runs)
+    idx = check.run_selection("runs", runs)
+    seed = check.seed("seed", seed)
+    decimate = check.integer("decimate", decimate, 1)
+    if progress is not None and not callable(progress):
+        raise invalid("progress", progress, "must be a callable progress(n) or None")
     if chunk_size is not None:
-        if int(chunk_size) < 1:
-            raise ParameterError(f"parameter `chunk_size` = {chunk_size} is invalid: must be >= 1")
+        check.integer("chunk_size", chunk_size, 1)
         warnings.warn(
             "tillvib.batch(chunk_size=...) has no effect and will be removed: the engine "
             "runs the whole run list at once and reports progress as runs finish",
@@ -313,21 +306,18 @@ def batch(
         rtol,
         threads,
     )
-    record_set = sorted({int(r) for r in record})
-    spec_list = [int(r) for r in spectrum_runs]
+    record_set = sorted(set(_listed("record", record)))
+    spec_list = _listed("spectrum_runs", spectrum_runs)
     known = set(idx.tolist())
     for name, asked in (("record", record_set), ("spectrum_runs", spec_list)):
         missing = [r for r in asked if r not in known]
         if missing:
-            raise ParameterError(
-                f"parameter `{name}` = {missing[:5]!r} is invalid: "
-                "every run listed must be one of `runs`"
-            )
+            raise invalid(name, missing[:5], "every run listed must be one of `runs`")
     out = sim.batch(
-        int(seed),
+        seed,
         idx.tolist(),
         record=record_set,
-        decimate=int(decimate),
+        decimate=decimate,
         spectrum_runs=sorted(set(spec_list)),
         progress=progress,
     )
@@ -344,11 +334,11 @@ def batch(
             dt=sim.dt,
             warmup=sim.warmup,
             run=t.run,
-            seed=int(seed),
+            seed=seed,
             model=model,
             method=method,
             tolerance=float(tolerance),
-            decimate=int(decimate),
+            decimate=decimate,
         )
         for t in out.traces
     }
@@ -368,3 +358,13 @@ def batch(
         method=method,
         tolerance=float(tolerance),
     )
+
+
+def _listed(name: str, value: Iterable[int]) -> list[int]:
+    """Run indices listed in ``record`` or ``spectrum_runs`` (possibly none)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Iterable, np.ndarray)):
+        raise invalid(name, value, "must be a list, range or array of run indices (or empty)")
+    items = (
+        list(np.asarray(value).ravel().tolist()) if isinstance(value, np.ndarray) else list(value)
+    )
+    return [check.integer(f"{name}[{i}]", r, 0, check.MAX_INDEX) for i, r in enumerate(items)]
