@@ -53,6 +53,10 @@ def paper_study(inputs: dict[str, float]) -> list[dict[str, object]]: ...
 # ---- mechanism (docs/model.md §2) ----
 
 IMPLEMENT_PRESETS: list[str]
+IMPLEMENT_PARAMETERS: list[str]
+IMPLEMENT_PARAMETER_ALIASES: list[str]
+ROLLER_PARAMETERS: list[str]
+PAIR_COMPONENTS: list[str]
 VARIANCE_RTOL: float
 _C128 = npt.NDArray[np.complex128]
 

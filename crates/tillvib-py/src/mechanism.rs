@@ -14,11 +14,24 @@ use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Roller,
 use crate::errors::{IntoPyResult, to_py};
 use crate::linear::{PyEquilibrium, PyEvaluation, PyLinearModel, PyMode};
 
-const TOP_KEYS: [&str; 17] = [
-    "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
-    "tau_h", "phi0_deg",
-];
-const ROLLER_KEYS: [&str; 7] = ["x", "z", "r", "k", "c", "p", "f"];
+/// Every top-level name a parameter dict may hold: the core's names
+/// (`tillvib::mechanism::PARAMETER_NAMES`), then the aliases (`phi0_deg`).
+const TOP_KEYS: [&str; 17] = {
+    use tillvib::mechanism::{PARAMETER_ALIASES, PARAMETER_NAMES};
+    let mut keys = [""; 17];
+    let mut i = 0;
+    while i < PARAMETER_NAMES.len() {
+        keys[i] = PARAMETER_NAMES[i];
+        i += 1;
+    }
+    let mut j = 0;
+    while j < PARAMETER_ALIASES.len() {
+        keys[i + j] = PARAMETER_ALIASES[j];
+        j += 1;
+    }
+    keys
+};
+const ROLLER_KEYS: [&str; 7] = tillvib::mechanism::ROLLER_PARAMETER_NAMES;
 
 fn number(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
     if value.is_instance_of::<PyBool>() {
@@ -364,5 +377,10 @@ impl PyImplement {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyImplement>()?;
     m.add("IMPLEMENT_PRESETS", tillvib::mechanism::presets::NAMES.to_vec())?;
+    // The parameter names, once, for the configuration files (`tillvib.config`).
+    m.add("IMPLEMENT_PARAMETERS", tillvib::mechanism::PARAMETER_NAMES.to_vec())?;
+    m.add("IMPLEMENT_PARAMETER_ALIASES", tillvib::mechanism::PARAMETER_ALIASES.to_vec())?;
+    m.add("ROLLER_PARAMETERS", ROLLER_KEYS.to_vec())?;
+    m.add("PAIR_COMPONENTS", tillvib::mechanism::PAIR_COMPONENTS.to_vec())?;
     Ok(())
 }

@@ -29,7 +29,10 @@ pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
 pub use kinematics::{Posture, SERIES_STEP};
 pub use linear::{LinearModel, Mode};
-pub use params::{Hitch, ImplementParams, Roller};
+pub use params::{
+    Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, ROLLER_PARAMETER_NAMES,
+    Roller,
+};
 
 use crate::Result;
 use params::Derived;

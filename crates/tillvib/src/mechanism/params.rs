@@ -97,6 +97,23 @@ pub struct ImplementParams {
     pub tau_h: f64,
 }
 
+/// The names of [`ImplementParams`]' fields, in the order of the parameter dictionary
+/// (MODEL.md §2.6): `e` and `w` are (x, z) pairs, `rollers` the two [`Roller`]s.
+pub const PARAMETER_NAMES: [&str; 16] = [
+    "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
+    "tau_h",
+];
+
+/// Other names a parameter dictionary may use: `phi0_deg` is `phi0` in degrees.
+pub const PARAMETER_ALIASES: [&str; 1] = ["phi0_deg"];
+
+/// The names of a [`Roller`]'s fields, in the order of its parameter dictionary.
+pub const ROLLER_PARAMETER_NAMES: [&str; 7] = ["x", "z", "r", "k", "c", "p", "f"];
+
+/// The names of the two components of the pairs `e` and `w`, as errors name them
+/// (`e.x`, `w.z`).
+pub const PAIR_COMPONENTS: [&str; 2] = ["x", "z"];
+
 const ROLLER_NAMES: [&str; 2] = ["rollers[0]", "rollers[1]"];
 
 impl ImplementParams {
