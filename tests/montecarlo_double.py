@@ -35,6 +35,8 @@ class FakeField:
 
     @classmethod
     def from_dict(cls, d):
+        if d.get("kind") == "iso8608":  # a real tillvib.Field's, as config files build
+            return cls.iso8608(d["class"], d["w"], d["band"])
         return cls(d["gd0"], d["w"], d["band"])
 
     def psd_at(self, n):

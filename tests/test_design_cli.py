@@ -55,11 +55,11 @@ def test_sweep_command_prints_table_and_writes_files(tmp_path, capsys):
     assert "lifted at equilibrium" in out  # h_a = 0.6 lifts the rollers
     assert (tmp_path / "s.csv").read_text().count("\n") == 7
     assert (tmp_path / "s.png").stat().st_size > 5000
-    # the table is the API's
+    # the table is the API's, over the field the file means
     table = tillvib.sweep(
         tillvib.design.with_params(tillvib.Implement.preset("row-unit"), {"rollers.0.k": 7e4}),
         {"l_ab": [0.3, 0.6, 0.9], "h_a": [0.5, 0.6]},
-        "C",
+        tillvib.Field.iso8608("C"),  # [field] class = "C": the one ISO 8608 class C
         2.0,
         metric=["rms_depth_deviation", "liftoff_share"],
     )

@@ -85,4 +85,4 @@ def test_bad_config_is_a_message_and_exit_code_1(tmp_path, capsys):
     config.write_text("[campaign]\nruns = -1\n", encoding="utf-8")
     assert main(["run", str(config), "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err
-    assert "bad.toml:2: campaign.runs: -1 must be >= 1" in err
+    assert "bad.toml, line 2: parameter `campaign.runs` = -1 is invalid: must be >= 1" in err

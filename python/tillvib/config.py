@@ -1,13 +1,25 @@
-"""Campaign files: one TOML holding the implement, the field and the campaign settings.
+"""Configuration files: the one TOML schema of an implement and a field, and campaign files.
+
+Every TOML file tillvib reads — a campaign file (``tillvib run``/``tillvib montecarlo
+CONFIG.toml``) and a design-study file (``tillvib sweep``/``tillvib optimize``,
+:mod:`tillvib.design.config`) — describes the implement and the field the same way, and
+is read by the same functions here: one TOML reader, one key-to-line map, one
+:func:`implement_from_table` and one :func:`field_from_table`.
 
 ```toml
 [implement]            # a preset, and/or any MODEL.md §2.6 parameter (overrides the preset)
 preset = "row-unit"
-m = 60.0
+m = 60.0               # the Implement.to_dict() names: numbers, e/w = [x, z], hitch
+phi0_deg = 8.0         # phi0 in degrees instead of rad
+"rollers.0.k" = 7e4    # a dotted path (tillvib.design paths) changes one entry
+"e.0" = -0.3
+[[implement.rollers]]  # front roller: these keys change the preset's (x, z, r, k, c, p, f)
+c = 900.0
+[[implement.rollers]]  # rear roller
 [field]                # ISO 8608 class (or gd0 = G_d(n0) in m^3, or measured = "file.csv")
 class = "C"
 w = 2.0
-band = [0.05, 10.0]    # cycles/m, optional for a class
+band = [0.05, 10.0]    # cycles/m, optional: the default is tillvib.field.DEFAULT_BAND
 [campaign]
 speed_kmh = 12.0       # or speed = 3.33 (m/s)
 duration = 30.0        # s per run
@@ -18,9 +30,15 @@ tolerance = 0.02       # m
 # dt = 0.001, shard_size = 64, checkpoint = "ckpt" (relative to this file)
 ```
 
-A missing section takes the default campaign's (:func:`default_campaign`, the one
-``tillvib run`` runs). An unknown key, a value of the wrong type or an impossible value
-is a :class:`tillvib.ParameterError` naming the key, the file and its line.
+A missing ``[implement]`` is the ``row-unit`` preset, a missing ``[field]`` ISO 8608
+class C over :data:`tillvib.field.DEFAULT_BAND` (the default campaign's, see
+:func:`default_campaign`). Without a ``preset`` the parameters must be complete.
+
+Every error from reading a file is a :class:`tillvib.ParameterError` (or another
+:class:`tillvib.TillvibError` the model raised while building it) whose ``path`` is the
+file, ``line`` the line of the offending key (``None`` when it is not written in the
+file, e.g. a missing one) and ``parameter`` the full key: ``implement.rollers[1].k``,
+``implement.e.x``, ``field.band``, ``campaign.runs``.
 """
 
 from __future__ import annotations
@@ -28,21 +46,41 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-from tillvib import ParameterError, TillvibError
+from tillvib import _core
+from tillvib.errors import (
+    ParameterError,
+    TillvibError,
+    invalid,
+    located,
+    missing,
+    unknown,
+)
 
-try:  # Python >= 3.11
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    try:
-        import tomli as tomllib  # type: ignore[no-redef]
-    except ModuleNotFoundError:
-        tomllib = None  # type: ignore[assignment]
+else:  # Python 3.10: tomli is the same parser (a dependency of tillvib there)
+    import tomli as tomllib
+
+__all__ = [
+    "Campaign",
+    "Document",
+    "default_campaign",
+    "field_from_table",
+    "implement_from_table",
+    "load_campaign",
+    "parse_campaign",
+    "parse_document",
+    "read_document",
+]
+
+E = TypeVar("E", bound=BaseException)
 
 DEFAULT_PRESET = "row-unit"
 DEFAULT_CLASS = "C"
@@ -50,27 +88,16 @@ DEFAULT_SPEED_KMH = 12.0
 DEFAULT_RUNS = 1000
 DEFAULT_DURATION = 30.0
 
-# MODEL.md §2.6: the implement's parameter names, and what each must be.
-_NUMBER_KEYS = (
-    "h_a",
-    "l_ab",
-    "phi0",
-    "phi0_deg",
-    "m",
-    "i_e",
-    "c3",
-    "k3",
-    "p_z",
-    "p_x",
-    "k_h",
-    "c_h",
-    "tau_h",
-)
-_PAIR_KEYS = ("e", "w")
-_ROLLER_KEYS = ("x", "z", "r", "k", "c", "p", "f")
-_IMPLEMENT_KEYS = ("preset", "hitch", *_NUMBER_KEYS, *_PAIR_KEYS, "rollers")
-_HITCHES = ("pin", "parallelogram")
-_FIELD_KEYS = ("class", "gd0", "w", "band", "measured")
+#: MODEL.md §2.6: the implement's parameter names, as the core defines them
+#: (``tillvib::mechanism::PARAMETER_NAMES``), and the aliases it accepts (``phi0_deg``).
+IMPLEMENT_PARAMETERS: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETERS)
+IMPLEMENT_ALIASES: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETER_ALIASES)
+#: A roller's parameter names (``tillvib::mechanism::ROLLER_PARAMETER_NAMES``).
+ROLLER_PARAMETERS: tuple[str, ...] = tuple(_core.ROLLER_PARAMETERS)
+#: How the core names the components of the pairs ``e`` and ``w``: ``e.x``, ``e.z``.
+PAIR_COMPONENTS: tuple[str, ...] = tuple(_core.PAIR_COMPONENTS)
+
+_IMPLEMENT_KEYS = ("preset", *IMPLEMENT_PARAMETERS, *IMPLEMENT_ALIASES)
 _CAMPAIGN_KEYS = (
     "speed",
     "speed_kmh",
@@ -83,7 +110,278 @@ _CAMPAIGN_KEYS = (
     "shard_size",
     "checkpoint",
 )
-_SECTIONS = ("implement", "field", "campaign")
+_CAMPAIGN_SECTIONS = ("implement", "field", "campaign")
+
+
+# ---------------------------------------------------------------- reading a file
+
+
+class Document:
+    """A TOML file as read: its data, where it is, and the line of each key.
+
+    ``error(err, key)`` is ``err`` located at ``key`` (a full key such as
+    ``"implement.rollers[1].k"``) in this file."""
+
+    def __init__(self, data: dict[str, Any], text: str, path: str, base_dir: Path):
+        self.data = data
+        self.path = path
+        self.base_dir = base_dir
+        self._lines = _key_lines(text)
+
+    def line(self, key: str | None) -> int | None:
+        """The line where ``key`` (or, failing that, its nearest enclosing key or table)
+        is written; ``None`` when none of them is."""
+        while key:
+            for candidate in _spellings(key):
+                if candidate in self._lines:
+                    return self._lines[candidate]
+            key = _parent(key)
+        return None
+
+    def error(self, err: E, key: str) -> E:
+        """``err`` with this file, the line of ``key`` and ``key`` as its parameter."""
+        return located(err, self.path, self.line(key), key=key)
+
+    def invalid(self, key: str, value: Any, fix: str) -> ParameterError:
+        return located(invalid(key, value, fix), self.path, self.line(key), key=key)
+
+    def unknown(self, key: str, known: Any) -> ParameterError:
+        return located(unknown(key, known), self.path, self.line(key), key=key)
+
+    def missing(self, key: str, hint: str) -> ParameterError:
+        return located(missing(key, hint), self.path, self.line(key), key=key)
+
+
+def read_document(path: str | os.PathLike[str]) -> Document:
+    """Reads a TOML file. An unreadable, binary, non-UTF-8, malformed or too deeply
+    nested file is a :class:`tillvib.ParameterError` whose ``path`` is the file."""
+    file = Path(path)
+    try:
+        raw = file.read_bytes()
+    except FileNotFoundError:
+        raise file_error(file, None, "no such file", "check the path") from None
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        raise file_error(file, None, f"cannot read the file ({reason})", "check the path") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise file_error(
+            file,
+            line,
+            f"not a UTF-8 text file (byte {err.start} is {raw[err.start]:#04x})",
+            "a TOML file is UTF-8 text; is this the right file?",
+        ) from None
+    return parse_document(text, str(file), file.parent)
+
+
+def file_error(
+    path: str | os.PathLike[str], line: int | None, problem: str, fix: str
+) -> ParameterError:
+    """The error of a file as a whole (unreadable, not TOML): ``parameter`` is ``None``,
+    since no key is at fault."""
+    err = ParameterError(f"{problem}: {fix}")
+    err.fix = fix  # type: ignore[attr-defined]
+    return located(err, path, line)
+
+
+def parse_document(
+    text: str, source: str = "<string>", base_dir: str | os.PathLike[str] = "."
+) -> Document:
+    """Parses TOML text; ``source`` names it in errors (their ``path``)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        line = getattr(err, "lineno", None) or _decode_error_line(str(err))
+        raise file_error(source, line, f"not valid TOML ({err})", "see toml.io") from None
+    except RecursionError:
+        raise too_deep(source) from None
+    return Document(data, text, source, Path(base_dir))
+
+
+def _decode_error_line(message: str) -> int | None:
+    # tomllib (before Python 3.14) and tomli < 2.1 give the position only in the text
+    m = re.search(r"line (\d+)", message)
+    return int(m.group(1)) if m else None
+
+
+def _key_lines(text: str) -> dict[str, int]:
+    """Line numbers of tables and ``key = …`` lines, as full keys (``"implement.m"``;
+    array tables get an index, ``"implement.rollers[1].k"``; a quoted dotted key stays
+    one key, ``"implement.rollers.0.k"``). tomllib gives positions only for syntax
+    errors, so this light scan finds the line of a key whose value is wrong."""
+    lines: dict[str, int] = {}
+    table = ""
+    counts: dict[str, int] = {}
+    header = re.compile(r"^\s*(\[\[?)\s*(.+?)\s*\]\]?\s*(#.*)?$")
+    part = r"(?:[A-Za-z0-9_\-]+|\"[^\"]*\"|'[^']*')"  # a bare or quoted key
+    assign = re.compile(rf"^\s*({part}(?:\s*\.\s*{part})*)\s*=")
+    for number, line in enumerate(text.splitlines(), start=1):
+        m = header.match(line)
+        if m and not assign.match(line):
+            name = _plain_key(m.group(2))
+            if m.group(1) == "[[":
+                index = counts.get(name, -1) + 1
+                counts[name] = index
+                table = f"{name}[{index}]"
+            else:
+                table = name
+            lines.setdefault(table, number)
+            continue
+        m = assign.match(line)
+        if m:
+            key = _plain_key(m.group(1))
+            lines.setdefault(f"{table}.{key}" if table else key, number)
+    return lines
+
+
+def _plain_key(written: str) -> str:
+    """A TOML key as one string: quotes and the spaces around dots removed."""
+    parts = re.findall(r"\"([^\"]*)\"|'([^']*)'|([^.\s\"']+)", written)
+    return ".".join(next(p for p in groups if p) if any(groups) else "" for groups in parts)
+
+
+def _spellings(key: str) -> list[str]:
+    """The ways a full key may be written in a file: ``implement.rollers[1].k`` in a
+    ``[[implement.rollers]]`` table or as the dotted path ``"rollers.1.k"``;
+    ``implement.e.x`` (as the core names a component) as ``"e.0"``."""
+    out = [key]
+    dotted = re.sub(r"\[(\d+)\]", r".\1", key)
+    for i, name in enumerate(PAIR_COMPONENTS):
+        dotted = re.sub(rf"^(implement\.[ew])\.{name}$", rf"\g<1>.{i}", dotted)
+    if dotted != key:
+        out.append(dotted)
+    indexed = re.sub(r"^implement\.rollers\.(\d+)", r"implement.rollers[\1]", key)
+    if indexed != key:
+        out.append(indexed)
+    out.append(f"{key}[0]")  # an array of tables: where its first table starts
+    return out
+
+
+def _parent(key: str) -> str:
+    if key.endswith("]"):
+        return key[: key.rindex("[")]
+    return key.rsplit(".", 1)[0] if "." in key else ""
+
+
+# ---------------------------------------------------------------- the implement
+
+
+def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -> Any:
+    """The :class:`tillvib.Implement` an ``[implement]`` table describes (``None``: the
+    default preset). Parameters replace the preset's; ``[[implement.rollers]]`` tables
+    change the preset's rollers entry by entry; dotted paths (``"rollers.0.k"``,
+    ``"e.0"``) are applied last. The model validates the result; its error comes back
+    located at the key it names."""
+    import tillvib
+
+    if table is None:
+        return tillvib.Implement.preset(DEFAULT_PRESET)
+    if not isinstance(table, Mapping):
+        raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
+    plain: dict[str, Any] = {}
+    dotted: dict[str, Any] = {}
+    for name, value in table.items():
+        head = name.split(".", 1)[0]
+        if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
+            raise doc.unknown(f"{key}.{name}", _IMPLEMENT_KEYS)
+        if name == head:
+            plain[name] = value
+        else:
+            dotted[name] = value
+    rollers = plain.get("rollers")
+    if isinstance(rollers, list):
+        for i, roller in enumerate(rollers):
+            if isinstance(roller, Mapping):
+                for name in roller:
+                    if name not in ROLLER_PARAMETERS:
+                        raise doc.unknown(f"{key}.rollers[{i}].{name}", ROLLER_PARAMETERS)
+
+    preset = plain.pop("preset", None)
+    params: dict[str, Any] = {}
+    if preset is not None:
+        preset = string(doc, f"{key}.preset", preset)
+        try:
+            params = tillvib.Implement.preset(preset).to_dict()
+        except TillvibError as err:
+            raise doc.error(err, f"{key}.preset") from None
+    elif not plain and not dotted:
+        return tillvib.Implement.preset(DEFAULT_PRESET)
+    if preset is not None and "rollers" in plain:
+        given = plain.pop("rollers")
+        if not (isinstance(given, list) and len(given) == 2):
+            raise doc.invalid(
+                f"{key}.rollers",
+                given,
+                "give two [[implement.rollers]] tables (front, then rear); an empty one "
+                "keeps the preset's roller",
+            )
+        params["rollers"] = [
+            {**base, **change} if isinstance(change, Mapping) else change
+            for base, change in zip(params["rollers"], given, strict=True)
+        ]
+    if any(alias in plain for alias in IMPLEMENT_ALIASES):
+        params.pop("phi0", None)  # phi0_deg replaces the preset's phi0
+    params.update(plain)
+    if dotted:
+        from tillvib.design.paths import set_params
+
+        for name, value in dotted.items():
+            try:
+                params = set_params(params, {name: value})
+            except TillvibError as err:
+                raise doc.error(err, f"{key}.{name}") from None
+    try:
+        return tillvib.Implement.from_dict(params)
+    except TillvibError as err:
+        named = getattr(err, "parameter", None)
+        raise doc.error(err, f"{key}.{named}" if named else key) from None
+
+
+# ---------------------------------------------------------------- the field
+
+
+def field_from_table(doc: Document, table: Any, *, key: str = "field") -> Any:
+    """The :class:`tillvib.Field` a ``[field]`` table describes (``None``: ISO 8608
+    class C), through :func:`tillvib.field.as_field` — the one meaning of a field
+    spec; ``measured`` files are relative to the document's directory."""
+    from tillvib.field import as_field
+
+    if table is None:
+        return as_field(DEFAULT_CLASS)
+    if not isinstance(table, Mapping) or "kind" in table:
+        raise doc.invalid(
+            key, table, "must be a table with class (A-H), gd0 (m^3) or measured (a CSV file)"
+        )
+    try:
+        return as_field(dict(table), parameter=key, base_dir=doc.base_dir)
+    except TillvibError as err:
+        named = getattr(err, "parameter", None)
+        if named is None or named == key or named.startswith(f"{key}."):
+            full = named or key
+        else:  # the core names the field's own parameter: `band`, `class`, `gd0`
+            full = f"{key}.{named}"
+        raise doc.error(err, full) from None
+    except (OSError, UnicodeDecodeError) as err:
+        reason = getattr(err, "strerror", None) or "not a UTF-8 text file"
+        raise doc.invalid(
+            f"{key}.measured",
+            table.get("measured"),
+            f"cannot read the survey ({reason}); the path is relative to {doc.base_dir}",
+        ) from None
+
+
+def check_sections(doc: Document, allowed: tuple[str, ...], what: str) -> None:
+    """Every top-level key of the document is one of ``allowed`` tables."""
+    for name, value in doc.data.items():
+        if name not in allowed:
+            raise doc.unknown(name, [f"[{s}]" for s in allowed])
+        if not isinstance(value, Mapping):
+            raise doc.invalid(name, value, f"must be a table [{name}] in a {what}")
+
+
+# ---------------------------------------------------------------- campaign files
 
 
 @dataclass
@@ -135,257 +433,100 @@ def default_campaign() -> Campaign:
     )
 
 
-# ---------------------------------------------------------------- locating keys
-
-
-def _key_lines(text: str) -> dict[str, int]:
-    """Line numbers of ``key = …`` lines, as ``"section.key"`` (array tables get an
-    index, ``"implement.rollers[1].k"``). tomllib gives positions only for syntax
-    errors, so this light scan finds the line of a key whose value is wrong."""
-    lines: dict[str, int] = {}
-    table = ""
-    counts: dict[str, int] = {}
-    header = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\- \"]+?)\s*\]\]?\s*(#.*)?$")
-    assign = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
-    for number, line in enumerate(text.splitlines(), start=1):
-        m = header.match(line)
-        if m:
-            name = m.group(2).replace('"', "").replace(" ", "")
-            if m.group(1) == "[[":
-                index = counts.get(name, -1) + 1
-                counts[name] = index
-                table = f"{name}[{index}]"
-            else:
-                table = name
-            lines.setdefault(table, number)
-            continue
-        m = assign.match(line)
-        if m:
-            key = m.group(1).strip('"')
-            lines.setdefault(f"{table}.{key}" if table else key, number)
-    return lines
-
-
-class _Context:
-    def __init__(self, source: str, text: str):
-        self.source = source
-        self.lines = _key_lines(text)
-
-    def error(self, path: str, problem: str) -> ParameterError:
-        line = self.lines.get(path, self.lines.get(f"{path}[0]"))
-        if line is None and "." in path:
-            line = self.lines.get(path.rsplit(".", 1)[0])
-        where = f"{self.source}:{line}" if line else self.source
-        return ParameterError(f"{where}: {path}: {problem}")
-
-
-# ---------------------------------------------------------------- value checks
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _number(ctx: _Context, path: str, v: Any, *, positive: bool = False) -> float:
-    if not _is_number(v):
-        raise ctx.error(path, f"expected a number, got {type(v).__name__} {v!r}")
+def number(doc: Document, key: str, v: Any, *, positive: bool = False) -> float:
+    """A finite number (``positive``: > 0) at ``key``, or a located error."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise doc.invalid(key, v, "must be a number")
     x = float(v)
     if not math.isfinite(x):
-        raise ctx.error(path, f"{v!r} must be finite")
+        raise doc.invalid(key, v, "must be finite")
     if positive and x <= 0:
-        raise ctx.error(path, f"{v!r} must be > 0")
+        raise doc.invalid(key, v, "must be > 0")
     return x
 
 
-def _integer(ctx: _Context, path: str, v: Any, minimum: int) -> int:
+def integer(doc: Document, key: str, v: Any, minimum: int) -> int:
+    """An integer >= ``minimum`` at ``key``, or a located error."""
     if isinstance(v, bool) or not isinstance(v, int):
-        raise ctx.error(path, f"expected an integer, got {type(v).__name__} {v!r}")
+        raise doc.invalid(key, v, f"must be an integer >= {minimum}")
     if v < minimum:
-        raise ctx.error(path, f"{v!r} must be >= {minimum}")
+        raise doc.invalid(key, v, f"must be >= {minimum}")
     return v
 
 
-def _string(ctx: _Context, path: str, v: Any, choices: tuple[str, ...] | None = None) -> str:
+def string(doc: Document, key: str, v: Any, choices: tuple[str, ...] | None = None) -> str:
+    """A string (one of ``choices``) at ``key``, or a located error."""
     if not isinstance(v, str):
-        raise ctx.error(path, f"expected a string, got {type(v).__name__} {v!r}")
+        raise doc.invalid(key, v, "must be a string")
     if choices is not None and v not in choices:
-        raise ctx.error(path, f"{v!r} is not one of {', '.join(map(repr, choices))}")
+        raise doc.invalid(key, v, f"must be one of {', '.join(map(repr, choices))}")
     return v
 
 
-def _table(ctx: _Context, path: str, v: Any, allowed: tuple[str, ...]) -> dict[str, Any]:
-    if not isinstance(v, dict):
-        raise ctx.error(path, f"expected a table, got {type(v).__name__} {v!r}")
-    for key in v:
-        if key not in allowed:
-            raise ctx.error(
-                f"{path}.{key}", f"unknown key; the keys of [{path}] are {', '.join(allowed)}"
-            )
-    return v
-
-
-# ---------------------------------------------------------------- sections
-
-
-def _merge(base: Any, override: Any) -> Any:
-    if isinstance(base, dict) and isinstance(override, dict):
-        out = dict(base)
-        for k, v in override.items():
-            out[k] = _merge(base.get(k), v) if k in base else v
-        return out
-    if isinstance(base, list) and isinstance(override, list) and len(base) == len(override):
-        return [_merge(b, o) for b, o in zip(base, override, strict=True)]
-    return override
-
-
-def _implement(ctx: _Context, section: Any):
-    import tillvib
-
-    section = _table(ctx, "implement", section, _IMPLEMENT_KEYS)
-    params: dict[str, Any] = {}
-    for key, v in section.items():
-        path = f"implement.{key}"
-        if key == "preset":
-            continue
-        if key == "hitch":
-            params[key] = _string(ctx, path, v, _HITCHES)
-        elif key in _NUMBER_KEYS:
-            params[key] = _number(ctx, path, v)
-        elif key in _PAIR_KEYS:
-            if not (isinstance(v, list) and len(v) == 2):
-                raise ctx.error(path, f"expected [x, z] (two numbers in m), got {v!r}")
-            params[key] = [_number(ctx, f"{path}[{i}]", x) for i, x in enumerate(v)]
-        elif key == "rollers":
-            if not (isinstance(v, list) and len(v) == 2):
-                raise ctx.error(
-                    path,
-                    "expected two [[implement.rollers]] tables (front, then rear), "
-                    f"got {len(v) if isinstance(v, list) else v!r}",
-                )
-            rollers = []
-            for i, roller in enumerate(v):
-                rp = f"implement.rollers[{i}]"
-                roller = _table(ctx, rp, roller, _ROLLER_KEYS)
-                rollers.append({k: _number(ctx, f"{rp}.{k}", x) for k, x in roller.items()})
-            params[key] = rollers
-    if "phi0_deg" in params:
-        if "phi0" in params:
-            raise ctx.error("implement.phi0_deg", "give phi0 (rad) or phi0_deg, not both")
-        params["phi0"] = math.radians(params.pop("phi0_deg"))
-    try:
-        if "preset" in section:
-            name = _string(ctx, "implement.preset", section["preset"])
-            try:
-                base = tillvib.Implement.preset(name)
-            except TillvibError as err:
-                raise ctx.error("implement.preset", str(err)) from None
-            if not params:
-                return base
-            return tillvib.Implement.from_dict(_merge(base.to_dict(), params))
-        return tillvib.Implement.from_dict(params)
-    except TillvibError as err:
-        if isinstance(err, ParameterError) and str(err).startswith(ctx.source):
-            raise
-        path = _mentioned(str(err), params, "implement")
-        raise ctx.error(path, str(err)) from None
-
-
-def _mentioned(message: str, params: Mapping[str, Any], section: str) -> str:
-    """The key a core error names, to point at its line (the section if none)."""
-    quoted = re.search(r"`(\w+)((?:\[\d+\])?(?:\.\w+)?)`", message)
-    if quoted:  # the core quotes the parameter it rejects: `m`, `rollers[1].r`
-        return f"{section}.{quoted.group(1)}{quoted.group(2)}"
-    known = _IMPLEMENT_KEYS if section == "implement" else _FIELD_KEYS
-    for key in [*params, *(k for k in known if k not in params)]:
-        if re.search(rf"\b{re.escape(key)}\b", message):
-            if key == "rollers":
-                m = re.search(r"rollers\[(\d)\]\.?(\w*)", message)
-                if m:
-                    return f"{section}.rollers[{m.group(1)}]" + (
-                        f".{m.group(2)}" if m.group(2) else ""
-                    )
-            return f"{section}.{key}"
-    return section
-
-
-def _field(ctx: _Context, section: Any, base_dir: Path):
-    import tillvib
-
-    section = _table(ctx, "field", section, _FIELD_KEYS)
-    kinds = [k for k in ("class", "gd0", "measured") if k in section]
-    if len(kinds) != 1:
-        raise ctx.error(
-            "field",
-            "give exactly one of class (ISO 8608 A-H), gd0 (G_d(n0), m^3) or measured "
-            f"(a CSV file), got {', '.join(kinds) or 'none'}",
+def speed(doc: Document, table: Mapping[str, Any], section: str) -> float | None:
+    """The travel speed, m/s, of ``speed`` (m/s) or ``speed_kmh`` in ``table``."""
+    if "speed" in table and "speed_kmh" in table:
+        raise doc.invalid(
+            f"{section}.speed_kmh", table["speed_kmh"], "give speed (m/s) or speed_kmh, not both"
         )
-    band = None
-    if "band" in section:
-        v = section["band"]
-        if not (isinstance(v, list) and len(v) == 2):
-            raise ctx.error("field.band", f"expected [n_min, n_max] in cycles/m, got {v!r}")
-        band = tuple(_number(ctx, f"field.band[{i}]", x, positive=True) for i, x in enumerate(v))
-        if not band[0] < band[1]:
-            raise ctx.error("field.band", f"n_min < n_max is needed, got {list(band)}")
-    w = _number(ctx, "field.w", section["w"], positive=True) if "w" in section else None
-    kind = kinds[0]
-    try:
-        if kind == "class":
-            cls = _string(ctx, "field.class", section["class"], tuple("ABCDEFGH"))
-            kwargs: dict[str, Any] = {}
-            if w is not None:
-                kwargs["w"] = w
-            if band is not None:
-                kwargs["band"] = band
-            return tillvib.Field.iso8608(cls, **kwargs)
-        if kind == "gd0":
-            gd0 = _number(ctx, "field.gd0", section["gd0"], positive=True)
-            if band is None:
-                raise ctx.error("field.band", "a gd0 spectrum needs band = [n_min, n_max]")
-            return tillvib.Field.psd(gd0, 2.0 if w is None else w, band)
-        for key in ("w", "band"):
-            if key in section:
-                raise ctx.error(f"field.{key}", "a measured field takes no spectrum parameters")
-        path = Path(_string(ctx, "field.measured", section["measured"]))
-        path = path if path.is_absolute() else base_dir / path
-        if not path.is_file():
-            raise ctx.error("field.measured", f"no such file: {path}")
-        return tillvib.Field.from_csv(path)
-    except TillvibError as err:
-        if isinstance(err, ParameterError) and str(err).startswith(ctx.source):
-            raise
-        raise ctx.error(_mentioned(str(err), section, "field"), str(err)) from None
+    if "speed_kmh" in table:
+        return number(doc, f"{section}.speed_kmh", table["speed_kmh"], positive=True) / 3.6
+    if "speed" in table:
+        return number(doc, f"{section}.speed", table["speed"], positive=True)
+    return None
 
 
-def _campaign(ctx: _Context, section: Any, base_dir: Path, out: Campaign) -> None:
+def _campaign(doc: Document, section: Mapping[str, Any], out: Campaign) -> None:
     from tillvib.montecarlo import MODELS
 
-    section = _table(ctx, "campaign", section, _CAMPAIGN_KEYS)
-    if "speed" in section and "speed_kmh" in section:
-        raise ctx.error("campaign.speed_kmh", "give speed (m/s) or speed_kmh, not both")
-    for key, v in section.items():
-        path = f"campaign.{key}"
-        if key == "speed":
-            out.speed = _number(ctx, path, v, positive=True)
-        elif key == "speed_kmh":
-            out.speed = _number(ctx, path, v, positive=True) / 3.6
-        elif key == "duration":
-            out.duration = _number(ctx, path, v, positive=True)
+    for key in section:
+        if key not in _CAMPAIGN_KEYS:
+            raise doc.unknown(f"campaign.{key}", _CAMPAIGN_KEYS)
+    v = speed(doc, section, "campaign")
+    if v is not None:
+        out.speed = v
+    for key, value in section.items():
+        full = f"campaign.{key}"
+        if key == "duration":
+            out.duration = number(doc, full, value, positive=True)
         elif key == "runs":
-            out.runs = _integer(ctx, path, v, 1)
+            out.runs = integer(doc, full, value, 1)
         elif key == "seed":
-            out.seed = _integer(ctx, path, v, 0)
+            out.seed = integer(doc, full, value, 0)
         elif key == "model":
-            out.model = _string(ctx, path, v, MODELS)
+            out.model = string(doc, full, value, MODELS)
         elif key == "dt":
-            out.dt = _number(ctx, path, v, positive=True)
+            out.dt = number(doc, full, value, positive=True)
         elif key == "tolerance":
-            out.tolerance = _number(ctx, path, v, positive=True)
+            out.tolerance = number(doc, full, value, positive=True)
         elif key == "shard_size":
-            out.shard_size = _integer(ctx, path, v, 1)
+            out.shard_size = integer(doc, full, value, 1)
         elif key == "checkpoint":
-            p = Path(_string(ctx, path, v))
-            out.checkpoint = p if p.is_absolute() else base_dir / p
+            p = Path(string(doc, full, value))
+            out.checkpoint = p if p.is_absolute() else doc.base_dir / p
+
+
+def too_deep(source: str) -> ParameterError:
+    """The error of a document whose values nest deeper than Python can walk."""
+    return file_error(
+        source, None, "its arrays or tables nest too deeply", "a tillvib file nests a few levels"
+    )
+
+
+def campaign_from_document(doc: Document) -> Campaign:
+    """The :class:`Campaign` of a read campaign file."""
+    try:
+        check_sections(doc, _CAMPAIGN_SECTIONS, "campaign file")
+        out = Campaign(
+            implement=implement_from_table(doc, doc.data.get("implement")),
+            field=field_from_table(doc, doc.data.get("field")),
+            source=doc.path,
+        )
+        if "campaign" in doc.data:
+            _campaign(doc, doc.data["campaign"], out)
+    except RecursionError:
+        raise too_deep(doc.path) from None
+    return out
 
 
 def parse_campaign(
@@ -393,46 +534,9 @@ def parse_campaign(
 ) -> Campaign:
     """A :class:`Campaign` from TOML text (``source`` names it in errors; relative paths
     in it are taken from ``base_dir``)."""
-    import tillvib
-
-    if tomllib is None:  # pragma: no cover - Python 3.10 without tomli
-        raise ParameterError(
-            "reading TOML on Python 3.10 needs tomli: python3 -m pip install tomli"
-        )
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError(f"{source}: not valid TOML: {err}") from None
-    ctx = _Context(source, text)
-    for key in data:
-        if key not in _SECTIONS:
-            raise ctx.error(
-                key, f"unknown section or key; a campaign file has [{'], ['.join(_SECTIONS)}]"
-            )
-    base = Path(base_dir)
-    implement = (
-        _implement(ctx, data["implement"])
-        if "implement" in data
-        else tillvib.Implement.preset(DEFAULT_PRESET)
-    )
-    field = (
-        _field(ctx, data["field"], base)
-        if "field" in data
-        else tillvib.Field.iso8608(DEFAULT_CLASS)
-    )
-    out = Campaign(implement=implement, field=field, source=source)
-    if "campaign" in data:
-        _campaign(ctx, data["campaign"], base, out)
-    return out
+    return campaign_from_document(parse_document(text, source, base_dir))
 
 
 def load_campaign(path: str | os.PathLike[str]) -> Campaign:
     """Read a campaign file (see the module's documentation for its layout)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ParameterError(
-            f"cannot read the campaign file {str(path)!r}: {err.strerror}"
-        ) from None
-    return parse_campaign(text, source=str(path), base_dir=path.parent)
+    return campaign_from_document(read_document(path))

@@ -1,8 +1,14 @@
 """Design-study files for ``tillvib sweep`` and ``tillvib optimize``: one TOML with the
 implement, the field and a ``[sweep]`` or ``[optimize]`` table.
 
+``[implement]`` and ``[field]`` are those of every tillvib file (:mod:`tillvib.config`,
+read by the same functions): a preset and/or the ``Implement.to_dict()`` parameters,
+``[[implement.rollers]]`` tables and dotted paths such as ``"rollers.0.k"``; a field's
+class, gd0 or measured survey over :data:`tillvib.field.DEFAULT_BAND` unless ``band``
+is given. This module adds the ``[sweep]`` and ``[optimize]`` tables.
+
 ```toml
-[implement]              # a preset and/or MODEL.md §2.6 parameters by path
+[implement]              # a preset and/or MODEL.md §2.6 parameters (names or paths)
 preset = "row-unit"
 l_ab = 0.5
 "rollers.0.k" = 70000.0
@@ -34,33 +40,38 @@ min_load_share = 0.25
 frequency_outside = [4.0, 6.0]
 ```
 
-An unknown key or a value of the wrong kind is a :class:`tillvib.ParameterError` naming
-the key and the file.
+Every error is a :class:`tillvib.ParameterError` with the file as ``path``, the line as
+``line`` and the full key (``sweep.params.l_ab``, ``implement.rollers[0].k``) as
+``parameter``.
 """
 
 from __future__ import annotations
 
-import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the same parser as the tomli package
-    import tomli as tomllib  # type: ignore[no-redef]
-
-from tillvib._core import ParameterError
-from tillvib.design.paths import with_params
-from tillvib.field import as_field
-from tillvib.implement import Implement
+from tillvib.config import (
+    Document,
+    check_sections,
+    field_from_table,
+    implement_from_table,
+    integer,
+    number,
+    read_document,
+    speed,
+    string,
+    too_deep,
+)
+from tillvib.errors import TillvibError
 
 __all__ = ["load_study"]
 
-_MONTECARLO_KEYS = {"runs", "duration", "seed", "model", "dt", "shard_size"}
-_SWEEP_KEYS = {
+_MONTECARLO_KEYS = ("runs", "duration", "seed", "model", "dt", "shard_size")
+_SWEEP_KEYS = (
     "speed",
     "speed_kmh",
     "metric",
@@ -71,8 +82,8 @@ _SWEEP_KEYS = {
     "plot",
     "params",
     *_MONTECARLO_KEYS,
-}
-_OPTIMIZE_KEYS = {
+)
+_OPTIMIZE_KEYS = (
     "speed",
     "speed_kmh",
     "objective",
@@ -83,125 +94,168 @@ _OPTIMIZE_KEYS = {
     "output",
     "bounds",
     "constraints",
-}
+)
+_METHODS = ("analytic", "montecarlo")
+_RANGE_KEYS = ("start", "stop", "num")
 
 
-def _unknown(where: str, table: Mapping[str, Any], allowed: set[str], source: str) -> None:
-    extra = sorted(set(table) - allowed)
-    if extra:
-        raise ParameterError(
-            f"{source}: unknown key(s) {', '.join(f'{where}.{k}' for k in extra)}; allowed in "
-            f"[{where}]: {', '.join(sorted(allowed))}"
-        )
-
-
-def _implement(table: Mapping[str, Any], source: str) -> Implement:
-    spec = dict(table)
-    preset = spec.pop("preset", None)
-    if preset is None:
-        if not spec:
-            raise ParameterError(f"{source}: [implement] needs `preset` or the parameters")
-        try:
-            return Implement.from_dict(spec)
-        except ParameterError as err:
-            raise ParameterError(f"{source}: [implement]: {err}") from None
-    try:
-        base = Implement.preset(str(preset))
-        return with_params(base, spec)
-    except ParameterError as err:
-        raise ParameterError(f"{source}: [implement]: {err}") from None
-
-
-def _speed(table: Mapping[str, Any], where: str, source: str) -> float:
-    if "speed" in table and "speed_kmh" in table:
-        raise ParameterError(f"{source}: give [{where}] speed or speed_kmh, not both")
-    if "speed_kmh" in table:
-        value, name = table["speed_kmh"], "speed_kmh"
-    else:
-        value, name = table.get("speed"), "speed"
-    try:
-        v = float(value) / (3.6 if name == "speed_kmh" else 1.0)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{source}: [{where}] {name} = {value!r}: need a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ParameterError(f"{source}: [{where}] {name} = {value!r}: must be > 0")
-    return v
-
-
-def _values(path: str, spec: Any, source: str) -> list[float]:
-    if isinstance(spec, Mapping):
-        _unknown(f"sweep.params.{path}", spec, {"start", "stop", "num"}, source)
-        try:
-            return np.linspace(float(spec["start"]), float(spec["stop"]), int(spec["num"])).tolist()
-        except (KeyError, TypeError, ValueError):
-            raise ParameterError(
-                f"{source}: [sweep.params] {path} = {spec!r}: give a list of values or "
-                "{ start = ..., stop = ..., num = ... }"
-            ) from None
-    if isinstance(spec, list):
-        return spec
-    raise ParameterError(f"{source}: [sweep.params] {path} = {spec!r}: give a list of values")
-
-
-def load_study(path: str | Path, kind: str) -> dict[str, Any]:
+def load_study(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     """Reads a design-study file; ``kind`` is ``"sweep"`` or ``"optimize"``. Returns the
     keyword arguments of :func:`tillvib.sweep` / :func:`tillvib.optimize` plus the output
     paths (``csv``, ``plot``, ``output``), resolved relative to the file."""
-    path = Path(path)
-    source = str(path)
+    if kind not in ("sweep", "optimize"):
+        from tillvib.errors import invalid
+
+        raise invalid("kind", kind, "a study file is 'sweep' or 'optimize'")
+    doc = read_document(path)
     try:
-        with path.open("rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ParameterError(f"{source}: no such file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError(f"{source}: not valid TOML: {err}") from None
-    extra = sorted(set(data) - {"implement", "field", kind})
-    if extra:
-        raise ParameterError(
-            f"{source}: unknown table(s) {', '.join(f'[{k}]' for k in extra)}; a {kind} file "
-            f"has [implement], [field] and [{kind}]"
-        )
-    for name in ("implement", "field", kind):
-        if not isinstance(data.get(name), Mapping):
-            raise ParameterError(f"{source}: missing table [{name}]")
-    field = dict(data["field"])
-    if "band" in field:
-        field["band"] = tuple(field["band"])
-    try:
-        field = as_field(field, base_dir=path.parent)
-    except ParameterError as err:
-        raise ParameterError(f"{source}: [field]: {err}") from None
-    out: dict[str, Any] = {"implement": _implement(data["implement"], source), "field": field}
-    table = data[kind]
-    base = path.parent
+        return _study(doc, kind)
+    except RecursionError:
+        raise too_deep(doc.path) from None
+
+
+def _study(doc: Document, kind: str) -> dict[str, Any]:
+    check_sections(doc, ("implement", "field", kind), f"{kind} file")
+    if kind not in doc.data:
+        raise doc.missing(kind, f"a {kind} file needs a [{kind}] table")
+    implement = implement_from_table(doc, doc.data.get("implement"))
+    out: dict[str, Any] = {
+        "implement": implement,
+        "field": field_from_table(doc, doc.data.get("field")),
+    }
+    table = doc.data[kind]
+    allowed = _SWEEP_KEYS if kind == "sweep" else _OPTIMIZE_KEYS
+    for key in table:
+        if key not in allowed:
+            raise doc.unknown(f"{kind}.{key}", allowed)
+    v = speed(doc, table, kind)
+    if v is None:
+        raise doc.missing(f"{kind}.speed", "give speed (m/s) or speed_kmh")
+    out["speed"] = v
+    if "tolerance" in table:
+        out["tolerance"] = number(doc, f"{kind}.tolerance", table["tolerance"], positive=True)
     if kind == "sweep":
-        _unknown("sweep", table, _SWEEP_KEYS, source)
-        params = table.get("params")
-        if not isinstance(params, Mapping) or not params:
-            raise ParameterError(f"{source}: [sweep.params] is missing: give path = [values]")
-        out["params"] = {p: _values(p, v, source) for p, v in params.items()}
-        out["speed"] = _speed(table, "sweep", source)
-        for key in ("metric", "method", "tolerance", "workers", *sorted(_MONTECARLO_KEYS)):
-            if key in table:
-                out[key] = table[key]
-        out["csv"] = base / table["csv"] if "csv" in table else None
-        out["plot"] = base / table["plot"] if "plot" in table else None
-    elif kind == "optimize":
-        _unknown("optimize", table, _OPTIMIZE_KEYS, source)
-        bounds = table.get("bounds")
-        if not isinstance(bounds, Mapping) or not bounds:
-            raise ParameterError(f"{source}: [optimize.bounds] is missing: give path = [lo, hi]")
-        out["bounds"] = {p: tuple(v) if isinstance(v, list) else v for p, v in bounds.items()}
-        constraints = dict(table.get("constraints", {}))
-        if "frequency_outside" in constraints:
-            constraints["frequency_outside"] = tuple(constraints["frequency_outside"])
-        out["constraints"] = constraints
-        out["speed"] = _speed(table, "optimize", source)
-        for key in ("objective", "tolerance", "starts", "seed", "maxiter"):
-            if key in table:
-                out[key] = table[key]
-        out["output"] = base / table["output"] if "output" in table else None
-    else:  # pragma: no cover - the CLI passes one of the two
-        raise ParameterError(f"unknown study kind {kind!r}")
+        _sweep(doc, table, implement, out)
+    else:
+        _optimize(doc, table, implement, out)
     return out
+
+
+def _output(doc: Document, key: str, table: Mapping[str, Any], name: str) -> Path | None:
+    if name not in table:
+        return None
+    p = Path(string(doc, key, table[name]))
+    return p if p.is_absolute() else doc.base_dir / p
+
+
+def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
+    from tillvib.design.paths import get_param
+
+    if not isinstance(path, str) or path == "speed":
+        return
+    try:
+        get_param(implement, path)
+    except TillvibError as err:
+        raise doc.error(err, key) from None
+
+
+def _sweep(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
+    from tillvib.design.metrics import metric_columns
+    from tillvib.montecarlo import MODELS
+
+    params = table.get("params")
+    if not isinstance(params, Mapping) or not params:
+        raise doc.missing("sweep.params", "give [sweep.params] with path = [values, ...]")
+    out["params"] = {}
+    for p, spec in params.items():
+        key = f"sweep.params.{p}"
+        _check_path(doc, implement, p, key)
+        out["params"][p] = _values(doc, key, spec)
+    if "metric" in table:
+        metric = table["metric"]
+        names = [metric] if isinstance(metric, str) else metric
+        if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+            raise doc.invalid("sweep.metric", metric, "give a metric name or a list of them")
+        try:
+            metric_columns(names)
+        except TillvibError as err:
+            raise doc.error(err, "sweep.metric") from None
+        out["metric"] = metric
+    method = string(doc, "sweep.method", table.get("method", "analytic"), _METHODS)
+    if "method" in table:
+        out["method"] = method
+    if "workers" in table:
+        out["workers"] = integer(doc, "sweep.workers", table["workers"], 1)
+    for key in _MONTECARLO_KEYS:
+        if key not in table:
+            continue
+        full, value = f"sweep.{key}", table[key]
+        if method != "montecarlo":
+            raise doc.invalid(full, value, 'only with method = "montecarlo"')
+        if key in ("runs", "shard_size"):
+            out[key] = integer(doc, full, value, 1)
+        elif key == "seed":
+            out[key] = integer(doc, full, value, 0)
+        elif key == "model":
+            out[key] = string(doc, full, value, MODELS)
+        else:
+            out[key] = number(doc, full, value, positive=True)
+    out["csv"] = _output(doc, "sweep.csv", table, "csv")
+    out["plot"] = _output(doc, "sweep.plot", table, "plot")
+
+
+def _values(doc: Document, key: str, spec: Any) -> list[float]:
+    if isinstance(spec, Mapping):
+        for name in spec:
+            if name not in _RANGE_KEYS:
+                raise doc.unknown(f"{key}.{name}", _RANGE_KEYS)
+        if set(spec) != set(_RANGE_KEYS):
+            raise doc.invalid(key, dict(spec), "give { start = ..., stop = ..., num = ... }")
+        start = number(doc, f"{key}.start", spec["start"])
+        stop = number(doc, f"{key}.stop", spec["stop"])
+        num = integer(doc, f"{key}.num", spec["num"], 1)
+        return np.linspace(start, stop, num).tolist()
+    if isinstance(spec, list) and spec:
+        return [number(doc, f"{key}[{i}]", v) for i, v in enumerate(spec)]
+    raise doc.invalid(key, spec, "give a list of values or { start = ..., stop = ..., num = ... }")
+
+
+def _optimize(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
+    from tillvib.design.metrics import METRICS
+    from tillvib.design.optimize import _constraint_functions
+
+    bounds = table.get("bounds")
+    if not isinstance(bounds, Mapping) or not bounds:
+        raise doc.missing("optimize.bounds", "give [optimize.bounds] with path = [lower, upper]")
+    out["bounds"] = {}
+    for p, v in bounds.items():
+        key = f"optimize.bounds.{p}"
+        _check_path(doc, implement, p, key)
+        if not (isinstance(v, list) and len(v) == 2):
+            raise doc.invalid(key, v, "give [lower, upper]")
+        lo, hi = (number(doc, f"{key}[{i}]", x) for i, x in enumerate(v))
+        if not lo < hi:
+            raise doc.invalid(key, v, "need lower < upper")
+        out["bounds"][p] = (lo, hi)
+    constraints = table.get("constraints", {})
+    if not isinstance(constraints, Mapping):
+        raise doc.invalid("optimize.constraints", constraints, "must be a table name = limit")
+    out["constraints"] = {}
+    for name, value in constraints.items():
+        key = f"optimize.constraints.{name}"
+        if isinstance(value, list):
+            value = tuple(value)
+        try:  # the optimiser's own rules for a constraint, checked where it is written
+            _constraint_functions({name: value})
+        except TillvibError as err:
+            raise doc.error(err, key) from None
+        out["constraints"][name] = value
+    if "objective" in table:
+        out["objective"] = string(doc, "optimize.objective", table["objective"], tuple(METRICS))
+    if "starts" in table:
+        out["starts"] = integer(doc, "optimize.starts", table["starts"], 0)
+    if "seed" in table:
+        out["seed"] = integer(doc, "optimize.seed", table["seed"], 0)
+    if "maxiter" in table:
+        out["maxiter"] = integer(doc, "optimize.maxiter", table["maxiter"], 1)
+    out["output"] = _output(doc, "optimize.output", table, "output")

@@ -5,8 +5,8 @@ nested entries: ``"l_ab"``, ``"rollers.0.k"`` (front roller's contact stiffness)
 ``"rollers.1.x"``, ``"e.0"`` (the x offset of the centre of mass E from B; ``e`` and
 ``w`` are (x, z) pairs). Every design tool (sweep, optimisation, sensitivity,
 identification) changes an implement through these functions, so a misspelt path fails
-the same way everywhere: :class:`tillvib.ParameterError` naming the path and the valid
-names.
+the same way everywhere: :class:`tillvib.ParameterError` whose ``parameter`` is the
+path and whose ``fix`` says what is valid there.
 """
 
 from __future__ import annotations
@@ -17,24 +17,30 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from tillvib._core import ParameterError
+from tillvib.errors import _facts, invalid
 from tillvib.implement import Implement
 
 __all__ = ["get_param", "numeric_paths", "set_params", "with_params"]
 
 
+def _bad_path(path: Any, fix: str) -> ParameterError:
+    err = ParameterError(f"parameter path {path!r} is invalid: {fix}")
+    return _facts(err, parameter=str(path), value=repr(path), fix=fix)
+
+
 def _walk(params: Any, path: str) -> tuple[Any, str | int]:
     """The container holding the leaf named by ``path``, and the leaf's key in it."""
     if not isinstance(path, str) or not path:
-        raise ParameterError(f"parameter path {path!r} is invalid: give a name such as 'l_ab'")
+        raise _bad_path(path, "give a name such as 'l_ab'")
     parts = path.split(".")
     node = params
     for depth, part in enumerate(parts):
         here = ".".join(parts[: depth + 1])
         if isinstance(node, Mapping):
             if part not in node:
-                raise ParameterError(
-                    f"parameter path {path!r} is invalid: no parameter {here!r}; valid "
-                    f"names here: {', '.join(sorted(map(str, node)))}"
+                raise _bad_path(
+                    path,
+                    f"no parameter {here!r}; valid names here: {', '.join(sorted(map(str, node)))}",
                 )
             key: str | int = part
         elif isinstance(node, list):
@@ -43,22 +49,13 @@ def _walk(params: Any, path: str) -> tuple[Any, str | int]:
             except ValueError:
                 key = -1
             if not 0 <= key < len(node):
-                raise ParameterError(
-                    f"parameter path {path!r} is invalid: {here!r} needs an index "
-                    f"0..{len(node) - 1}"
-                )
+                raise _bad_path(path, f"{here!r} needs an index 0..{len(node) - 1}")
         else:
-            raise ParameterError(
-                f"parameter path {path!r} is invalid: {'.'.join(parts[:depth])!r} is a "
-                "number and has no entries"
-            )
+            raise _bad_path(path, f"{'.'.join(parts[:depth])!r} is a number and has no entries")
         if depth == len(parts) - 1:
             leaf = node[key]
             if isinstance(leaf, (Mapping, list)):
-                raise ParameterError(
-                    f"parameter path {path!r} is invalid: it names a group, not a number; "
-                    f"e.g. {path}.0"
-                )
+                raise _bad_path(path, f"it names a group, not a number; e.g. {path}.0")
             return node, key
         node = node[key]
     raise AssertionError("unreachable")  # pragma: no cover
@@ -79,12 +76,12 @@ def set_params(params: dict[str, Any], values: Mapping[str, Any]) -> dict[str, A
         if path == "hitch":
             node[key] = value  # type: ignore[index]
             continue
+        if isinstance(value, (bool, str)):
+            raise invalid(path, value, "must be a number")
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise ParameterError(
-                f"parameter `{path}` = {value!r} is invalid: must be a number"
-            ) from None
+            raise invalid(path, value, "must be a number") from None
         node[key] = number  # type: ignore[index]
     return out
 
