@@ -280,3 +280,17 @@ def test_deeply_nested_values(tmp_path, loader, depth):
 def test_deeply_nested_tables(tmp_path, loader):
     text = "[implement]\nm = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n"
     not_toml(tmp_path, text.encode(), loader)
+
+
+def test_the_example_files_load():
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    c = load_campaign(examples / "campaign.toml")
+    s = load_study(examples / "sweep.toml", "sweep")
+    assert c.implement.to_dict() == tillvib.Implement.preset("cultivator").to_dict()
+    d = row_unit()
+    d["rollers"][1]["c"] = 600.0
+    assert s["implement"].to_dict() == d
+    assert s["field"] == c.field == tillvib.Field.iso8608("C")
+    assert s["params"]["l_ab"] == pytest.approx([0.3, 0.4, 0.5, 0.6, 0.7], rel=1e-15)

@@ -111,3 +111,75 @@ def test_sweep_command_montecarlo(tmp_path, capsys):
     assert main(["sweep", str(path)]) == 0
     out = capsys.readouterr().out
     assert "rms_depth_deviation_ci_low" in out and "2 points, 2 valid" in out
+
+
+def line_of(text, needle):
+    return next(i for i, line in enumerate(text.splitlines(), start=1) if needle in line)
+
+
+@pytest.mark.parametrize(
+    ("kind", "edit", "needle", "key"),
+    [
+        ("sweep", ("[sweep]\n", "[sweep]\nspeeed = 2.0\n"), "speeed", "sweep.speeed"),
+        ("sweep", ("speed_kmh = 7.2\n", "speed_kmh = -7.2\n"), "speed_kmh", "sweep.speed_kmh"),
+        ("sweep", ("speed_kmh = 7.2\n", ""), "[sweep]", "sweep.speed"),
+        ("sweep", ('metric = ["rms', 'metric = ["rms_dept", "rms'), "metric", "sweep.metric"),
+        ("sweep", ("[sweep]\n", "[sweep]\nruns = 3\n"), "runs", "sweep.runs"),
+        ("sweep", ("[sweep]\n", '[sweep]\nmethod = "exact"\n'), "method", "sweep.method"),
+        (
+            "sweep",
+            ("[sweep.params]\n", '[sweep.params]\n"rollers.3.k" = [1.0]\n'),
+            "rollers.3.k",
+            "sweep.params.rollers.3.k",
+        ),
+        ("sweep", ("num = 3}", "num = 3, step = 1}"), "step", "sweep.params.l_ab.step"),
+        ("sweep", ("num = 3}", "num = 0}"), "num = 0", "sweep.params.l_ab.num"),
+        ("sweep", ("h_a = [0.5, 0.6]", "h_a = [0.5, 'x']"), "h_a", "sweep.params.h_a[1]"),
+        ("sweep", ('csv = "s.csv"', "csv = 1"), "csv", "sweep.csv"),
+        ("sweep", ('class = "C"', 'class = "Z"'), "class", "field.class"),
+        ("sweep", ("70000.0", "-1.0"), "rollers.0.k", "implement.rollers[0].k"),
+        (
+            "optimize",
+            ("min_load_share", "min_load_sharing"),
+            "min_load",
+            "optimize.constraints.min_load_sharing",
+        ),
+        (
+            "optimize",
+            ("[10000, 60000]", "[60000, 10000]"),
+            "rollers.1.k",
+            "optimize.bounds.rollers.1.k",
+        ),
+        ("optimize", ("[10000, 60000]", "[10000]"), "rollers.1.k", "optimize.bounds.rollers.1.k"),
+        (
+            "optimize",
+            ("[optimize]\n", '[optimize]\nobjective = "speed"\n'),
+            "objective",
+            "optimize.objective",
+        ),
+        ("optimize", ("[optimize]\n", "[optimize]\nstarts = -1\n"), "starts", "optimize.starts"),
+    ],
+)
+def test_study_errors_carry_file_line_and_key(tmp_path, kind, edit, needle, key):
+    from tillvib.design.config import load_study
+
+    text = textwrap.dedent(SWEEP if kind == "sweep" else OPTIMIZE).replace(*edit, 1)
+    assert text != textwrap.dedent(SWEEP if kind == "sweep" else OPTIMIZE)
+    path = write(tmp_path, text)
+    with pytest.raises(tillvib.ParameterError) as err:
+        load_study(path, kind)
+    assert (err.value.path, err.value.line, err.value.parameter) == (
+        str(path),
+        line_of(text, needle),
+        key,
+    )
+
+
+@pytest.mark.parametrize("kind", ["sweep", "optimize"])
+def test_a_study_file_without_its_table(tmp_path, kind):
+    from tillvib.design.config import load_study
+
+    path = write(tmp_path, '[implement]\npreset = "row-unit"\n')
+    with pytest.raises(tillvib.ParameterError) as err:
+        load_study(path, kind)
+    assert (err.value.path, err.value.line, err.value.parameter) == (str(path), None, kind)

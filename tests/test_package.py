@@ -12,9 +12,13 @@ from tillvib.cli import main
 
 
 def test_version_matches_cargo():
+    import sys
     from pathlib import Path
 
-    import tomllib
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # Python 3.10: the same parser, a dependency of tillvib there
+        import tomli as tomllib
 
     cargo = tomllib.loads((Path(__file__).parents[1] / "Cargo.toml").read_text())
     assert tillvib.__version__ == cargo["workspace"]["package"]["version"]
