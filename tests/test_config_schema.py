@@ -294,3 +294,20 @@ def test_the_example_files_load():
     assert s["implement"].to_dict() == d
     assert s["field"] == c.field == tillvib.Field.iso8608("C")
     assert s["params"]["l_ab"] == pytest.approx([0.3, 0.4, 0.5, 0.6, 0.7], rel=1e-15)
+
+
+def test_unquoted_dotted_paths_mean_the_quoted_ones(tmp_path):
+    # TOML reads an unquoted dotted key as nested tables; the schema flattens them back
+    text = PATHS.replace('"e.0"', "e.0").replace('"rollers.0.k"', "rollers.0.k")
+    (ci, _), (si, _) = both(tmp_path, text)
+    assert ci.to_dict() == si.to_dict() == expected_change()
+    with pytest.raises(ParameterError) as err:
+        campaign(tmp_path, text.replace("rollers.0.k = 70000.0", "rollers.0.k = -7.0"))
+    assert (err.value.line, err.value.parameter) == (6, "implement.rollers[0].k")
+
+
+def test_the_to_dict_form_of_a_field(tmp_path):
+    d = tillvib.Field.psd(2e-4, 2.5, (0.1, 4.0)).to_dict()
+    text = "[field]\n" + "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in d.items())
+    (_, cf), (_, sf) = both(tmp_path, text)
+    assert cf == sf == tillvib.Field.psd(2e-4, 2.5, (0.1, 4.0))

@@ -36,9 +36,12 @@ class C over :data:`tillvib.field.DEFAULT_BAND` (the default campaign's, see
 
 Every error from reading a file is a :class:`tillvib.ParameterError` (or another
 :class:`tillvib.TillvibError` the model raised while building it) whose ``path`` is the
-file, ``line`` the line of the offending key (``None`` when it is not written in the
-file, e.g. a missing one) and ``parameter`` the full key: ``implement.rollers[1].k``,
-``implement.e.x``, ``field.band``, ``campaign.runs``.
+file, ``line`` the line of the offending key (of its table when the key is not written,
+e.g. a missing one; ``None`` when neither is) and ``parameter`` the full key:
+``implement.rollers[1].k``, ``implement.e.x`` (the core's name of e's x component),
+``field.band``, ``campaign.runs``. A dotted path that names nothing is reported as
+written (``implement.rollers.3.k``). An error of the file as a whole (unreadable, not
+UTF-8, not TOML, nested too deeply) has ``parameter`` ``None``.
 """
 
 from __future__ import annotations
@@ -282,7 +285,7 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
         raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
     plain: dict[str, Any] = {}
     dotted: dict[str, Any] = {}
-    for name, value in table.items():
+    for name, value in _flatten(table):
         head = name.split(".", 1)[0]
         if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
             raise doc.unknown(f"{key}.{name}", _IMPLEMENT_KEYS)
@@ -339,6 +342,19 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
         raise doc.error(err, f"{key}.{named}" if named else key) from None
 
 
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """The table's entries, with sub-tables as dotted paths: TOML reads an unquoted
+    ``rollers.0.k = 7e4`` as nested tables, and means the same as ``"rollers.0.k"``
+    (no implement parameter is a table)."""
+    out: list[tuple[str, Any]] = []
+    for name, value in table.items():
+        if isinstance(value, Mapping):
+            out.extend(_flatten(value, f"{prefix}{name}."))
+        else:
+            out.append((f"{prefix}{name}", value))
+    return out
+
+
 # ---------------------------------------------------------------- the field
 
 
@@ -350,7 +366,7 @@ def field_from_table(doc: Document, table: Any, *, key: str = "field") -> Any:
 
     if table is None:
         return as_field(DEFAULT_CLASS)
-    if not isinstance(table, Mapping) or "kind" in table:
+    if not isinstance(table, Mapping):
         raise doc.invalid(
             key, table, "must be a table with class (A-H), gd0 (m^3) or measured (a CSV file)"
         )
