@@ -83,7 +83,7 @@ __all__ = [
     "read_document",
 ]
 
-E = TypeVar("E", bound=BaseException)
+E = TypeVar("E", bound=TillvibError)
 
 DEFAULT_PRESET = "row-unit"
 DEFAULT_CLASS = "C"
@@ -185,7 +185,7 @@ def file_error(
     """The error of a file as a whole (unreadable, not TOML): ``parameter`` is ``None``,
     since no key is at fault."""
     err = ParameterError(f"{problem}: {fix}")
-    err.fix = fix  # type: ignore[attr-defined]
+    err.fix = fix
     return located(err, path, line)
 
 
@@ -417,7 +417,7 @@ class Campaign:
     checkpoint: Path | None = None
     source: str = dataclass_field(default="<built-in default campaign>")
 
-    def run(self, executor: Any = None, progress: bool = True, **overrides: Any):
+    def run(self, executor: Any = None, progress: bool = True, **overrides: Any) -> Any:
         """Run the campaign (``overrides``: any :func:`tillvib.monte_carlo` argument)."""
         from tillvib.montecarlo import monte_carlo
 

@@ -214,7 +214,7 @@ def _values(doc: Document, key: str, spec: Any) -> list[float]:
         start = number(doc, f"{key}.start", spec["start"])
         stop = number(doc, f"{key}.stop", spec["stop"])
         num = integer(doc, f"{key}.num", spec["num"], 1)
-        return np.linspace(start, stop, num).tolist()
+        return [float(v) for v in np.linspace(start, stop, num)]
     if isinstance(spec, list) and spec:
         return [number(doc, f"{key}[{i}]", v) for i, v in enumerate(spec)]
     raise doc.invalid(key, spec, "give a list of values or { start = ..., stop = ..., num = ... }")

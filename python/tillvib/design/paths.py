@@ -65,7 +65,7 @@ def get_param(implement: Implement | Mapping[str, Any], path: str) -> Any:
     """The value of one parameter of an implement (or of its ``to_dict()``)."""
     params = implement.to_dict() if isinstance(implement, Implement) else implement
     node, key = _walk(params, path)
-    return node[key]  # type: ignore[index]
+    return node[key]
 
 
 def set_params(params: dict[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
@@ -74,7 +74,7 @@ def set_params(params: dict[str, Any], values: Mapping[str, Any]) -> dict[str, A
     for path, value in values.items():
         node, key = _walk(out, path)
         if path == "hitch":
-            node[key] = value  # type: ignore[index]
+            node[key] = value
             continue
         if isinstance(value, (bool, str)):
             raise invalid(path, value, "must be a number")
@@ -82,7 +82,7 @@ def set_params(params: dict[str, Any], values: Mapping[str, Any]) -> dict[str, A
             number = float(value)
         except (TypeError, ValueError):
             raise invalid(path, value, "must be a number") from None
-        node[key] = number  # type: ignore[index]
+        node[key] = number
     return out
 
 
