@@ -16,14 +16,26 @@ the Rust model.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
+import numpy.typing as npt
 
 from tillvib import _core
-from tillvib._core import ParameterError, TillvibError
+from tillvib._core import (
+    CharacteristicPoint,
+    CharacteristicPoints,
+    Coefficients,
+    InputSpec,
+    Inputs,
+    PublishedCell,
+    StudyCell,
+    StudyRow,
+    TillvibError,
+)
+from tillvib.errors import invalid, unknown
 
 __all__ = [
     "INPUTS",
@@ -31,14 +43,17 @@ __all__ = [
     "QUANTITIES",
     "TABLE1",
     "TABLES",
+    "CharacteristicPoint",
     "CharacteristicPoints",
     "Coefficients",
     "Identification",
     "IdentifiedCell",
     "InputSpec",
+    "Inputs",
     "Observation",
     "Point",
     "PublishedCell",
+    "PublishedTable",
     "Study",
     "StudyCell",
     "StudyRow",
@@ -56,119 +71,99 @@ __all__ = [
     "transient_spectrum",
 ]
 
+_F64 = npt.NDArray[np.float64]
+
 #: The four published quantities at the characteristic points: H (m) and T (s) at A and B.
 QUANTITIES: tuple[str, ...] = ("H_A", "T_A", "H_B", "T_B")
+
+#: A characteristic point A or B (the core's :class:`CharacteristicPoint`): ``time`` T (s),
+#: ``phi`` (rad), ``delta_z`` (m) and ``height`` H = |Δz| (m).
+Point = CharacteristicPoint
 
 
 # ---------------------------------------------------------------------------- inputs
 
-
-@dataclass(frozen=True)
-class InputSpec:
-    """One input of (7)–(10): its name, the paper's symbol and where its value comes from.
-
-    ``default`` is a number, or None when the value defaults to another input
-    (``same_as``) or is ``required`` (then ``required`` says where it can come from).
-    """
-
-    name: str
-    symbol: str
-    default: float | None
-    same_as: str | None
-    required: str | None
-    unit: str
-    rule: str
-    in_table1: bool
-    note: str
-
-
-#: Every input, in the order of the core (Table 1's first, then the unstated symbols).
-INPUTS: tuple[InputSpec, ...] = tuple(InputSpec(**d) for d in _core.paper_input_specs())
+#: Every input (:class:`InputSpec`: name, symbol, default or ``same_as`` or ``required``,
+#: unit, rule, note), in the order of the core (Table 1's first, then the unstated symbols).
+INPUTS: tuple[InputSpec, ...] = tuple(_core.paper_input_specs())
 _SPECS: dict[str, InputSpec] = {s.name: s for s in INPUTS}
 
 #: Table 1 of the paper under the MODEL.md §1.1 names (angles in degrees).
 TABLE1: dict[str, float] = {
-    s.name: float(s.default) for s in INPUTS if s.in_table1 and s.default is not None
+    s.name: s.default for s in INPUTS if s.in_table1 and s.default is not None
 }
 
 
-def resolve(**inputs: float) -> dict[str, float]:
-    """Every input resolved against its default and validated (``c1`` required).
+def resolve(**inputs: float) -> Inputs:
+    """Every input resolved against its default and validated (``c1`` required), as an
+    :class:`Inputs` (attributes ``r.k1``, or ``r["k1"]``; ``r.to_dict()`` for a dict).
 
     Derived defaults follow their source: ``k1`` = ``k_k``, ``q`` = ``m3``,
     ``r_x`` = ``p_x``, ``r_z`` = ``p_z``, ``r_k1`` = ``r_k``, ``L_ON`` = ``l_on``,
     ``L_OD`` = ``l_od``, ``L_O1D1`` = ``l_o1d1``, ``theta_deg`` = ``theta0_deg``.
     """
-    return dict(_core.paper_resolve(dict(inputs)))
+    return _core.paper_resolve(dict(inputs))
 
 
 def c1_threshold(**inputs: float) -> float:
     """The c1 above which c > 0 (static stability) for these inputs; c1 itself is ignored."""
-    return float(_core.paper_c1_threshold({**inputs, "c1": 0.0}))
+    return _core.paper_c1_threshold({**inputs, "c1": 0.0})
 
 
 # ---------------------------------------------------------------------------- coefficients
 
 
-@dataclass(frozen=True)
-class Coefficients:
-    """a, b, c, d of equation (6)."""
-
-    a: float
-    b: float
-    c: float
-    d: float
-
-    def as_tuple(self) -> tuple[float, float, float, float]:
-        return (self.a, self.b, self.c, self.d)
-
-    def scaled(self, factor: float) -> Coefficients:
-        """All four times ``factor`` (the same equation (6))."""
-        return Coefficients(*(factor * v for v in self.as_tuple()))
-
-
 def coefficients(**inputs: float) -> Coefficients:
     """a, b, c, d by the paper's (7)–(10) exactly as printed (units mixed as printed)."""
-    return Coefficients(*_core.paper_coefficients(dict(inputs)))
+    return _core.paper_coefficients(dict(inputs))
 
 
-def _model(coeffs: Any, inputs: Mapping[str, float]) -> tuple[Coefficients, float, float]:
+#: What ``coeffs=`` accepts: a :class:`Coefficients` or the four numbers (a, b, c, d).
+CoeffsLike = Coefficients | Sequence[float]
+
+
+def _model(
+    coeffs: CoeffsLike | None, inputs: Mapping[str, float]
+) -> tuple[Coefficients, float, float]:
     """Coefficients and the geometry (l_ab, phi0_deg) of Δz, from inputs or given a, b, c, d."""
     if coeffs is None:
         p = resolve(**inputs)
         # validates stability with the inputs at hand, so the error can say what c1 needs
         _core.paper_points_of_inputs(dict(inputs))
-        return coefficients(**inputs), p["l_ab"], p["phi0_deg"]
+        return coefficients(**inputs), p.l_ab, p.phi0_deg
     extra = sorted(set(inputs) - {"l_ab", "phi0_deg"})
     if extra:
-        raise ParameterError(
+        raise invalid(
+            extra[0],
+            inputs[extra[0]],
             f"inputs {', '.join(extra)} given together with coeffs: give either the paper's "
-            "inputs or the coefficients (with l_ab and phi0_deg for Δz), not both"
+            "inputs or the coefficients (with l_ab and phi0_deg for Δz), not both",
         )
     if not isinstance(coeffs, Coefficients):
         try:
-            coeffs = Coefficients(*(float(v) for v in coeffs))
+            a, b, c, d = (float(v) for v in coeffs)
         except (TypeError, ValueError) as err:
-            raise ParameterError(
-                f"coeffs = {coeffs!r} is invalid: give a Coefficients or four numbers (a, b, c, d)"
+            raise invalid(
+                "coeffs", coeffs, "give a Coefficients or four numbers (a, b, c, d)"
             ) from err
+        coeffs = Coefficients(a, b, c, d)
     l_ab = float(inputs.get("l_ab", TABLE1["l_ab"]))
     phi0 = float(inputs.get("phi0_deg", TABLE1["phi0_deg"]))
     return coeffs, l_ab, phi0
 
 
-def _array(x: Any, name: str) -> tuple[np.ndarray, tuple[int, ...]]:
+def _array(x: object, name: str) -> tuple[_F64, tuple[int, ...]]:
     try:
-        arr = np.asarray(x, dtype=float)
+        arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as err:
-        raise ParameterError(f"parameter `{name}` = {x!r} is invalid: must be numbers") from err
+        raise invalid(name, x, "must be numbers") from err
     return np.ascontiguousarray(arr.ravel()), arr.shape
 
 
 # ---------------------------------------------------------------------------- transient
 
 
-def transient(t: Any, *, coeffs: Any = None, **inputs: float) -> np.ndarray:
+def transient(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
     """φ(t), rad, of (6) from rest at φ = 0, by its exact solution in every regime.
 
     ``t`` (s, ≥ 0) is a number or an array; the result has its shape. Give the paper's
@@ -177,80 +172,31 @@ def transient(t: Any, *, coeffs: Any = None, **inputs: float) -> np.ndarray:
     """
     k, _, _ = _model(coeffs, inputs)
     tt, shape = _array(t, "t")
-    return np.asarray(_core.paper_transient(tt, *k.as_tuple())).reshape(shape)
+    return _core.paper_transient(tt, *k.as_tuple()).reshape(shape)
 
 
-def displacement(t: Any, *, coeffs: Any = None, **inputs: float) -> np.ndarray:
+def displacement(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
     """Δz(t) = l_AB [sin(φ₀ + φ(t)) − sin(φ₀ + φ∞)], m: the vertical displacement of the
     centre of mass relative to its new static position (MODEL.md §1.3)."""
     k, l_ab, phi0 = _model(coeffs, inputs)
     tt, shape = _array(t, "t")
-    return np.asarray(_core.paper_displacement(tt, *k.as_tuple(), l_ab, phi0)).reshape(shape)
+    return _core.paper_displacement(tt, *k.as_tuple(), l_ab, phi0).reshape(shape)
 
 
-@dataclass(frozen=True)
-class Point:
-    """A characteristic point: its time T (s), φ there (rad), Δz (m) and H = |Δz| (m)."""
-
-    time: float
-    phi: float
-    delta_z: float
-    height: float
-
-
-@dataclass(frozen=True)
-class CharacteristicPoints:
-    """The regime of (6) and its points A (first extremum of φ) and B (second).
-
-    ``A`` and ``B`` are None when the response is aperiodic; ``statement`` says so.
-    """
-
-    regime: str
-    phi_inf: float
-    n: float
-    k: float
-    damped_frequency: float | None
-    A: Point | None
-    B: Point | None
-    statement: str
-
-    @property
-    def periodic(self) -> bool:
-        return self.A is not None
-
-    def value(self, quantity: str) -> float | None:
-        """H_A, T_A, H_B or T_B (None when aperiodic)."""
-        pt = self.A if quantity.endswith("_A") else self.B
-        if pt is None:
-            return None
-        return pt.height if quantity.startswith("H") else pt.time
-
-
-def _points(d: Mapping[str, Any]) -> CharacteristicPoints:
-    return CharacteristicPoints(
-        regime=d["regime"],
-        phi_inf=d["phi_inf"],
-        n=d["n"],
-        k=d["k"],
-        damped_frequency=d["damped_frequency"],
-        A=None if d["A"] is None else Point(**d["A"]),
-        B=None if d["B"] is None else Point(**d["B"]),
-        statement=d["statement"],
-    )
-
-
-def characteristic_points(*, coeffs: Any = None, **inputs: float) -> CharacteristicPoints:
+def characteristic_points(
+    *, coeffs: CoeffsLike | None = None, **inputs: float
+) -> CharacteristicPoints:
     """Regime, and T and H at the points A and B (MODEL.md §1.3), or the statement that
     the response is aperiodic."""
     if coeffs is None:
-        return _points(_core.paper_points_of_inputs(dict(inputs)))
+        return _core.paper_points_of_inputs(dict(inputs))
     k, l_ab, phi0 = _model(coeffs, inputs)
-    return _points(_core.paper_characteristic_points(*k.as_tuple(), l_ab, phi0))
+    return _core.paper_characteristic_points(*k.as_tuple(), l_ab, phi0)
 
 
 def frequency_response(
-    omega: Any, *, coeffs: Any = None, **inputs: float
-) -> tuple[np.ndarray, np.ndarray]:
+    omega: object, *, coeffs: CoeffsLike | None = None, **inputs: float
+) -> tuple[_F64, _F64]:
     """The amplitude- and phase-frequency characteristic of (6) under a harmonic
     right-hand side: |X/F| = 1/√((c − aω²)² + (bω)²) and the phase (rad), at ω (rad/s).
 
@@ -259,52 +205,27 @@ def frequency_response(
     k, _, _ = _model(coeffs, inputs)
     w, shape = _array(omega, "omega")
     amp, phase = _core.paper_frequency_response(w, *k.as_tuple())
-    return np.asarray(amp).reshape(shape), np.asarray(phase).reshape(shape)
+    return amp.reshape(shape), phase.reshape(shape)
 
 
-def transient_spectrum(omega: Any, *, coeffs: Any = None, **inputs: float) -> np.ndarray:
+def transient_spectrum(omega: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
     """The amplitude spectrum |X(ω)| of the transient φ(t) − φ∞, normalised to a peak of 1,
     at ω (rad/s). Analytic: X(ω) = −φ∞ (iω + 2n)/(k² − ω² + 2inω)."""
     k, _, _ = _model(coeffs, inputs)
     w, shape = _array(omega, "omega")
-    return np.asarray(_core.paper_transient_spectrum(w, *k.as_tuple())).reshape(shape)
+    return _core.paper_transient_spectrum(w, *k.as_tuple()).reshape(shape)
 
 
-def spectrum_peak_frequency(*, coeffs: Any = None, **inputs: float) -> float:
+def spectrum_peak_frequency(*, coeffs: CoeffsLike | None = None, **inputs: float) -> float:
     """The ω (rad/s) at which the transient's amplitude spectrum peaks."""
     k, _, _ = _model(coeffs, inputs)
-    return float(_core.paper_spectrum_peak_frequency(*k.as_tuple()))
+    return _core.paper_spectrum_peak_frequency(*k.as_tuple())
 
 
 # ---------------------------------------------------------------------------- tables
 
-
-@dataclass(frozen=True)
-class PublishedCell:
-    """One published number of Tables 2–4, with its provenance."""
-
-    table: int
-    variable: str
-    value_of_variable: float
-    point: str
-    point_kind: str
-    quantity: str
-    value: float
-    printed: str
-
-    @property
-    def key(self) -> str:
-        """H_A, T_A, H_B or T_B."""
-        return f"{self.quantity}_{self.point_kind}"
-
-    @property
-    def label(self) -> str:
-        where = f"{self.variable} = {self.value_of_variable:g}"
-        return f"Table {self.table}, {where}, {self.point} {self.quantity}"
-
-
-#: The 48 published cells of Tables 2–4.
-PUBLISHED: tuple[PublishedCell, ...] = tuple(PublishedCell(**d) for d in _core.paper_published())
+#: The 48 published cells of Tables 2–4 (:class:`PublishedCell`), column by column.
+PUBLISHED: tuple[PublishedCell, ...] = tuple(_core.paper_published())
 
 _CAPTIONS = {
     2: "Table 2: H and T at A1, B1 for link length l_ab (m)",
@@ -313,65 +234,45 @@ _CAPTIONS = {
 }
 
 
-def _tables() -> dict[int, dict[str, Any]]:
-    out: dict[int, dict[str, Any]] = {}
-    for c in PUBLISHED:
-        t = out.setdefault(
-            c.table,
-            {"caption": _CAPTIONS[c.table], "variable": c.variable, "values": [], "cells": {}},
+class PublishedTable(TypedDict):
+    """One of Tables 2–4 arranged from :data:`PUBLISHED`: the varied input, its values
+    column by column, and each quantity's published numbers in the same order."""
+
+    caption: str
+    variable: str
+    values: tuple[float, ...]
+    cells: dict[str, tuple[float, ...]]
+
+
+def _tables() -> dict[int, PublishedTable]:
+    out: dict[int, PublishedTable] = {}
+    for table in sorted({c.table for c in PUBLISHED}):
+        cells = [c for c in PUBLISHED if c.table == table]
+        values = tuple(dict.fromkeys(c.value_of_variable for c in cells))
+        out[table] = PublishedTable(
+            caption=_CAPTIONS[table],
+            variable=cells[0].variable,
+            values=values,
+            cells={
+                key: tuple(c.value for c in cells if c.key == key)
+                for key in dict.fromkeys(c.key for c in cells)
+            },
         )
-        if c.value_of_variable not in t["values"]:
-            t["values"].append(c.value_of_variable)
-        t["cells"].setdefault(c.key, []).append(c.value)
-    for t in out.values():
-        t["values"] = tuple(t["values"])
-        t["cells"] = {k: tuple(v) for k, v in t["cells"].items()}
     return out
 
 
-#: Tables 2–4 as dicts: ``TABLES[2]["values"]`` the l_ab values, ``TABLES[2]["cells"]["T_A"]``
+#: Tables 2–4: ``TABLES[2]["values"]`` the l_ab values, ``TABLES[2]["cells"]["T_A"]``
 #: the published T at A1, column by column.
-TABLES: dict[int, dict[str, Any]] = _tables()
+TABLES: dict[int, PublishedTable] = _tables()
 
 
 # ---------------------------------------------------------------------------- study
 
 
 @dataclass(frozen=True)
-class StudyCell:
-    """A published cell beside the model's value and their relative difference."""
-
-    table: int
-    variable: str
-    value_of_variable: float
-    quantity: str
-    published: float
-    printed: str
-    model: float | None
-
-    @property
-    def relative_difference(self) -> float | None:
-        """(model − published)/published, or None when the model has no such point."""
-        return None if self.model is None else (self.model - self.published) / self.published
-
-
-@dataclass(frozen=True)
-class StudyRow:
-    """One variant of the study."""
-
-    table: int
-    variable: str
-    value: float
-    inputs: dict[str, float]
-    coefficients: Coefficients
-    points: CharacteristicPoints | None
-    note: str
-    cells: tuple[StudyCell, ...]
-
-
-@dataclass(frozen=True)
 class Study:
-    """The parametric study of Tables 2–4 beside the published values."""
+    """The parametric study of Tables 2–4 beside the published values: the core's
+    :class:`StudyRow` of each variant, with the summary and the text tables."""
 
     rows: tuple[StudyRow, ...]
 
@@ -384,7 +285,7 @@ class Study:
         without a model value count as −100 %)."""
         q = set(quantities)
         d = [
-            c.relative_difference if c.model is not None else -1.0
+            -1.0 if c.relative_difference is None else c.relative_difference
             for c in self.cells
             if c.quantity in q
         ]
@@ -419,45 +320,15 @@ class Study:
 
 
 def _short_note(row: StudyRow) -> str:
-    if "statically unstable" in row.note:
-        return f"statically unstable: needs c1 > {c1_threshold(**row.inputs):.4g}"
+    if row.statically_unstable:
+        return f"statically unstable: needs c1 > {row.c1_threshold:.4g}"
     return row.note
 
 
 def study(**inputs: float) -> Study:
     """The variants of Tables 2–4 (l_ab, l_be, m3; the rest as given, Table 1 by default)
     evaluated by (7)–(12), beside the published values. ``c1`` is required."""
-    rows = []
-    for r in _core.paper_study(dict(inputs)):
-        pts = None if r["points"] is None else _points(r["points"])
-        cells = []
-        for c in r["published"]:
-            key = f"{c['quantity']}_{c['point_kind']}"
-            cells.append(
-                StudyCell(
-                    table=c["table"],
-                    variable=c["variable"],
-                    value_of_variable=c["value_of_variable"],
-                    quantity=key,
-                    published=c["value"],
-                    printed=c["printed"],
-                    model=None if pts is None else pts.value(key),
-                )
-            )
-        cells.sort(key=lambda c: QUANTITIES.index(c.quantity))
-        rows.append(
-            StudyRow(
-                table=r["table"],
-                variable=r["variable"],
-                value=r["value"],
-                inputs=dict(r["inputs"]),
-                coefficients=Coefficients(*r["coefficients"]),
-                points=pts,
-                note=r["note"],
-                cells=tuple(cells),
-            )
-        )
-    return Study(tuple(rows))
+    return Study(tuple(_core.paper_study(dict(inputs))))
 
 
 # ---------------------------------------------------------------------------- identification
@@ -495,9 +366,7 @@ def published_observations(
 def _check_quantities(q: Iterable[str]) -> None:
     for name in q:
         if name not in QUANTITIES:
-            raise ParameterError(
-                f"quantity `{name}` is unknown; use one of {', '.join(QUANTITIES)}"
-            )
+            raise invalid("quantity", name, f"use one of {', '.join(QUANTITIES)}")
 
 
 @dataclass(frozen=True)
@@ -532,7 +401,7 @@ class Identification:
     unknowns: tuple[str, ...]
     estimates: dict[str, float]
     standard_errors: dict[str, float]
-    covariance: np.ndarray
+    covariance: _F64
     cells: tuple[IdentifiedCell, ...]
     dof: int
     cost: float
@@ -543,11 +412,11 @@ class Identification:
 
     @property
     def rms_relative_difference(self) -> float:
-        d = [c.relative_difference if c.model is not None else -1.0 for c in self.cells]
+        d = [-1.0 if c.relative_difference is None else c.relative_difference for c in self.cells]
         return float(np.sqrt(np.mean(np.square(d))))
 
     @property
-    def correlation(self) -> np.ndarray:
+    def correlation(self) -> _F64:
         s = np.sqrt(np.diag(self.covariance))
         return self.covariance / np.outer(s, s)
 
@@ -595,42 +464,38 @@ def identify(
     observations cannot separate (a rank-deficient Jacobian) is refused with a
     :class:`tillvib.ParameterError` naming them.
     """
-    from scipy.optimize import least_squares
+    from scipy.optimize import least_squares  # type: ignore[import-untyped]
 
     names = (unknowns,) if isinstance(unknowns, str) else tuple(unknowns)
     if not names:
-        raise ParameterError("unknowns is empty: name at least one input to identify, e.g. ('c1',)")
-    for n in names:
+        raise invalid("unknowns", names, "name at least one input to identify, e.g. ('c1',)")
+    for n in (*names, *inputs):
         if n not in _SPECS:
-            raise ParameterError(f"unknown parameter `{n}`; known parameters: {', '.join(_SPECS)}")
+            raise unknown(n, _SPECS)
     if len(set(names)) != len(names):
-        raise ParameterError(f"unknowns {names} name an input twice")
-    for n in inputs:
-        if n not in _SPECS:
-            raise ParameterError(f"unknown parameter `{n}`; known parameters: {', '.join(_SPECS)}")
+        raise invalid("unknowns", names, "names an input twice; name each input once")
     obs = list(published_observations(quantities) if observations is None else observations)
     _check_quantities(o.quantity for o in obs)
     for o in obs:
+        where = f"observations[{o.label or o.quantity}]"
         if not (math.isfinite(o.value) and o.value > 0):
-            raise ParameterError(
-                f"observation {o.label or o.quantity} = {o.value} is invalid: "
-                "must be finite and > 0"
-            )
+            raise invalid(f"{where}.value", o.value, "must be finite and > 0")
         if o.sigma is not None and not (math.isfinite(o.sigma) and o.sigma > 0):
-            raise ParameterError(
-                f"sigma of observation {o.label or o.quantity} = {o.sigma} must be finite and > 0"
-            )
+            raise invalid(f"{where}.sigma", o.sigma, "must be finite and > 0")
         clash = set(names) & set(o.inputs)
         if clash:
-            raise ParameterError(
-                f"observation {o.label or o.quantity} sets {', '.join(sorted(clash))}, "
-                "which is to be identified"
+            raise invalid(
+                f"{where}.inputs",
+                dict(o.inputs),
+                f"sets {', '.join(sorted(clash))}, which is to be identified",
             )
     m, p = len(obs), len(names)
     if m <= p:
-        raise ParameterError(
-            f"{m} observations for {p} unknowns ({', '.join(names)}): need more observations than "
-            "unknowns to estimate them with standard errors"
+        raise invalid(
+            "observations",
+            m,
+            f"{m} observations for {p} unknowns ({', '.join(names)}): need more observations "
+            "than unknowns to estimate them with standard errors",
         )
     fixed = {k: float(v) for k, v in inputs.items() if k not in names}
     sigma = np.array([abs(o.value) if o.sigma is None else o.sigma for o in obs])
@@ -639,19 +504,19 @@ def identify(
     for i, o in enumerate(obs):
         variants.setdefault(tuple(sorted(o.inputs.items())), []).append(i)
 
-    def model(x: np.ndarray) -> list[float | None]:
+    def model(x: _F64) -> list[float | None]:
         est = dict(zip(names, (float(v) for v in x), strict=True))
         out: list[float | None] = [None] * m
         for key, idx in variants.items():
             try:
-                pts = _points(_core.paper_points_of_inputs({**fixed, **est, **dict(key)}))
+                pts = _core.paper_points_of_inputs({**fixed, **est, **dict(key)})
             except TillvibError:
                 continue
             for i in idx:
                 out[i] = pts.value(obs[i].quantity)
         return out
 
-    def residuals(x: np.ndarray) -> np.ndarray:
+    def residuals(x: _F64) -> _F64:
         vals = model(x)
         return np.array(
             [
@@ -673,7 +538,7 @@ def identify(
     x = np.array(x0)
     if "c1" in names and math.isnan(x[names.index("c1")]):
         j = names.index("c1")
-        others = {n: v for n, v in zip(names, x, strict=True) if n != "c1"}
+        others = {n: float(v) for n, v in zip(names, x, strict=True) if n != "c1"}
         floor = max(c1_threshold(**{**fixed, **others, **dict(k)}) for k in variants)
         grid = max(floor, 0.0) + max(abs(floor), 1.0) * np.geomspace(1e-3, 1e3, 61)
         costs = []
@@ -703,7 +568,7 @@ def identify(
     _check_rank(jac, names, "at the solution")
     dof = m - p
     s2 = 1.0 if absolute_sigma else 2.0 * fit.cost / dof
-    cov = np.linalg.inv(jac.T @ jac) * s2
+    cov: _F64 = np.linalg.inv(jac.T @ jac) * s2
     se = np.sqrt(np.diag(cov))
     est = {n: float(v) for n, v in zip(names, fit.x, strict=True)}
     vals = model(fit.x)
@@ -744,7 +609,7 @@ def identify(
     )
 
 
-def _jacobian(f: Any, x: np.ndarray, lower: np.ndarray) -> np.ndarray:
+def _jacobian(f: Callable[[_F64], _F64], x: _F64, lower: _F64) -> _F64:
     """Jacobian of the weighted residuals by central differences (relative steps), one-sided
     forward next to a lower bound so that no step leaves the valid range."""
     cols = []
@@ -760,18 +625,23 @@ def _jacobian(f: Any, x: np.ndarray, lower: np.ndarray) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def _check_rank(jac: np.ndarray, names: Sequence[str], where: str) -> None:
+def _check_rank(jac: _F64, names: Sequence[str], where: str) -> None:
     norms = np.linalg.norm(jac, axis=0)
     for n, v in zip(names, norms, strict=True):
         if not v > 0:
-            raise ParameterError(
-                f"`{n}` cannot be identified from these observations: {where} it changes none of "
-                "the observed H/T values; fix it or observe quantities it affects"
+            raise invalid(
+                "unknowns",
+                n,
+                f"`{n}` cannot be identified from these observations: {where} it changes none "
+                "of the observed H/T values; fix it or observe quantities it affects",
             )
     sv, vt = np.linalg.svd(jac / norms, full_matrices=False)[1:]
     if sv[-1] < 1e-8 * sv[0]:
         combo = [n for n, c in zip(names, vt[-1], strict=True) if abs(c) > 0.1]
-        raise ParameterError(
-            f"the observations cannot separate {', '.join(combo)}: {where} only a combination of "
-            f"them changes the model (condition number {sv[0] / sv[-1]:.2e}); identify fewer inputs"
+        raise invalid(
+            "unknowns",
+            tuple(names),
+            f"the observations cannot separate {', '.join(combo)}: {where} only a combination "
+            f"of them changes the model (condition number {sv[0] / sv[-1]:.2e}); "
+            "identify fewer inputs",
         )

@@ -1,14 +1,18 @@
 //! Bindings of `tillvib::paper` (MODEL.md §1): plain functions named `paper_*` taking
 //! inputs as a dict of floats or the four coefficients, returning floats, numpy arrays
-//! and dicts. The public, documented API is `tillvib.paper` on top of these.
+//! and frozen result classes (`Inputs`, `Coefficients`, `CharacteristicPoints`,
+//! `InputSpec`, `PublishedCell`, `StudyRow`, `StudyCell`), each a view of one core
+//! struct. The public, documented API is `tillvib.paper` on top of these.
 
 use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyIterator, PyList, PyTuple};
 use tillvib::Error;
+use tillvib::paper::inputs::index_of;
 use tillvib::paper::{
-    CharacteristicPoint, CharacteristicPoints, Coefficients, DefaultValue, INPUT_SPECS, Inputs, Oscillator,
-    PUBLISHED, PublishedCell, Rule, coefficients, study, vertical_displacement,
+    CharacteristicPoint, CharacteristicPoints, Coefficients, DefaultValue, INPUT_SPECS, InputSpec, Inputs,
+    Oscillator, PUBLISHED, PublishedCell, Quantity, Rule, StudyRow, coefficients, study, vertical_displacement,
 };
 
 use crate::errors::{IntoPyResult, to_py};
@@ -49,94 +53,577 @@ fn to_vec(x: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
     x.as_array().iter().copied().collect()
 }
 
-fn inputs_dict<'py>(py: Python<'py>, inputs: &Inputs) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    for (name, value) in inputs.to_pairs() {
-        d.set_item(name, value)?;
+/// `repr` of an optional number, as Python writes it.
+fn opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"))
+}
+
+/// The quantity and point of "H_A", "T_A", "H_B" or "T_B".
+fn quantity_key(key: &str) -> PyResult<(Quantity, bool)> {
+    match key {
+        "H_A" => Ok((Quantity::Height, true)),
+        "T_A" => Ok((Quantity::Time, true)),
+        "H_B" => Ok((Quantity::Height, false)),
+        "T_B" => Ok((Quantity::Time, false)),
+        other => Err(to_py(Error::invalid("quantity", format!("{other:?}"), "use one of H_A, T_A, H_B, T_B"))),
     }
-    Ok(d)
 }
 
-fn point_dict<'py>(py: Python<'py>, p: &Option<CharacteristicPoint>) -> PyResult<Option<Bound<'py, PyDict>>> {
-    p.map(|p| {
-        let d = PyDict::new(py);
-        d.set_item("time", p.time)?;
-        d.set_item("phi", p.phi)?;
-        d.set_item("delta_z", p.delta_z)?;
-        d.set_item("height", p.height)?;
-        Ok(d)
-    })
-    .transpose()
-}
+// ---------------------------------------------------------------------------- inputs
 
-fn points_dict<'py>(py: Python<'py>, p: &CharacteristicPoints) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("regime", p.regime.name())?;
-    d.set_item("phi_inf", p.phi_inf)?;
-    d.set_item("n", p.n)?;
-    d.set_item("k", p.k)?;
-    d.set_item("damped_frequency", p.damped_frequency)?;
-    d.set_item("A", point_dict(py, &p.a)?)?;
-    d.set_item("B", point_dict(py, &p.b)?)?;
-    d.set_item("statement", p.statement())?;
-    Ok(d)
-}
+/// One input of (7)–(10): its name, the paper's symbol, where its value comes from,
+/// unit, validity rule and note.
+#[pyclass(name = "InputSpec", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyInputSpec(InputSpec);
 
-fn cell_dict<'py>(py: Python<'py>, c: &PublishedCell) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("table", c.table)?;
-    d.set_item("variable", c.variable.name())?;
-    d.set_item("value_of_variable", c.value_of_variable)?;
-    d.set_item("point", c.point)?;
-    d.set_item("point_kind", if c.is_a { "A" } else { "B" })?;
-    d.set_item("quantity", c.quantity.symbol())?;
-    d.set_item("value", c.value)?;
-    d.set_item("printed", c.printed)?;
-    Ok(d)
-}
-
-/// Every input: name, symbol, default (a number, another input's name, or required),
-/// unit, rule, whether Table 1 gives it, and a note.
-#[pyfunction]
-fn paper_input_specs(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
-    let list = PyList::empty(py);
-    for s in INPUT_SPECS {
-        let d = PyDict::new(py);
-        d.set_item("name", s.name)?;
-        d.set_item("symbol", s.symbol)?;
-        let (value, same_as, required) = match s.default {
-            DefaultValue::Value(v) => (Some(v), None, None),
-            DefaultValue::SameAs(n) => (None, Some(n), None),
-            DefaultValue::Required(h) => (None, None, Some(h)),
-        };
-        d.set_item("default", value)?;
-        d.set_item("same_as", same_as)?;
-        d.set_item("required", required)?;
-        d.set_item("unit", s.unit)?;
-        let rule = match s.rule {
+#[pymethods]
+impl PyInputSpec {
+    /// The name used everywhere in tillvib (keyword arguments, tables).
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.0.name
+    }
+    /// The symbol as the paper prints it.
+    #[getter]
+    fn symbol(&self) -> &'static str {
+        self.0.symbol
+    }
+    /// The default value, or None when it defaults to another input (`same_as`) or is
+    /// `required`.
+    #[getter]
+    fn default(&self) -> Option<f64> {
+        match self.0.default {
+            DefaultValue::Value(v) => Some(v),
+            _ => None,
+        }
+    }
+    /// The input whose resolved value this one takes when not given, or None.
+    #[getter]
+    fn same_as(&self) -> Option<&'static str> {
+        match self.0.default {
+            DefaultValue::SameAs(n) => Some(n),
+            _ => None,
+        }
+    }
+    /// For an input without a default: where a value can come from; else None.
+    #[getter]
+    fn required(&self) -> Option<&'static str> {
+        match self.0.default {
+            DefaultValue::Required(h) => Some(h),
+            _ => None,
+        }
+    }
+    /// The unit as printed in the paper's Table 1 (the formulas use the numbers as printed).
+    #[getter]
+    fn unit(&self) -> &'static str {
+        self.0.unit
+    }
+    /// The validity rule: "finite", "positive" or "non-negative".
+    #[getter]
+    fn rule(&self) -> &'static str {
+        match self.0.rule {
             Rule::Finite => "finite",
             Rule::Positive => "positive",
             Rule::NonNegative => "non-negative",
-        };
-        d.set_item("rule", rule)?;
-        d.set_item("in_table1", s.in_table1)?;
-        d.set_item("note", s.note)?;
-        list.append(d)?;
+        }
     }
-    Ok(list)
+    /// True for the 21 inputs that Table 1 gives.
+    #[getter]
+    fn in_table1(&self) -> bool {
+        self.0.in_table1
+    }
+    /// What the input is.
+    #[getter]
+    fn note(&self) -> &'static str {
+        self.0.note
+    }
+    fn __repr__(&self) -> String {
+        let default = match self.0.default {
+            DefaultValue::Value(v) => format!("{v:?}"),
+            DefaultValue::SameAs(n) => format!("same as '{n}'"),
+            DefaultValue::Required(_) => "required".to_string(),
+        };
+        format!(
+            "InputSpec(name='{}', symbol='{}', default={default}, unit='{}', rule='{}')",
+            self.0.name,
+            self.0.symbol,
+            self.0.unit,
+            self.rule()
+        )
+    }
+}
+
+/// Every input of (7)–(10), resolved against the defaults and validated.
+#[pyclass(name = "Inputs", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyInputs(Inputs);
+
+/// The getters of [`PyInputs`], one per input (Python name, then core field), and its
+/// mapping methods, in one `#[pymethods]` block.
+macro_rules! inputs_methods {
+    ($($py:ident => $field:ident),* $(,)?) => {
+        #[pymethods]
+        impl PyInputs {
+            $(
+                #[doc = concat!("The input `", stringify!($py), "` (see `tillvib.paper.INPUTS` for its symbol, unit and note).")]
+                #[getter($py)]
+                fn $field(&self) -> f64 {
+                    self.0.$field
+                }
+            )*
+
+            /// The value of the input `name` (KeyError if there is no such input).
+            fn __getitem__(&self, name: &str) -> PyResult<f64> {
+                index_of(name).map(|i| self.0.to_array()[i]).map_err(|_| PyKeyError::new_err(name.to_string()))
+            }
+            fn __contains__(&self, name: &str) -> bool {
+                index_of(name).is_ok()
+            }
+            fn __len__(&self) -> usize {
+                INPUT_SPECS.len()
+            }
+            /// Iterates over the input names, in the order of `tillvib.paper.INPUTS`.
+            fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyIterator>> {
+                PyIterator::from_object(PyList::new(py, self.keys())?.as_any())
+            }
+            /// The input names, in the order of `tillvib.paper.INPUTS`.
+            fn keys(&self) -> Vec<&'static str> {
+                INPUT_SPECS.iter().map(|s| s.name).collect()
+            }
+            /// The values, in the order of `keys()`.
+            fn values(&self) -> Vec<f64> {
+                self.0.to_array().to_vec()
+            }
+            /// (name, value) pairs, in the order of `keys()`.
+            fn items(&self) -> Vec<(&'static str, f64)> {
+                self.0.to_pairs()
+            }
+            /// A new dict of name → value (to change some and pass them on as inputs).
+            fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                for (name, value) in self.0.to_pairs() {
+                    d.set_item(name, value)?;
+                }
+                Ok(d)
+            }
+            fn __repr__(&self) -> String {
+                let items: Vec<String> = self.0.to_pairs().iter().map(|(n, v)| format!("{n}={v:?}")).collect();
+                format!("Inputs({})", items.join(", "))
+            }
+        }
+    };
+}
+
+inputs_methods!(
+    l_ab => l_ab,
+    l_be => l_be,
+    l_bd => l_bd,
+    l_bd1 => l_bd1,
+    l_on => l_on,
+    l_bn => l_bn,
+    l_od => l_od,
+    l_o1d1 => l_o1d1,
+    k3 => k3,
+    k_k => k_k,
+    c3 => c3,
+    phi0_deg => phi0_deg,
+    gamma0_deg => gamma0_deg,
+    theta0_deg => theta0_deg,
+    rho0_deg => rho0_deg,
+    d0_deg => d0_deg,
+    d01_deg => d01_deg,
+    m3 => m3,
+    p_z => p_z,
+    r_k => r_k,
+    p_x => p_x,
+    c1 => c1,
+    k1 => k1,
+    q => q,
+    r_x => r_x,
+    r_z => r_z,
+    r_k1 => r_k1,
+    L_ON => big_l_on,
+    L_OD => big_l_od,
+    L_O1D1 => big_l_o1d1,
+    theta_deg => theta_deg,
+);
+
+// ---------------------------------------------------------------------------- coefficients
+
+/// a, b, c, d of equation (6), a φ̈ + b φ̇ + c φ = d.
+#[pyclass(name = "Coefficients", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyCoefficients(Coefficients);
+
+#[pymethods]
+impl PyCoefficients {
+    #[new]
+    fn new(a: f64, b: f64, c: f64, d: f64) -> Self {
+        PyCoefficients(Coefficients { a, b, c, d })
+    }
+    /// Inertia coefficient, (7).
+    #[getter]
+    fn a(&self) -> f64 {
+        self.0.a
+    }
+    /// Damping coefficient, (8).
+    #[getter]
+    fn b(&self) -> f64 {
+        self.0.b
+    }
+    /// Stiffness coefficient, (9).
+    #[getter]
+    fn c(&self) -> f64 {
+        self.0.c
+    }
+    /// Right-hand side, (10).
+    #[getter]
+    fn d(&self) -> f64 {
+        self.0.d
+    }
+    /// (a, b, c, d).
+    fn as_tuple(&self) -> (f64, f64, f64, f64) {
+        let k = self.0;
+        (k.a, k.b, k.c, k.d)
+    }
+    /// All four times `factor` (the same equation (6)).
+    fn scaled(&self, factor: f64) -> Self {
+        let k = self.0;
+        PyCoefficients(Coefficients { a: factor * k.a, b: factor * k.b, c: factor * k.c, d: factor * k.d })
+    }
+    fn __repr__(&self) -> String {
+        let k = self.0;
+        format!("Coefficients(a={:?}, b={:?}, c={:?}, d={:?})", k.a, k.b, k.c, k.d)
+    }
+}
+
+// ---------------------------------------------------------------------------- points
+
+/// A characteristic point: its time T (s), φ there (rad), Δz (m) and H = |Δz| (m).
+#[pyclass(name = "CharacteristicPoint", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyCharacteristicPoint(CharacteristicPoint);
+
+#[pymethods]
+impl PyCharacteristicPoint {
+    /// T: its time, s.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.0.time
+    }
+    /// φ there, rad.
+    #[getter]
+    fn phi(&self) -> f64 {
+        self.0.phi
+    }
+    /// Δz there, m (signed).
+    #[getter]
+    fn delta_z(&self) -> f64 {
+        self.0.delta_z
+    }
+    /// H = |Δz|, m.
+    #[getter]
+    fn height(&self) -> f64 {
+        self.0.height
+    }
+    fn __repr__(&self) -> String {
+        let p = self.0;
+        format!("CharacteristicPoint(time={:?}, phi={:?}, delta_z={:?}, height={:?})", p.time, p.phi, p.delta_z, p.height)
+    }
+}
+
+/// The regime of (6) and its points A (first extremum of φ) and B (second); `A` and `B`
+/// are None when the response is aperiodic, and `statement` says so.
+#[pyclass(name = "CharacteristicPoints", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyCharacteristicPoints(CharacteristicPoints);
+
+#[pymethods]
+impl PyCharacteristicPoints {
+    /// "underdamped", "critically damped" or "overdamped".
+    #[getter]
+    fn regime(&self) -> &'static str {
+        self.0.regime.name()
+    }
+    /// φ∞ = d/c, rad.
+    #[getter]
+    fn phi_inf(&self) -> f64 {
+        self.0.phi_inf
+    }
+    /// n = b/(2a), 1/s.
+    #[getter]
+    fn n(&self) -> f64 {
+        self.0.n
+    }
+    /// k = √(c/a), rad/s.
+    #[getter]
+    fn k(&self) -> f64 {
+        self.0.k
+    }
+    /// ω_d, rad/s, when underdamped; else None.
+    #[getter]
+    fn damped_frequency(&self) -> Option<f64> {
+        self.0.damped_frequency
+    }
+    /// The first extremum of φ (None when aperiodic).
+    #[getter(A)]
+    fn point_a(&self) -> Option<PyCharacteristicPoint> {
+        self.0.a.map(PyCharacteristicPoint)
+    }
+    /// The second extremum of φ (None when aperiodic).
+    #[getter(B)]
+    fn point_b(&self) -> Option<PyCharacteristicPoint> {
+        self.0.b.map(PyCharacteristicPoint)
+    }
+    /// A sentence for a user: the points, or why there are none.
+    #[getter]
+    fn statement(&self) -> String {
+        self.0.statement()
+    }
+    /// True when A and B exist (underdamped).
+    #[getter]
+    fn periodic(&self) -> bool {
+        self.0.a.is_some()
+    }
+    /// H_A, T_A, H_B or T_B (None when aperiodic); another name is a ParameterError.
+    fn value(&self, quantity: &str) -> PyResult<Option<f64>> {
+        let (q, at_a) = quantity_key(quantity)?;
+        Ok(self.0.value(q, at_a))
+    }
+    fn __repr__(&self) -> String {
+        let p = &self.0;
+        let point = |x: Option<CharacteristicPoint>| x.map_or_else(|| "None".to_string(), |x| PyCharacteristicPoint(x).__repr__());
+        format!(
+            "CharacteristicPoints(regime='{}', phi_inf={:?}, n={:?}, k={:?}, damped_frequency={}, A={}, B={})",
+            p.regime.name(),
+            p.phi_inf,
+            p.n,
+            p.k,
+            opt(p.damped_frequency),
+            point(p.a),
+            point(p.b)
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------- tables
+
+/// One published number of Tables 2–4, with its provenance.
+#[pyclass(name = "PublishedCell", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyPublishedCell(PublishedCell);
+
+#[pymethods]
+impl PyPublishedCell {
+    /// The paper's table number (2, 3 or 4).
+    #[getter]
+    fn table(&self) -> u8 {
+        self.0.table
+    }
+    /// The input the table varies: "l_ab", "l_be" or "m3".
+    #[getter]
+    fn variable(&self) -> &'static str {
+        self.0.variable.name()
+    }
+    /// Its value in this column.
+    #[getter]
+    fn value_of_variable(&self) -> f64 {
+        self.0.value_of_variable
+    }
+    /// The paper's row label: A1/B1 (Table 2), A2/B2 (Table 3), A3/B3 (Table 4).
+    #[getter]
+    fn point(&self) -> &'static str {
+        self.0.point
+    }
+    /// "A" (first extremum) or "B" (second).
+    #[getter]
+    fn point_kind(&self) -> &'static str {
+        if self.0.is_a { "A" } else { "B" }
+    }
+    /// "H" (|Δz|, m) or "T" (time, s).
+    #[getter]
+    fn quantity(&self) -> &'static str {
+        self.0.quantity.symbol()
+    }
+    /// The number.
+    #[getter]
+    fn value(&self) -> f64 {
+        self.0.value
+    }
+    /// The number exactly as printed (its digits give its resolution).
+    #[getter]
+    fn printed(&self) -> &'static str {
+        self.0.printed
+    }
+    /// H_A, T_A, H_B or T_B.
+    #[getter]
+    fn key(&self) -> &'static str {
+        self.0.key()
+    }
+    /// Where it is printed, e.g. "Table 3, l_be = 0.25, A2 H".
+    #[getter]
+    fn label(&self) -> String {
+        self.0.label()
+    }
+    fn __repr__(&self) -> String {
+        format!("PublishedCell({}: {})", self.0.label(), self.0.printed)
+    }
+}
+
+// ---------------------------------------------------------------------------- study
+
+/// A published cell beside the model's value and their relative difference.
+#[pyclass(name = "StudyCell", module = "tillvib._core", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyStudyCell {
+    cell: PublishedCell,
+    model: Option<f64>,
+}
+
+#[pymethods]
+impl PyStudyCell {
+    /// The paper's table number (2, 3 or 4).
+    #[getter]
+    fn table(&self) -> u8 {
+        self.cell.table
+    }
+    /// The input the table varies.
+    #[getter]
+    fn variable(&self) -> &'static str {
+        self.cell.variable.name()
+    }
+    /// Its value in this variant.
+    #[getter]
+    fn value_of_variable(&self) -> f64 {
+        self.cell.value_of_variable
+    }
+    /// The paper's row label (A1, B1, A2, ...).
+    #[getter]
+    fn point(&self) -> &'static str {
+        self.cell.point
+    }
+    /// H_A, T_A, H_B or T_B.
+    #[getter]
+    fn quantity(&self) -> &'static str {
+        self.cell.key()
+    }
+    /// The published number.
+    #[getter]
+    fn published(&self) -> f64 {
+        self.cell.value
+    }
+    /// The published number exactly as printed.
+    #[getter]
+    fn printed(&self) -> &'static str {
+        self.cell.printed
+    }
+    /// The model's value, or None when the model has no such point.
+    #[getter]
+    fn model(&self) -> Option<f64> {
+        self.model
+    }
+    /// (model − published)/published, or None when the model has no such point.
+    #[getter]
+    fn relative_difference(&self) -> Option<f64> {
+        self.model.map(|m| (m - self.cell.value) / self.cell.value)
+    }
+    fn __repr__(&self) -> String {
+        format!("StudyCell({}: paper {}, model {})", self.cell.label(), self.cell.printed, opt(self.model))
+    }
+}
+
+/// One variant of the study of Tables 2–4: its inputs, coefficients, points (or why
+/// there are none) and the published cells beside the model's values.
+#[pyclass(name = "StudyRow", module = "tillvib._core", frozen)]
+#[derive(Debug, Clone)]
+pub struct PyStudyRow(StudyRow);
+
+#[pymethods]
+impl PyStudyRow {
+    /// The table of this variant (2, 3 or 4).
+    #[getter]
+    fn table(&self) -> u8 {
+        self.0.variable.table()
+    }
+    /// The varied input: "l_ab", "l_be" or "m3".
+    #[getter]
+    fn variable(&self) -> &'static str {
+        self.0.variable.name()
+    }
+    /// Its value.
+    #[getter]
+    fn value(&self) -> f64 {
+        self.0.value
+    }
+    /// The resolved inputs of this variant.
+    #[getter]
+    fn inputs(&self) -> PyInputs {
+        PyInputs(self.0.inputs)
+    }
+    /// a, b, c, d.
+    #[getter]
+    fn coefficients(&self) -> PyCoefficients {
+        PyCoefficients(self.0.coefficients)
+    }
+    /// The model's points, or None when there are none (statically unstable, invalid).
+    #[getter]
+    fn points(&self) -> Option<PyCharacteristicPoints> {
+        self.0.points.as_ref().ok().copied().map(PyCharacteristicPoints)
+    }
+    /// The points' statement, or the error that prevented them.
+    #[getter]
+    fn note(&self) -> String {
+        match &self.0.points {
+            Ok(p) => p.statement(),
+            Err(e) => e.to_string(),
+        }
+    }
+    /// True when this variant has no stable static position (c ≤ 0).
+    #[getter]
+    fn statically_unstable(&self) -> bool {
+        matches!(self.0.points, Err(Error::StaticallyUnstable { .. }))
+    }
+    /// The c1 above which this variant is statically stable (c > 0).
+    #[getter]
+    fn c1_threshold(&self) -> f64 {
+        Coefficients::c1_threshold(&self.0.inputs)
+    }
+    /// The published cells of this variant (H_A, T_A, H_B, T_B) beside the model.
+    #[getter]
+    fn cells<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let cells = self.0.published.iter().map(|c| PyStudyCell { cell: *c, model: self.0.model_value(c) });
+        PyTuple::new(py, cells)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "StudyRow(table={}, {}={:?}: {})",
+            self.0.variable.table(),
+            self.0.variable.name(),
+            self.0.value,
+            self.note()
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------- functions
+
+/// Every input, in the order of the core.
+#[pyfunction]
+fn paper_input_specs() -> Vec<PyInputSpec> {
+    INPUT_SPECS.iter().copied().map(PyInputSpec).collect()
 }
 
 /// Every input resolved against the defaults and validated.
 #[pyfunction]
-fn paper_resolve<'py>(py: Python<'py>, inputs: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
-    inputs_dict(py, &resolve(inputs)?)
+fn paper_resolve(inputs: &Bound<'_, PyDict>) -> PyResult<PyInputs> {
+    Ok(PyInputs(resolve(inputs)?))
 }
 
 /// (a, b, c, d) by (7)–(10) as printed.
 #[pyfunction]
-fn paper_coefficients(inputs: &Bound<'_, PyDict>) -> PyResult<(f64, f64, f64, f64)> {
-    let k = coefficients(&resolve(inputs)?);
-    Ok((k.a, k.b, k.c, k.d))
+fn paper_coefficients(inputs: &Bound<'_, PyDict>) -> PyResult<PyCoefficients> {
+    Ok(PyCoefficients(coefficients(&resolve(inputs)?)))
 }
 
 /// The c1 above which c > 0 for these inputs (the given c1 is ignored).
@@ -184,27 +671,26 @@ fn paper_displacement<'py>(
 
 /// Regime, φ∞, n, k, ω_d and the points A and B (or None), with a statement.
 #[pyfunction]
-fn paper_characteristic_points<'py>(
-    py: Python<'py>,
+fn paper_characteristic_points(
     a: f64,
     b: f64,
     c: f64,
     d: f64,
     l_ab: f64,
     phi0_deg: f64,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyCharacteristicPoints> {
     tillvib::error::positive("l_ab", l_ab).py()?;
     tillvib::error::finite("phi0_deg", phi0_deg).py()?;
-    points_dict(py, &oscillator(a, b, c, d)?.characteristic_points(l_ab, phi0_deg))
+    Ok(PyCharacteristicPoints(oscillator(a, b, c, d)?.characteristic_points(l_ab, phi0_deg)))
 }
 
 /// The characteristic points of resolved inputs (statically unstable: UnstableError with
 /// the c1 needed).
 #[pyfunction]
-fn paper_points_of_inputs<'py>(py: Python<'py>, inputs: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
+fn paper_points_of_inputs(inputs: &Bound<'_, PyDict>) -> PyResult<PyCharacteristicPoints> {
     let p = resolve(inputs)?;
     let o = Oscillator::from_inputs(&p).py()?;
-    points_dict(py, &o.characteristic_points(p.l_ab, p.phi0_deg))
+    Ok(PyCharacteristicPoints(o.characteristic_points(p.l_ab, p.phi0_deg)))
 }
 
 /// (|X/F|, arg X/F) of (6) at each ω.
@@ -247,50 +733,27 @@ fn paper_spectrum_peak_frequency(a: f64, b: f64, c: f64, d: f64) -> PyResult<f64
 
 /// The published cells of Tables 2–4.
 #[pyfunction]
-fn paper_published(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
-    let list = PyList::empty(py);
-    for c in PUBLISHED.iter() {
-        list.append(cell_dict(py, c)?)?;
-    }
-    Ok(list)
+fn paper_published() -> Vec<PyPublishedCell> {
+    PUBLISHED.iter().copied().map(PyPublishedCell).collect()
 }
 
 /// The study's twelve variants beside the published cells.
 #[pyfunction]
-fn paper_study<'py>(py: Python<'py>, inputs: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyList>> {
+fn paper_study(inputs: &Bound<'_, PyDict>) -> PyResult<Vec<PyStudyRow>> {
     let owned = pairs(inputs)?;
     let borrowed: Vec<(&str, f64)> = owned.iter().map(|(n, v)| (n.as_str(), *v)).collect();
-    let rows = study(&borrowed).py()?;
-    let list = PyList::empty(py);
-    for r in &rows {
-        let d = PyDict::new(py);
-        d.set_item("table", r.variable.table())?;
-        d.set_item("variable", r.variable.name())?;
-        d.set_item("value", r.value)?;
-        d.set_item("inputs", inputs_dict(py, &r.inputs)?)?;
-        let k = r.coefficients;
-        d.set_item("coefficients", (k.a, k.b, k.c, k.d))?;
-        match &r.points {
-            Ok(p) => {
-                d.set_item("points", points_dict(py, p)?)?;
-                d.set_item("note", p.statement())?;
-            }
-            Err(e) => {
-                d.set_item("points", py.None())?;
-                d.set_item("note", e.to_string())?;
-            }
-        }
-        let published = PyList::empty(py);
-        for c in &r.published {
-            published.append(cell_dict(py, c)?)?;
-        }
-        d.set_item("published", published)?;
-        list.append(d)?;
-    }
-    Ok(list)
+    Ok(study(&borrowed).py()?.into_iter().map(PyStudyRow).collect())
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyInputSpec>()?;
+    m.add_class::<PyInputs>()?;
+    m.add_class::<PyCoefficients>()?;
+    m.add_class::<PyCharacteristicPoint>()?;
+    m.add_class::<PyCharacteristicPoints>()?;
+    m.add_class::<PyPublishedCell>()?;
+    m.add_class::<PyStudyCell>()?;
+    m.add_class::<PyStudyRow>()?;
     m.add_function(wrap_pyfunction!(paper_input_specs, m)?)?;
     m.add_function(wrap_pyfunction!(paper_resolve, m)?)?;
     m.add_function(wrap_pyfunction!(paper_coefficients, m)?)?;

@@ -25,6 +25,14 @@ pub struct StudyRow {
     pub published: Vec<PublishedCell>,
 }
 
+impl StudyRow {
+    /// The model's value of a published cell (its H or T at A or B), None when the row
+    /// has no points (aperiodic, statically unstable or invalid).
+    pub fn model_value(&self, cell: &PublishedCell) -> Option<f64> {
+        self.points.as_ref().ok()?.value(cell.quantity, cell.is_a)
+    }
+}
+
 /// Runs the study with `given` inputs as the base (they must include c1; the varied input
 /// of each table, if given, is overridden by the table's values).
 pub fn study(given: &[(&str, f64)]) -> Result<Vec<StudyRow>> {

@@ -73,6 +73,30 @@ pub struct PublishedCell {
     pub printed: &'static str,
 }
 
+impl PublishedCell {
+    /// H_A, T_A, H_B or T_B: the quantity and the point's kind.
+    pub fn key(&self) -> &'static str {
+        match (self.quantity, self.is_a) {
+            (Quantity::Height, true) => "H_A",
+            (Quantity::Time, true) => "T_A",
+            (Quantity::Height, false) => "H_B",
+            (Quantity::Time, false) => "T_B",
+        }
+    }
+
+    /// Where the cell is printed, e.g. "Table 3, l_be = 0.25, A2 H".
+    pub fn label(&self) -> String {
+        format!(
+            "Table {}, {} = {}, {} {}",
+            self.table,
+            self.variable.name(),
+            self.value_of_variable,
+            self.point,
+            self.quantity.symbol()
+        )
+    }
+}
+
 /// The captions of Tables 2–4, as printed.
 pub const TABLE_CAPTIONS: [(u8, &str); 3] = [
     (2, "Phase-frequency characteristic of vertical oscillations depending on link length l_AB"),

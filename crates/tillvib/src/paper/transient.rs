@@ -14,6 +14,7 @@
 
 use super::coefficients::{Coefficients, coefficients};
 use super::inputs::Inputs;
+use super::tables::Quantity;
 use crate::error::{Error, Result};
 use std::f64::consts::PI;
 
@@ -319,6 +320,15 @@ pub struct CharacteristicPoints {
 }
 
 impl CharacteristicPoints {
+    /// H or T at A (`at_a`) or at B; None when the response is aperiodic.
+    pub fn value(&self, quantity: Quantity, at_a: bool) -> Option<f64> {
+        let p = if at_a { self.a } else { self.b }?;
+        Some(match quantity {
+            Quantity::Height => p.height,
+            Quantity::Time => p.time,
+        })
+    }
+
     /// A sentence for a user: the points, or why there are none.
     pub fn statement(&self) -> String {
         match (self.a, self.b) {
