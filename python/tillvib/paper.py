@@ -28,8 +28,8 @@ from tillvib._core import (
     CharacteristicPoint,
     CharacteristicPoints,
     Coefficients,
-    InputSpec,
     Inputs,
+    InputSpec,
     PublishedCell,
     StudyCell,
     StudyRow,
@@ -118,14 +118,11 @@ def coefficients(**inputs: float) -> Coefficients:
     return _core.paper_coefficients(dict(inputs))
 
 
-#: What ``coeffs=`` accepts: a :class:`Coefficients` or the four numbers (a, b, c, d).
-CoeffsLike = Coefficients | Sequence[float]
+def _model(coeffs: object, inputs: Mapping[str, float]) -> tuple[Coefficients, float, float]:
+    """Coefficients and the geometry (l_ab, phi0_deg) of Δz, from inputs or given a, b, c, d.
 
-
-def _model(
-    coeffs: CoeffsLike | None, inputs: Mapping[str, float]
-) -> tuple[Coefficients, float, float]:
-    """Coefficients and the geometry (l_ab, phi0_deg) of Δz, from inputs or given a, b, c, d."""
+    ``coeffs`` is None (use the inputs), a :class:`Coefficients` or four numbers. It is
+    typed ``object`` so that a ``**dict[str, float]`` of inputs type-checks beside it."""
     if coeffs is None:
         p = resolve(**inputs)
         # validates stability with the inputs at hand, so the error can say what c1 needs
@@ -141,6 +138,8 @@ def _model(
         )
     if not isinstance(coeffs, Coefficients):
         try:
+            if not isinstance(coeffs, Iterable):
+                raise TypeError(coeffs)
             a, b, c, d = (float(v) for v in coeffs)
         except (TypeError, ValueError) as err:
             raise invalid(
@@ -163,7 +162,7 @@ def _array(x: object, name: str) -> tuple[_F64, tuple[int, ...]]:
 # ---------------------------------------------------------------------------- transient
 
 
-def transient(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
+def transient(t: object, *, coeffs: object = None, **inputs: float) -> _F64:
     """φ(t), rad, of (6) from rest at φ = 0, by its exact solution in every regime.
 
     ``t`` (s, ≥ 0) is a number or an array; the result has its shape. Give the paper's
@@ -175,7 +174,7 @@ def transient(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -
     return _core.paper_transient(tt, *k.as_tuple()).reshape(shape)
 
 
-def displacement(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
+def displacement(t: object, *, coeffs: object = None, **inputs: float) -> _F64:
     """Δz(t) = l_AB [sin(φ₀ + φ(t)) − sin(φ₀ + φ∞)], m: the vertical displacement of the
     centre of mass relative to its new static position (MODEL.md §1.3)."""
     k, l_ab, phi0 = _model(coeffs, inputs)
@@ -183,9 +182,7 @@ def displacement(t: object, *, coeffs: CoeffsLike | None = None, **inputs: float
     return _core.paper_displacement(tt, *k.as_tuple(), l_ab, phi0).reshape(shape)
 
 
-def characteristic_points(
-    *, coeffs: CoeffsLike | None = None, **inputs: float
-) -> CharacteristicPoints:
+def characteristic_points(*, coeffs: object = None, **inputs: float) -> CharacteristicPoints:
     """Regime, and T and H at the points A and B (MODEL.md §1.3), or the statement that
     the response is aperiodic."""
     if coeffs is None:
@@ -195,7 +192,7 @@ def characteristic_points(
 
 
 def frequency_response(
-    omega: object, *, coeffs: CoeffsLike | None = None, **inputs: float
+    omega: object, *, coeffs: object = None, **inputs: float
 ) -> tuple[_F64, _F64]:
     """The amplitude- and phase-frequency characteristic of (6) under a harmonic
     right-hand side: |X/F| = 1/√((c − aω²)² + (bω)²) and the phase (rad), at ω (rad/s).
@@ -208,7 +205,7 @@ def frequency_response(
     return amp.reshape(shape), phase.reshape(shape)
 
 
-def transient_spectrum(omega: object, *, coeffs: CoeffsLike | None = None, **inputs: float) -> _F64:
+def transient_spectrum(omega: object, *, coeffs: object = None, **inputs: float) -> _F64:
     """The amplitude spectrum |X(ω)| of the transient φ(t) − φ∞, normalised to a peak of 1,
     at ω (rad/s). Analytic: X(ω) = −φ∞ (iω + 2n)/(k² − ω² + 2inω)."""
     k, _, _ = _model(coeffs, inputs)
@@ -216,7 +213,7 @@ def transient_spectrum(omega: object, *, coeffs: CoeffsLike | None = None, **inp
     return _core.paper_transient_spectrum(w, *k.as_tuple()).reshape(shape)
 
 
-def spectrum_peak_frequency(*, coeffs: CoeffsLike | None = None, **inputs: float) -> float:
+def spectrum_peak_frequency(*, coeffs: object = None, **inputs: float) -> float:
     """The ω (rad/s) at which the transient's amplitude spectrum peaks."""
     k, _, _ = _model(coeffs, inputs)
     return _core.paper_spectrum_peak_frequency(*k.as_tuple())
@@ -418,7 +415,8 @@ class Identification:
     @property
     def correlation(self) -> _F64:
         s = np.sqrt(np.diag(self.covariance))
-        return self.covariance / np.outer(s, s)
+        corr: _F64 = self.covariance / np.outer(s, s)
+        return corr
 
     def format(self) -> str:
         lines = [f"identified from {len(self.cells)} observations ({self.dof} degrees of freedom):"]

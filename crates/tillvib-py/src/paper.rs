@@ -12,7 +12,8 @@ use tillvib::Error;
 use tillvib::paper::inputs::index_of;
 use tillvib::paper::{
     CharacteristicPoint, CharacteristicPoints, Coefficients, DefaultValue, INPUT_SPECS, InputSpec, Inputs,
-    Oscillator, PUBLISHED, PublishedCell, Quantity, Rule, StudyRow, coefficients, study, vertical_displacement,
+    Oscillator, PUBLISHED, PublishedCell, Quantity, Rule, StudyRow, coefficients, study,
+    vertical_displacement,
 };
 
 use crate::errors::{IntoPyResult, to_py};
@@ -65,7 +66,9 @@ fn quantity_key(key: &str) -> PyResult<(Quantity, bool)> {
         "T_A" => Ok((Quantity::Time, true)),
         "H_B" => Ok((Quantity::Height, false)),
         "T_B" => Ok((Quantity::Time, false)),
-        other => Err(to_py(Error::invalid("quantity", format!("{other:?}"), "use one of H_A, T_A, H_B, T_B"))),
+        other => {
+            Err(to_py(Error::invalid("quantity", format!("{other:?}"), "use one of H_A, T_A, H_B, T_B")))
+        }
     }
 }
 
@@ -329,7 +332,10 @@ impl PyCharacteristicPoint {
     }
     fn __repr__(&self) -> String {
         let p = self.0;
-        format!("CharacteristicPoint(time={:?}, phi={:?}, delta_z={:?}, height={:?})", p.time, p.phi, p.delta_z, p.height)
+        format!(
+            "CharacteristicPoint(time={:?}, phi={:?}, delta_z={:?}, height={:?})",
+            p.time, p.phi, p.delta_z, p.height
+        )
     }
 }
 
@@ -393,7 +399,9 @@ impl PyCharacteristicPoints {
     }
     fn __repr__(&self) -> String {
         let p = &self.0;
-        let point = |x: Option<CharacteristicPoint>| x.map_or_else(|| "None".to_string(), |x| PyCharacteristicPoint(x).__repr__());
+        let point = |x: Option<CharacteristicPoint>| {
+            x.map_or_else(|| "None".to_string(), |x| PyCharacteristicPoint(x).__repr__())
+        };
         format!(
             "CharacteristicPoints(regime='{}', phi_inf={:?}, n={:?}, k={:?}, damped_frequency={}, A={}, B={})",
             p.regime.name(),

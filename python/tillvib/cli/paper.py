@@ -10,7 +10,7 @@ from tillvib import paper
 from tillvib._core import UnstableError
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "paper",
         help="reproduce the paper's model, Tables 2–4 and Figs. 2–5",
@@ -51,7 +51,7 @@ def handler(args: argparse.Namespace) -> int:
         paper.resolve(**inputs)  # a bad value is an error before anything is printed as used
         print(f"c1 = {args.c1:g}, given with --c1.")
     else:
-        ident = paper.identify(("c1",), **inputs)
+        ident = paper.identify(("c1",)) if args.k1 is None else paper.identify(("c1",), k1=args.k1)
         inputs["c1"] = ident.estimates["c1"]
         print(
             f"c1 = {inputs['c1']:.6g} ± {ident.standard_errors['c1']:.3g}, "

@@ -85,7 +85,7 @@ class Measurement:
         if missing:
             raise ParameterError(f"measurement needs {sorted(missing)}")
         arr = {k: np.asarray(v, dtype=float) for k, v in m.items() if k != "speed"}
-        return cls(speed=float(m["speed"]), **arr)  # type: ignore[arg-type]
+        return cls(speed=float(m["speed"]), **arr)
 
     def validate(self) -> None:
         t, dh = np.asarray(self.t), np.asarray(self.depth_deviation)
@@ -193,7 +193,7 @@ def linear_depth_response(
     inputs linear between samples (first-order hold). ``exact_loop`` steps the state
     with :func:`scipy.signal.lsim` instead of the equivalent recursive filters (slower;
     a cross-check)."""
-    from scipy.signal import cont2discrete, lfilter, lsim, ss2tf
+    from scipy.signal import cont2discrete, lfilter, lsim, ss2tf  # type: ignore[import-untyped]
 
     m = Measurement.coerce(measurement)
     m.validate()
@@ -301,7 +301,7 @@ def identify(
     ``forward="engine"`` simulates the run with :func:`tillvib.simulate` on the measured
     profile (``model`` "linear" or "nonlinear"); ``"filter"`` uses
     :func:`linear_depth_response` (linear only; accepts heights per track)."""
-    from scipy.optimize import least_squares
+    from scipy.optimize import least_squares  # type: ignore[import-untyped]
 
     m = Measurement.coerce(measurement)
     m.validate()
@@ -341,7 +341,8 @@ def identify(
             imp = with_params(
                 implement, {p: start[p] * float(v) for p, v in zip(params, s, strict=True)}
             )
-            return response(imp) - measured
+            misfit: FloatArray = response(imp) - measured
+            return misfit
         except TillvibError:
             return np.full(measured.size, 1e3 * scale)
 

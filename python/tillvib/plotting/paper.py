@@ -16,9 +16,15 @@ from tillvib._core import TillvibError
 _UNITS = {"l_ab": "m", "l_be": "m", "m3": "N"}
 
 
-def _variants(variable: str, values: Sequence[float], inputs: Mapping[str, float]):
+#: (label, inputs, points or None, note) of one variant.
+_Variant = tuple[str, dict[str, float], paper.CharacteristicPoints | None, str]
+
+
+def _variants(
+    variable: str, values: Sequence[float], inputs: Mapping[str, float]
+) -> list[_Variant]:
     """(label, inputs, points or None, note) of each variant."""
-    out = []
+    out: list[_Variant] = []
     for v in values:
         inp = {**inputs, variable: v}
         label = f"{variable} = {v:g} {_UNITS.get(variable, '')}".rstrip()
@@ -36,8 +42,8 @@ def _legend(ax: Any, inputs: Mapping[str, float]) -> None:
     ax.legend(fontsize=8, title=None if c1 is None else f"c1 = {c1:.4g}", title_fontsize=8)
 
 
-def _duration(variants) -> float:
-    ends = []
+def _duration(variants: Sequence[_Variant]) -> float:
+    ends: list[float] = []
     for _, _, pts, _ in variants:
         if pts is None:
             continue

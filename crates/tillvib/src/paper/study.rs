@@ -80,6 +80,20 @@ mod tests {
     }
 
     #[test]
+    fn model_values_are_the_points_of_each_cell() {
+        for r in study(&[("c1", 26000.0)]).unwrap() {
+            let p = r.points.as_ref().unwrap();
+            let (a, b) = (p.a.unwrap(), p.b.unwrap());
+            let want = [a.height, a.time, b.height, b.time];
+            let got: Vec<f64> = r.published.iter().map(|c| r.model_value(c).unwrap()).collect();
+            assert_eq!(got, want);
+        }
+        for r in study(&[("c1", 0.0)]).unwrap().iter().filter(|r| r.points.is_err()) {
+            assert!(r.published.iter().all(|c| r.model_value(c).is_none()));
+        }
+    }
+
+    #[test]
     fn unstable_variants_are_rows_not_failures() {
         let rows = study(&[("c1", 0.0)]).unwrap();
         assert!(rows.iter().any(|r| matches!(r.points, Err(Error::StaticallyUnstable { .. }))));

@@ -182,6 +182,15 @@ mod tests {
     }
 
     #[test]
+    fn cells_name_their_quantity_and_place() {
+        let c = PUBLISHED.iter().find(|c| c.table == 3 && c.value_of_variable == 0.25).unwrap();
+        assert_eq!((c.key(), c.label()), ("H_A", "Table 3, l_be = 0.25, A2 H".to_string()));
+        let keys: Vec<&str> = COLUMNS[0].iter().map(PublishedCell::key).collect();
+        assert_eq!(keys, ["H_A", "T_A", "H_B", "T_B"]);
+        assert_eq!(COLUMNS[3][3].label(), "Table 3, l_be = 0, B2 T");
+    }
+
+    #[test]
     fn the_tables_do_not_have_t_b_equal_to_2_t_a() {
         // Why no single model of (6) can match every cell: it has T_B = 2 T_A exactly.
         let ratios: Vec<f64> = COLUMNS.iter().map(|col| col[3].value / col[1].value).collect();
