@@ -90,6 +90,7 @@ def test_resolved_inputs_are_attributes_and_a_mapping():
         assert getattr(r, name) == r[source] == r[name]
     assert r.to_dict() == dict(r.items()) == dict(zip(r.keys(), r.values(), strict=True))
     assert paper.resolve(**r) == r  # it is valid input again
+    assert r.get("q") == 30.0 and r.get("l_xx") is None and r.get("l_xx", 1.0) == 1.0
     assert paper.resolve(**{**r.to_dict(), "q": 5.0}).q == 5.0
     with pytest.raises(KeyError):
         r["l_xx"]
@@ -211,6 +212,18 @@ def test_results_are_immutable(obj, name):
     with pytest.raises(AttributeError):
         obj.extra = 1.0  # no new attributes either
     assert type(obj).__module__ == "tillvib._core"
+
+
+def test_equal_results_hash_alike_as_the_dataclasses_they_replace():
+    assert len(set(paper.PUBLISHED)) == 48 and len(set(paper.INPUTS)) == len(paper.INPUTS)
+    s = paper.study(c1=C1)
+    assert len(set(s.cells)) == 48
+    # the Table 1 variant recurs in Tables 2, 3 and 4 with the same model values
+    base = [r for r in s.rows if r.inputs == paper.resolve(c1=C1)]
+    assert len(base) == 3 and len({r.points for r in base}) == 1
+    assert len({r.coefficients for r in base} | {paper.coefficients(c1=C1)}) == 1
+    assert hash(paper.Coefficients(0.0, 1.0, 2.0, 3.0)) == hash(paper.Coefficients(-0.0, 1, 2, 3))
+    assert hash(paper.resolve(c1=C1)) == hash(base[0].inputs)
 
 
 def test_resolved_inputs_cannot_be_assigned_to():

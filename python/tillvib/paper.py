@@ -74,7 +74,7 @@ __all__ = [
 _F64 = npt.NDArray[np.float64]
 
 #: The four published quantities at the characteristic points: H (m) and T (s) at A and B.
-QUANTITIES: tuple[str, ...] = ("H_A", "T_A", "H_B", "T_B")
+QUANTITIES: tuple[str, ...] = _core.PAPER_QUANTITIES
 
 #: A characteristic point A or B (the core's :class:`CharacteristicPoint`): ``time`` T (s),
 #: ``phi`` (rad), ``delta_z`` (m) and ``height`` H = |Δz| (m).

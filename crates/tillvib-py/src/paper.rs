@@ -8,12 +8,13 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyIterator, PyList, PyTuple};
+use std::hash::{DefaultHasher, Hash, Hasher};
 use tillvib::Error;
 use tillvib::paper::inputs::index_of;
 use tillvib::paper::{
     CharacteristicPoint, CharacteristicPoints, Coefficients, DefaultValue, INPUT_SPECS, InputSpec, Inputs,
-    Oscillator, PUBLISHED, PublishedCell, Quantity, Rule, StudyRow, coefficients, study,
-    vertical_displacement,
+    Oscillator, PUBLISHED, PublishedCell, QUANTITY_KEYS, Quantity, Rule, StudyRow, coefficients,
+    quantity_of_key, study, vertical_displacement,
 };
 
 use crate::errors::{IntoPyResult, to_py};
@@ -54,22 +55,37 @@ fn to_vec(x: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
     x.as_array().iter().copied().collect()
 }
 
+/// A hash consistent with `==` on the numbers (0.0 and −0.0 hash alike), so that the
+/// frozen results can be set members and dict keys as the dataclasses they replace were.
+fn hash_of(numbers: &[f64], text: &[&str]) -> u64 {
+    let mut h = DefaultHasher::new();
+    for x in numbers {
+        (x + 0.0).to_bits().hash(&mut h);
+    }
+    text.hash(&mut h);
+    h.finish()
+}
+
+/// The number of an option for [`hash_of`] (None as NaN, which no result holds).
+fn or_nan(x: Option<f64>) -> f64 {
+    x.unwrap_or(f64::NAN)
+}
+
 /// `repr` of an optional number, as Python writes it.
 fn opt(x: Option<f64>) -> String {
     x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"))
 }
 
-/// The quantity and point of "H_A", "T_A", "H_B" or "T_B".
+/// The quantity and point of "H_A", "T_A", "H_B" or "T_B"; another name is a
+/// ParameterError naming `quantity`.
 fn quantity_key(key: &str) -> PyResult<(Quantity, bool)> {
-    match key {
-        "H_A" => Ok((Quantity::Height, true)),
-        "T_A" => Ok((Quantity::Time, true)),
-        "H_B" => Ok((Quantity::Height, false)),
-        "T_B" => Ok((Quantity::Time, false)),
-        other => {
-            Err(to_py(Error::invalid("quantity", format!("{other:?}"), "use one of H_A, T_A, H_B, T_B")))
-        }
-    }
+    quantity_of_key(key).ok_or_else(|| {
+        to_py(Error::invalid(
+            "quantity",
+            format!("{key:?}"),
+            format!("use one of {}", QUANTITY_KEYS.join(", ")),
+        ))
+    })
 }
 
 // ---------------------------------------------------------------------------- inputs
@@ -82,6 +98,9 @@ pub struct PyInputSpec(InputSpec);
 
 #[pymethods]
 impl PyInputSpec {
+    fn __hash__(&self) -> u64 {
+        hash_of(&[], &[self.0.name])
+    }
     /// The name used everywhere in tillvib (keyword arguments, tables).
     #[getter]
     fn name(&self) -> &'static str {
@@ -180,6 +199,9 @@ macro_rules! inputs_methods {
             fn __getitem__(&self, name: &str) -> PyResult<f64> {
                 index_of(name).map(|i| self.0.to_array()[i]).map_err(|_| PyKeyError::new_err(name.to_string()))
             }
+            fn __hash__(&self) -> u64 {
+                hash_of(&self.0.to_array(), &[])
+            }
             fn __contains__(&self, name: &str) -> bool {
                 index_of(name).is_ok()
             }
@@ -189,6 +211,11 @@ macro_rules! inputs_methods {
             /// Iterates over the input names, in the order of `tillvib.paper.INPUTS`.
             fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyIterator>> {
                 PyIterator::from_object(PyList::new(py, self.keys())?.as_any())
+            }
+            /// The value of the input `name`, or `default` if there is no such input.
+            #[pyo3(signature = (name, default=None))]
+            fn get(&self, name: &str, default: Option<f64>) -> Option<f64> {
+                index_of(name).map(|i| self.0.to_array()[i]).ok().or(default)
             }
             /// The input names, in the order of `tillvib.paper.INPUTS`.
             fn keys(&self) -> Vec<&'static str> {
@@ -261,6 +288,10 @@ pub struct PyCoefficients(Coefficients);
 
 #[pymethods]
 impl PyCoefficients {
+    fn __hash__(&self) -> u64 {
+        let k = self.0;
+        hash_of(&[k.a, k.b, k.c, k.d], &[])
+    }
     #[new]
     fn new(a: f64, b: f64, c: f64, d: f64) -> Self {
         PyCoefficients(Coefficients { a, b, c, d })
@@ -310,6 +341,10 @@ pub struct PyCharacteristicPoint(CharacteristicPoint);
 
 #[pymethods]
 impl PyCharacteristicPoint {
+    fn __hash__(&self) -> u64 {
+        let p = self.0;
+        hash_of(&[p.time, p.phi, p.delta_z, p.height], &[])
+    }
     /// T: its time, s.
     #[getter]
     fn time(&self) -> f64 {
@@ -347,6 +382,11 @@ pub struct PyCharacteristicPoints(CharacteristicPoints);
 
 #[pymethods]
 impl PyCharacteristicPoints {
+    fn __hash__(&self) -> u64 {
+        let p = &self.0;
+        let (a, b) = (p.a.map(|x| x.time), p.b.map(|x| x.time));
+        hash_of(&[p.phi_inf, p.n, p.k, or_nan(p.damped_frequency), or_nan(a), or_nan(b)], &[p.regime.name()])
+    }
     /// "underdamped", "critically damped" or "overdamped".
     #[getter]
     fn regime(&self) -> &'static str {
@@ -424,6 +464,10 @@ pub struct PyPublishedCell(PublishedCell);
 
 #[pymethods]
 impl PyPublishedCell {
+    fn __hash__(&self) -> u64 {
+        let c = self.0;
+        hash_of(&[c.value_of_variable, c.value], &[c.variable.name(), c.point, c.key()])
+    }
     /// The paper's table number (2, 3 or 4).
     #[getter]
     fn table(&self) -> u8 {
@@ -491,6 +535,10 @@ pub struct PyStudyCell {
 
 #[pymethods]
 impl PyStudyCell {
+    fn __hash__(&self) -> u64 {
+        let c = self.cell;
+        hash_of(&[c.value_of_variable, c.value, or_nan(self.model)], &[c.variable.name(), c.point, c.key()])
+    }
     /// The paper's table number (2, 3 or 4).
     #[getter]
     fn table(&self) -> u8 {
@@ -754,6 +802,7 @@ fn paper_study(inputs: &Bound<'_, PyDict>) -> PyResult<Vec<PyStudyRow>> {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("PAPER_QUANTITIES", PyTuple::new(m.py(), QUANTITY_KEYS)?)?;
     m.add_class::<PyInputSpec>()?;
     m.add_class::<PyInputs>()?;
     m.add_class::<PyCoefficients>()?;

@@ -22,5 +22,7 @@ pub mod transient;
 pub use coefficients::{Coefficients, coefficients};
 pub use inputs::{DefaultValue, INPUT_SPECS, InputSpec, Inputs, Rule};
 pub use study::{StudyRow, study};
-pub use tables::{PUBLISHED, PublishedCell, Quantity, StudyVariable, TABLE_CAPTIONS};
+pub use tables::{
+    PUBLISHED, PublishedCell, QUANTITY_KEYS, Quantity, StudyVariable, TABLE_CAPTIONS, quantity_of_key,
+};
 pub use transient::{CharacteristicPoint, CharacteristicPoints, Oscillator, Regime, vertical_displacement};

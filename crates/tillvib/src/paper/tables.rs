@@ -73,15 +73,31 @@ pub struct PublishedCell {
     pub printed: &'static str,
 }
 
+/// The names of the published quantities, H and T at A, then at B (the order of each
+/// column of Tables 2–4).
+pub const QUANTITY_KEYS: [&str; 4] = ["H_A", "T_A", "H_B", "T_B"];
+
+/// The quantity and point (true for A) of a name of [`QUANTITY_KEYS`], or None.
+pub fn quantity_of_key(key: &str) -> Option<(Quantity, bool)> {
+    match key {
+        "H_A" => Some((Quantity::Height, true)),
+        "T_A" => Some((Quantity::Time, true)),
+        "H_B" => Some((Quantity::Height, false)),
+        "T_B" => Some((Quantity::Time, false)),
+        _ => None,
+    }
+}
+
 impl PublishedCell {
-    /// H_A, T_A, H_B or T_B: the quantity and the point's kind.
+    /// H_A, T_A, H_B or T_B: the quantity and the point's kind (a name of [`QUANTITY_KEYS`]).
     pub fn key(&self) -> &'static str {
-        match (self.quantity, self.is_a) {
-            (Quantity::Height, true) => "H_A",
-            (Quantity::Time, true) => "T_A",
-            (Quantity::Height, false) => "H_B",
-            (Quantity::Time, false) => "T_B",
-        }
+        let i = match (self.quantity, self.is_a) {
+            (Quantity::Height, true) => 0,
+            (Quantity::Time, true) => 1,
+            (Quantity::Height, false) => 2,
+            (Quantity::Time, false) => 3,
+        };
+        QUANTITY_KEYS[i]
     }
 
     /// Where the cell is printed, e.g. "Table 3, l_be = 0.25, A2 H".
@@ -188,6 +204,10 @@ mod tests {
         let keys: Vec<&str> = COLUMNS[0].iter().map(PublishedCell::key).collect();
         assert_eq!(keys, ["H_A", "T_A", "H_B", "T_B"]);
         assert_eq!(COLUMNS[3][3].label(), "Table 3, l_be = 0, B2 T");
+        for c in PUBLISHED {
+            assert_eq!(quantity_of_key(c.key()), Some((c.quantity, c.is_a)));
+        }
+        assert_eq!(quantity_of_key("H_C"), None);
     }
 
     #[test]
