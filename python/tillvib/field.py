@@ -63,6 +63,8 @@ def as_field(
     if isinstance(spec, _CoreField):
         return Field.from_dict(_as_dict(spec))
     if isinstance(spec, str):
+        if spec.strip().upper() not in ISO_CLASSES:
+            raise invalid(parameter, spec, "an ISO 8608 class letter is one of A..H")
         return Field.iso8608(spec)
     if isinstance(spec, Mapping):
         if "kind" in spec:
@@ -93,11 +95,10 @@ def as_field(
             raise invalid(f"{parameter}.w", w, "must be a number (the waviness, 2 for ISO 8608)")
         band = spec.get("band")
         if given[0] == "class":
-            if not isinstance(spec["class"], str):
-                raise invalid(
-                    f"{parameter}.class", spec["class"], "must be an ISO 8608 letter A..H"
-                )
-            return Field.iso8608(spec["class"], w, band)
+            letter = spec["class"]
+            if not isinstance(letter, str) or letter.strip().upper() not in ISO_CLASSES:
+                raise invalid(f"{parameter}.class", letter, "must be an ISO 8608 letter A..H")
+            return Field.iso8608(letter, w, band)
         gd0 = spec["gd0"]
         if isinstance(gd0, bool) or not isinstance(gd0, (int, float)):
             raise invalid(f"{parameter}.gd0", gd0, "must be a number: G_d(n0) in m^3")
@@ -113,7 +114,7 @@ def as_field(
 def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:
     """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, of an ISO-form spectrum."""
     n = omega / (2.0 * math.pi)
-    return gd0 * (n / N0) ** (-w) / (2.0 * math.pi)
+    return gd0 * float((n / N0) ** (-w)) / (2.0 * math.pi)
 
 
 class Field(_CoreField):
@@ -234,7 +235,7 @@ class Field(_CoreField):
     def __hash__(self) -> int:
         return hash(repr(self))
 
-    def psd_at(self, n: npt.ArrayLike) -> Any:  # type: ignore[override]
+    def psd_at(self, n: npt.ArrayLike) -> Any:
         """One-sided ``G_d(n)``, m³, at spatial frequency ``n`` (cycles/m): a float for
         a scalar, an array of the same shape for an array; 0 outside the band."""
         arr = np.asarray(n, dtype=float)
@@ -306,7 +307,7 @@ def welch_psd(
     (n in cycles/m, G_d in m³). Hann segments of ``segment_length`` metres (default: a
     quarter of the profile, as a power of two of samples), 50 % overlap, mean removed.
     Rows of a 2-D array are separate profiles; their estimates are averaged."""
-    from scipy import signal  # type: ignore[import-untyped]
+    from scipy import signal
 
     h = np.atleast_2d(np.asarray(heights, dtype=float))
     n = h.shape[-1]
