@@ -24,17 +24,15 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
-from tillvib._core import (
-    CharacteristicPoint,
-    CharacteristicPoints,
-    Coefficients,
-    Inputs,
-    InputSpec,
-    PublishedCell,
-    StudyCell,
-    StudyRow,
-    TillvibError,
-)
+from tillvib._core import PaperCharacteristicPoint as CharacteristicPoint
+from tillvib._core import PaperCharacteristicPoints as CharacteristicPoints
+from tillvib._core import PaperCoefficients as Coefficients
+from tillvib._core import PaperInputs as Inputs
+from tillvib._core import PaperInputSpec as InputSpec
+from tillvib._core import PaperPublishedCell as PublishedCell
+from tillvib._core import PaperStudyCell as StudyCell
+from tillvib._core import PaperStudyRow as StudyRow
+from tillvib._core import TillvibError
 from tillvib.errors import invalid, unknown
 
 __all__ = [
@@ -462,7 +460,7 @@ def identify(
     observations cannot separate (a rank-deficient Jacobian) is refused with a
     :class:`tillvib.ParameterError` naming them.
     """
-    from scipy.optimize import least_squares  # type: ignore[import-untyped]
+    from scipy.optimize import least_squares
 
     names = (unknowns,) if isinstance(unknowns, str) else tuple(unknowns)
     if not names:

@@ -1,8 +1,10 @@
 //! Bindings of `tillvib::paper` (MODEL.md §1): plain functions named `paper_*` taking
 //! inputs as a dict of floats or the four coefficients, returning floats, numpy arrays
-//! and frozen result classes (`Inputs`, `Coefficients`, `CharacteristicPoints`,
-//! `InputSpec`, `PublishedCell`, `StudyRow`, `StudyCell`), each a view of one core
-//! struct. The public, documented API is `tillvib.paper` on top of these.
+//! and frozen result classes (`PaperInputs`, `PaperCoefficients`,
+//! `PaperCharacteristicPoints`, ...: `Paper` and the core struct's name, as the functions
+//! carry `paper_` in the flat `_core` namespace), each a view of one core struct. The
+//! public, documented API is `tillvib.paper` on top of these, which re-exports the classes
+//! under the core names (`tillvib.paper.Coefficients`, ...); their reprs use those names.
 
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyKeyError;
@@ -92,7 +94,7 @@ fn quantity_key(key: &str) -> PyResult<(Quantity, bool)> {
 
 /// One input of (7)–(10): its name, the paper's symbol, where its value comes from,
 /// unit, validity rule and note.
-#[pyclass(name = "InputSpec", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperInputSpec", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyInputSpec(InputSpec);
 
@@ -177,7 +179,7 @@ impl PyInputSpec {
 }
 
 /// Every input of (7)–(10), resolved against the defaults and validated.
-#[pyclass(name = "Inputs", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperInputs", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyInputs(Inputs);
 
@@ -282,7 +284,7 @@ inputs_methods!(
 // ---------------------------------------------------------------------------- coefficients
 
 /// a, b, c, d of equation (6), a φ̈ + b φ̇ + c φ = d.
-#[pyclass(name = "Coefficients", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperCoefficients", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyCoefficients(Coefficients);
 
@@ -335,7 +337,7 @@ impl PyCoefficients {
 // ---------------------------------------------------------------------------- points
 
 /// A characteristic point: its time T (s), φ there (rad), Δz (m) and H = |Δz| (m).
-#[pyclass(name = "CharacteristicPoint", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperCharacteristicPoint", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyCharacteristicPoint(CharacteristicPoint);
 
@@ -376,7 +378,7 @@ impl PyCharacteristicPoint {
 
 /// The regime of (6) and its points A (first extremum of φ) and B (second); `A` and `B`
 /// are None when the response is aperiodic, and `statement` says so.
-#[pyclass(name = "CharacteristicPoints", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperCharacteristicPoints", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyCharacteristicPoints(CharacteristicPoints);
 
@@ -458,7 +460,7 @@ impl PyCharacteristicPoints {
 // ---------------------------------------------------------------------------- tables
 
 /// One published number of Tables 2–4, with its provenance.
-#[pyclass(name = "PublishedCell", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperPublishedCell", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyPublishedCell(PublishedCell);
 
@@ -526,7 +528,7 @@ impl PyPublishedCell {
 // ---------------------------------------------------------------------------- study
 
 /// A published cell beside the model's value and their relative difference.
-#[pyclass(name = "StudyCell", module = "tillvib._core", frozen, eq)]
+#[pyclass(name = "PaperStudyCell", module = "tillvib._core", frozen, eq)]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyStudyCell {
     cell: PublishedCell,
@@ -591,7 +593,7 @@ impl PyStudyCell {
 
 /// One variant of the study of Tables 2–4: its inputs, coefficients, points (or why
 /// there are none) and the published cells beside the model's values.
-#[pyclass(name = "StudyRow", module = "tillvib._core", frozen)]
+#[pyclass(name = "PaperStudyRow", module = "tillvib._core", frozen)]
 #[derive(Debug, Clone)]
 pub struct PyStudyRow(StudyRow);
 

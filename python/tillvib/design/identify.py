@@ -193,7 +193,7 @@ def linear_depth_response(
     inputs linear between samples (first-order hold). ``exact_loop`` steps the state
     with :func:`scipy.signal.lsim` instead of the equivalent recursive filters (slower;
     a cross-check)."""
-    from scipy.signal import cont2discrete, lfilter, lsim, ss2tf  # type: ignore[import-untyped]
+    from scipy.signal import cont2discrete, lfilter, lsim, ss2tf
 
     m = Measurement.coerce(measurement)
     m.validate()
@@ -301,7 +301,7 @@ def identify(
     ``forward="engine"`` simulates the run with :func:`tillvib.simulate` on the measured
     profile (``model`` "linear" or "nonlinear"); ``"filter"`` uses
     :func:`linear_depth_response` (linear only; accepts heights per track)."""
-    from scipy.optimize import least_squares  # type: ignore[import-untyped]
+    from scipy.optimize import least_squares
 
     m = Measurement.coerce(measurement)
     m.validate()
