@@ -212,6 +212,8 @@ def test_results_are_immutable(obj, name):
     with pytest.raises(AttributeError):
         obj.extra = 1.0  # no new attributes either
     assert type(obj).__module__ == "tillvib._core"
+    # registered under its own name, not shadowed by another class of the flat _core
+    assert getattr(_core, type(obj).__name__) is type(obj)
 
 
 def test_equal_results_hash_alike_as_the_dataclasses_they_replace():
