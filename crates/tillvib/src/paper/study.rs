@@ -25,6 +25,14 @@ pub struct StudyRow {
     pub published: Vec<PublishedCell>,
 }
 
+impl StudyRow {
+    /// The model's value of a published cell (its H or T at A or B), None when the row
+    /// has no points (aperiodic, statically unstable or invalid).
+    pub fn model_value(&self, cell: &PublishedCell) -> Option<f64> {
+        self.points.as_ref().ok()?.value(cell.quantity, cell.is_a)
+    }
+}
+
 /// Runs the study with `given` inputs as the base (they must include c1; the varied input
 /// of each table, if given, is overridden by the table's values).
 pub fn study(given: &[(&str, f64)]) -> Result<Vec<StudyRow>> {
@@ -69,6 +77,20 @@ mod tests {
             .collect();
         assert_eq!(base.len(), 3);
         assert!(base.iter().all(|c| *c == base[0]));
+    }
+
+    #[test]
+    fn model_values_are_the_points_of_each_cell() {
+        for r in study(&[("c1", 26000.0)]).unwrap() {
+            let p = r.points.as_ref().unwrap();
+            let (a, b) = (p.a.unwrap(), p.b.unwrap());
+            let want = [a.height, a.time, b.height, b.time];
+            let got: Vec<f64> = r.published.iter().map(|c| r.model_value(c).unwrap()).collect();
+            assert_eq!(got, want);
+        }
+        for r in study(&[("c1", 0.0)]).unwrap().iter().filter(|r| r.points.is_err()) {
+            assert!(r.published.iter().all(|c| r.model_value(c).is_none()));
+        }
     }
 
     #[test]
