@@ -226,3 +226,20 @@ def test_equilibrium_converges_or_says_why(name, scale, heights):
     assert_static_equilibrium(imp, eq, heights)
     out = imp.accelerations(list(eq.q) + [0.0] * (2 - imp.dof), [0.0, 0.0], list(heights))
     np.testing.assert_allclose(out.roller_force, eq.roller_load, rtol=1e-9, atol=1e-9)
+
+
+def test_from_toml_reads_the_one_schema_and_locates_errors(tmp_path):
+    row = Implement.preset("row-unit")
+    top = tmp_path / "top.toml"
+    row.to_toml(top)
+    assert Implement.from_toml(top).to_dict() == row.to_dict()
+    table = tmp_path / "table.toml"
+    table.write_text(
+        '[implement]\npreset = "row-unit"\n"rollers.0.k" = 70000.0\n', encoding="utf-8"
+    )
+    assert Implement.from_toml(table).to_dict()["rollers"][0]["k"] == 70000.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[implement]\npreset = "row-unit"\nl_ab = -0.5\n', encoding="utf-8")
+    with pytest.raises(tillvib.ParameterError) as err:
+        Implement.from_toml(bad)
+    assert (err.value.path, err.value.line, err.value.parameter) == (str(bad), 3, "implement.l_ab")

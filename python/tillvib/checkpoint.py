@@ -54,7 +54,8 @@ def _jsonable(value: Any) -> Any:
 def canonical(parameters: Mapping[str, Any]) -> dict[str, Any]:
     """The parameters as they read back from JSON (tuples become lists, numpy scalars
     become Python numbers), so that stored and fresh parameters compare equal."""
-    return json.loads(json.dumps(parameters, default=_jsonable))
+    plain: dict[str, Any] = json.loads(json.dumps(parameters, default=_jsonable))
+    return plain
 
 
 def parameter_hash(parameters: Mapping[str, Any]) -> str:
@@ -227,7 +228,7 @@ class Checkpoint:
         arrays["shard_rows"] = np.array(stop - start, dtype=np.int64)
 
         def write(fh: Any) -> None:
-            np.savez(fh, **arrays)
+            np.savez(fh, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
 
         atomic_write(self.shard_path(start, stop), write)
 

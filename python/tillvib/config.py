@@ -279,6 +279,9 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
     located at the key it names."""
     import tillvib
 
+    def at(name: str) -> str:
+        return f"{key}.{name}" if key else name
+
     if table is None:
         return tillvib.Implement.preset(DEFAULT_PRESET)
     if not isinstance(table, Mapping):
@@ -288,7 +291,7 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
     for name, value in _flatten(table):
         head = name.split(".", 1)[0]
         if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
-            raise doc.unknown(f"{key}.{name}", _IMPLEMENT_KEYS)
+            raise doc.unknown(at(name), _IMPLEMENT_KEYS)
         if name == head:
             plain[name] = value
         else:
@@ -299,23 +302,23 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
             if isinstance(roller, Mapping):
                 for name in roller:
                     if name not in ROLLER_PARAMETERS:
-                        raise doc.unknown(f"{key}.rollers[{i}].{name}", ROLLER_PARAMETERS)
+                        raise doc.unknown(at(f"rollers[{i}].{name}"), ROLLER_PARAMETERS)
 
     preset = plain.pop("preset", None)
     params: dict[str, Any] = {}
     if preset is not None:
-        preset = string(doc, f"{key}.preset", preset)
+        preset = string(doc, at("preset"), preset)
         try:
             params = tillvib.Implement.preset(preset).to_dict()
         except TillvibError as err:
-            raise doc.error(err, f"{key}.preset") from None
+            raise doc.error(err, at("preset")) from None
     elif not plain and not dotted:
         return tillvib.Implement.preset(DEFAULT_PRESET)
     if preset is not None and "rollers" in plain:
         given = plain.pop("rollers")
         if not (isinstance(given, list) and len(given) == 2):
             raise doc.invalid(
-                f"{key}.rollers",
+                at("rollers"),
                 given,
                 "give two [[implement.rollers]] tables (front, then rear); an empty one "
                 "keeps the preset's roller",
@@ -334,12 +337,12 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
             try:
                 params = set_params(params, {name: value})
             except TillvibError as err:
-                raise doc.error(err, f"{key}.{name}") from None
+                raise doc.error(err, at(name)) from None
     try:
         return tillvib.Implement.from_dict(params)
     except TillvibError as err:
         named = getattr(err, "parameter", None)
-        raise doc.error(err, f"{key}.{named}" if named else key) from None
+        raise doc.error(err, at(str(named)) if named else key) from None
 
 
 def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:

@@ -27,7 +27,6 @@ from tillvib._core import (
     Mode,
     SpectralVariance,
 )
-from tillvib.errors import ParameterError
 from tillvib.field import FieldLike, as_field
 
 __all__ = [
@@ -56,17 +55,18 @@ class Implement(_core.Implement):
 
     @classmethod
     def from_toml(cls, path: str | PathLike[str]) -> Implement:
-        """Reads the MODEL.md §2.6 parameters from a TOML file."""
-        try:
-            import tomllib
-        except ImportError:  # Python 3.10: the same parser as the tomli package
-            import tomli as tomllib  # type: ignore[no-redef, import-not-found, unused-ignore]
-        with Path(path).open("rb") as f:
-            try:
-                data = tomllib.load(f)
-            except tomllib.TOMLDecodeError as err:
-                raise ParameterError(f"{path}: not valid TOML: {err}") from None
-        return cls.from_dict(data)
+        """Reads an implement from a TOML file: the parameters at the top level (what
+        :meth:`to_toml` writes) or an ``[implement]`` table, in the one schema of
+        campaign and study files (a ``preset``, parameters, roller tables, dotted
+        paths; :mod:`tillvib.config`). Errors name the file, line and key."""
+        from tillvib.config import implement_from_table, read_document
+
+        doc = read_document(path)
+        table = doc.data.get("implement") if set(doc.data) == {"implement"} else doc.data
+        implement = implement_from_table(
+            doc, table, key="implement" if table is not doc.data else ""
+        )
+        return cls.from_dict(implement.to_dict())
 
     def to_toml(self, path: str | PathLike[str]) -> None:
         """Writes the parameters to a TOML file that :meth:`from_toml` reads back."""

@@ -32,7 +32,12 @@ from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_rang
 from tillvib.errors import invalid, located
 from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
-from tillvib.simulate import ROLLER_KEYS, STAT_KEYS  # per-run figures (MODEL.md §2.7)
+from tillvib.simulate import (
+    ROLLER_KEYS,
+    STAT_KEYS,
+    BatchResult,
+    Trace,
+)  # per-run figures (MODEL.md §2.7)
 
 ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
@@ -68,7 +73,9 @@ class _ShardTask:
     dt: float | None
     tolerance: float
 
-    def batch(self, start: int, stop: int, progress: Callable[[int], None] | None = None):
+    def batch(
+        self, start: int, stop: int, progress: Callable[[int], None] | None = None
+    ) -> BatchResult:
         import tillvib
 
         spectrum_runs = list(range(start, min(stop, SPECTRUM_RUNS)))
@@ -151,7 +158,7 @@ def _merge(shards: list[tuple[int, int, dict[str, np.ndarray]]], runs: int) -> d
     }
 
 
-def _progress_bar(total: int, initial: int, enabled: bool):
+def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
     from tqdm.auto import tqdm
 
     show = bool(enabled) and sys.stderr.isatty()
@@ -389,7 +396,7 @@ class MonteCarloResult:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.table[name]
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The per-run table as a :class:`pandas.DataFrame` indexed by run (per-roller
         figures as ``<name>_front`` and ``<name>_rear`` columns). Needs pandas."""
         try:
@@ -411,7 +418,8 @@ class MonteCarloResult:
         """Mean one-sided PSD of Δh (m²/Hz) over the first min(runs, 256) runs."""
         if self.spectra.shape[0] == 0:
             return np.zeros(self.spectrum_freq.size)
-        return self.spectra.mean(axis=0)
+        mean: np.ndarray = self.spectra.mean(axis=0)
+        return mean
 
     # --- statistics
     def analytic_sigma(self) -> float:
@@ -487,7 +495,7 @@ class MonteCarloResult:
         }
 
     # --- replay
-    def replay(self, i: int):
+    def replay(self, i: int) -> Trace:
         """The full :class:`Trace` of run ``i`` (``tillvib.simulate``), whose
         ``stats()`` equal row ``i`` of the table exactly."""
         import tillvib
@@ -613,7 +621,7 @@ class MonteCarloResult:
         )
 
     # --- plots
-    def plot(self, path: str | os.PathLike[str] | None = None):
+    def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
         """The campaign figure (:func:`tillvib.plotting.montecarlo.plot_campaign`)."""
         from tillvib.plotting.montecarlo import plot_campaign
 

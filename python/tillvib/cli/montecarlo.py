@@ -8,9 +8,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 from pathlib import Path
+from typing import Any
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "montecarlo",
         help="run a campaign file with every option (shards, checkpoint, Dask)",
@@ -51,7 +52,7 @@ def register(subparsers) -> None:
 
 
 @contextlib.contextmanager
-def executor_for(args: argparse.Namespace):
+def executor_for(args: argparse.Namespace) -> Any:
     """None (run here), or a Dask client's executor, shut down afterwards."""
     if args.dask_scheduler is None and args.dask_local is None:
         yield None

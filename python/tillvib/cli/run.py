@@ -6,9 +6,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from tillvib.config import Campaign
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "run",
         help="run a Monte-Carlo campaign (the built-in default without a file) and report it",
@@ -25,7 +29,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=handler)
 
 
-def load(config: Path | None):
+def load(config: Path | None) -> Campaign:
     from tillvib.config import default_campaign, load_campaign
 
     return default_campaign() if config is None else load_campaign(config)
