@@ -16,6 +16,7 @@ from tillvib._core import (
     __version__,
 )
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
+from tillvib.errors import ModelWarning
 from tillvib.field import Field  # profile (MODEL.md §3)
 from tillvib.implement import Implement
 from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (MODEL.md §2.7)
@@ -29,6 +30,7 @@ __all__ = [
     "Field",
     "Implement",
     "IntegrationError",
+    "ModelWarning",
     "MonteCarloResult",
     "ParameterError",
     "TillvibError",

@@ -26,6 +26,7 @@ from tillvib._core import (
 __all__ = [
     "ConvergenceError",
     "IntegrationError",
+    "ModelWarning",
     "ParameterError",
     "TillvibError",
     "UnstableError",
@@ -36,6 +37,21 @@ __all__ = [
 ]
 
 E = TypeVar("E", bound=TillvibError)
+
+
+class ModelWarning(UserWarning):
+    """The model is used near the edge of what it describes: a roller lifted at the
+    static equilibrium (it carries no load and the linear model ignores it). Results are
+    computed; the warning says what to look at. Filter it like any warning
+    (``warnings.simplefilter("error", tillvib.ModelWarning)`` makes it an error)."""
+
+
+def warn_equilibrium(warnings_list: Any, stacklevel: int = 3) -> None:
+    """Issues a :class:`ModelWarning` for each of an equilibrium's warnings."""
+    import warnings
+
+    for message in warnings_list:
+        warnings.warn(str(message), ModelWarning, stacklevel=stacklevel)
 
 
 def invalid(

@@ -29,7 +29,7 @@ from tillvib import ParameterError, TillvibError, __version__
 from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
-from tillvib.errors import invalid, located
+from tillvib.errors import invalid, located, warn_equilibrium
 from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
@@ -233,6 +233,7 @@ def monte_carlo(
     on the executor, the shard size or an interruption, bit for bit.
     """
     field = as_field(field)
+    warn_equilibrium(implement.equilibrium().warnings)
     runs = check.integer("runs", runs, 1, check.MAX_INDEX)
     seed = check.seed("seed", seed)
     speed = check.number("speed", speed, positive=True)

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from tillvib import _core
 from tillvib import validate as check
-from tillvib.errors import invalid
+from tillvib.errors import invalid, warn_equilibrium
 from tillvib.field import FieldLike, as_field
 
 if TYPE_CHECKING:
@@ -156,6 +156,7 @@ def _prepare(
             implement,
             "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
+    warn_equilibrium(implement.equilibrium().warnings, stacklevel=4)
     return _core.Simulation(
         implement,
         as_field(field),

@@ -147,6 +147,13 @@ impl Implement {
                 ));
             }
         }
+        if st.depth <= 0.0 {
+            warnings.push(format!(
+                "the working body is out of the soil at equilibrium (working depth {:.4} m <= 0): the model's \
+                 soil force would act in the air; lower the hitch (h_a) or the working body (w.z)",
+                st.depth
+            ));
+        }
         Ok(Equilibrium {
             q,
             roller_load: st.load,

@@ -119,7 +119,13 @@ const ROLLER_NAMES: [&str; 2] = ["rollers[0]", "rollers[1]"];
 impl ImplementParams {
     /// Checks every value; the error names the first bad parameter, its value and the fix.
     pub fn validate(&self) -> Result<()> {
-        finite("h_a", self.h_a)?;
+        if !(self.h_a.is_finite() && self.h_a > 0.0) {
+            return Err(Error::invalid(
+                "h_a",
+                self.h_a,
+                "the hitch point A must be above the soil surface: give a height > 0 m",
+            ));
+        }
         positive("l_ab", self.l_ab)?;
         finite("phi0", self.phi0)?;
         if self.phi0.abs() >= 1.4 {
