@@ -26,6 +26,9 @@ class IntegrationError(TillvibError):
 
 class ConvergenceError(TillvibError): ...
 
+def memory_budget() -> int: ...
+def check_memory(parameter: str, value: object, bytes: float, what: str) -> None: ...
+
 # ---- paper (MODEL.md §1) ----
 
 from collections.abc import Iterator  # noqa: E402

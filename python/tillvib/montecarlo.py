@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import ParameterError, TillvibError, __version__
+from tillvib import ParameterError, TillvibError, __version__, _core
 from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
@@ -34,6 +34,7 @@ from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
     ROLLER_KEYS,
+    ROW_BYTES,
     STAT_KEYS,
     BatchResult,
     Trace,
@@ -242,6 +243,8 @@ def monte_carlo(
     dt = None if dt is None else check.number("dt", dt, positive=True)
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
+    # the shards' tables and their merged copy, before a single run is made
+    _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
     shard_size = (
         default_shard_size(runs)
         if shard_size is None

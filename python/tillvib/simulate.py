@@ -42,6 +42,8 @@ STATISTICS: tuple[_core.Statistic, ...] = _core.STATISTICS
 STAT_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS)
 #: The per-roller figures among them (arrays of shape (R, 2): front, rear).
 ROLLER_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.per_roller)
+#: Bytes one run's statistics take in a table (its run index included).
+ROW_BYTES: int = 8 * (1 + sum(2 if s.per_roller else 1 for s in STATISTICS))
 
 
 def _columns(raw: _core.RunStatistics) -> dict[str, np.ndarray]:

@@ -90,6 +90,21 @@ pub fn to_py(err: Error) -> PyErr {
                 (IntegrationError::new_err(msg), vec![("run", object(py, run)), ("time", object(py, time))])
             }
             Error::NotConverged { .. } => (ConvergenceError::new_err(msg), vec![]),
+            Error::TooLarge { name, value, bytes, budget, what } => {
+                let fix = format!(
+                    "needs {} for {what}, over the memory budget of {}",
+                    tillvib::budget::human(bytes),
+                    tillvib::budget::human(budget as f64)
+                );
+                (
+                    ParameterError::new_err(msg),
+                    vec![
+                        ("parameter", object(py, name)),
+                        ("value", object(py, value)),
+                        ("fix", object(py, fix)),
+                    ],
+                )
+            }
             _ => (TillvibError::new_err(msg), vec![]),
         };
         let instance = exc.value(py);
@@ -118,7 +133,23 @@ impl<T> IntoPyResult<T> for tillvib::Result<T> {
     }
 }
 
+/// The memory budget in bytes (`tillvib::budget`): what any single call may allocate.
+#[pyfunction]
+fn memory_budget() -> u64 {
+    tillvib::budget::memory_budget()
+}
+
+/// Refuses an estimated allocation of `bytes` over the memory budget with a
+/// `ParameterError` naming `parameter` = `value` and saying what it is for.
+#[pyfunction]
+fn check_memory(parameter: &str, value: &Bound<'_, PyAny>, bytes: f64, what: &str) -> PyResult<()> {
+    let shown = value.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+    tillvib::budget::check(parameter, shown, bytes, what).py()
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(memory_budget, m)?)?;
+    m.add_function(wrap_pyfunction!(check_memory, m)?)?;
     let py = m.py();
     let base = py.get_type::<TillvibError>();
     for name in ERROR_ATTRIBUTES {

@@ -83,6 +83,26 @@ pub enum Error {
         /// Runs asked for.
         total: usize,
     },
+    /// An input asks for more memory than the budget ([`crate::budget`]).
+    #[error(
+        "parameter `{name}` = {value} needs {} for {what}, over the memory budget of {} \
+         (TILLVIB_MEMORY_BUDGET); ask for less at once (fewer runs, a shorter duration, \
+         a coarser step or fewer recorded runs) or raise the budget",
+        crate::budget::human(*bytes),
+        crate::budget::human(*budget as f64)
+    )]
+    TooLarge {
+        /// The input that decides the size.
+        name: String,
+        /// Its value, formatted.
+        value: String,
+        /// The estimated allocation, bytes.
+        bytes: f64,
+        /// The budget, bytes.
+        budget: u64,
+        /// What the memory is for.
+        what: String,
+    },
 }
 
 /// Result with the core's [`Error`].

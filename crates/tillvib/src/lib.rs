@@ -20,6 +20,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod budget;
 pub mod dispatch;
 pub mod engine;
 pub mod error;

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib import _core
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import linear_metrics, metric_columns
 from tillvib.design.paths import get_param, with_params
@@ -228,6 +229,11 @@ def sweep(
         raise ParameterError(f"parameter `speed` = {speed} is invalid: must be > 0 m/s")
     field = as_field(field)  # one surface for every grid point; a bad field fails here
     columns_wanted = None if callable(metric) else metric_columns(metric)
+    points_count = math.prod(len(axes[n]) for n in names)
+    # each point keeps its parameters, metrics and reason (about a kilobyte)
+    _core.check_memory(
+        "params", f"a grid of {points_count} points", 1024.0 * points_count, "the sweep grid"
+    )
     grid = list(itertools.product(*(axes[n] for n in names)))
     points = [dict(zip(names, map(float, p), strict=True)) for p in grid]
     if method == "montecarlo":

@@ -216,10 +216,7 @@ pub fn sample_runs(
     use rayon::prelude::*;
     field.check_sampling(length, dx)?;
     let n = profile::sample_count(length, dx)?;
-    if n.checked_mul(runs.len()).is_none_or(|total| total > profile::MAX_SAMPLES) {
-        // the core's one check of the request's size, and its message
-        return field.sample_runs(length, dx, seed, runs, Some(1));
-    }
+    profile::check_runs_size(n, runs.len())?;
     let proto = field.synthesizer(n, dx)?;
     let mut data = vec![0.0; n * runs.len()];
     pool.install(|| {

@@ -74,7 +74,27 @@ pub fn sample_count(length: f64, dx: f64) -> Result<usize> {
             ),
         ));
     }
+    // the heights and as much again for the synthesis' working buffers
+    crate::budget::check("length", length, 16.0 * n, &format!("a profile of {n:.0} samples at dx = {dx} m"))?;
     Ok(n as usize)
+}
+
+/// Refuses `runs` profiles of `n` samples at once beyond [`MAX_SAMPLES`] or the memory
+/// budget ([`crate::budget`]).
+pub fn check_runs_size(n: usize, runs: usize) -> Result<()> {
+    if n.checked_mul(runs).is_none_or(|total| total > MAX_SAMPLES) {
+        return Err(Error::invalid(
+            "runs",
+            format!("{runs} runs of {n} samples"),
+            format!("at most {MAX_SAMPLES} samples at once: ask for fewer runs per call"),
+        ));
+    }
+    crate::budget::check(
+        "runs",
+        format!("{runs} runs"),
+        8.0 * n as f64 * runs as f64,
+        &format!("{runs} profiles of {n} samples"),
+    )
 }
 
 impl Field {
@@ -242,13 +262,7 @@ impl Field {
         use rayon::prelude::*;
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
-        if n.checked_mul(runs.len()).is_none_or(|total| total > MAX_SAMPLES) {
-            return Err(Error::invalid(
-                "runs",
-                format!("{} runs of {n} samples", runs.len()),
-                format!("at most {MAX_SAMPLES} samples at once: ask for fewer runs per call"),
-            ));
-        }
+        check_runs_size(n, runs.len())?;
         let proto = self.synthesizer_unchecked(n, dx)?;
         let mut data = vec![0.0; n * runs.len()];
         // a few jobs per thread, not one per run: each job clones the synthesizer's
