@@ -1,4 +1,4 @@
-"""A numba port of tillvib's nonlinear implement model (MODEL.md §2.2-2.3) and a
+"""A numba port of tillvib's nonlinear implement model (docs/model.md §2.2-2.3) and a
 parallel fixed-step RK4 over it, as a user would write the baseline for
 ``benches/compare.py``.
 

@@ -1,4 +1,4 @@
-"""A private test double of the engine API (CONTRACTS.md §3) for the Monte-Carlo layer's
+"""A private test double of the engine API (docs/model.md §4.6) for the Monte-Carlo layer's
 own tests: shards, merging, checkpoints, files, config and CLI plumbing, independent of
 the Rust engine. Each "run" is an AR(1) depth deviation driven by noise seeded on
 (seed, run), so that runs are reproducible one by one, like the engine's.

@@ -45,7 +45,7 @@ def test_forward_model_settles_to_the_depth_frf(imp):
     z = 0.01 * np.sin(2 * np.pi * n * x)
     y = linear_depth_response(imp, dict(t=T, depth_deviation=T * 0, speed=SPEED, x=x, z=z))
     late = T > 8.0
-    # the front point reads X = V t + X_front; H is referred to it (MODEL.md §2.4)
+    # the front point reads X = V t + X_front; H is referred to it (docs/model.md §2.4)
     x_front = max(imp.track_offsets())
     h = imp.depth_frf(np.array([SPEED * n]), SPEED)[0]
     expected = 0.01 * np.imag(h * np.exp(2j * np.pi * n * (SPEED * T[late] + x_front)))

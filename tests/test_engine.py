@@ -27,7 +27,7 @@ def cultivator():
 
 def point_inputs(implement, heights, dx, dt, n_steps):
     """Heights under O, O1, W at the step times: the profile starts under the rearmost
-    point at t = 0 and is linear between samples (MODEL.md §2.5)."""
+    point at t = 0 and is linear between samples (docs/model.md §2.5)."""
     off = np.asarray(implement.track_offsets())
     off = off - off.min()
     t = np.arange(n_steps + 1) * dt

@@ -183,7 +183,7 @@ def test_trace_plot_writes_a_png(row_unit, out_dir):
 
 
 def test_roller_envelope_bridges_short_waves(row_unit):
-    """Waves much shorter than a roller: the envelope (MODEL.md §3) rides on the crests,
+    """Waves much shorter than a roller: the envelope (docs/model.md §3) rides on the crests,
     so the roller forces barely fluctuate, whereas the point under the axle follows every
     wave. Waves much longer than the roller: the envelope is the profile itself."""
     x = np.arange(0.0, 20.0, 0.001)

@@ -1,4 +1,4 @@
-"""tillvib.Field as users call it (MODEL.md §3): spectra, synthesis statistics,
+"""tillvib.Field as users call it (docs/model.md §3): spectra, synthesis statistics,
 reproducibility, measured profiles, envelopes, I/O and errors."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from scipy import integrate, signal
 import tillvib
 from tillvib import Field, ParameterError
 
-# ---- the class table and the Φ conversion (MODEL.md §3) ----------------------------
+# ---- the class table and the Φ conversion (docs/model.md §3) ----------------------------
 
-# G_d(n0) in 1e-6 m³, typed from MODEL.md §3 (16·4^k) — not computed by the code.
+# G_d(n0) in 1e-6 m³, typed from docs/model.md §3 (16·4^k) — not computed by the code.
 CLASS_TABLE = {
     "A": 16,
     "B": 64,
@@ -41,7 +41,7 @@ def test_class_table(cls):
 
 def test_phi_conversion_class_a():
     # Φ(Ω) = G_d(Ω/2π)/(2π): at Ω0 = 1 rad/m, n = 1/(2π) = 0.159 cycles/m, and
-    # 16e-6 (0.1·2π)² / (2π) = 16e-6·0.02π = 1.005e-6 m³: MODEL.md's "1.0e-6" to the two
+    # 16e-6 (0.1·2π)² / (2π) = 16e-6·0.02π = 1.005e-6 m³: docs/model.md's "1.0e-6" to the two
     # figures it quotes (it is not exactly 1e-6).
     f = Field.iso8608("A")
     phi = f.phi_at(1.0)

@@ -1,4 +1,4 @@
-"""The nonlinear equations of motion (MODEL.md §2.1–2.3) against an independent sympy
+"""The nonlinear equations of motion (docs/model.md §2.1–2.3) against an independent sympy
 derivation: Lagrange's equations from the kinetic energy T, the potential of gravity
 and of the hitch spring and preload, and the virtual work of the roller, working-body
 and hitch-damper forces, all written here from the model's text. Also energy
@@ -73,7 +73,7 @@ def lagrangian_model(pin: bool):
 
 
 def sympy_accelerations(p: dict, q, qd, heights, rates, bilateral=False):
-    """q̈ from the sympy Lagrangian with the model's external forces (MODEL.md §2.2)."""
+    """q̈ from the sympy Lagrangian with the model's external forces (docs/model.md §2.2)."""
     pin = p["hitch"] == "pin"
     n = 2 if pin else 1
     f_mass, f_rest, f_point = lagrangian_model(pin)

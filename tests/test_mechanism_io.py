@@ -1,4 +1,4 @@
-"""Implement construction: MODEL.md §2.6 names, validation errors that name the
+"""Implement construction: docs/model.md §2.6 names, validation errors that name the
 parameter, TOML and dict round trips, pickling, presets."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The linear model (MODEL.md §2.4): exact linearisation against central finite
+"""The linear model (docs/model.md §2.4): exact linearisation against central finite
 differences of the nonlinear model, hand-computable coefficients, modes, the depth
 frequency response against a direct complex solve, its quasi-static limit, and the
 response spectrum and variance against an independent dense quadrature."""
@@ -117,7 +117,7 @@ def test_modes_are_the_state_matrix_eigenvalues(case):
 
 
 def delays(imp: Implement, speed: float) -> np.ndarray:
-    """τ_P from the reference geometry, written out from MODEL.md §2.4–2.5."""
+    """τ_P from the reference geometry, written out from docs/model.md §2.4–2.5."""
     p = imp.to_dict()
     x_b = -p["l_ab"] * math.cos(p["phi0"])
     x = np.array([x_b + p["rollers"][0]["x"], x_b + p["rollers"][1]["x"], x_b + p["w"][0]])

@@ -1,5 +1,5 @@
 """Monte-Carlo campaigns on the real engine (issue 6's tests): the linear campaign
-against the analytic σ of MODEL.md §2.4, the coverage of the 95 % interval, bit-identical
+against the analytic σ of docs/model.md §2.4, the coverage of the 95 % interval, bit-identical
 results locally, on a dask.distributed cluster and after an interrupted checkpointed
 run, exact replay and save/load, the CLI's main job, and config errors from the real
 Implement and Field."""

@@ -1,4 +1,4 @@
-"""The paper layer's inputs, coefficients (7)–(10), tables and study (MODEL.md §1.1, §1.2,
+"""The paper layer's inputs, coefficients (7)–(10), tables and study (docs/model.md §1.1, §1.2,
 §1.4), as users call them."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ mp.mp.dps = 40
 def printed_coefficients(p: dict[str, float]) -> tuple[float, float, float, float]:
     """(7)–(10) transcribed from the paper's text in 40-digit arithmetic, independently of
     the code under test. Degrees everywhere ("180" is 180°); the unstated symbols take
-    the MODEL.md §1.1 defaults unless given."""
+    the docs/model.md §1.1 defaults unless given."""
     v = {k: mp.mpf(x) for k, x in p.items()}
 
     def cos(deg):
@@ -68,7 +68,7 @@ def printed_coefficients(p: dict[str, float]) -> tuple[float, float, float, floa
     return float(a), float(b), float(c), float(d)
 
 
-# The Table 1 values as MODEL.md §1.1 lists them, typed in again here.
+# The Table 1 values as docs/model.md §1.1 lists them, typed in again here.
 MODEL_TABLE1 = {
     "l_ab": 0.5, "l_be": 0.25, "l_bd": 0.24, "l_bd1": 0.3, "l_on": 0.24, "l_bn": 0.25,
     "l_od": 0.22, "l_o1d1": 0.37, "k3": 10, "k_k": 18, "c3": 1000, "phi0_deg": 15,

@@ -1,4 +1,4 @@
-"""Identification of unstated inputs from H/T values (MODEL.md §1.4)."""
+"""Identification of unstated inputs from H/T values (docs/model.md §1.4)."""
 
 from __future__ import annotations
 

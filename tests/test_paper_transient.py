@@ -1,5 +1,5 @@
 """The transient of (6), its characteristic points, frequency response and spectrum
-(MODEL.md §1.3), against numerical integration and FFTs."""
+(docs/model.md §1.3), against numerical integration and FFTs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper layer's result types (MODEL.md §1): frozen objects from the Rust core whose
+"""The paper layer's result types (docs/model.md §1): frozen objects from the Rust core whose
 attributes are checked against the paper's printed formulas (7)–(12) and Tables 1–4,
 computed here independently of the code under test."""
 
@@ -252,6 +252,6 @@ def test_python_errors_of_the_paper_layer_carry_attributes():
 
 def test_the_stub_types_every_paper_result():
     stub = (Path(_core.__file__).parent / "_core.pyi").read_text(encoding="utf-8")
-    block = stub.split("# ---- paper (MODEL.md §1) ----")[1].split("# ---- mechanism")[0]
+    block = stub.split("# ---- paper (docs/model.md §1) ----")[1].split("# ---- mechanism")[0]
     assert "def paper_study" in block
     assert "dict[str, object]" not in block and "Any" not in block

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of `tillvib::profile` (MODEL.md §3): profile samples per second.
+//! Criterion benchmarks of `tillvib::profile` (docs/model.md §3): profile samples per second.
 //!
 //! - `one_thread/*`: one reused `Synthesizer`, one run at a time (allocation-free path).
 //! - `all_threads/*`: a batch of runs spread over rayon's global pool, one synthesizer

@@ -6,7 +6,7 @@ Python layer on top: the paper's model (:mod:`tillvib.paper`), the mechanism mod
 field profiles, simulation, statistics, plots and the ``tillvib`` command line.
 """
 
-from tillvib import paper  # the paper layer (MODEL.md §1)
+from tillvib import paper  # the paper layer (docs/model.md §1)
 from tillvib._core import (
     ConvergenceError,
     IntegrationError,
@@ -17,11 +17,11 @@ from tillvib._core import (
 )
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
 from tillvib.errors import ModelWarning
-from tillvib.field import Field  # profile (MODEL.md §3)
+from tillvib.field import Field  # profile (docs/model.md §3)
 from tillvib.implement import Implement
-from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (MODEL.md §2.7)
+from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (docs/model.md §2.7)
 
-# engine (MODEL.md §2.5, §2.7)
+# engine (docs/model.md §2.5, §2.7)
 from tillvib.simulate import BatchResult, Trace, batch, simd, simulate
 
 __all__ = [

@@ -29,7 +29,7 @@ class ConvergenceError(TillvibError): ...
 def memory_budget() -> int: ...
 def check_memory(parameter: str, value: object, bytes: float, what: str) -> None: ...
 
-# ---- paper (MODEL.md §1) ----
+# ---- paper (docs/model.md §1) ----
 
 from collections.abc import Iterator  # noqa: E402
 
@@ -480,7 +480,7 @@ def roller_envelope(
     heights: npt.NDArray[np.float64], dx: float, radius: float
 ) -> npt.NDArray[np.float64]: ...
 
-# ---- engine (MODEL.md §2.5, §2.7) ----
+# ---- engine (docs/model.md §2.5, §2.7) ----
 
 _I64 = npt.NDArray[np.int64]
 

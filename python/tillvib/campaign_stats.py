@@ -1,4 +1,4 @@
-"""Statistics over the runs of a Monte-Carlo campaign (MODEL.md §2.7, "over many runs").
+"""Statistics over the runs of a Monte-Carlo campaign (docs/model.md §2.7, "over many runs").
 
 The runs of a campaign are independent (each has its own profile, keyed on (seed, run)),
 so every interval here treats the *run* as the independent unit: a figure's per-run

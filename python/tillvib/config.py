@@ -7,7 +7,7 @@ is read by the same functions here: one TOML reader, one key-to-line map, one
 :func:`implement_from_table` and one :func:`field_from_table`.
 
 ```toml
-[implement]            # a preset, and/or any MODEL.md §2.6 parameter (overrides the preset)
+[implement]            # a preset, and/or any docs/model.md §2.6 parameter (overrides the preset)
 preset = "row-unit"
 m = 60.0               # the Implement.to_dict() names: numbers, e/w = [x, z], hitch
 phi0_deg = 8.0         # phi0 in degrees instead of rad
@@ -91,7 +91,7 @@ DEFAULT_SPEED_KMH = 12.0
 DEFAULT_RUNS = 1000
 DEFAULT_DURATION = 30.0
 
-#: MODEL.md §2.6: the implement's parameter names, as the core defines them
+#: docs/model.md §2.6: the implement's parameter names, as the core defines them
 #: (``tillvib::mechanism::PARAMETER_NAMES``), and the aliases it accepts (``phi0_deg``).
 IMPLEMENT_PARAMETERS: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETERS)
 IMPLEMENT_ALIASES: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETER_ALIASES)

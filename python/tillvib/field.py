@@ -1,4 +1,4 @@
-"""Field surfaces (MODEL.md §3): ISO 8608 and custom random profiles, measured
+"""Field surfaces (docs/model.md §3): ISO 8608 and custom random profiles, measured
 profiles, and rigid-roller envelopes.
 
 :class:`Field` is the public face of the Rust ``tillvib._core.Field``: constructors,
@@ -288,7 +288,7 @@ class Field(_CoreField):
         run: int = 0,
     ) -> npt.NDArray[np.float64]:
         """The profile a rigid roller of ``radius`` (m) rides on, for run ``run`` of
-        ``seed`` sampled at ``dx`` over ``length`` (MODEL.md §3). A measured field
+        ``seed`` sampled at ``dx`` over ``length`` (docs/model.md §3). A measured field
         defaults to its whole survey at its mean spacing."""
         if length is None or dx is None:
             if self.kind != "measured":

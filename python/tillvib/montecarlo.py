@@ -1,6 +1,6 @@
 """Monte-Carlo campaigns: many runs over random fields, with honest statistics.
 
-Implements the "over many runs" outputs of MODEL.md §2.7 on top of the batch engine
+Implements the "over many runs" outputs of docs/model.md §2.7 on top of the batch engine
 (``tillvib.batch``): the runs of a campaign are split into shards (ranges of run
 indices), run locally or on any :class:`concurrent.futures.Executor` (a
 ``dask.distributed`` client's ``get_executor()`` included), optionally checkpointed
@@ -38,7 +38,7 @@ from tillvib.simulate import (
     STAT_KEYS,
     BatchResult,
     Trace,
-)  # per-run figures (MODEL.md §2.7)
+)  # per-run figures (docs/model.md §2.7)
 
 ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
@@ -311,7 +311,7 @@ def monte_carlo(
 class MonteCarloResult:
     """The outcome of :func:`monte_carlo`: a per-run table and its statistics.
 
-    ``table`` maps each MODEL.md §2.7 per-run figure (and ``"run"``, the run index) to a
+    ``table`` maps each docs/model.md §2.7 per-run figure (and ``"run"``, the run index) to a
     numpy array in run order; per-roller figures have shape (runs, 2), front then rear.
     """
 
@@ -427,7 +427,7 @@ class MonteCarloResult:
 
     # --- statistics
     def analytic_sigma(self) -> float:
-        """σ of Δh of the linear model (MODEL.md §2.4), ``implement.depth_variance``."""
+        """σ of Δh of the linear model (docs/model.md §2.4), ``implement.depth_variance``."""
         return math.sqrt(float(self.implement.depth_variance(self.speed, self.field)))
 
     def summary(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The paper layer (MODEL.md §1): the single-coordinate model of Padalka et al.,
+"""The paper layer (docs/model.md §1): the single-coordinate model of Padalka et al.,
 a φ̈ + b φ̇ + c φ = d (their equation (6)), with the coefficients (7)–(10) exactly as
 printed, its exact transient, the characteristic points A and B, the frequency
 response, the normalised spectrum of the transient, the parametric study of Tables 2–4
@@ -86,7 +86,7 @@ Point = CharacteristicPoint
 INPUTS: tuple[InputSpec, ...] = tuple(_core.paper_input_specs())
 _SPECS: dict[str, InputSpec] = {s.name: s for s in INPUTS}
 
-#: Table 1 of the paper under the MODEL.md §1.1 names (angles in degrees).
+#: Table 1 of the paper under the docs/model.md §1.1 names (angles in degrees).
 TABLE1: dict[str, float] = {
     s.name: s.default for s in INPUTS if s.in_table1 and s.default is not None
 }
@@ -174,14 +174,14 @@ def transient(t: object, *, coeffs: object = None, **inputs: float) -> _F64:
 
 def displacement(t: object, *, coeffs: object = None, **inputs: float) -> _F64:
     """Δz(t) = l_AB [sin(φ₀ + φ(t)) − sin(φ₀ + φ∞)], m: the vertical displacement of the
-    centre of mass relative to its new static position (MODEL.md §1.3)."""
+    centre of mass relative to its new static position (docs/model.md §1.3)."""
     k, l_ab, phi0 = _model(coeffs, inputs)
     tt, shape = _array(t, "t")
     return _core.paper_displacement(tt, *k.as_tuple(), l_ab, phi0).reshape(shape)
 
 
 def characteristic_points(*, coeffs: object = None, **inputs: float) -> CharacteristicPoints:
-    """Regime, and T and H at the points A and B (MODEL.md §1.3), or the statement that
+    """Regime, and T and H at the points A and B (docs/model.md §1.3), or the statement that
     the response is aperiodic."""
     if coeffs is None:
         return _core.paper_points_of_inputs(dict(inputs))

@@ -1,7 +1,7 @@
 """The report of a campaign: readable text for a terminal, ``report.json`` and
 ``report.png`` for files (what ``tillvib run`` and ``tillvib montecarlo`` write).
 
-It gathers the implement's static equilibrium and modes (MODEL.md §2.4), the campaign's
+It gathers the implement's static equilibrium and modes (docs/model.md §2.4), the campaign's
 statistics with confidence intervals (§2.7, :meth:`MonteCarloResult.summary`), the
 analytic linear σ for comparison, and the wall time and throughput.
 """
@@ -201,7 +201,7 @@ def format_report(report: Mapping[str, Any]) -> str:
     else:
         note = "" if lin["comparable"] else " (linear model: a reference, not the same model)"
         apart = lin["standard_errors_apart"]
-        add(f"Analytic linear σ of Δh (MODEL.md §2.4): {_mm(lin['analytic_sigma'])}{note}")
+        add(f"Analytic linear σ of Δh (docs/model.md §2.4): {_mm(lin['analytic_sigma'])}{note}")
         add(
             f"  Monte-Carlo RMS {_mm(lin['monte_carlo_rms'])}"
             + (f", {apart:+.2f} standard errors from it" if apart is not None else "")

@@ -1,4 +1,4 @@
-"""Time simulation of an implement over field profiles (MODEL.md §2.5, §2.7).
+"""Time simulation of an implement over field profiles (docs/model.md §2.5, §2.7).
 
 :func:`simulate` integrates one run and returns its :class:`Trace`; :func:`batch`
 integrates many runs on all cores, streaming per-run statistics (no time series kept
@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Per-run statistics (MODEL.md §2.7), defined once in the engine: each has a
+#: Per-run statistics (docs/model.md §2.7), defined once in the engine: each has a
 #: ``name``, ``unit``, ``per_roller`` (two columns, front, rear) and ``dtype``.
 STATISTICS: tuple[_core.Statistic, ...] = _core.STATISTICS
 #: Their names, in order (derived from :data:`STATISTICS`).

@@ -1,5 +1,5 @@
-//! Bindings of `tillvib::mechanism` (MODEL.md §2): the `Implement` class. Parameters
-//! arrive as a dict with exactly the MODEL.md §2.6 names; every conversion error names
+//! Bindings of `tillvib::mechanism` (docs/model.md §2): the `Implement` class. Parameters
+//! arrive as a dict with exactly the docs/model.md §2.6 names; every conversion error names
 //! the parameter. Results come back as dicts and NumPy arrays; the public
 //! `tillvib.Implement` subclass wraps them.
 
@@ -64,7 +64,7 @@ fn unknown(name: String, known: &[&str]) -> PyErr {
 fn missing(name: &str) -> PyErr {
     to_py(Error::MissingParameter {
         name: name.into(),
-        hint: "see the MODEL.md §2.6 table or Implement.preset(...)".into(),
+        hint: "see the docs/model.md §2.6 table or Implement.preset(...)".into(),
     })
 }
 
@@ -100,7 +100,7 @@ fn roller(index: usize, value: &Bound<'_, PyAny>) -> PyResult<Roller> {
     })
 }
 
-/// Parses a parameter dict (MODEL.md §2.6 names) into validated core parameters.
+/// Parses a parameter dict (docs/model.md §2.6 names) into validated core parameters.
 fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
     for key in dict.keys() {
         let key: String =
@@ -244,7 +244,7 @@ fn triple(name: &str, values: &[f64]) -> PyResult<[f64; 3]> {
     Ok(out)
 }
 
-/// A towed implement: planar rigid-body model of MODEL.md §2.
+/// A towed implement: planar rigid-body model of docs/model.md §2.
 #[pyclass(name = "Implement", module = "tillvib._core", subclass, frozen)]
 #[derive(Debug, Clone)]
 pub struct PyImplement {
@@ -277,7 +277,7 @@ impl PyImplement {
         Ok(PyImplement::wrap(Implement::new(params).py()?))
     }
 
-    /// Builds an implement from a parameter dict (MODEL.md §2.6 names).
+    /// Builds an implement from a parameter dict (docs/model.md §2.6 names).
     #[classmethod]
     fn from_dict<'py>(cls: &Bound<'py, PyType>, params: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
         cls.call((), Some(params))
@@ -290,7 +290,7 @@ impl PyImplement {
         cls.call((), Some(&params_dict(cls.py(), &params)?))
     }
 
-    /// The parameters as a dict with the MODEL.md §2.6 names (angles in rad).
+    /// The parameters as a dict with the docs/model.md §2.6 names (angles in rad).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         params_dict(py, self.inner.params())
     }

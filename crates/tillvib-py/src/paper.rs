@@ -1,4 +1,4 @@
-//! Bindings of `tillvib::paper` (MODEL.md §1): plain functions named `paper_*` taking
+//! Bindings of `tillvib::paper` (docs/model.md §1): plain functions named `paper_*` taking
 //! inputs as a dict of floats or the four coefficients, returning floats, numpy arrays
 //! and frozen result classes (`PaperInputs`, `PaperCoefficients`,
 //! `PaperCharacteristicPoints`, ...: `Paper` and the core struct's name, as the functions

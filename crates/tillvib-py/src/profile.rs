@@ -1,4 +1,4 @@
-//! Bindings of `tillvib::profile` (MODEL.md §3): `_core.Field`, subclassed by the
+//! Bindings of `tillvib::profile` (docs/model.md §3): `_core.Field`, subclassed by the
 //! public `tillvib.Field`, and `_core.roller_envelope`.
 
 use numpy::ndarray::Array2;
@@ -22,7 +22,7 @@ fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]
     })
 }
 
-/// A field surface (MODEL.md §3): an ISO-form spectrum over a band, or a measured
+/// A field surface (docs/model.md §3): an ISO-form spectrum over a band, or a measured
 /// profile. Low-level: use `tillvib.Field`'s constructors.
 #[pyclass(subclass, frozen, name = "Field", module = "tillvib._core")]
 #[derive(Debug, Clone)]
@@ -189,7 +189,7 @@ impl PyField {
     }
 }
 
-/// The rigid-roller envelope (MODEL.md §3) of `heights` sampled at `dx`, radius m.
+/// The rigid-roller envelope (docs/model.md §3) of `heights` sampled at `dx`, radius m.
 #[pyfunction]
 fn roller_envelope<'py>(
     py: Python<'py>,

@@ -11,7 +11,7 @@ pub enum Error {
     /// A parameter has a value outside its valid range (NaN, negative, zero, ...).
     #[error("parameter `{name}` = {value} is invalid: {expected}")]
     InvalidParameter {
-        /// The parameter's name as the user spells it (MODEL.md names).
+        /// The parameter's name as the user spells it (docs/model.md names).
         name: String,
         /// The value given, formatted.
         value: String,

@@ -1,6 +1,6 @@
 """``tillvib modes`` and ``tillvib frf``: an implement's static equilibrium, modes and
 (for a parallelogram hitch) its consistent single-coordinate coefficients; and a
-Bode-style PNG of its depth frequency response (MODEL.md §2.4)."""
+Bode-style PNG of its depth frequency response (docs/model.md §2.4)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def _source_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "config", nargs="?", type=Path, help="implement TOML file (MODEL.md §2.6 names)"
+        "config", nargs="?", type=Path, help="implement TOML file (docs/model.md §2.6 names)"
     )
     parser.add_argument(
         "--preset", choices=Implement.PRESETS, help="use a documented preset instead"

@@ -1,4 +1,4 @@
-"""``tillvib paper``: the paper layer end to end (MODEL.md §1). Prints Table 1, the
+"""``tillvib paper``: the paper layer end to end (docs/model.md §1). Prints Table 1, the
 coefficients (7)–(10), and Tables 2–4 beside the model (c1 from ``--c1`` or identified
 from the published periods), and writes figures like the paper's Figs. 2–5."""
 

@@ -1,4 +1,4 @@
-"""``tillvib profile``: synthesise one random field profile (MODEL.md §3), plot it
+"""``tillvib profile``: synthesise one random field profile (docs/model.md §3), plot it
 with its estimated PSD against the target, save it as CSV, and print its RMS."""
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""Design studies on the mechanism model (MODEL.md §2): parameter sweeps, bounded
+"""Design studies on the mechanism model (docs/model.md §2): parameter sweeps, bounded
 geometry optimisation, normalised sensitivities and least-squares identification of
-soil-contact parameters from measurements. Parameters are named by their MODEL.md §2.6
+soil-contact parameters from measurements. Parameters are named by their docs/model.md §2.6
 path (:mod:`tillvib.design.paths`); the metrics are in :mod:`tillvib.design.metrics`."""
 
 from tillvib.design.identify import IdentificationResult, Measurement, identify

@@ -8,7 +8,7 @@ class, gd0 or measured survey over :data:`tillvib.field.DEFAULT_BAND` unless ``b
 is given. This module adds the ``[sweep]`` and ``[optimize]`` tables.
 
 ```toml
-[implement]              # a preset and/or MODEL.md §2.6 parameters (names or paths)
+[implement]              # a preset and/or docs/model.md §2.6 parameters (names or paths)
 preset = "row-unit"
 l_ab = 0.5
 "rollers.0.k" = 70000.0

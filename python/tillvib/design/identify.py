@@ -1,14 +1,14 @@
 """Least-squares identification of implement parameters (e.g. roller contact stiffness
-and damping, the soil's c3 and k3; MODEL.md §2.6) from a measured depth-deviation time
+and damping, the soil's c3 and k3; docs/model.md §2.6) from a measured depth-deviation time
 series under a measured profile at a known speed — the identification the paper asks
 for, soil by soil.
 
 Forward model: by default the engine (:func:`tillvib.simulate`) on the measured profile,
 with its linear model (or the nonlinear one); alternatively, and as its cross-check,
-the exact linear model about the flat-soil equilibrium (MODEL.md §2.4) integrated
+the exact linear model about the flat-soil equilibrium (docs/model.md §2.4) integrated
 exactly for first-order-hold inputs (:func:`scipy.signal.cont2discrete`, run as
 recursive filters). Both start from the static equilibrium under the first sample's
-heights (MODEL.md §2.5). The points O, O₁, W read the profile at
+heights (docs/model.md §2.5). The points O, O₁, W read the profile at
 X_P(t) = V₀ t + X_P,ref. To avoid differentiating the measured profile, the filter's
 state is (Δq, Δq̇ − M₀⁻¹B_d u), in which the input-rate term B_d u̇ disappears.
 
@@ -145,7 +145,7 @@ def state_space(lin: Any) -> tuple[FloatArray, FloatArray, FloatArray, FloatArra
 def engine_depth_response(
     implement: Implement, measurement: Any, model: str = "linear"
 ) -> FloatArray:
-    """Δh(t) for the measured run from the engine (:func:`tillvib.simulate`, MODEL.md
+    """Δh(t) for the measured run from the engine (:func:`tillvib.simulate`, docs/model.md
     §2.5) on the measured profile: ``model="linear"`` (its exact discretisation of the
     linear model, the same as :func:`linear_depth_response`) or ``"nonlinear"``."""
     from tillvib.field import Field
@@ -295,7 +295,7 @@ def identify(
     model: str = "linear",
     max_nfev: int = 200,
 ) -> IdentificationResult:
-    """Fits ``params`` (MODEL.md §2.6 paths, starting from ``implement``'s values, which
+    """Fits ``params`` (docs/model.md §2.6 paths, starting from ``implement``'s values, which
     must be non-zero) to the measured depth deviation by least squares.
 
     ``forward="engine"`` simulates the run with :func:`tillvib.simulate` on the measured

@@ -1,11 +1,11 @@
-"""Design metrics of an implement at a travel speed over a random field (MODEL.md §2.4,
+"""Design metrics of an implement at a travel speed over a random field (docs/model.md §2.4,
 §2.7), from the exact linear model: what sweeps, optimisation and sensitivities compare.
 
 Analytic means Gaussian: the linear model driven by a stationary Gaussian profile
-(MODEL.md §3) gives a zero-mean Gaussian depth deviation with σ² from
+(docs/model.md §3) gives a zero-mean Gaussian depth deviation with σ² from
 :meth:`tillvib.Implement.depth_variance`, and Gaussian roller forces about their static
 loads with σ_F² = ∫ |H_F|² G_d dn, H_F the transfer from the track to the linear roller
-force F_i = F_i* + k_t,i (u_i − ∂Z_i/∂q·Δq) + c_i (u̇_i − ∂Z_i/∂q·Δq̇) (CONTRACTS.md §1).
+force F_i = F_i* + k_t,i (u_i − ∂Z_i/∂q·Δq) + c_i (u̇_i − ∂Z_i/∂q·Δq̇) (docs/model.md §2.8).
 So:
 
 - ``exceedance_probability`` = P(|Δh| > tolerance) = erfc(tolerance / (σ√2));

@@ -1,5 +1,5 @@
 """The Monte-Carlo method of :func:`tillvib.sweep`: at each grid point a campaign of
-:func:`tillvib.monte_carlo` (the engine's runs over synthesised profiles, MODEL.md §2.5,
+:func:`tillvib.monte_carlo` (the engine's runs over synthesised profiles, docs/model.md §2.5,
 §2.7, sharded over an optional executor), reported through the campaign's own pooled
 statistics (:meth:`tillvib.MonteCarloResult.summary`), each with its 95 % interval over
 runs:

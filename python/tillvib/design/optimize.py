@@ -1,4 +1,4 @@
-"""Bounded design optimisation of implement parameters (named by MODEL.md §2.6 path)
+"""Bounded design optimisation of implement parameters (named by docs/model.md §2.6 path)
 against a design metric of :mod:`tillvib.design.metrics`, under constraints such as a
 minimum load on each roller or natural frequencies kept out of a band.
 

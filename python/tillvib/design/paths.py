@@ -1,4 +1,4 @@
-"""Implement parameters named by their MODEL.md §2.6 path.
+"""Implement parameters named by their docs/model.md §2.6 path.
 
 A path is a parameter name from :meth:`tillvib.Implement.to_dict`, with dots into the
 nested entries: ``"l_ab"``, ``"rollers.0.k"`` (front roller's contact stiffness),

@@ -1,5 +1,5 @@
 """Normalised local sensitivities S_p = ∂ln M / ∂ln p of a design metric M to every
-numeric implement parameter p (MODEL.md §2.6), ranked by |S_p|: "a 1 % change in p
+numeric implement parameter p (docs/model.md §2.6), ranked by |S_p|: "a 1 % change in p
 changes M by S_p %".
 
 Central differences in ln p with a relative step h (default 1e-3):

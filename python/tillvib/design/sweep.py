@@ -1,4 +1,4 @@
-"""Parameter sweeps: a full grid over any implement parameters named by their MODEL.md
+"""Parameter sweeps: a full grid over any implement parameters named by their docs/model.md
 §2.6 path (and the travel ``speed``), each grid point evaluated by the design metrics
 of :mod:`tillvib.design.metrics` (analytic, linear model) or by a Monte-Carlo campaign
 of the engine (nonlinear), in a process pool. An invalid grid point (no equilibrium, a

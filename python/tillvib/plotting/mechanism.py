@@ -1,4 +1,4 @@
-"""Figures of the mechanism model (MODEL.md §2.4): the Bode-style plot of the depth
+"""Figures of the mechanism model (docs/model.md §2.4): the Bode-style plot of the depth
 frequency response, magnitude and phase, with the natural frequencies marked."""
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def plot_depth_frf(
 
 
 def _posture(params: dict[str, Any], q: npt.ArrayLike) -> dict[str, np.ndarray]:
-    """Positions of A, B, E, W, O, O₁ in posture q (MODEL.md §2.1), A at X = 0."""
+    """Positions of A, B, E, W, O, O₁ in posture q (docs/model.md §2.1), A at X = 0."""
     q = np.asarray(q, dtype=float)
     phi = float(q[0])
     gamma = float(q[1]) if params["hitch"] == "pin" and q.size > 1 else 0.0

@@ -1,4 +1,4 @@
-"""The figure of a Monte-Carlo campaign (MODEL.md §2.7): how far the working body
+"""The figure of a Monte-Carlo campaign (docs/model.md §2.7): how far the working body
 strays, how often it leaves the tolerance band, and at which frequencies it moves."""
 
 from __future__ import annotations

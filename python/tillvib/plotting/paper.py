@@ -1,4 +1,4 @@
-"""Figures of the paper layer (MODEL.md §1), like the paper's Figs. 2–5: the transients
+"""Figures of the paper layer (docs/model.md §1), like the paper's Figs. 2–5: the transients
 Δz(t) of the study's variants with the characteristic points A and B marked, and the
 normalised amplitude spectra of the transients."""
 

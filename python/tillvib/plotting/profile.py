@@ -1,4 +1,4 @@
-"""Figures of field profiles (MODEL.md §3): a sampled profile, optionally with the
+"""Figures of field profiles (docs/model.md §3): a sampled profile, optionally with the
 envelope a roller rides on, and its estimated PSD against the target spectrum."""
 
 from __future__ import annotations

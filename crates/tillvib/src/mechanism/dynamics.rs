@@ -1,4 +1,4 @@
-//! The nonlinear equations of motion (MODEL.md §2.2–2.3): mass matrix M(q), velocity
+//! The nonlinear equations of motion (docs/model.md §2.2–2.3): mass matrix M(q), velocity
 //! terms h(q, q̇) and generalized forces Q(q, q̇, ξ, ξ̇) with the unilateral, possibly
 //! nonlinear roller contact, solved for q̈ = M⁻¹(Q − h).
 //!

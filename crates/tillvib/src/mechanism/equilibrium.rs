@@ -1,4 +1,4 @@
-//! Static equilibrium Q(q*, 0, ξ, 0) = 0 (MODEL.md §2.4), robust at the contact kink:
+//! Static equilibrium Q(q*, 0, ξ, 0) = 0 (docs/model.md §2.4), robust at the contact kink:
 //! Newton steps on the exact Jacobian, damped Levenberg–Marquardt-style whenever a step
 //! fails to reduce the residual (which happens when a roller touches down or lifts off
 //! within a step), from a few starting postures.
@@ -40,7 +40,7 @@ impl Implement {
     }
 
     /// Static equilibrium with constant soil heights [ξ_O, ξ_O₁, ξ_W] (the start of a
-    /// run, MODEL.md §2.5).
+    /// run, docs/model.md §2.5).
     pub fn equilibrium_on(&self, heights: [f64; 3]) -> Result<Equilibrium> {
         for (h, name) in heights.iter().zip(["heights[0]", "heights[1]", "heights[2]"]) {
             crate::error::finite(name, *h)?;

@@ -1,4 +1,4 @@
-//! Exact planar kinematics of the implement (MODEL.md §2.1): positions of the body
+//! Exact planar kinematics of the implement (docs/model.md §2.1): positions of the body
 //! points E, W, O, O₁ in A's frame, and their Jacobians ∂r_P/∂q, generic over the
 //! scalar so that several runs can be evaluated at once in SIMD lanes.
 

@@ -1,4 +1,4 @@
-//! Exact linearisation about a static equilibrium (MODEL.md §2.4): the analytic
+//! Exact linearisation about a static equilibrium (docs/model.md §2.4): the analytic
 //! derivatives of the generalized forces with respect to q, q̇, ξ and ξ̇ at q̇ = 0,
 //! shared with the equilibrium solver, and the linear model's modes.
 
@@ -40,7 +40,7 @@ pub struct LinearModel {
     pub track_offsets: [f64; 3],
 }
 
-/// One mode of the linear model (MODEL.md §2.4).
+/// One mode of the linear model (docs/model.md §2.4).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mode {
     /// Eigenvalue λ of the state matrix (Im λ ≥ 0), 1/s.
@@ -189,7 +189,7 @@ impl Implement {
         }
     }
 
-    /// Exact linearisation about the flat-soil static equilibrium (MODEL.md §2.4).
+    /// Exact linearisation about the flat-soil static equilibrium (docs/model.md §2.4).
     pub fn linearize(&self) -> Result<LinearModel> {
         let equilibrium = self.equilibrium()?;
         Ok(self.linearize_about(equilibrium))

@@ -1,9 +1,9 @@
-//! The mechanism layer (MODEL.md §2): a planar rigid-body model of a towed implement
+//! The mechanism layer (docs/model.md §2): a planar rigid-body model of a towed implement
 //! (hitch link, tool body, two support rollers, working body) with exact nonlinear
 //! kinematics, unilateral roller–soil contact, its static equilibrium and its exact
 //! linearisation, modes and depth frequency response.
 //!
-//! - [`params`]: the MODEL.md §2.6 parameters and their validation;
+//! - [`params`]: the docs/model.md §2.6 parameters and their validation;
 //! - `kinematics`: positions and Jacobians of E, W, O, O₁;
 //! - `dynamics`: [`Implement::evaluate`], the nonlinear accelerations (generic over the
 //!   scalar for SIMD lanes);
@@ -37,7 +37,7 @@ pub use params::{
 use crate::Result;
 use params::Derived;
 
-/// A validated implement (MODEL.md §2.6 parameters), cheap to evaluate: derived
+/// A validated implement (docs/model.md §2.6 parameters), cheap to evaluate: derived
 /// constants are precomputed at construction and an evaluation allocates nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Implement {
@@ -73,7 +73,7 @@ impl Implement {
         self.params.hitch.dof()
     }
 
-    /// X of O, O₁, W relative to A in the reference posture q = 0 (MODEL.md §2.5).
+    /// X of O, O₁, W relative to A in the reference posture q = 0 (docs/model.md §2.5).
     pub fn track_offsets(&self) -> [f64; 3] {
         let p = &self.params;
         let x_b = -p.l_ab * p.phi0.cos();

@@ -1,9 +1,9 @@
-//! The implement's parameters (MODEL.md §2.6), their validation, and the constants
+//! The implement's parameters (docs/model.md §2.6), their validation, and the constants
 //! derived from them once at construction so that an evaluation does no setup work.
 
 use crate::error::{Error, Result, finite, non_negative, positive};
 
-/// How the tool body is joined to the hitch link (MODEL.md §2.1).
+/// How the tool body is joined to the hitch link (docs/model.md §2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Hitch {
     /// The body pitches freely about B: q = (φ, γ), two degrees of freedom.
@@ -60,7 +60,7 @@ pub struct Roller {
     pub f: f64,
 }
 
-/// Every input of the mechanism model, with exactly the MODEL.md §2.6 names (SI, rad).
+/// Every input of the mechanism model, with exactly the docs/model.md §2.6 names (SI, rad).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImplementParams {
     /// Hitch kind.
@@ -98,7 +98,7 @@ pub struct ImplementParams {
 }
 
 /// The names of [`ImplementParams`]' fields, in the order of the parameter dictionary
-/// (MODEL.md §2.6): `e` and `w` are (x, z) pairs, `rollers` the two [`Roller`]s.
+/// (docs/model.md §2.6): `e` and `w` are (x, z) pairs, `rollers` the two [`Roller`]s.
 pub const PARAMETER_NAMES: [&str; 16] = [
     "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
     "tau_h",

@@ -251,7 +251,7 @@ fn equilibrium_is_robust_at_the_kink_and_reports_lift_off() {
     p.rollers[1].z += 2.0;
     p.w[1] += 2.0;
     p.k_h = 0.0;
-    // the working body's soil force is linear in depth (MODEL.md §2.2): switch it off
+    // the working body's soil force is linear in depth (docs/model.md §2.2): switch it off
     p.c3 = 0.0;
     p.p_z = 0.0;
     let err = Implement::new(p).expect("valid").equilibrium().expect_err("none");

@@ -1,5 +1,5 @@
 //! The coefficients a, b, c, d of the paper's equation (6), a φ̈ + b φ̇ + c φ = d, by its
-//! formulas (7)–(10) exactly as printed (MODEL.md §1.2).
+//! formulas (7)–(10) exactly as printed (docs/model.md §1.2).
 //!
 //! The printed formulas mix units (the weight M₃ in N stands where a mass belongs in
 //! (7); a stiffness c₁ is added to a viscosity k₁ in (9); forces are printed in kN but

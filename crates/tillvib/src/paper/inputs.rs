@@ -1,4 +1,4 @@
-//! The inputs of the paper's formulas (MODEL.md §1.1): Table 1 under the MODEL.md names,
+//! The inputs of the paper's formulas (docs/model.md §1.1): Table 1 under the docs/model.md names,
 //! and every symbol that (7)–(10) use but Table 1 does not give, each an explicit input
 //! with its documented default. `c1` has no value in the paper and no default here.
 //!

@@ -1,4 +1,4 @@
-//! The paper layer (MODEL.md §1): the single-coordinate model of the paper, reproduced
+//! The paper layer (docs/model.md §1): the single-coordinate model of the paper, reproduced
 //! as printed so that a reader can check it.
 //!
 //! - [`inputs`]: Table 1 with its names and every symbol the formulas use but Table 1

@@ -1,4 +1,4 @@
-//! The parametric study of the paper's Tables 2–4 (MODEL.md §1.4): each variant (l_ab,
+//! The parametric study of the paper's Tables 2–4 (docs/model.md §1.4): each variant (l_ab,
 //! l_be or m3 changed, everything else as given) evaluated by (7)–(12), beside the
 //! published H and T.
 

@@ -1,4 +1,4 @@
-//! The paper's published Tables 2–4 as data (MODEL.md §1.4): H (m) and T (s) at the
+//! The paper's published Tables 2–4 as data (docs/model.md §1.4): H (m) and T (s) at the
 //! characteristic points A and B for each variant of the parametric study, with the
 //! provenance of every cell (table, study variable and its value, point, the number as
 //! printed). The other inputs of each variant are Table 1's.
@@ -34,7 +34,7 @@ pub enum StudyVariable {
 }
 
 impl StudyVariable {
-    /// The input's name (MODEL.md §1.1).
+    /// The input's name (docs/model.md §1.1).
     pub fn name(self) -> &'static str {
         match self {
             StudyVariable::LAb => "l_ab",

@@ -1,5 +1,5 @@
 //! The solution of the paper's equation (6), a φ̈ + b φ̇ + c φ = d, from rest at φ = 0
-//! (MODEL.md §1.3), exact in every regime; its characteristic points A and B; the
+//! (docs/model.md §1.3), exact in every regime; its characteristic points A and B; the
 //! amplitude- and phase-frequency characteristic; and the normalised amplitude spectrum
 //! of the transient φ(t) − φ∞.
 //!
@@ -300,7 +300,7 @@ pub struct CharacteristicPoint {
     pub height: f64,
 }
 
-/// Regime and the points A and B (MODEL.md §1.3).
+/// Regime and the points A and B (docs/model.md §1.3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CharacteristicPoints {
     /// The regime; A and B exist only when underdamped.

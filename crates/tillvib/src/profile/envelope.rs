@@ -1,4 +1,4 @@
-//! The rigid-roller envelope of a profile (MODEL.md §3):
+//! The rigid-roller envelope of a profile (docs/model.md §3):
 //! `z(X) = max_{|u| ≤ r} [ξ(X+u) + √(r² − u²)] − r`, the height the lowest point of a
 //! rigid roller of radius r reaches when its axle is above X and it rests on the
 //! surface; so a roller bridges waves much shorter than itself.

@@ -1,4 +1,4 @@
-//! Surveyed (measured) profiles (MODEL.md §3): validation, resampling onto an even
+//! Surveyed (measured) profiles (docs/model.md §3): validation, resampling onto an even
 //! spacing, and their spectral summary.
 //!
 //! A survey gives heights `z` at increasing positions `x`, possibly unevenly spaced.

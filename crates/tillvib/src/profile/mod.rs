@@ -1,4 +1,4 @@
-//! Random and measured field profiles (MODEL.md §3): the soil surface ξ(X) a run rolls
+//! Random and measured field profiles (docs/model.md §3): the soil surface ξ(X) a run rolls
 //! over.
 //!
 //! A [`Field`] is either an ISO-form spectrum over a band ([`Field::iso8608`],

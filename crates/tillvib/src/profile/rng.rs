@@ -1,4 +1,4 @@
-//! Reproducible white noise for profile synthesis (MODEL.md §3, reproducibility).
+//! Reproducible white noise for profile synthesis (docs/model.md §3, reproducibility).
 //!
 //! The noise of run `run` of campaign `seed` is an infinite sequence of independent
 //! standard normals, cut into fixed chunks. Chunk `c` comes from its own xoshiro256++

@@ -1,4 +1,4 @@
-//! ISO 8608 displacement spectra (MODEL.md §3): the road classes A–H, the ISO-form
+//! ISO 8608 displacement spectra (docs/model.md §3): the road classes A–H, the ISO-form
 //! power law `G_d(n) = G_d(n0) (n/n0)^(-w)` over a band, its integrals and the
 //! conversion to the angular-frequency PSD `Φ(Ω)` quoted by other tools.
 
@@ -72,7 +72,7 @@ impl IsoClass {
     }
 
     /// The class's geometric-mean displacement PSD at n0 = 0.1 cycles/m:
-    /// `G_d(n0) = 16·4^k × 1e-6` m³ (MODEL.md §3).
+    /// `G_d(n0) = 16·4^k × 1e-6` m³ (docs/model.md §3).
     pub fn gd0(self) -> f64 {
         16.0e-6 * 4f64.powi(self.index() as i32)
     }
@@ -85,7 +85,7 @@ impl IsoClass {
 
     /// The angular-frequency PSD at Ω0 = 1 rad/m of this class with waviness `w`:
     /// `Φ(Ω) = G_d(Ω/2π)/(2π)`, so `Φ(Ω0) = G_d(n0)/(2π) · (Ω0/(2π n0))^(-w)`.
-    /// For class A, w = 2 this is 16e-6 · 0.02π = 1.005e-6 m³, the 1.0e-6 of MODEL.md §3.
+    /// For class A, w = 2 this is 16e-6 · 0.02π = 1.005e-6 m³, the 1.0e-6 of docs/model.md §3.
     pub fn phi0(self, w: f64) -> f64 {
         phi_from_gd(self.gd0(), w, OMEGA0)
     }
@@ -188,7 +188,7 @@ mod tests {
         // gives 16e-6 · 0.02π.
         let phi = IsoClass::A.phi0(2.0);
         assert!((phi - 16e-6 * 0.02 * std::f64::consts::PI).abs() < 1e-18);
-        // MODEL.md §3 quotes 1.0e-6 m³: that is this value to two significant figures.
+        // docs/model.md §3 quotes 1.0e-6 m³: that is this value to two significant figures.
         assert!((phi - 1.0e-6).abs() < 0.01e-6);
         // Each class is 4 times the previous one in Φ too.
         assert!((IsoClass::B.phi0(2.0) / phi - 4.0).abs() < 1e-12);
