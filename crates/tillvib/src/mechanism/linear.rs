@@ -223,6 +223,26 @@ impl Implement {
 }
 
 impl LinearModel {
+    /// The linear model with each roller's tangent contact stiffness set to `k_t` (N/m):
+    /// K + Σ_i (k_t,i − k_t,i*) (∂Z_i/∂q)(∂Z_i/∂q)ᵀ, the vertical contact term of the
+    /// stiffness at another penetration (the rolling resistance's share of it is left
+    /// as it is). The engine uses it to check RK4's step against the stiffest contact a
+    /// run reached (docs/model.md §4.1).
+    pub fn with_contact_stiffness(&self, k_t: [f64; 2]) -> LinearModel {
+        let mut out = self.clone();
+        for i in 0..2 {
+            let dk = k_t[i] - self.roller_stiffness[i];
+            let j = &self.roller_q[i];
+            for r in 0..self.dof {
+                for c in 0..self.dof {
+                    out.k[(r, c)] += dk * j[r] * j[c];
+                }
+            }
+            out.roller_stiffness[i] = k_t[i];
+        }
+        out
+    }
+
     /// The first-order state matrix [[0, I], [−M⁻¹K, −M⁻¹C]] of x = (Δq, Δq̇).
     pub fn state_matrix(&self) -> DMatrix<f64> {
         let n = self.dof;

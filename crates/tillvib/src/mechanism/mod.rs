@@ -13,6 +13,7 @@
 //!   spectral variances ([`LinearModel::response`], [`LinearModel::variance`]);
 //! - [`presets`]: the documented example implements.
 
+mod domain;
 mod dynamics;
 mod equilibrium;
 mod frf;
@@ -24,6 +25,7 @@ pub mod presets;
 #[cfg(test)]
 mod tests;
 
+pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT};
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
@@ -78,6 +80,17 @@ impl Implement {
         let p = &self.params;
         let x_b = -p.l_ab * p.phi0.cos();
         [x_b + p.rollers[0].x, x_b + p.rollers[1].x, x_b + p.w[0]]
+    }
+
+    /// Tangent contact stiffness k p δ^(p−1) of roller `i` (0 front, 1 rear) when it
+    /// carries the static-law force `force` = k δ^p, N/m (0 for no force).
+    pub fn contact_stiffness_at_force(&self, i: usize, force: f64) -> f64 {
+        let r = &self.params.rollers[i.min(1)];
+        if !(force > 0.0) {
+            return 0.0;
+        }
+        let penetration = (force / r.k).powf(1.0 / r.p);
+        r.k * r.p * penetration.powf(r.p - 1.0)
     }
 
     /// Set working depth h_W,ref = −Z_W at q = 0 on flat soil, m.

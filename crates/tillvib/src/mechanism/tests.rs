@@ -319,3 +319,28 @@ fn variance_is_the_integral_of_the_spectra() {
         assert!(p.iter().all(|x| (0.0..0.5).contains(x)));
     }
 }
+
+#[test]
+fn contact_stiffness_from_force_and_a_stiffened_linear_model() {
+    let imp = Implement::preset("cultivator").unwrap();
+    let lin = imp.linearize().unwrap();
+    // at the static load the tangent stiffness is the linear model's own
+    for i in 0..2 {
+        let k = imp.contact_stiffness_at_force(i, lin.equilibrium.roller_load[i]);
+        assert!((k - lin.roller_stiffness[i]).abs() <= 1e-9 * k, "{k} vs {}", lin.roller_stiffness[i]);
+    }
+    assert_eq!(imp.contact_stiffness_at_force(0, 0.0), 0.0);
+    // unchanged stiffness: the same model; stiffer contact: a faster fastest mode
+    assert_eq!(lin.with_contact_stiffness(lin.roller_stiffness), lin);
+    let fastest = |l: &LinearModel| l.modes().iter().map(|m| m.natural_frequency).fold(0.0, f64::max);
+    let stiff = lin.with_contact_stiffness(lin.roller_stiffness.map(|k| 100.0 * k));
+    assert!(fastest(&stiff) > 5.0 * fastest(&lin));
+    // the added stiffness is symmetric and positive semi-definite: Δk J Jᵀ
+    let dk = &stiff.k - &lin.k;
+    assert!((dk[(0, 1)] - dk[(1, 0)]).abs() <= 1e-9 * dk[(0, 0)].abs());
+    assert!(
+        dk[(0, 0)] >= 0.0
+            && dk[(1, 1)] >= 0.0
+            && dk[(0, 0)] * dk[(1, 1)] - dk[(0, 1)] * dk[(1, 0)] >= -1e-6 * dk[(0, 0)] * dk[(1, 1)]
+    );
+}
