@@ -4,9 +4,10 @@
 //! integrators and the statistics need. It is implemented by `f64` (one run, with the
 //! standard library's `sin`/`cos`), by [`Pack<N>`] (N runs, one per lane: a plain array
 //! with element-wise loops, for the baseline instruction set) and, on x86-64, by the
-//! crate-private register types `F64x4` (AVX) and `F64x8` (AVX-512) that the
-//! dispatched kernels use ([`crate::dispatch`]; see `lanes/x86.rs` for why plain arrays
-//! are not enough there).
+//! register types `F64x4` (AVX) and `F64x8` (AVX-512), private to `lanes/x86.rs`, that
+//! the dispatched kernels get as their lane type ([`crate::dispatch`], which also
+//! states why they are safe to use; see `lanes/x86.rs` for why plain arrays are not
+//! enough there).
 //!
 //! Every operation is lane-wise and uses only IEEE-exact `+ − × ÷`, comparisons and
 //! bit operations (no fused multiply-add, which Rust never forms on its own), so a
@@ -25,7 +26,7 @@ use std::fmt::Debug;
 mod x86;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 #[cfg(target_arch = "x86_64")]
-pub(crate) use x86::{F64x4, F64x8};
+pub(crate) use x86::{with_avx2, with_avx512};
 
 /// Most lanes of any packing the engine uses.
 pub const MAX_LANES: usize = 8;

@@ -4,7 +4,12 @@
 //! Local extrapolation (the fifth-order solution is kept), FSAL, and the standard
 //! step-size controller h ← h · clamp(0.9 · err^(−1/5), 0.2, 5). Output times are hit
 //! exactly: [`Dopri5::advance`] integrates to a given time, shortening the last step.
+//!
+//! [`NonlinearRun`] is the nonlinear implement integrated by it over one run.
 
+use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::track::{Soil, Track};
+use crate::mechanism::{Implement, SoilInput};
 use crate::{Error, Result};
 
 // Butcher tableau (Dormand & Prince 1980, as in Hairer, Nørsett & Wanner, Table 5.2).
@@ -153,6 +158,79 @@ impl<const N: usize> Dopri5<N> {
             sum += (e / sc).powi(2);
         }
         (x_new, k7, (sum / N as f64).sqrt())
+    }
+}
+
+/// The nonlinear model (MODEL.md §2.3) over one run by Dormand–Prince, from rest in
+/// the equilibrium on the heights at t = 0, restarted at every step time (where the
+/// first-order-hold input has its kinks), so it only sees a smooth right-hand side.
+pub(crate) struct NonlinearRun<'a, 't> {
+    imp: &'a Implement,
+    track: &'a Track<'t>,
+    solver: Dopri5<4>,
+    dt: f64,
+    depth_star: f64,
+    run: u64,
+}
+
+impl<'a, 't> NonlinearRun<'a, 't> {
+    /// Run `run` over `track` at output step `dt` (also the largest step) and relative
+    /// tolerance `rtol`; Δh is measured from the working depth `depth_star`.
+    pub(crate) fn new(
+        imp: &'a Implement,
+        track: &'a Track<'t>,
+        dt: f64,
+        rtol: f64,
+        depth_star: f64,
+        run: u64,
+    ) -> Result<Self> {
+        let eq = imp.equilibrium_on(track.heights_at_step(0))?;
+        let solver = Dopri5::new(0.0, [eq.q[0], eq.q[1], 0.0, 0.0], rtol, 1e-3 * rtol, dt, dt);
+        Ok(NonlinearRun { imp, track, solver, dt, depth_star, run })
+    }
+
+    fn sample(&self, soil: Soil) -> Sample<f64> {
+        let x = self.solver.x;
+        let ev = self.imp.evaluate(
+            [x[0], x[1]],
+            [x[2], x[3]],
+            &SoilInput { height: soil.height, rate: soil.rate },
+        );
+        Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
+    }
+}
+
+impl Integrator<f64> for NonlinearRun<'_, '_> {
+    fn advance(&mut self, n: usize) -> Result<Sample<f64>> {
+        let s = self.sample(self.track.at(n, 0.0));
+        let (imp, track, dt, run) = (self.imp, self.track, self.dt, self.run);
+        self.solver.input_changed();
+        let t0 = n as f64 * dt;
+        self.solver
+            .advance((n + 1) as f64 * dt, |t, y| {
+                let s = track.at(n, (t - t0) / dt);
+                let ev =
+                    imp.evaluate([y[0], y[1]], [y[2], y[3]], &SoilInput { height: s.height, rate: s.rate });
+                [y[2], y[3], ev.qdd[0], ev.qdd[1]]
+            })
+            .map_err(|e| match e {
+                Error::Diverged { time, detail, .. } => Error::Diverged { run, time, detail },
+                other => other,
+            })?;
+        Ok(s)
+    }
+
+    fn last(&mut self, steps: usize) -> Sample<f64> {
+        // the last sample keeps the last step's rate, as the other integrators do
+        self.sample(self.track.at(steps - 1, 1.0))
+    }
+
+    fn state(&self) -> [f64; 4] {
+        self.solver.x
+    }
+
+    fn coordinates(&self, x: &[f64; 4]) -> ([f64; 2], [f64; 2]) {
+        ([x[0], x[1]], [x[2], x[3]])
     }
 }
 

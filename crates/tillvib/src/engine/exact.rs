@@ -13,10 +13,17 @@
 //! exp([[A, I, 0], [0, 0, I], [0, 0, 0]] h) = [[Φ, Γ_a, Γ_b], [0, I, hI], [0, 0, I]].
 //! Collecting terms, x_{n+1} = Φ x_n + P₀ u_n + P₁ u_{n+1}: exact at any h for an input
 //! that is linear between the step times.
+//!
+//! [`LinearRun`] is the implement's linear model prepared for this stepping (the
+//! discretisation and the output maps), [`LinearLanes`] a lane group of runs stepped
+//! by it.
 
 use nalgebra::DMatrix;
 
+use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::track::{LaneHeights, StepReader};
 use crate::lanes::{Real, each};
+use crate::mechanism::LinearModel;
 
 use crate::{Error, Result};
 
@@ -129,6 +136,153 @@ impl Discretisation {
             }
             acc
         })
+    }
+}
+
+/// The linear model prepared for stepping: discretisation and output maps.
+#[derive(Debug, Clone)]
+pub(crate) struct LinearRun {
+    disc: Discretisation,
+    dof: usize,
+    /// Static deflection per unit soil height: Δq = K⁻¹B u (rest on constant soil).
+    static_gain: [[f64; 3]; 2],
+    depth_q: [f64; 2],
+    roller_q: [[f64; 2]; 2],
+    stiffness: [f64; 2],
+    damping: [f64; 2],
+    load: [f64; 2],
+    /// The equilibrium posture the deviations are taken from, rad.
+    q_star: [f64; 2],
+}
+
+impl LinearRun {
+    /// The linear model `lin`, of first-order form (a, e, f) ([`first_order`]) about
+    /// the equilibrium posture `q_star`, discretised for step `dt`.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn new(
+        lin: &LinearModel,
+        a: &DMatrix<f64>,
+        e: &DMatrix<f64>,
+        f: &DMatrix<f64>,
+        dt: f64,
+        q_star: [f64; 2],
+    ) -> Result<LinearRun> {
+        let dof = lin.dof;
+        let disc = Discretisation::new(a, e, f, dt)?;
+        let kinv = lin.k.clone().try_inverse().ok_or_else(|| Error::StaticallyUnstable {
+            detail: "the linear model's stiffness matrix is singular".into(),
+        })?;
+        let g = kinv * &lin.b;
+        let mut static_gain = [[0.0; 3]; 2];
+        let mut depth_q = [0.0; 2];
+        let mut roller_q = [[0.0; 2]; 2];
+        for i in 0..dof {
+            for j in 0..3 {
+                static_gain[i][j] = g[(i, j)];
+            }
+            depth_q[i] = lin.depth_q[i];
+            roller_q[0][i] = lin.roller_q[0][i];
+            roller_q[1][i] = lin.roller_q[1][i];
+        }
+        Ok(LinearRun {
+            disc,
+            dof,
+            static_gain,
+            depth_q,
+            roller_q,
+            stiffness: lin.roller_stiffness,
+            damping: lin.roller_damping,
+            load: lin.equilibrium.roller_load,
+            q_star,
+        })
+    }
+}
+
+/// The linear model (MODEL.md §2.4) stepped exactly over up to `T::WIDTH` runs at
+/// once, each lane starting from the static deflection on its heights at t = 0.
+pub(crate) struct LinearLanes<'a, T> {
+    lin: &'a LinearRun,
+    heights: LaneHeights<T>,
+    x: [T; 4],
+    u0: [T; 3],
+    inv_dt: T,
+}
+
+impl<'a, T: Real> LinearLanes<'a, T> {
+    /// The lanes reading `readers` (lanes beyond them repeat the last) for `steps`
+    /// steps of `dt`.
+    #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
+    #[inline(always)]
+    pub(crate) fn new(lin: &'a LinearRun, readers: &[[StepReader<'_>; 3]], steps: usize, dt: f64) -> Self {
+        let heights = LaneHeights::<T>::new(readers, steps + 1);
+        let u0: [T; 3] = heights.at(0);
+        // rest on the constant soil under the points at t = 0: K Δq = B u
+        let mut x = [T::zero(); 4];
+        for i in 0..lin.dof {
+            for j in 0..3 {
+                x[i] += T::splat(lin.static_gain[i][j]) * u0[j];
+            }
+        }
+        LinearLanes { lin, heights, x, u0, inv_dt: T::splat(1.0 / dt) }
+    }
+
+    /// The outputs at step n, whose input's linear piece ends at `u1`; the rates are
+    /// those of that piece [t_n, t_n+1].
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn sample(&self, u1: &[T; 3]) -> Sample<T> {
+        let (lin, x, u0) = (self.lin, &self.x, &self.u0);
+        let dof = lin.dof;
+        let mut dz_w = T::zero();
+        let mut dz = [T::zero(); 2];
+        let mut dzd = [T::zero(); 2];
+        for i in 0..dof {
+            dz_w += T::splat(lin.depth_q[i]) * x[i];
+            for r in 0..2 {
+                dz[r] += T::splat(lin.roller_q[r][i]) * x[i];
+                dzd[r] += T::splat(lin.roller_q[r][i]) * x[dof + i];
+            }
+        }
+        let force: [T; 2] = each(|r| {
+            let rate = (u1[r] - u0[r]) * self.inv_dt;
+            T::splat(lin.load[r])
+                + T::splat(lin.stiffness[r]) * (u0[r] - dz[r])
+                + T::splat(lin.damping[r]) * (rate - dzd[r])
+        });
+        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, state: *x }
+    }
+}
+
+impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
+    #[inline(always)]
+    fn advance(&mut self, n: usize) -> Result<Sample<T>> {
+        let u1: [T; 3] = self.heights.at(n + 1);
+        let s = self.sample(&u1);
+        self.x = self.lin.disc.step(&self.x, &self.u0, &u1);
+        self.u0 = u1;
+        Ok(s)
+    }
+
+    #[inline(always)]
+    fn last(&mut self, steps: usize) -> Sample<T> {
+        // the rates of the piece after the last step time, as at every step before
+        let u1: [T; 3] = self.heights.at(steps + 1);
+        self.sample(&u1)
+    }
+
+    #[inline(always)]
+    fn state(&self) -> [T; 4] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        let q_star = self.lin.q_star.map(T::splat);
+        if self.lin.dof == 2 {
+            ([q_star[0] + x[0], q_star[1] + x[1]], [x[2], x[3]])
+        } else {
+            ([q_star[0] + x[0], T::zero()], [x[1], T::zero()])
+        }
     }
 }
 

@@ -2,20 +2,36 @@
 //! (MODEL.md §3, read as in §2.5), one run or many, with streaming per-run statistics
 //! (MODEL.md §2.7).
 //!
-//! - [`rk4`], [`dopri5`]: the fixed-step and the adaptive integrators, generic.
-//! - [`exact`]: the exact discretisation of the linear model for piecewise-linear input.
-//! - [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
-//! - [`track`]: the profile under the points O, O₁, W; [`step`]: step and warm-up.
-//! - [`run`]: one run (start, integration, outputs); [`batch`]: many, on all cores;
+//! - [`settings`]: what a simulation does (model, method, speed, step…) and its checks.
+//! - [`simulation`]: the set-up with defaults resolved, and a lane group of runs on the
+//!   instruction set of [`crate::dispatch`]; [`batch`]: many runs, on all cores.
+//! - [`integrate`]: the one time loop (output samples, divergence check) that drives
+//!   each integrator's step: [`rk4`] (nonlinear, fixed step, in SIMD lanes),
+//!   [`dopri5`] (nonlinear, adaptive, one run), [`exact`] (the exact discretisation of
+//!   the linear model for piecewise-linear input, in SIMD lanes).
+//! - [`outputs`]: what a run produces (trace, statistics, spectrum) and the sampler that
+//!   feeds it; [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
+//! - [`scratch`]: per-thread buffers and the runs' profiles; [`track`]: the profile
+//!   under the points O, O₁, W; [`step`]: step size and warm-up.
+//! - [`run`]: the names of one run under the path the bindings import them from.
 
 pub mod batch;
 pub mod dopri5;
 pub mod exact;
+pub mod integrate;
+pub mod outputs;
 pub mod rk4;
 pub mod run;
+pub mod scratch;
+pub mod settings;
+pub mod simulation;
 pub mod stats;
 pub mod step;
 pub mod track;
+
+pub use outputs::{Keep, RunOutput, Trace};
+pub use settings::{Method, Model, Settings};
+pub use simulation::Simulation;
 
 #[cfg(test)]
 mod tests;

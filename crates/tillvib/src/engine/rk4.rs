@@ -1,10 +1,15 @@
-//! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time).
+//! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time), and
+//! [`NonlinearLanes`], the nonlinear implement stepped by it over a lane group of runs.
 //!
 //! Generic over the scalar `T` so the same step advances one run (`f64`) or several
 //! runs in SIMD lanes ([`crate::lanes::Pack`]): every operation is lane-wise, so a lane's
 //! result depends only on its own inputs, never on its neighbours.
 
-use crate::lanes::{Real, each};
+use crate::Result;
+use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::track::{LaneHeights, StepReader};
+use crate::lanes::{MAX_LANES, Real, each};
+use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
 
 /// Where in the step a right-hand side is evaluated: at t, t + dt/2 (twice) or t + dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +74,130 @@ where
 /// below a few per cent per period.
 pub fn stable_step(lambda_max: f64) -> f64 {
     2.0 / lambda_max
+}
+
+/// The nonlinear model as RK4's right-hand side over one step: the soil at the
+/// step's start, midpoint and end, and the evaluation at the start (the step's output
+/// sample) kept. The start stage computes the posture's sines and cosines; the inner
+/// stages, whose angles differ from it by about q̇·dt, take theirs from it by series
+/// ([`Implement::evaluate_near`]).
+struct Nonlinear<'a, T> {
+    imp: &'a Implement,
+    soil: [SoilInput<T>; 3],
+    start: Evaluation<T>,
+    base: Posture<T>,
+}
+
+impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[T; 4]) -> [T; 4] {
+        let soil = match stage {
+            Stage::Start => &self.soil[0],
+            Stage::Mid => &self.soil[1],
+            Stage::End => &self.soil[2],
+        };
+        let ev = if stage == Stage::Start {
+            // evaluated once per step, at the state the step starts from
+            self.base = self.imp.posture([y[0], y[1]]);
+            self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil);
+            self.start
+        } else {
+            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil)
+        };
+        [y[2], y[3], ev.qdd[0], ev.qdd[1]]
+    }
+}
+
+/// The nonlinear model (MODEL.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
+/// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
+/// soil held linearly over each step (first-order hold).
+pub(crate) struct NonlinearLanes<'a, T> {
+    rhs: Nonlinear<'a, T>,
+    heights: LaneHeights<T>,
+    x: [T; 4],
+    u0: [T; 3],
+    dt: f64,
+    inv_dt: T,
+    half: T,
+    depth_star: T,
+}
+
+impl<'a, T: Real> NonlinearLanes<'a, T> {
+    /// The lanes reading `readers` (lanes beyond them repeat the last) for `steps`
+    /// steps of `dt`; Δh is measured from the working depth `depth_star`.
+    #[inline(always)]
+    pub(crate) fn new(
+        imp: &'a Implement,
+        readers: &[[StepReader<'_>; 3]],
+        steps: usize,
+        dt: f64,
+        depth_star: f64,
+    ) -> Result<Self> {
+        let mut start = [[0.0; MAX_LANES]; 4];
+        for l in 0..T::WIDTH {
+            let r = &readers[l.min(readers.len() - 1)];
+            let eq = imp.equilibrium_on([r[0].at(0), r[1].at(0), r[2].at(0)])?;
+            start[0][l] = eq.q[0];
+            start[1][l] = eq.q[1];
+        }
+        let x: [T; 4] = start.map(T::pack);
+        let heights = LaneHeights::<T>::new(readers, steps + 1);
+        let u0 = heights.at(0);
+        let flat = SoilInput::flat();
+        let base = imp.posture([x[0], x[1]]);
+        let zero = T::zero();
+        let start = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
+        Ok(NonlinearLanes {
+            rhs: Nonlinear { imp, soil: [flat; 3], start, base },
+            heights,
+            x,
+            u0,
+            dt,
+            inv_dt: T::splat(1.0 / dt),
+            half: T::splat(0.5),
+            depth_star: T::splat(depth_star),
+        })
+    }
+}
+
+impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
+    #[inline(always)]
+    fn advance(&mut self, n: usize) -> Result<Sample<T>> {
+        let (u0, half) = (self.u0, self.half);
+        // first-order hold over the step: linear heights, constant rates
+        let u1: [T; 3] = self.heights.at(n + 1);
+        let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
+        self.rhs.soil = [
+            SoilInput { height: u0, rate },
+            SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
+            SoilInput { height: u1, rate },
+        ];
+        let x = self.x;
+        self.x = step(&x, self.dt, &mut self.rhs);
+        self.u0 = u1;
+        // the output at t_n is the evaluation of the step's first stage
+        let ev = self.rhs.start;
+        Ok(Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x })
+    }
+
+    #[inline(always)]
+    fn last(&mut self, _steps: usize) -> Sample<T> {
+        // the last sample keeps the last step's rate
+        let x = self.x;
+        let soil = SoilInput { height: self.u0, rate: self.rhs.soil[2].rate };
+        let ev = self.rhs.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
+        Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
+    }
+
+    #[inline(always)]
+    fn state(&self) -> [T; 4] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        ([x[0], x[1]], [x[2], x[3]])
+    }
 }
 
 #[cfg(test)]

@@ -16,12 +16,15 @@
 //!
 //! # Safety
 //!
-//! The intrinsics need AVX (F64x4) or AVX-512 F (F64x8) at run time. These types are
-//! private to the crate and used only as the lane type of the kernels that
-//! [`crate::dispatch`] enters after [`crate::dispatch::Isa::supported`] has found the
-//! features (`group_avx2`/`group_avx512` in `engine::run`, the same pair in
-//! `profile::synth`), and by tests that check the CPU first. The methods are
-//! `inline(always)` so that they are compiled inside those `target_feature` functions.
+//! The intrinsics need AVX2 (F64x4) or AVX-512 F/DQ (F64x8) at run time. The two types
+//! are private to this file, which uses them as a lane type only in [`with_avx2`] and
+//! [`with_avx512`]: each takes a token of [`crate::dispatch`] that only the CPU
+//! detection can make, and enters a `target_feature` function that runs the kernel on
+//! the type. So a value of either type exists only in a process whose CPU has its
+//! features (the tests below take a token first as well), and every `unsafe` block in
+//! this file relies on that (the full argument is in [`crate::dispatch`]). The methods
+//! are `inline(always)` so that they are compiled inside those `target_feature`
+//! functions.
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
@@ -29,16 +32,41 @@ use std::fmt;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use super::{Bits, MAX_LANES, Real, sin_cos_kernel};
+use crate::dispatch::{Avx2Token, Avx512Token, Kernel};
 
 const _: () = assert!(MAX_LANES >= 8, "the register types unpack into MAX_LANES");
 
 /// Four runs in one AVX register (used with AVX2 and FMA enabled; no FMA is formed).
 #[derive(Clone, Copy)]
-pub(crate) struct F64x4(__m256d);
+struct F64x4(__m256d);
 
 /// Eight runs in one AVX-512 register.
 #[derive(Clone, Copy)]
-pub(crate) struct F64x8(__m512d);
+struct F64x8(__m512d);
+
+/// Runs `kernel` on [`F64x4`] lanes, compiled for AVX2 and FMA.
+pub(crate) fn with_avx2<K: Kernel>(token: Avx2Token, kernel: K) -> K::Output {
+    let _ = token;
+    // SAFETY: the token proves that this CPU has AVX2 and FMA.
+    unsafe { avx2_entry(kernel) }
+}
+
+/// Runs `kernel` on [`F64x8`] lanes, compiled for AVX-512 F/DQ/VL, AVX2 and FMA.
+pub(crate) fn with_avx512<K: Kernel>(token: Avx512Token, kernel: K) -> K::Output {
+    let _ = token;
+    // SAFETY: the token proves that this CPU has AVX-512 F/DQ/VL, AVX2 and FMA.
+    unsafe { avx512_entry(kernel) }
+}
+
+#[target_feature(enable = "avx2,fma")]
+fn avx2_entry<K: Kernel>(kernel: K) -> K::Output {
+    kernel.run::<F64x4>()
+}
+
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn avx512_entry<K: Kernel>(kernel: K) -> K::Output {
+    kernel.run::<F64x8>()
+}
 
 macro_rules! arith {
     ($t:ident, $add:ident, $sub:ident, $mul:ident, $div:ident) => {
@@ -46,7 +74,7 @@ macro_rules! arith {
             type Output = Self;
             #[inline(always)]
             fn add(self, o: Self) -> Self {
-                // SAFETY: see the module documentation.
+                // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
                 $t(unsafe { $add(self.0, o.0) })
             }
         }
@@ -54,7 +82,7 @@ macro_rules! arith {
             type Output = Self;
             #[inline(always)]
             fn sub(self, o: Self) -> Self {
-                // SAFETY: see the module documentation.
+                // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
                 $t(unsafe { $sub(self.0, o.0) })
             }
         }
@@ -62,7 +90,7 @@ macro_rules! arith {
             type Output = Self;
             #[inline(always)]
             fn mul(self, o: Self) -> Self {
-                // SAFETY: see the module documentation.
+                // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
                 $t(unsafe { $mul(self.0, o.0) })
             }
         }
@@ -70,7 +98,7 @@ macro_rules! arith {
             type Output = Self;
             #[inline(always)]
             fn div(self, o: Self) -> Self {
-                // SAFETY: see the module documentation.
+                // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
                 $t(unsafe { $div(self.0, o.0) })
             }
         }
@@ -118,17 +146,17 @@ arith!(F64x8, _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, _mm512_div_pd);
 impl Bits for F64x4 {
     #[inline(always)]
     fn flip(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x4(unsafe { _mm256_xor_pd(self.0, m.0) })
     }
     #[inline(always)]
     fn mask(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x4(unsafe { _mm256_and_pd(self.0, m.0) })
     }
     #[inline(always)]
     fn join(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x4(unsafe { _mm256_or_pd(self.0, m.0) })
     }
     #[inline(always)]
@@ -160,21 +188,21 @@ impl Bits for F64x4 {
 impl Bits for F64x8 {
     #[inline(always)]
     fn flip(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x8(unsafe {
             _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(self.0), _mm512_castpd_si512(m.0)))
         })
     }
     #[inline(always)]
     fn mask(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x8(unsafe {
             _mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(self.0), _mm512_castpd_si512(m.0)))
         })
     }
     #[inline(always)]
     fn join(self, m: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x8(unsafe {
             _mm512_castsi512_pd(_mm512_or_si512(_mm512_castpd_si512(self.0), _mm512_castpd_si512(m.0)))
         })
@@ -185,7 +213,7 @@ impl Bits for F64x8 {
     }
     #[inline(always)]
     fn pick_odd(q: Self, a: Self, b: Self) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x8(unsafe {
             let odd = _mm512_test_epi64_mask(_mm512_castpd_si512(q.0), _mm512_set1_epi64(1));
             _mm512_mask_blend_pd(odd, a.0, b.0)
@@ -193,7 +221,7 @@ impl Bits for F64x8 {
     }
     #[inline(always)]
     fn quadrant_signs(q: Self) -> (Self, Self) {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         unsafe {
             let q = _mm512_castpd_si512(q.0);
             let two = _mm512_set1_epi64(2);
@@ -239,7 +267,7 @@ impl Real for F64x4 {
     const WIDTH: usize = 4;
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x4(unsafe { _mm256_set1_pd(v) })
     }
     #[inline(always)]
@@ -252,7 +280,7 @@ impl Real for F64x4 {
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
-        // SAFETY: see the module documentation. MAXPD returns its second operand unless
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs). MAXPD returns its second operand unless
         // the first is greater: `o` where either is NaN, as `f64`'s and `Pack`'s.
         F64x4(unsafe { _mm256_max_pd(self.0, o.0) })
     }
@@ -271,18 +299,18 @@ impl Real for F64x4 {
     }
     #[inline(always)]
     fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
-        // SAFETY: see the module documentation. GT_OQ is false where either is NaN.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs). GT_OQ is false where either is NaN.
         F64x4(unsafe { _mm256_blendv_pd(no.0, yes.0, _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, t.0)) })
     }
     #[inline(always)]
     fn all_at_most(self, limit: f64) -> bool {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, _mm256_set1_pd(limit))) == 0xF }
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
         // 0·x is ±0 for a finite x and NaN for ±∞ and NaN, as `Pack`'s
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         unsafe {
             let z = _mm256_setzero_pd();
             _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_mul_pd(z, self.0), z)) == 0xF
@@ -327,7 +355,7 @@ impl Real for F64x8 {
     const WIDTH: usize = 8;
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         F64x8(unsafe { _mm512_set1_pd(v) })
     }
     #[inline(always)]
@@ -358,17 +386,17 @@ impl Real for F64x8 {
     }
     #[inline(always)]
     fn select_gt(self, t: Self, yes: Self, no: Self) -> Self {
-        // SAFETY: see the module documentation. GT_OQ is false where either is NaN.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs). GT_OQ is false where either is NaN.
         F64x8(unsafe { _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, t.0), no.0, yes.0) })
     }
     #[inline(always)]
     fn all_at_most(self, limit: f64) -> bool {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, _mm512_set1_pd(limit)) == 0xFF }
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
-        // SAFETY: see the module documentation.
+        // SAFETY: an F64x4 or F64x8 exists only on a CPU with its features (module docs).
         unsafe {
             let z = _mm512_setzero_pd();
             _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(_mm512_mul_pd(z, self.0), z) == 0xFF
@@ -414,7 +442,6 @@ const SIGN: u64 = 1 << 63;
 mod tests {
     use super::super::{Pack, sin_cos};
     use super::*;
-    use crate::dispatch::Isa;
 
     /// Values that exercise every rule: signs, zeros of both signs, NaN, ±∞, tiny and
     /// huge magnitudes, every quadrant of the sine kernel.
@@ -485,28 +512,23 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
     fn avx_lanes_do_what_the_plain_lanes_do() {
-        if Isa::supported() < Isa::Avx2 {
-            eprintln!("skipped: this CPU has no AVX2");
-            return;
-        }
+        let _token: Avx2Token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
         agrees_with_pack::<F64x4, 4>();
     }
 
     #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
     fn avx512_lanes_do_what_the_plain_lanes_do() {
-        if Isa::supported() < Isa::Avx512 {
-            eprintln!("skipped: this CPU has no AVX-512");
-            return;
-        }
+        let _token: Avx512Token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
         agrees_with_pack::<F64x8, 8>();
     }
 
     #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
     fn unpack_repeats_lane_zero_beyond_the_width() {
-        if Isa::supported() < Isa::Avx2 {
-            return;
-        }
+        let _token: Avx2Token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
         let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
         assert_eq!(F64x4::pack(a).unpack(), [1.0, 2.0, 3.0, 4.0, 1.0, 1.0, 1.0, 1.0]);
     }

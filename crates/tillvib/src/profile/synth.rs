@@ -86,8 +86,9 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
 use super::rng::NoiseReader;
 use super::spectrum::IsoSpectrum;
-use crate::dispatch::Isa;
+use crate::dispatch::{self, Kernel as SimdKernel, Simd};
 use crate::error::{Error, Result};
+use crate::lanes::Real;
 
 /// The kernel covers at least this many of the longest waves of the band.
 pub const KERNEL_WAVES: f64 = 8.0;
@@ -438,34 +439,15 @@ impl Interpolator {
     }
 
     /// Consecutive whole steps: `fine` holds m samples per step, step i reading
-    /// `coarse[i..i + T]`. Runs on the widest instruction set of [`Isa::current`],
-    /// with the same bits on each.
-    #[allow(unsafe_code)]
+    /// `coarse[i..i + T]`. Runs on the instruction set of [`Simd::current`], with the
+    /// same bits on each.
     fn steps(&self, coarse: &[f64], fine: &mut [f64]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if Isa::current() >= Isa::Avx512 {
-                // SAFETY: the CPU has AVX-512 F/DQ/VL, AVX2 and FMA (`Isa::supported`).
-                return unsafe { self.steps_avx512(coarse, fine) };
-            }
-            if Isa::current() >= Isa::Avx2 {
-                // SAFETY: the CPU has AVX2 and FMA (`Isa::supported`).
-                return unsafe { self.steps_avx2(coarse, fine) };
-            }
-        }
-        self.steps_here(coarse, fine)
+        self.steps_on(Simd::current(), coarse, fine)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn steps_avx512(&self, coarse: &[f64], fine: &mut [f64]) {
-        self.steps_here(coarse, fine)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn steps_avx2(&self, coarse: &[f64], fine: &mut [f64]) {
-        self.steps_here(coarse, fine)
+    /// [`Interpolator::steps`] on level `simd`.
+    fn steps_on(&self, simd: Simd, coarse: &[f64], fine: &mut [f64]) {
+        dispatch::run(simd, Steps { interp: self, coarse, fine })
     }
 
     #[inline(always)]
@@ -511,6 +493,22 @@ impl Interpolator {
                 *y = v;
             }
         }
+    }
+}
+
+/// [`Interpolator::steps`] as a [`SimdKernel`]: plain `f64` arrays, whose loops LLVM
+/// vectorises for the instruction set of each entry point (the lane type is unused).
+struct Steps<'a> {
+    interp: &'a Interpolator,
+    coarse: &'a [f64],
+    fine: &'a mut [f64],
+}
+
+impl SimdKernel for Steps<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<T: Real>(self) {
+        self.interp.steps_here(self.coarse, self.fine)
     }
 }
 
@@ -644,6 +642,7 @@ pub(crate) fn synthesis_plan(spec: &IsoSpectrum, dx: f64) -> Result<(usize, usiz
 mod tests {
     use super::super::rng::fill_standard_normal;
     use super::*;
+    use crate::dispatch::{Avx2Token, Avx512Token};
 
     fn direct_convolution(h: &[f64], noise: &[f64], k: usize, n: usize) -> Vec<f64> {
         // noise[0] is global index -k (block -1 starts there)
@@ -768,17 +767,38 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_dispatched_interpolation_gives_the_baseline_bits() {
+    /// The interpolation on level `simd` gives the bits of the one compiled without
+    /// dispatch.
+    fn interpolation_gives_the_baseline_bits(simd: Simd) {
         for m in [2, 5, 8, 13] {
             let ip = Interpolator::new(m);
             let coarse: Vec<f64> = (0..200).map(|i| (0.37 * i as f64).sin() + 1e-3 * i as f64).collect();
             let steps = coarse.len() - INTERP_TAPS + 1;
             let (mut a, mut b) = (vec![0.0; steps * m], vec![0.0; steps * m]);
-            ip.steps(&coarse, &mut a);
+            ip.steps_on(simd, &coarse, &mut a);
             ip.steps_here(&coarse, &mut b);
-            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "m = {m}");
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "m = {m} on {simd:?}");
         }
+    }
+
+    #[test]
+    fn the_dispatched_interpolation_gives_the_baseline_bits() {
+        interpolation_gives_the_baseline_bits(Simd::Baseline);
+        interpolation_gives_the_baseline_bits(Simd::current());
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
+    fn the_avx2_interpolation_gives_the_baseline_bits() {
+        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
+        interpolation_gives_the_baseline_bits(Simd::Avx2(token));
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
+    fn the_avx512_interpolation_gives_the_baseline_bits() {
+        let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
+        interpolation_gives_the_baseline_bits(Simd::Avx512(token));
     }
 
     #[test]

@@ -1,0 +1,72 @@
+//! The one time loop of a run (MODEL.md §2.5), shared by the three integrators: the
+//! output sample at every step time t_n = n·dt, n = 0..=N, fed to the
+//! [`Outputs`](crate::engine::outputs::Outputs), and the divergence check after every
+//! step (a state that is no longer finite ends the run with
+//! [`Error::Diverged`] naming the lane's run and the time). The integrator supplies
+//! only its step ([`Integrator`]): nonlinear RK4 in lane groups
+//! ([`crate::engine::rk4::NonlinearLanes`]), the exact linear discretisation in lane
+//! groups ([`crate::engine::exact::LinearLanes`]) and Dormand–Prince one run at a time
+//! ([`crate::engine::dopri5::NonlinearRun`]).
+
+use crate::engine::outputs::Outputs;
+use crate::lanes::Real;
+use crate::{Error, Result};
+
+/// The outputs at one step time: depth deviation Δh and roller forces per lane, and the
+/// state they belong to (read for a trace).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sample<T> {
+    /// Δh = h_W − h_W*, m.
+    pub depth_deviation: T,
+    /// Roller forces, front and rear, N.
+    pub roller_force: [T; 2],
+    /// The integrator's state at that time.
+    pub state: [T; 4],
+}
+
+/// One integrator of a run or lane group, as the time loop drives it.
+pub(crate) trait Integrator<T: Real> {
+    /// The outputs at t_n, then the step from t_n to t_{n+1}.
+    fn advance(&mut self, n: usize) -> Result<Sample<T>>;
+    /// The outputs at t_N, after the last step.
+    fn last(&mut self, steps: usize) -> Sample<T>;
+    /// The current state, checked after each step.
+    fn state(&self) -> [T; 4];
+    /// Generalized coordinates (φ, γ) and their rates from a state, for a trace.
+    fn coordinates(&self, state: &[T; 4]) -> ([T; 2], [T; 2]);
+}
+
+/// Steps `it` over `steps` steps of `dt`, feeding every output sample to `out`; the
+/// lanes hold runs `runs` (lanes beyond them repeat the last).
+#[inline(always)]
+pub(crate) fn integrate<T: Real, I: Integrator<T>>(
+    it: &mut I,
+    steps: usize,
+    dt: f64,
+    runs: &[u64],
+    out: &mut Outputs<T>,
+) -> Result<()> {
+    for n in 0..steps {
+        let s = it.advance(n)?;
+        out.push(n, s.depth_deviation, s.roller_force, || it.coordinates(&s.state));
+        let x = it.state();
+        // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
+        let sum = x[0] + x[1] + x[2] + x[3];
+        if !sum.all_finite() {
+            let lane = (0..runs.len()).find(|&l| !sum.unpack()[l].is_finite()).unwrap_or(0);
+            return Err(diverged(runs, lane, (n + 1) as f64 * dt));
+        }
+    }
+    let s = it.last(steps);
+    out.push(steps, s.depth_deviation, s.roller_force, || it.coordinates(&s.state));
+    Ok(())
+}
+
+/// The error of lane `lane` (of runs `runs`) whose state stopped being finite at `time`.
+pub(crate) fn diverged(runs: &[u64], lane: usize, time: f64) -> Error {
+    Error::Diverged {
+        run: runs.get(lane).or(runs.last()).copied().unwrap_or_default(),
+        time,
+        detail: "the state became NaN or infinite; reduce dt or check the implement's parameters".into(),
+    }
+}

@@ -1,0 +1,153 @@
+//! What a run produces (MODEL.md §2.7): its statistics, histogram, spectrum and trace,
+//! and the sampler that feeds them from the output samples of the time loop — the
+//! counting after the warm-up, the trace decimation and the spectrum series, written
+//! once for every integrator ([`crate::engine::integrate`]).
+
+use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
+use crate::lanes::Real;
+
+/// The time series of one run, decimated.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    /// Times, s.
+    pub t: Vec<f64>,
+    /// Generalized coordinates (φ, γ), rad.
+    pub q: Vec<[f64; 2]>,
+    /// Their rates, rad/s.
+    pub qd: Vec<[f64; 2]>,
+    /// Depth deviation Δh, m.
+    pub depth_deviation: Vec<f64>,
+    /// Roller forces, N.
+    pub roller_force: Vec<[f64; 2]>,
+}
+
+/// Everything one run produced.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The run index.
+    pub run: u64,
+    /// Statistics after the warm-up.
+    pub stats: RunStats,
+    /// Histogram of its counted Δh samples.
+    pub histogram: Histogram,
+    /// Welch PSD of its counted Δh, if asked.
+    pub spectrum: Option<Vec<f64>>,
+    /// Its trace, if asked.
+    pub trace: Option<Trace>,
+}
+
+/// What to keep of a run beyond its statistics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Keep {
+    /// Record a trace with every `decimate`-th sample (0: no trace).
+    pub decimate: usize,
+    /// Compute the spectrum.
+    pub spectrum: bool,
+}
+
+/// What one lane keeps beyond its statistics and histogram.
+#[derive(Debug)]
+struct Extras {
+    series: Option<Vec<f64>>,
+    trace: Option<Trace>,
+}
+
+/// How the output samples of a run are counted: its step and warm-up.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sampling {
+    /// Time step, s.
+    pub dt: f64,
+    /// Samples n < `warmup_steps` are not counted.
+    pub warmup_steps: usize,
+    /// Samples counted per run.
+    pub counted: usize,
+    /// Depth-deviation band, m.
+    pub tolerance: f64,
+}
+
+/// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
+/// spectrum series and trace of each lane.
+#[derive(Debug)]
+pub(crate) struct Outputs<T> {
+    stats: LaneStats<T>,
+    histograms: LaneHistograms,
+    lanes: Vec<Extras>,
+    spectra: bool,
+    tracing: bool,
+    decimate: usize,
+    warmup_steps: usize,
+    dt: f64,
+}
+
+impl<T: Real> Outputs<T> {
+    /// Outputs for the lanes of `keep`, one per lane.
+    pub(crate) fn new(sampling: Sampling, keep: &[Keep]) -> Outputs<T> {
+        let tol = sampling.tolerance;
+        Outputs {
+            stats: LaneStats::new(tol),
+            histograms: LaneHistograms::new(tol, keep.len()),
+            lanes: keep
+                .iter()
+                .map(|k| Extras {
+                    series: k.spectrum.then(|| Vec::with_capacity(sampling.counted)),
+                    trace: (k.decimate > 0).then(Trace::default),
+                })
+                .collect(),
+            spectra: keep.iter().any(|k| k.spectrum),
+            tracing: keep.iter().any(|k| k.decimate > 0),
+            // traces share one decimation per group (a batch records with one)
+            decimate: keep.iter().map(|k| k.decimate).max().unwrap_or(1).max(1),
+            warmup_steps: sampling.warmup_steps,
+            dt: sampling.dt,
+        }
+    }
+
+    /// The sample at step n: Δh and roller forces per lane; `state` gives (q, q̇) per
+    /// lane and is only called when a trace takes this sample.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, n: usize, dh: T, force: [T; 2], state: impl FnOnce() -> ([T; 2], [T; 2])) {
+        if n >= self.warmup_steps {
+            self.stats.push(dh, force);
+            self.histograms.push(dh);
+            if self.spectra {
+                let d = dh.unpack();
+                for (l, e) in self.lanes.iter_mut().enumerate() {
+                    if let Some(v) = e.series.as_mut() {
+                        v.push(d[l]);
+                    }
+                }
+            }
+        }
+        if self.tracing && n.is_multiple_of(self.decimate) {
+            let (q, qd) = state();
+            let (q, qd, d, f) = (q.map(T::unpack), qd.map(T::unpack), dh.unpack(), force.map(T::unpack));
+            for (l, e) in self.lanes.iter_mut().enumerate() {
+                if let Some(tr) = e.trace.as_mut() {
+                    tr.t.push(n as f64 * self.dt);
+                    tr.q.push([q[0][l], q[1][l]]);
+                    tr.qd.push([qd[0][l], qd[1][l]]);
+                    tr.depth_deviation.push(d[l]);
+                    tr.roller_force.push([f[0][l], f[1][l]]);
+                }
+            }
+        }
+    }
+
+    /// The outputs of the lanes' runs `runs`, in lane order.
+    pub(crate) fn finish(self, runs: &[u64]) -> Vec<RunOutput> {
+        let dt = self.dt;
+        let (stats, histograms) = (self.stats, self.histograms);
+        self.lanes
+            .into_iter()
+            .zip(runs)
+            .enumerate()
+            .map(|(l, (e, &run))| RunOutput {
+                run,
+                stats: stats.lane(l),
+                histogram: histograms.lane(l),
+                spectrum: e.series.map(|x| welch(&x, dt, welch_segment(x.len())).1),
+                trace: e.trace,
+            })
+            .collect()
+    }
+}

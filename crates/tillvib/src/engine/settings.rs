@@ -1,0 +1,95 @@
+//! What a simulation does (MODEL.md §2.5): the equations, the integrator, speed,
+//! duration, step, warm-up and the depth band, and the checks of those values that
+//! need nothing else. Defaults that depend on the implement and the field (step,
+//! warm-up) are resolved by [`crate::engine::simulation::Simulation::new`].
+
+use crate::{Result, error};
+
+/// Which equations are integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Model {
+    /// The nonlinear model of MODEL.md §2.3 (unilateral contact, exact kinematics).
+    Nonlinear,
+    /// The linear model of MODEL.md §2.4, discretised exactly.
+    Linear,
+}
+
+/// Integrator of the nonlinear model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Classic fixed-step RK4, four or eight runs per SIMD lane group.
+    Rk4,
+    /// Adaptive Dormand–Prince 5(4), one run at a time (the accuracy reference).
+    Dopri5,
+}
+
+/// What a simulation does; `None` fields take their documented defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Travel speed V₀, m/s.
+    pub speed: f64,
+    /// Simulated time including the warm-up, s.
+    pub duration: f64,
+    /// Time step, s (default: [`crate::engine::step::default_dt`]).
+    pub dt: Option<f64>,
+    /// Linear or nonlinear.
+    pub model: Model,
+    /// Integrator of the nonlinear model.
+    pub method: Method,
+    /// Time not counted in the statistics, s (default: 5 time constants of the slowest mode).
+    pub warmup: Option<f64>,
+    /// Depth-deviation band for the exceedance fraction and the histogram, m.
+    pub tolerance: f64,
+    /// Rollers read their rigid-roller envelope of the profile (MODEL.md §3).
+    pub roller_envelope: bool,
+    /// Relative tolerance of Dormand–Prince (absolute: 1e-3 of it, in m, rad, m/s, rad/s).
+    pub rtol: f64,
+}
+
+impl Settings {
+    /// Nonlinear RK4 at `speed` for `duration`, every other setting at its default.
+    pub fn new(speed: f64, duration: f64) -> Settings {
+        Settings {
+            speed,
+            duration,
+            dt: None,
+            model: Model::Nonlinear,
+            method: Method::Rk4,
+            warmup: None,
+            tolerance: 0.02,
+            roller_envelope: false,
+            rtol: 1e-8,
+        }
+    }
+
+    /// Whether the nonlinear model is stepped by RK4 (the lane-group integrator whose
+    /// step has a stability limit).
+    pub fn is_rk4(&self) -> bool {
+        self.model == Model::Nonlinear && self.method == Method::Rk4
+    }
+
+    /// Whether runs are integrated one at a time (Dormand–Prince) rather than in SIMD
+    /// lane groups.
+    pub fn is_dopri5(&self) -> bool {
+        self.model == Model::Nonlinear && self.method == Method::Dopri5
+    }
+
+    /// Checks the values that need nothing else: speed, duration and tolerance
+    /// positive, warm-up not negative, `rtol` positive where Dormand–Prince uses it,
+    /// `dt` positive if given. The error names the parameter, its value and the fix.
+    pub fn validate(&self) -> Result<()> {
+        error::positive("speed", self.speed)?;
+        error::positive("duration", self.duration)?;
+        error::positive("tolerance", self.tolerance)?;
+        if let Some(w) = self.warmup {
+            error::non_negative("warmup", w)?;
+        }
+        if self.is_dopri5() {
+            error::positive("rtol", self.rtol)?;
+        }
+        if let Some(dt) = self.dt {
+            error::positive("dt", dt)?;
+        }
+        Ok(())
+    }
+}
