@@ -53,18 +53,26 @@ def test_the_level_reported_is_supported_and_capped():
     assert s["lanes"] == (8 if s["isa"] == "avx512" else 4)
 
 
-def test_every_level_gives_the_same_bits():
-    results = {level: run_at(level) for level in LEVELS}
-    supported = results["avx512"]["simd"]["supported"]
-    for level, res in results.items():
-        # a cap above what the CPU has falls back to the widest it does have
-        expected = LEVELS[min(LEVELS.index(level), LEVELS.index(supported))]
-        assert res["simd"]["isa"] == expected
-    if supported == "baseline":
-        pytest.skip("this CPU has only the baseline level: nothing to compare")
-    reference = results["baseline"]
-    for level in LEVELS[1:]:
-        for key, value in results[level].items():
-            if key != "simd":
-                # JSON keeps every bit of a float (shortest round-trip repr)
-                assert value == reference[key], f"{level} {key}"
+@pytest.fixture(scope="module")
+def baseline() -> dict:
+    return run_at("baseline")
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_a_cap_above_the_cpu_falls_back_to_its_widest_level(level: str, baseline: dict):
+    supported = baseline["simd"]["supported"]
+    res = baseline if level == "baseline" else run_at(level)
+    assert res["simd"]["isa"] == LEVELS[min(LEVELS.index(level), LEVELS.index(supported))]
+
+
+@pytest.mark.parametrize("level", LEVELS[1:])
+def test_every_level_gives_the_baseline_bits(level: str, baseline: dict):
+    supported = baseline["simd"]["supported"]
+    if LEVELS.index(level) > LEVELS.index(supported):
+        pytest.skip(f"this CPU has no {level} (its widest level is {supported})")
+    res = run_at(level)
+    assert res["simd"]["isa"] == level
+    for key, value in res.items():
+        if key != "simd":
+            # JSON keeps every bit of a float (shortest round-trip repr)
+            assert value == baseline[key], f"{level} {key}"

@@ -243,13 +243,21 @@ impl<'a, T: Real> LinearLanes<'a, T> {
                 dzd[r] += T::splat(lin.roller_q[r][i]) * x[dof + i];
             }
         }
-        let force: [T; 2] = each(|r| {
-            let rate = (u1[r] - u0[r]) * self.inv_dt;
-            T::splat(lin.load[r])
-                + T::splat(lin.stiffness[r]) * (u0[r] - dz[r])
-                + T::splat(lin.damping[r]) * (rate - dzd[r])
-        });
+        // a method, not `each` with a closure: this runs from two places, and LLVM then
+        // leaves the closure out of line, compiled without the kernel's instruction set
+        let force = [self.roller_force(0, u1, &dz, &dzd), self.roller_force(1, u1, &dz, &dzd)];
         Sample { depth_deviation: u0[2] - dz_w, roller_force: force, state: *x }
+    }
+
+    /// Roller r's force over the input piece ending at `u1`, given the roller points'
+    /// deflections `dz` and their rates `dzd`.
+    #[inline(always)]
+    fn roller_force(&self, r: usize, u1: &[T; 3], dz: &[T; 2], dzd: &[T; 2]) -> T {
+        let (lin, u0) = (self.lin, &self.u0);
+        let rate = (u1[r] - u0[r]) * self.inv_dt;
+        T::splat(lin.load[r])
+            + T::splat(lin.stiffness[r]) * (u0[r] - dz[r])
+            + T::splat(lin.damping[r]) * (rate - dzd[r])
     }
 }
 

@@ -48,7 +48,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
 ) -> Result<()> {
     for n in 0..steps {
         let s = it.advance(n)?;
-        out.push(n, s.depth_deviation, s.roller_force, || it.coordinates(&s.state));
+        out.push(n, &s, it);
         let x = it.state();
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
         let sum = x[0] + x[1] + x[2] + x[3];
@@ -58,7 +58,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
         }
     }
     let s = it.last(steps);
-    out.push(steps, s.depth_deviation, s.roller_force, || it.coordinates(&s.state));
+    out.push(steps, &s, it);
     Ok(())
 }
 

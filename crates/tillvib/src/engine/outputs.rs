@@ -3,6 +3,7 @@
 //! counting after the warm-up, the trace decimation and the spectrum series, written
 //! once for every integrator ([`crate::engine::integrate`]).
 
+use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
 use crate::lanes::Real;
 
@@ -102,10 +103,14 @@ impl<T: Real> Outputs<T> {
         }
     }
 
-    /// The sample at step n: Δh and roller forces per lane; `state` gives (q, q̇) per
-    /// lane and is only called when a trace takes this sample.
+    /// The sample at step n of integrator `it`: Δh and roller forces per lane, and the
+    /// state, turned into (q, q̇) by `it` only when a trace takes this sample.
     #[inline(always)]
-    pub(crate) fn push(&mut self, n: usize, dh: T, force: [T; 2], state: impl FnOnce() -> ([T; 2], [T; 2])) {
+    pub(crate) fn push<I: Integrator<T>>(&mut self, n: usize, sample: &Sample<T>, it: &I) {
+        // a method of the integrator, not a closure: a closure LLVM leaves out of line is
+        // compiled without the kernel's instruction set and pins the integrator's state
+        // to memory
+        let (dh, force) = (sample.depth_deviation, sample.roller_force);
         if n >= self.warmup_steps {
             self.stats.push(dh, force);
             self.histograms.push(dh);
@@ -119,7 +124,7 @@ impl<T: Real> Outputs<T> {
             }
         }
         if self.tracing && n.is_multiple_of(self.decimate) {
-            let (q, qd) = state();
+            let (q, qd) = it.coordinates(&sample.state);
             let (q, qd, d, f) = (q.map(T::unpack), qd.map(T::unpack), dh.unpack(), force.map(T::unpack));
             for (l, e) in self.lanes.iter_mut().enumerate() {
                 if let Some(tr) = e.trace.as_mut() {
