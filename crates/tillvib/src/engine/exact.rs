@@ -21,7 +21,7 @@
 use nalgebra::DMatrix;
 
 use crate::engine::integrate::{Integrator, Sample};
-use crate::engine::track::{LaneHeights, StepReader};
+use crate::engine::track::LaneHeights;
 use crate::lanes::{Real, each};
 use crate::mechanism::LinearModel;
 
@@ -200,21 +200,22 @@ impl LinearRun {
 
 /// The linear model (MODEL.md §2.4) stepped exactly over up to `T::WIDTH` runs at
 /// once, each lane starting from the static deflection on its heights at t = 0.
+///
+/// It borrows the lane heights rather than owning them, so that it has no destructor
+/// and lives in registers (see [`crate::engine::rk4::NonlinearLanes`]).
 pub(crate) struct LinearLanes<'a, T> {
     lin: &'a LinearRun,
-    heights: LaneHeights<T>,
+    heights: &'a LaneHeights<T>,
     x: [T; 4],
     u0: [T; 3],
     inv_dt: T,
 }
 
 impl<'a, T: Real> LinearLanes<'a, T> {
-    /// The lanes reading `readers` (lanes beyond them repeat the last) for `steps`
-    /// steps of `dt`.
+    /// The lanes whose heights at the step times are `heights`, at step `dt`.
     #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
     #[inline(always)]
-    pub(crate) fn new(lin: &'a LinearRun, readers: &[[StepReader<'_>; 3]], steps: usize, dt: f64) -> Self {
-        let heights = LaneHeights::<T>::new(readers, steps + 1);
+    pub(crate) fn new(lin: &'a LinearRun, heights: &'a LaneHeights<T>, dt: f64) -> Self {
         let u0: [T; 3] = heights.at(0);
         // rest on the constant soil under the points at t = 0: K Δq = B u
         let mut x = [T::zero(); 4];

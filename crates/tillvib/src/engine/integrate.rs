@@ -40,7 +40,7 @@ pub(crate) trait Integrator<T: Real> {
 /// lanes hold runs `runs` (lanes beyond them repeat the last).
 #[inline(always)]
 pub(crate) fn integrate<T: Real, I: Integrator<T>>(
-    it: &mut I,
+    mut it: I,
     steps: usize,
     dt: f64,
     runs: &[u64],
@@ -48,7 +48,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
 ) -> Result<()> {
     for n in 0..steps {
         let s = it.advance(n)?;
-        out.push(n, &s, it);
+        out.push(n, &s, &it);
         let x = it.state();
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
         let sum = x[0] + x[1] + x[2] + x[3];
@@ -58,7 +58,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
         }
     }
     let s = it.last(steps);
-    out.push(steps, &s, it);
+    out.push(steps, &s, &it);
     Ok(())
 }
 

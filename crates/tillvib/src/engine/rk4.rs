@@ -111,9 +111,13 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
 /// The nonlinear model (MODEL.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
 /// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
 /// soil held linearly over each step (first-order hold).
+///
+/// It borrows the lane heights rather than owning them: a struct with a destructor has
+/// its address taken by the drop call, which pins its fields (the state) to memory in
+/// the hot loop; without one the whole struct lives in registers.
 pub(crate) struct NonlinearLanes<'a, T> {
     rhs: Nonlinear<'a, T>,
-    heights: LaneHeights<T>,
+    heights: &'a LaneHeights<T>,
     x: [T; 4],
     u0: [T; 3],
     dt: f64,
@@ -123,16 +127,9 @@ pub(crate) struct NonlinearLanes<'a, T> {
 }
 
 impl<'a, T: Real> NonlinearLanes<'a, T> {
-    /// The lanes reading `readers` (lanes beyond them repeat the last) for `steps`
-    /// steps of `dt`; Δh is measured from the working depth `depth_star`.
-    #[inline(always)]
-    pub(crate) fn new(
-        imp: &'a Implement,
-        readers: &[[StepReader<'_>; 3]],
-        steps: usize,
-        dt: f64,
-        depth_star: f64,
-    ) -> Result<Self> {
+    /// Each lane's start: rest in the equilibrium on the heights of its readers at
+    /// t = 0 (lanes beyond the readers repeat the last).
+    pub(crate) fn start(imp: &Implement, readers: &[[StepReader<'_>; 3]]) -> Result<[T; 4]> {
         let mut start = [[0.0; MAX_LANES]; 4];
         for l in 0..T::WIDTH {
             let r = &readers[l.min(readers.len() - 1)];
@@ -140,14 +137,25 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
             start[0][l] = eq.q[0];
             start[1][l] = eq.q[1];
         }
-        let x: [T; 4] = start.map(T::pack);
-        let heights = LaneHeights::<T>::new(readers, steps + 1);
+        Ok(start.map(T::pack))
+    }
+
+    /// The lanes from state `x` (e.g. [`NonlinearLanes::start`]) over heights
+    /// `heights` at step `dt`; Δh is measured from the working depth `depth_star`.
+    #[inline(always)]
+    pub(crate) fn new(
+        imp: &'a Implement,
+        x: [T; 4],
+        heights: &'a LaneHeights<T>,
+        dt: f64,
+        depth_star: f64,
+    ) -> Self {
         let u0 = heights.at(0);
         let flat = SoilInput::flat();
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
         let start = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
-        Ok(NonlinearLanes {
+        NonlinearLanes {
             rhs: Nonlinear { imp, soil: [flat; 3], start, base },
             heights,
             x,
@@ -156,7 +164,7 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
             inv_dt: T::splat(1.0 / dt),
             half: T::splat(0.5),
             depth_star: T::splat(depth_star),
-        })
+        }
     }
 }
 

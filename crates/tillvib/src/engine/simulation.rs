@@ -18,7 +18,7 @@ use crate::engine::scratch::{Lease, ProfileShape, Scratch, ScratchPool};
 use crate::engine::settings::{Model, Settings};
 use crate::engine::stats::welch_segment;
 use crate::engine::step::{self, ModeRates};
-use crate::engine::track::{Layout, StepReader, Track};
+use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
 use crate::lanes::Real;
 use crate::mechanism::Implement;
 use crate::profile::{Field, Synthesizer};
@@ -261,35 +261,37 @@ impl Simulation {
         let tracks = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
         if self.settings.is_dopri5() {
-            let mut all = Vec::with_capacity(lanes);
-            for (l, track) in tracks.iter().enumerate() {
-                let (run, keep) = (&runs[l..=l], &keep[l..=l]);
-                let mut out = Outputs::<f64>::new(self.sampling(), keep);
-                let mut it = NonlinearRun::new(
-                    &self.implement,
-                    track,
-                    dt,
-                    self.settings.rtol,
-                    self.depth_star,
-                    run[0],
-                )?;
-                integrate(&mut it, steps, dt, run, &mut out)?;
-                all.extend(out.finish(run));
-            }
-            return Ok(all);
+            return self.dopri5_runs(&tracks, runs, keep);
         }
         let readers = self.readers(&tracks)?;
+        let heights = LaneHeights::<T>::new(&readers, steps + 1);
         let mut out = Outputs::<T>::new(self.sampling(), keep);
         match &self.linear {
-            Some(lin) => {
-                integrate(&mut LinearLanes::<T>::new(lin, &readers, steps, dt), steps, dt, runs, &mut out)?
-            }
+            Some(lin) => integrate(LinearLanes::<T>::new(lin, &heights, dt), steps, dt, runs, &mut out)?,
             None => {
-                let mut it = NonlinearLanes::<T>::new(&self.implement, &readers, steps, dt, self.depth_star)?;
-                integrate(&mut it, steps, dt, runs, &mut out)?
+                let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
+                let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star);
+                integrate(it, steps, dt, runs, &mut out)?
             }
         }
         Ok(out.finish(runs))
+    }
+
+    /// Dormand–Prince over each run of `tracks` in turn. Kept out of the lane kernels:
+    /// it is scalar, so a copy per instruction set would only add code to them.
+    #[inline(never)]
+    fn dopri5_runs(&self, tracks: &[Track<'_>], runs: &[u64], keep: &[Keep]) -> Result<Vec<RunOutput>> {
+        let (steps, dt) = (self.steps, self.dt);
+        let mut all = Vec::with_capacity(tracks.len());
+        for (l, track) in tracks.iter().enumerate() {
+            let (run, keep) = (&runs[l..=l], &keep[l..=l]);
+            let mut out = Outputs::<f64>::new(self.sampling(), keep);
+            let it =
+                NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
+            integrate(it, steps, dt, run, &mut out)?;
+            all.extend(out.finish(run));
+        }
+        Ok(all)
     }
 
     /// Each lane's readers of the heights under O, O₁, W at the step times.
@@ -474,23 +476,29 @@ mod tests {
             let tracks: Vec<Track<'_>> =
                 [&good, &bad].iter().map(|p| Track::new([p, p, p], &sim.layout, 3.0, sim.dt, dx)).collect();
             let readers = sim.readers(&tracks).unwrap();
+            let heights = LaneHeights::<Pack<4>>::new(&readers, sim.steps + 1);
             let (steps, dt, runs) = (sim.steps, sim.dt, [7, 8]);
             let err = match (model, method) {
                 (Model::Linear, _) => {
                     let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2]);
                     let lin = sim.linear.as_ref().unwrap();
-                    integrate(&mut LinearLanes::new(lin, &readers, steps, dt), steps, dt, &runs, &mut out)
+                    integrate(LinearLanes::new(lin, &heights, dt), steps, dt, &runs, &mut out)
                 }
                 (_, Method::Rk4) => {
                     let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2]);
-                    let mut it = NonlinearLanes::new(&imp, &readers, steps, dt, sim.depth_star).unwrap();
-                    integrate(&mut it, steps, dt, &runs, &mut out)
+                    let x = NonlinearLanes::start(&imp, &readers).unwrap();
+                    integrate(
+                        NonlinearLanes::new(&imp, x, &heights, dt, sim.depth_star),
+                        steps,
+                        dt,
+                        &runs,
+                        &mut out,
+                    )
                 }
                 (_, Method::Dopri5) => {
                     let mut out = Outputs::<f64>::new(sim.sampling(), &[Keep::default()]);
-                    let mut it =
-                        NonlinearRun::new(&imp, &tracks[1], dt, set.rtol, sim.depth_star, 8).unwrap();
-                    integrate(&mut it, steps, dt, &runs[1..], &mut out)
+                    let it = NonlinearRun::new(&imp, &tracks[1], dt, set.rtol, sim.depth_star, 8).unwrap();
+                    integrate(it, steps, dt, &runs[1..], &mut out)
                 }
             }
             .unwrap_err();
