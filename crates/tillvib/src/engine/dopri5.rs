@@ -8,6 +8,7 @@
 //! [`NonlinearRun`] is the nonlinear implement integrated by it over one run.
 
 use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::outputs::Outputs;
 use crate::engine::track::{Soil, Track};
 use crate::mechanism::{Implement, SoilInput};
 use crate::{Error, Result};
@@ -201,8 +202,8 @@ impl<'a, 't> NonlinearRun<'a, 't> {
 }
 
 impl Integrator<f64> for NonlinearRun<'_, '_> {
-    fn advance(&mut self, n: usize) -> Result<Sample<f64>> {
-        let s = self.sample(self.track.at(n, 0.0));
+    fn advance(&mut self, n: usize, out: &mut Outputs<f64>) -> Result<()> {
+        out.push(n, &self.sample(self.track.at(n, 0.0)), self);
         let (imp, track, dt, run) = (self.imp, self.track, self.dt, self.run);
         self.solver.input_changed();
         let t0 = n as f64 * dt;
@@ -217,7 +218,7 @@ impl Integrator<f64> for NonlinearRun<'_, '_> {
                 Error::Diverged { time, detail, .. } => Error::Diverged { run, time, detail },
                 other => other,
             })?;
-        Ok(s)
+        Ok(())
     }
 
     fn last(&mut self, steps: usize) -> Sample<f64> {

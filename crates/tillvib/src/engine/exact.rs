@@ -21,6 +21,7 @@
 use nalgebra::DMatrix;
 
 use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::outputs::Outputs;
 use crate::engine::track::LaneHeights;
 use crate::lanes::{Real, each};
 use crate::mechanism::LinearModel;
@@ -264,12 +265,12 @@ impl<'a, T: Real> LinearLanes<'a, T> {
 
 impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
     #[inline(always)]
-    fn advance(&mut self, n: usize) -> Result<Sample<T>> {
+    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()> {
         let u1: [T; 3] = self.heights.at(n + 1);
-        let s = self.sample(&u1);
+        out.push(n, &self.sample(&u1), self);
         self.x = self.lin.disc.step(&self.x, &self.u0, &u1);
         self.u0 = u1;
-        Ok(s)
+        Ok(())
     }
 
     #[inline(always)]

@@ -26,8 +26,11 @@ pub(crate) struct Sample<T> {
 
 /// One integrator of a run or lane group, as the time loop drives it.
 pub(crate) trait Integrator<T: Real> {
-    /// The outputs at t_n, then the step from t_n to t_{n+1}.
-    fn advance(&mut self, n: usize) -> Result<Sample<T>>;
+    /// Step n: hands the outputs at t_n to `out` ([`Outputs::push`]) and steps from t_n
+    /// to t_{n+1}. Which comes first is the integrator's choice (the one that keeps
+    /// fewer values alive across the other: RK4 gets the sample from its first stage,
+    /// the linear model pushes before its step).
+    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()>;
     /// The outputs at t_N, after the last step.
     fn last(&mut self, steps: usize) -> Sample<T>;
     /// The current state, checked after each step.
@@ -47,8 +50,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     out: &mut Outputs<T>,
 ) -> Result<()> {
     for n in 0..steps {
-        let s = it.advance(n)?;
-        out.push(n, &s, &it);
+        it.advance(n, out)?;
         let x = it.state();
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
         let sum = x[0] + x[1] + x[2] + x[3];

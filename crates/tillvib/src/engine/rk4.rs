@@ -7,6 +7,7 @@
 
 use crate::Result;
 use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::outputs::Outputs;
 use crate::engine::track::{LaneHeights, StepReader};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
@@ -97,8 +98,8 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
             Stage::End => &self.soil[2],
         };
         let ev = if stage == Stage::Start {
-            // evaluated once per step, at the state the step starts from
             self.base = self.imp.posture([y[0], y[1]]);
+            // evaluated once per step, at the state the step starts from
             self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil);
             self.start
         } else {
@@ -170,7 +171,7 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
 
 impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
     #[inline(always)]
-    fn advance(&mut self, n: usize) -> Result<Sample<T>> {
+    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()> {
         let (u0, half) = (self.u0, self.half);
         // first-order hold over the step: linear heights, constant rates
         let u1: [T; 3] = self.heights.at(n + 1);
@@ -181,11 +182,15 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             SoilInput { height: u1, rate },
         ];
         let x = self.x;
-        self.x = step(&x, self.dt, &mut self.rhs);
-        self.u0 = u1;
+        let next = step(&x, self.dt, &mut self.rhs);
         // the output at t_n is the evaluation of the step's first stage
         let ev = self.rhs.start;
-        Ok(Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x })
+        let sample =
+            Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x };
+        out.push(n, &sample, self);
+        self.x = next;
+        self.u0 = u1;
+        Ok(())
     }
 
     #[inline(always)]
