@@ -202,7 +202,12 @@ impl<'a, 't> NonlinearRun<'a, 't> {
 }
 
 impl Integrator<f64> for NonlinearRun<'_, '_> {
-    fn advance(&mut self, n: usize, out: &mut Outputs<f64>) -> Result<()> {
+    fn initial(&self) -> [f64; 4] {
+        self.solver.x
+    }
+
+    /// `x` is the solver's own state, which it keeps between steps.
+    fn advance(&mut self, _x: &[f64; 4], n: usize, out: &mut Outputs<f64>) -> Result<[f64; 4]> {
         out.push(n, &self.sample(self.track.at(n, 0.0)), self);
         let (imp, track, dt, run) = (self.imp, self.track, self.dt, self.run);
         self.solver.input_changed();
@@ -218,16 +223,12 @@ impl Integrator<f64> for NonlinearRun<'_, '_> {
                 Error::Diverged { time, detail, .. } => Error::Diverged { run, time, detail },
                 other => other,
             })?;
-        Ok(())
+        Ok(self.solver.x)
     }
 
-    fn last(&mut self, steps: usize) -> Sample<f64> {
+    fn last(&mut self, _x: &[f64; 4], steps: usize) -> Sample<f64> {
         // the last sample keeps the last step's rate, as the other integrators do
         self.sample(self.track.at(steps - 1, 1.0))
-    }
-
-    fn state(&self) -> [f64; 4] {
-        self.solver.x
     }
 
     fn coordinates(&self, x: &[f64; 4]) -> ([f64; 2], [f64; 2]) {

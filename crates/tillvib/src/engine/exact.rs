@@ -207,6 +207,7 @@ impl LinearRun {
 pub(crate) struct LinearLanes<'a, T> {
     lin: &'a LinearRun,
     heights: &'a LaneHeights<T>,
+    /// The state at t = 0.
     x: [T; 4],
     u0: [T; 3],
     inv_dt: T,
@@ -232,8 +233,8 @@ impl<'a, T: Real> LinearLanes<'a, T> {
     /// those of that piece [t_n, t_n+1].
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn sample(&self, u1: &[T; 3]) -> Sample<T> {
-        let (lin, x, u0) = (self.lin, &self.x, &self.u0);
+    fn sample(&self, x: &[T; 4], u1: &[T; 3]) -> Sample<T> {
+        let (lin, u0) = (self.lin, &self.u0);
         let dof = lin.dof;
         let mut dz_w = T::zero();
         let mut dz = [T::zero(); 2];
@@ -265,24 +266,24 @@ impl<'a, T: Real> LinearLanes<'a, T> {
 
 impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
     #[inline(always)]
-    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()> {
-        let u1: [T; 3] = self.heights.at(n + 1);
-        out.push(n, &self.sample(&u1), self);
-        self.x = self.lin.disc.step(&self.x, &self.u0, &u1);
-        self.u0 = u1;
-        Ok(())
+    fn initial(&self) -> [T; 4] {
+        self.x
     }
 
     #[inline(always)]
-    fn last(&mut self, steps: usize) -> Sample<T> {
+    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
+        let u1: [T; 3] = self.heights.at(n + 1);
+        out.push(n, &self.sample(x, &u1), self);
+        let next = self.lin.disc.step(x, &self.u0, &u1);
+        self.u0 = u1;
+        Ok(next)
+    }
+
+    #[inline(always)]
+    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T> {
         // the rates of the piece after the last step time, as at every step before
         let u1: [T; 3] = self.heights.at(steps + 1);
-        self.sample(&u1)
-    }
-
-    #[inline(always)]
-    fn state(&self) -> [T; 4] {
-        self.x
+        self.sample(x, &u1)
     }
 
     #[inline(always)]

@@ -25,16 +25,19 @@ pub(crate) struct Sample<T> {
 }
 
 /// One integrator of a run or lane group, as the time loop drives it.
+///
+/// The state is held by the time loop, not by the integrator: a state kept in the
+/// integrator's struct was kept in memory by LLVM, not in registers.
 pub(crate) trait Integrator<T: Real> {
-    /// Step n: hands the outputs at t_n to `out` ([`Outputs::push`]) and steps from t_n
-    /// to t_{n+1}. Which comes first is the integrator's choice (the one that keeps
-    /// fewer values alive across the other: RK4 gets the sample from its first stage,
-    /// the linear model pushes before its step).
-    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()>;
-    /// The outputs at t_N, after the last step.
-    fn last(&mut self, steps: usize) -> Sample<T>;
-    /// The current state, checked after each step.
-    fn state(&self) -> [T; 4];
+    /// The state at t = 0.
+    fn initial(&self) -> [T; 4];
+    /// Step n from state `x` at t_n: hands the outputs at t_n to `out`
+    /// ([`Outputs::push`]) and returns the state at t_{n+1}. Which comes first is the
+    /// integrator's choice (RK4 gets the sample from its first stage, the linear model
+    /// pushes before its step).
+    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]>;
+    /// The outputs at t_N from the state `x` there, after the last step.
+    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T>;
     /// Generalized coordinates (φ, γ) and their rates from a state, for a trace.
     fn coordinates(&self, state: &[T; 4]) -> ([T; 2], [T; 2]);
 }
@@ -49,17 +52,18 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     runs: &[u64],
     out: &mut Outputs<T>,
 ) -> Result<()> {
+    let mut x = it.initial();
     for n in 0..steps {
-        it.advance(n, out)?;
-        let x = it.state();
+        let next = it.advance(&x, n, out)?;
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
-        let sum = x[0] + x[1] + x[2] + x[3];
+        let sum = next[0] + next[1] + next[2] + next[3];
         if !sum.all_finite() {
             let lane = (0..runs.len()).find(|&l| !sum.unpack()[l].is_finite()).unwrap_or(0);
             return Err(diverged(runs, lane, (n + 1) as f64 * dt));
         }
+        x = next;
     }
-    let s = it.last(steps);
+    let s = it.last(&x, steps);
     out.push(steps, &s, &it);
     Ok(())
 }

@@ -113,12 +113,19 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
 /// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
 /// soil held linearly over each step (first-order hold).
 ///
-/// It borrows the lane heights rather than owning them: a struct with a destructor has
-/// its address taken by the drop call, which pins its fields (the state) to memory in
-/// the hot loop; without one the whole struct lives in registers.
+/// It borrows the lane heights rather than owning them (a struct with a destructor has
+/// its address taken by the drop call), and builds the right-hand side afresh each step
+/// rather than keeping it: values kept in the struct from one step to the next were
+/// kept in memory by LLVM, not in registers.
 pub(crate) struct NonlinearLanes<'a, T> {
-    rhs: Nonlinear<'a, T>,
+    imp: &'a Implement,
     heights: &'a LaneHeights<T>,
+    /// The start posture, the right-hand side's initial `base` (overwritten by each
+    /// step's first stage before it is read).
+    base: Posture<T>,
+    /// All zeros: the right-hand side's initial `start` (likewise overwritten).
+    blank: Evaluation<T>,
+    /// The state at t = 0.
     x: [T; 4],
     u0: [T; 3],
     dt: f64,
@@ -152,13 +159,14 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         depth_star: f64,
     ) -> Self {
         let u0 = heights.at(0);
-        let flat = SoilInput::flat();
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
-        let start = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
+        let blank = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
         NonlinearLanes {
-            rhs: Nonlinear { imp, soil: [flat; 3], start, base },
+            imp,
             heights,
+            base,
+            blank,
             x,
             u0,
             dt,
@@ -171,40 +179,40 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
 
 impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
     #[inline(always)]
-    fn advance(&mut self, n: usize, out: &mut Outputs<T>) -> Result<()> {
+    fn initial(&self) -> [T; 4] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
         let (u0, half) = (self.u0, self.half);
         // first-order hold over the step: linear heights, constant rates
         let u1: [T; 3] = self.heights.at(n + 1);
         let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
-        self.rhs.soil = [
+        let soil = [
             SoilInput { height: u0, rate },
             SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
             SoilInput { height: u1, rate },
         ];
-        let x = self.x;
-        let next = step(&x, self.dt, &mut self.rhs);
+        let mut rhs = Nonlinear { imp: self.imp, soil, start: self.blank, base: self.base };
+        let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
-        let ev = self.rhs.start;
+        let ev = rhs.start;
         let sample =
-            Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x };
+            Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: *x };
         out.push(n, &sample, self);
-        self.x = next;
         self.u0 = u1;
-        Ok(())
+        Ok(next)
     }
 
     #[inline(always)]
-    fn last(&mut self, _steps: usize) -> Sample<T> {
-        // the last sample keeps the last step's rate
-        let x = self.x;
-        let soil = SoilInput { height: self.u0, rate: self.rhs.soil[2].rate };
-        let ev = self.rhs.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
+    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T> {
+        // the last sample keeps the last step's rate (recomputed: the same operations)
+        let x = *x;
+        let (before, at) = (self.heights.at(steps - 1), self.u0);
+        let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
+        let ev = self.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
         Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
-    }
-
-    #[inline(always)]
-    fn state(&self) -> [T; 4] {
-        self.x
     }
 
     #[inline(always)]
