@@ -136,7 +136,7 @@ def assert_static_equilibrium(imp, eq, heights=(0.0, 0.0, 0.0)):
     round-off (~1e-14 of m·g·l_ab)."""
     q = list(eq.q) + [0.0] * (2 - imp.dof)
     out = imp.accelerations(q, [0.0, 0.0], list(heights), [0.0, 0.0, 0.0])
-    qdd = np.asarray(out["qdd"])[: imp.dof]
+    qdd = np.asarray(out.qdd)[: imp.dof]
     force = np.atleast_2d(imp.linearize().m) @ qdd
     d = imp.to_dict()
     scale = d["m"] * 9.81 * d["l_ab"]
@@ -225,4 +225,21 @@ def test_equilibrium_converges_or_says_why(name, scale, heights):
     assert eq.residual < 1e-9
     assert_static_equilibrium(imp, eq, heights)
     out = imp.accelerations(list(eq.q) + [0.0] * (2 - imp.dof), [0.0, 0.0], list(heights))
-    np.testing.assert_allclose(out["roller_force"], eq.roller_load, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out.roller_force, eq.roller_load, rtol=1e-9, atol=1e-9)
+
+
+def test_from_toml_reads_the_one_schema_and_locates_errors(tmp_path):
+    row = Implement.preset("row-unit")
+    top = tmp_path / "top.toml"
+    row.to_toml(top)
+    assert Implement.from_toml(top).to_dict() == row.to_dict()
+    table = tmp_path / "table.toml"
+    table.write_text(
+        '[implement]\npreset = "row-unit"\n"rollers.0.k" = 70000.0\n', encoding="utf-8"
+    )
+    assert Implement.from_toml(table).to_dict()["rollers"][0]["k"] == 70000.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[implement]\npreset = "row-unit"\nl_ab = -0.5\n', encoding="utf-8")
+    with pytest.raises(tillvib.ParameterError) as err:
+        Implement.from_toml(bad)
+    assert (err.value.path, err.value.line, err.value.parameter) == (str(bad), 3, "implement.l_ab")

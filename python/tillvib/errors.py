@@ -26,6 +26,7 @@ from tillvib._core import (
 __all__ = [
     "ConvergenceError",
     "IntegrationError",
+    "ModelWarning",
     "ParameterError",
     "TillvibError",
     "UnstableError",
@@ -35,7 +36,22 @@ __all__ = [
     "unknown",
 ]
 
-E = TypeVar("E", bound=BaseException)
+E = TypeVar("E", bound=TillvibError)
+
+
+class ModelWarning(UserWarning):
+    """The model is used near the edge of what it describes: a roller lifted at the
+    static equilibrium (it carries no load and the linear model ignores it). Results are
+    computed; the warning says what to look at. Filter it like any warning
+    (``warnings.simplefilter("error", tillvib.ModelWarning)`` makes it an error)."""
+
+
+def warn_equilibrium(warnings_list: Any, stacklevel: int = 3) -> None:
+    """Issues a :class:`ModelWarning` for each of an equilibrium's warnings."""
+    import warnings
+
+    for message in warnings_list:
+        warnings.warn(str(message), ModelWarning, stacklevel=stacklevel)
 
 
 def invalid(
@@ -89,9 +105,9 @@ def located(err: E, path: str | os.PathLike[str], line: int | None, *, key: str 
         if getattr(err, name, None) is not None:
             setattr(located_err, name, getattr(err, name))
     if key is not None:
-        located_err.parameter = key  # type: ignore[attr-defined]
-    located_err.path = os.fspath(path)  # type: ignore[attr-defined]
-    located_err.line = line  # type: ignore[attr-defined]
+        located_err.parameter = key
+    located_err.path = os.fspath(path)
+    located_err.line = line
     return located_err
 
 

@@ -8,7 +8,7 @@ dictionary/CSV I/O and vectorised helpers live here, the numerics in the core.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
 from pathlib import Path
 from typing import Any, Union
@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
+from tillvib import validate as check
 from tillvib._core import Field as _CoreField
 from tillvib._core import ParameterError, roller_envelope
 from tillvib.errors import invalid, unknown
@@ -63,6 +64,8 @@ def as_field(
     if isinstance(spec, _CoreField):
         return Field.from_dict(_as_dict(spec))
     if isinstance(spec, str):
+        if spec.strip().upper() not in ISO_CLASSES:
+            raise invalid(parameter, spec, "an ISO 8608 class letter is one of A..H")
         return Field.iso8608(spec)
     if isinstance(spec, Mapping):
         if "kind" in spec:
@@ -93,11 +96,10 @@ def as_field(
             raise invalid(f"{parameter}.w", w, "must be a number (the waviness, 2 for ISO 8608)")
         band = spec.get("band")
         if given[0] == "class":
-            if not isinstance(spec["class"], str):
-                raise invalid(
-                    f"{parameter}.class", spec["class"], "must be an ISO 8608 letter A..H"
-                )
-            return Field.iso8608(spec["class"], w, band)
+            letter = spec["class"]
+            if not isinstance(letter, str) or letter.strip().upper() not in ISO_CLASSES:
+                raise invalid(f"{parameter}.class", letter, "must be an ISO 8608 letter A..H")
+            return Field.iso8608(letter, w, band)
         gd0 = spec["gd0"]
         if isinstance(gd0, bool) or not isinstance(gd0, (int, float)):
             raise invalid(f"{parameter}.gd0", gd0, "must be a number: G_d(n0) in m^3")
@@ -113,7 +115,7 @@ def as_field(
 def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:
     """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, of an ISO-form spectrum."""
     n = omega / (2.0 * math.pi)
-    return gd0 * (n / N0) ** (-w) / (2.0 * math.pi)
+    return gd0 * float((n / N0) ** (-w)) / (2.0 * math.pi)
 
 
 class Field(_CoreField):
@@ -234,7 +236,7 @@ class Field(_CoreField):
     def __hash__(self) -> int:
         return hash(repr(self))
 
-    def psd_at(self, n: npt.ArrayLike) -> Any:  # type: ignore[override]
+    def psd_at(self, n: npt.ArrayLike) -> Any:
         """One-sided ``G_d(n)``, m³, at spatial frequency ``n`` (cycles/m): a float for
         a scalar, an array of the same shape for an array; 0 outside the band."""
         arr = np.asarray(n, dtype=float)
@@ -245,19 +247,22 @@ class Field(_CoreField):
         """Heights (m) at x = i·dx covering [0, length] for run ``run`` of campaign
         ``seed``: the same numbers whatever else is computed, by whom, in which order.
         A measured field returns its survey resampled (seed and run do not change it)."""
-        return super().sample(length, dx, _index("seed", seed), _index("run", run))
+        return super().sample(
+            length, dx, check.seed("seed", seed), check.integer("run", run, 0, check.MAX_SEED)
+        )
 
     def sample_runs(
         self, length: float, dx: float, seed: int, runs: Any, threads: int | None = None
     ) -> npt.NDArray[np.float64]:
         """The profiles of several runs, one row each (in the order of ``runs``), made
         in parallel; each row equals :meth:`sample` of its run, whatever ``threads``."""
-        run_list = [_index("runs[i]", r) for r in np.asarray(runs).ravel().tolist()]
-        if threads is not None and int(threads) < 1:
-            raise ParameterError(
-                f"parameter `threads` = {threads} is invalid: give 1 or more, or None for all"
-            )
-        return super().sample_runs(length, dx, _index("seed", seed), run_list, threads)
+        if isinstance(runs, (str, bytes)) or not isinstance(runs, (Iterable, np.ndarray)):
+            raise invalid("runs", runs, "must be a sequence of integer run indices")
+        items = np.asarray(runs).ravel().tolist() if isinstance(runs, np.ndarray) else list(runs)
+        run_list = [check.integer(f"runs[{i}]", r, 0, check.MAX_SEED) for i, r in enumerate(items)]
+        return super().sample_runs(
+            length, dx, check.seed("seed", seed), run_list, check.threads("threads", threads)
+        )
 
     def phi_at(self, omega: npt.ArrayLike) -> Any:
         """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, at Ω (rad/m)."""
@@ -306,7 +311,7 @@ def welch_psd(
     (n in cycles/m, G_d in m³). Hann segments of ``segment_length`` metres (default: a
     quarter of the profile, as a power of two of samples), 50 % overlap, mean removed.
     Rows of a 2-D array are separate profiles; their estimates are averaged."""
-    from scipy import signal  # type: ignore[import-untyped]
+    from scipy import signal
 
     h = np.atleast_2d(np.asarray(heights, dtype=float))
     n = h.shape[-1]
@@ -317,18 +322,6 @@ def welch_psd(
     seg = int(min(max(seg, 8), n))
     freq, pxx = signal.welch(h, fs=1.0 / dx, nperseg=seg, axis=-1)
     return freq, pxx.mean(axis=0)
-
-
-def _index(name: str, value: Any) -> int:
-    try:
-        i = int(value)
-    except (TypeError, ValueError):
-        i = -1
-    if i != value or not 0 <= i < 2**64:
-        raise ParameterError(
-            f"parameter `{name}` = {value!r} is invalid: must be an integer from 0 to 2**64 - 1"
-        )
-    return i
 
 
 def _band(band: Sequence[float] | None) -> tuple[float, float]:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import concurrent.futures
 import json
 import math
-import numbers
 import os
 import sys
 import time
@@ -28,8 +27,17 @@ import numpy as np
 
 from tillvib import ParameterError, TillvibError, __version__
 from tillvib import campaign_stats as cs
+from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
-from tillvib.simulate import ROLLER_KEYS, STAT_KEYS  # per-run figures (MODEL.md §2.7)
+from tillvib.errors import invalid, located, warn_equilibrium
+from tillvib.field import as_field
+from tillvib.npzfile import NpzError, read_npz
+from tillvib.simulate import (
+    ROLLER_KEYS,
+    STAT_KEYS,
+    BatchResult,
+    Trace,
+)  # per-run figures (MODEL.md §2.7)
 
 ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
@@ -40,28 +48,6 @@ FORMAT = "tillvib.MonteCarloResult/1"
 
 
 # ---------------------------------------------------------------- validation
-
-
-def _count(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ParameterError(
-            f"{name}={value!r} must be an integer (got {type(value).__name__}); "
-            f"give a whole number >= {minimum}"
-        )
-    if int(value) < minimum:
-        raise ParameterError(f"{name}={value!r} must be >= {minimum}")
-    return int(value)
-
-
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(
-            f"{name}={value!r} must be a number (got {type(value).__name__}); give a value > 0"
-        )
-    x = float(value)
-    if not math.isfinite(x) or x <= 0.0:
-        raise ParameterError(f"{name}={value!r} must be finite and > 0")
-    return x
 
 
 def default_shard_size(runs: int) -> int:
@@ -87,7 +73,9 @@ class _ShardTask:
     dt: float | None
     tolerance: float
 
-    def batch(self, start: int, stop: int, progress: Callable[[int], None] | None = None):
+    def batch(
+        self, start: int, stop: int, progress: Callable[[int], None] | None = None
+    ) -> BatchResult:
         import tillvib
 
         spectrum_runs = list(range(start, min(stop, SPECTRUM_RUNS)))
@@ -170,7 +158,7 @@ def _merge(shards: list[tuple[int, int, dict[str, np.ndarray]]], runs: int) -> d
     }
 
 
-def _progress_bar(total: int, initial: int, enabled: bool):
+def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
     from tqdm.auto import tqdm
 
     show = bool(enabled) and sys.stderr.isatty()
@@ -244,23 +232,27 @@ def monte_carlo(
     is stored; calling again with the same arguments resumes. The result does not depend
     on the executor, the shard size or an interruption, bit for bit.
     """
-    runs = _count("runs", runs, 1)
-    seed = _count("seed", seed, 0)
-    if seed >= 2**64:
-        raise ParameterError(f"seed={seed} must be below 2**64")
-    speed = _positive("speed", speed)
-    duration = _positive("duration", duration)
-    tolerance = _positive("tolerance", tolerance)
-    dt = None if dt is None else _positive("dt", dt)
-    if model not in MODELS:
-        raise ParameterError(f"model={model!r} is not one of {', '.join(map(repr, MODELS))}")
+    field = as_field(field)
+    warn_equilibrium(implement.equilibrium().warnings)
+    runs = check.integer("runs", runs, 1, check.MAX_INDEX)
+    seed = check.seed("seed", seed)
+    speed = check.number("speed", speed, positive=True)
+    duration = check.number("duration", duration, positive=True)
+    tolerance = check.number("tolerance", tolerance, positive=True)
+    dt = None if dt is None else check.number("dt", dt, positive=True)
+    model = check.choice("model", model, MODELS)
+    progress = check.flag("progress", progress)
     shard_size = (
-        default_shard_size(runs) if shard_size is None else _count("shard_size", shard_size, 1)
+        default_shard_size(runs)
+        if shard_size is None
+        else check.integer("shard_size", shard_size, 1, check.MAX_INDEX)
     )
     if executor is not None and not callable(getattr(executor, "submit", None)):
-        raise ParameterError(
-            f"executor={executor!r} has no submit(): give a concurrent.futures.Executor, "
-            "e.g. dask.distributed.Client(...).get_executor(), or None"
+        raise invalid(
+            "executor",
+            executor,
+            "has no submit(): give a concurrent.futures.Executor, e.g. "
+            "dask.distributed.Client(...).get_executor(), or None",
         )
     parameters = campaign_parameters(
         implement, field, speed, duration, runs, seed, model, dt, tolerance
@@ -268,34 +260,37 @@ def monte_carlo(
     task = _ShardTask(implement, field, speed, duration, seed, model, dt, tolerance)
 
     store = Checkpoint(checkpoint, parameters) if checkpoint is not None else None
-    shards: list[tuple[int, int, dict[str, np.ndarray]]] = []
-    if store is not None:
-        shards = store.load_finished(runs)
-    resumed = sum(stop - start for start, stop, _ in shards)
-    todo = missing_ranges(runs, [(a, b) for a, b, _ in shards], shard_size)
-
-    def finish(start: int, stop: int, shard: dict[str, np.ndarray]) -> None:
+    try:
+        shards: list[tuple[int, int, dict[str, np.ndarray]]] = []
         if store is not None:
-            store.write(start, stop, shard)
-        shards.append((start, stop, shard))
+            shards = store.load_finished(runs)
+        resumed = sum(stop - start for start, stop, _ in shards)
+        todo = missing_ranges(runs, [(a, b) for a, b, _ in shards], shard_size)
 
-    began = time.perf_counter()
-    with _progress_bar(runs, resumed, progress) as bar:
-        if executor is None:
-            for start, stop in todo:
-                finish(start, stop, _run_shard(task, start, stop, bar.update))
-        else:
-            futures = {executor.submit(_run_shard, task, a, b): (a, b) for a, b in todo}
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    start, stop = futures[future]
-                    finish(start, stop, future.result())
-                    bar.update(stop - start)
-            finally:
-                for future in futures:
-                    future.cancel()
-    wall_time = time.perf_counter() - began
+        def finish(start: int, stop: int, shard: dict[str, np.ndarray]) -> None:
+            if store is not None:
+                store.write(start, stop, shard)
+            shards.append((start, stop, shard))
 
+        began = time.perf_counter()
+        with _progress_bar(runs, resumed, progress) as bar:
+            if executor is None:
+                for start, stop in todo:
+                    finish(start, stop, _run_shard(task, start, stop, bar.update))
+            else:
+                futures = {executor.submit(_run_shard, task, a, b): (a, b) for a, b in todo}
+                try:
+                    for future in concurrent.futures.as_completed(futures):
+                        start, stop = futures[future]
+                        finish(start, stop, future.result())
+                        bar.update(stop - start)
+                finally:
+                    for future in futures:
+                        future.cancel()
+        wall_time = time.perf_counter() - began
+    finally:
+        if store is not None:
+            store.close()  # the directory is free for the next campaign
     merged = _merge(shards, runs)
     return MonteCarloResult(
         implement=implement,
@@ -402,7 +397,7 @@ class MonteCarloResult:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.table[name]
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The per-run table as a :class:`pandas.DataFrame` indexed by run (per-roller
         figures as ``<name>_front`` and ``<name>_rear`` columns). Needs pandas."""
         try:
@@ -424,7 +419,8 @@ class MonteCarloResult:
         """Mean one-sided PSD of Δh (m²/Hz) over the first min(runs, 256) runs."""
         if self.spectra.shape[0] == 0:
             return np.zeros(self.spectrum_freq.size)
-        return self.spectra.mean(axis=0)
+        mean: np.ndarray = self.spectra.mean(axis=0)
+        return mean
 
     # --- statistics
     def analytic_sigma(self) -> float:
@@ -500,12 +496,12 @@ class MonteCarloResult:
         }
 
     # --- replay
-    def replay(self, i: int):
+    def replay(self, i: int) -> Trace:
         """The full :class:`Trace` of run ``i`` (``tillvib.simulate``), whose
         ``stats()`` equal row ``i`` of the table exactly."""
         import tillvib
 
-        run = _count("i", i, 0)
+        run = check.integer("i", i)
         if run >= self.runs:
             raise ParameterError(f"i={i} is not a run of this campaign (0 … {self.runs - 1})")
         c = self.parameters["campaign"]
@@ -563,25 +559,54 @@ class MonteCarloResult:
         """Read a file written by :meth:`save`."""
         import tillvib
 
-        with np.load(Path(path), allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
+        required = ("metadata", "histogram_edges", "histogram_counts", "spectrum_freq", "spectra")
+        arrays = read_npz(path, required, "a saved MonteCarloResult")
+
+        def bad(problem: str) -> NpzError:
+            err = NpzError(f"{path}: {problem}")
+            err.path = os.fspath(path)
+            err.parameter = "path"
+            return err
+
         try:
             meta = json.loads(str(arrays.pop("metadata")))
-        except KeyError as err:
-            raise ParameterError(f"{path} is not a saved MonteCarloResult (no metadata)") from err
-        if meta.get("format") != FORMAT:
-            raise ParameterError(
-                f"{path}: unknown format {meta.get('format')!r}, expected {FORMAT}"
-            )
-        params = meta["parameters"]
+            if meta.get("format") != FORMAT:
+                raise bad(f"unknown format {meta.get('format')!r}, expected {FORMAT}")
+            params = meta["parameters"]
+            runs = int(params["campaign"]["runs"])
+            fields = ("samples_per_run", "dt", "warmup", "wall_time", "computed_runs")
+            missing = [k for k in (*fields, "tillvib_version") if k not in meta]
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            raise bad(f"its metadata is not a campaign's ({type(err).__name__}: {err})") from None
+        if missing:
+            raise bad(f"its metadata lacks {', '.join(missing)}")
         table = {
             key.removeprefix("table."): value
             for key, value in arrays.items()
             if key.startswith("table.")
         }
+        absent = [k for k in ("run", *STAT_KEYS) if k not in table]
+        if absent:
+            raise bad(f"its table lacks the column(s) {', '.join(absent)}")
+        short = [k for k, v in table.items() if v.ndim == 0 or v.shape[0] != runs]
+        if short:
+            raise bad(
+                f"the metadata says {runs} runs, but the column(s) {', '.join(short)} disagree"
+            )
+        if not np.array_equal(table["run"], np.arange(runs)):
+            raise bad(f"its run column is not 0..{runs - 1}")
+        if arrays["histogram_counts"].size != arrays["histogram_edges"].size - 1:
+            raise bad("its histogram counts do not match its bin edges")
+        try:
+            implement = tillvib.Implement.from_dict(params["implement"])
+            field = tillvib.Field.from_dict(params["field"])
+        except TillvibError as err:
+            raise located(err, path, None) from None
+        except (KeyError, TypeError) as err:
+            raise bad(f"its metadata has no valid implement and field ({err})") from None
         return cls(
-            implement=tillvib.Implement.from_dict(params["implement"]),
-            field=tillvib.Field.from_dict(params["field"]),
+            implement=implement,
+            field=field,
             parameters=params,
             table=table,
             samples_per_run=meta["samples_per_run"],
@@ -597,7 +622,7 @@ class MonteCarloResult:
         )
 
     # --- plots
-    def plot(self, path: str | os.PathLike[str] | None = None):
+    def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
         """The campaign figure (:func:`tillvib.plotting.montecarlo.plot_campaign`)."""
         from tillvib.plotting.montecarlo import plot_campaign
 

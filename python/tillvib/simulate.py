@@ -2,15 +2,18 @@
 
 :func:`simulate` integrates one run and returns its :class:`Trace`; :func:`batch`
 integrates many runs on all cores, streaming per-run statistics (no time series kept
-except for the runs in ``record``) into a :class:`BatchResult`. Both call the Rust
-engine with the GIL released; a batch runs in chunks, so ``progress`` is called and
-Ctrl-C is honoured between them. A run's figures depend only on ``(seed, run)``: the
-same for any thread count or chunk size, and the same in :func:`simulate` as in
-:func:`batch`.
+except for the runs in ``record``) into a :class:`BatchResult`. Both hand the whole run
+list to the Rust engine, which runs it with the GIL released while this thread reports
+``progress`` and honours Ctrl-C (``KeyboardInterrupt`` within a second) every 50 ms.
+A run's figures depend only on ``(seed, run)``: the same for any thread count, and the
+same in :func:`simulate` as in :func:`batch`. The engine's typed results
+(``_core.Batch``, ``_core.Trace``) are composed here into :class:`BatchResult` and
+:class:`Trace`; the statistics' names and units are the engine's ``STATISTICS``.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -19,7 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
-from tillvib._core import ParameterError
+from tillvib import validate as check
+from tillvib.errors import invalid, warn_equilibrium
+from tillvib.field import FieldLike, as_field
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -30,31 +35,17 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Per-run statistics (MODEL.md §2.7); the roller figures have two columns, front, rear.
-STAT_KEYS = (
-    "mean_depth_deviation",
-    "rms_depth_deviation",
-    "max_abs_depth_deviation",
-    "exceedance_fraction",
-    "liftoff_fraction",
-    "liftoff_count",
-    "min_roller_force",
-    "rms_roller_force",
-)
+#: Per-run statistics (MODEL.md §2.7), defined once in the engine: each has a
+#: ``name``, ``unit``, ``per_roller`` (two columns, front, rear) and ``dtype``.
+STATISTICS: tuple[_core.Statistic, ...] = _core.STATISTICS
+#: Their names, in order (derived from :data:`STATISTICS`).
+STAT_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS)
 #: The per-roller figures among them (arrays of shape (R, 2): front, rear).
-ROLLER_KEYS = STAT_KEYS[4:]
-
-#: Runs per chunk of a batch when not given: enough to keep the threads busy, few
-#: enough that progress and Ctrl-C come several times a second.
-DEFAULT_CHUNK = 64
+ROLLER_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.per_roller)
 
 
-def _columns(raw: dict[str, Any]) -> dict[str, np.ndarray]:
-    out: dict[str, np.ndarray] = {}
-    for key in STAT_KEYS:
-        col = np.asarray(raw[key])
-        out[key] = col.reshape(-1, 2) if key in ROLLER_KEYS else col
-    return out
+def _columns(raw: _core.RunStatistics) -> dict[str, np.ndarray]:
+    return {key: raw[key] for key in STAT_KEYS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,13 +75,13 @@ class Trace:
     _stats: dict[str, Any] = field(repr=False)
 
     @classmethod
-    def _from_raw(cls, raw: dict[str, Any], stats: dict[str, Any], **meta: Any) -> Trace:
-        force = np.asarray(raw["roller_force"]).reshape(-1, 2)
+    def _from_core(cls, raw: _core.Trace, stats: dict[str, Any], **meta: Any) -> Trace:
+        force = raw.roller_force
         return cls(
-            t=np.asarray(raw["t"]),
-            q=np.asarray(raw["q"]).reshape(-1, 2),
-            qd=np.asarray(raw["qd"]).reshape(-1, 2),
-            depth_deviation=np.asarray(raw["depth_deviation"]),
+            t=raw.t,
+            q=raw.q,
+            qd=raw.qd,
+            depth_deviation=raw.depth_deviation,
             roller_force=force,
             in_contact=force > 0.0,
             _stats=stats,
@@ -138,9 +129,14 @@ class BatchResult:
     tolerance: float
 
 
+#: The models and nonlinear integrators the engine offers.
+MODELS = ("nonlinear", "linear")
+METHODS = ("rk4", "dopri5")
+
+
 def _prepare(
     implement: Implement,
-    field: Field,
+    field: FieldLike,
     speed: float,
     duration: float,
     dt: float | None,
@@ -152,29 +148,28 @@ def _prepare(
     rtol: float,
     threads: int | None,
 ) -> _core.Simulation:
+    """The engine's simulation set-up, after every input is checked strictly (nothing
+    coerced: see :mod:`tillvib.validate`); the field in any form :func:`as_field` takes."""
     if not isinstance(implement, _core.Implement):
-        raise ParameterError(
-            f"parameter `implement` = {implement!r} is invalid: must be a tillvib.Implement "
-            "(e.g. tillvib.Implement.preset('row-unit'))"
+        raise invalid(
+            "implement",
+            implement,
+            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
-    if not isinstance(field, _core.Field):
-        raise ParameterError(
-            f"parameter `field` = {field!r} is invalid: must be a tillvib.Field "
-            "(e.g. tillvib.Field.iso8608('C'))"
-        )
+    warn_equilibrium(implement.equilibrium().warnings, stacklevel=4)
     return _core.Simulation(
         implement,
-        field,
-        float(speed),
-        float(duration),
-        dt=None if dt is None else float(dt),
-        model=model,
-        method=method,
-        warmup=None if warmup is None else float(warmup),
-        tolerance=float(tolerance),
-        roller_envelope=bool(roller_envelope),
-        rtol=float(rtol),
-        threads=threads,
+        as_field(field),
+        check.number("speed", speed, positive=True),
+        check.number("duration", duration, positive=True),
+        dt=None if dt is None else check.number("dt", dt, positive=True),
+        model=check.choice("model", model, MODELS),
+        method=check.choice("method", method, METHODS),
+        warmup=None if warmup is None else check.number("warmup", warmup, minimum=0.0),
+        tolerance=check.number("tolerance", tolerance, positive=True),
+        roller_envelope=check.flag("roller_envelope", roller_envelope),
+        rtol=check.number("rtol", rtol, positive=True),
+        threads=check.threads("threads", threads),
     )
 
 
@@ -210,10 +205,9 @@ def simulate(
     :class:`tillvib.IntegrationError` for a step too large (the message gives a safe
     one) or a diverging run.
     """
-    if int(decimate) < 1:
-        raise ParameterError(
-            f"parameter `decimate` = {decimate} is invalid: must be an integer >= 1"
-        )
+    seed = check.seed("seed", seed)
+    run = check.integer("run", run)
+    decimate = check.integer("decimate", decimate, 1)
     sim = _prepare(
         implement,
         field,
@@ -228,10 +222,10 @@ def simulate(
         rtol,
         None,
     )
-    raw = sim.run(int(seed), int(run), decimate=int(decimate), spectrum=False)
-    stats = _row(_columns(raw["stats"]), 0)
-    return Trace._from_raw(
-        raw["trace"],
+    out = sim.run(seed, run, decimate=decimate, spectrum=False)
+    stats = _row(_columns(out.statistics), 0)
+    return Trace._from_core(
+        out.traces[0],
         stats,
         dt=sim.dt,
         warmup=sim.warmup,
@@ -253,20 +247,6 @@ def simd() -> dict[str, Any]:
     are bit-identical on every level (``docs/engine.md``).
     """
     return dict(_core.engine_simd())
-
-
-def _run_indices(runs: int | range | Iterable[int]) -> IntArray:
-    if isinstance(runs, (int, np.integer)):
-        if runs < 1:
-            raise ParameterError(f"parameter `runs` = {runs} is invalid: must be at least 1")
-        return np.arange(int(runs), dtype=np.int64)
-    idx = np.asarray(list(runs), dtype=np.int64)
-    if idx.size == 0 or (idx < 0).any() or (np.diff(idx) <= 0).any():
-        raise ParameterError(
-            f"parameter `runs` = {runs!r} is invalid: must be a count or ascending, distinct, "
-            "non-negative run indices (e.g. range(1000, 2000))"
-        )
-    return idx
 
 
 def batch(
@@ -293,11 +273,26 @@ def batch(
     """Integrates runs ``runs`` (a count: 0..runs) of campaign ``seed``, keeping per-run
     statistics, the pooled histogram, the spectra of ``spectrum_runs`` and the traces
     of ``record``. Settings as in :func:`simulate`; ``threads`` (default: all cores)
-    and ``chunk_size`` change only the speed, never a result. ``progress(n)`` is called
-    after each chunk with the number of runs it finished."""
-    idx = _run_indices(runs)
-    if chunk_size is not None and int(chunk_size) < 1:
-        raise ParameterError(f"parameter `chunk_size` = {chunk_size} is invalid: must be >= 1")
+    changes only the speed, never a result. ``progress(n)`` is called from this thread
+    every 50 ms or so with the number of runs finished since its last call (the calls
+    add up to the number of runs); an exception it raises stops the batch. Ctrl-C stops
+    the engine's threads and raises ``KeyboardInterrupt`` within a second.
+
+    ``chunk_size`` is deprecated and has no effect: the engine runs the whole list at
+    once, and progress and Ctrl-C no longer depend on it."""
+    idx = check.run_selection("runs", runs)
+    seed = check.seed("seed", seed)
+    decimate = check.integer("decimate", decimate, 1)
+    if progress is not None and not callable(progress):
+        raise invalid("progress", progress, "must be a callable progress(n) or None")
+    if chunk_size is not None:
+        check.integer("chunk_size", chunk_size, 1)
+        warnings.warn(
+            "tillvib.batch(chunk_size=...) has no effect and will be removed: the engine "
+            "runs the whole run list at once and reports progress as runs finish",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     sim = _prepare(
         implement,
         field,
@@ -312,66 +307,48 @@ def batch(
         rtol,
         threads,
     )
-    record_set = sorted({int(r) for r in record})
-    spec_list = [int(r) for r in spectrum_runs]
+    record_set = sorted(set(_listed("record", record)))
+    spec_list = _listed("spectrum_runs", spectrum_runs)
     known = set(idx.tolist())
     for name, asked in (("record", record_set), ("spectrum_runs", spec_list)):
         missing = [r for r in asked if r not in known]
         if missing:
-            raise ParameterError(
-                f"parameter `{name}` = {missing[:5]!r} is invalid: "
-                "every run listed must be one of `runs`"
-            )
-    chunk = int(chunk_size) if chunk_size is not None else DEFAULT_CHUNK
-    n = idx.size
-    stats: dict[str, np.ndarray] = {}
-    for key in STAT_KEYS:
-        shape = (n, 2) if key in ROLLER_KEYS else (n,)
-        stats[key] = np.empty(shape, dtype=np.int64 if key == "liftoff_count" else np.float64)
+            raise invalid(name, missing[:5], "every run listed must be one of `runs`")
+    out = sim.batch(
+        seed,
+        idx.tolist(),
+        record=record_set,
+        decimate=decimate,
+        spectrum_runs=sorted(set(spec_list)),
+        progress=progress,
+    )
+    stats = _columns(out.statistics)
     edges = np.asarray(sim.histogram_edges())
-    counts = np.zeros(edges.size - 1, dtype=np.int64)
-    spectra_by_run: dict[int, FloatArray] = {}
-    raw_traces: dict[int, tuple[dict[str, Any], int]] = {}
-    for start in range(0, n, chunk):
-        part = idx[start : start + chunk]
-        lo, hi = int(part[0]), int(part[-1])
-        rec = [r for r in record_set if lo <= r <= hi]
-        spec = [r for r in spec_list if lo <= r <= hi]
-        out = sim.runs(
-            int(seed), part.tolist(), record=rec, decimate=int(decimate), spectrum_runs=spec
-        )
-        cols = _columns(out["stats"])
-        for key in STAT_KEYS:
-            stats[key][start : start + part.size] = cols[key]
-        counts += np.asarray(out["histogram_counts"])
-        spectra_by_run.update({int(r): np.asarray(s) for r, s in out["spectra"].items()})
-        for r, t in out["traces"].items():
-            raw_traces[int(r)] = (t, start + int(np.searchsorted(part, r)))
-        if progress is not None:
-            progress(int(part.size))
     freq = np.asarray(sim.spectrum_frequencies())
-    spectra = np.array([spectra_by_run[r] for r in spec_list]).reshape(len(spec_list), freq.size)
+    # the engine gives the spectra in run order; they are reported in the order asked
+    row_of = {int(r): i for i, r in enumerate(out.spectrum_runs)}
+    spectra = out.spectra[[row_of[r] for r in spec_list]].reshape(len(spec_list), freq.size)
     traces = {
-        r: Trace._from_raw(
+        t.run: Trace._from_core(
             t,
-            _row(stats, row),
+            _row(stats, int(np.searchsorted(idx, t.run))),
             dt=sim.dt,
             warmup=sim.warmup,
-            run=r,
-            seed=int(seed),
+            run=t.run,
+            seed=seed,
             model=model,
             method=method,
             tolerance=float(tolerance),
-            decimate=int(decimate),
+            decimate=decimate,
         )
-        for r, (t, row) in raw_traces.items()
+        for t in out.traces
     }
     return BatchResult(
         runs=idx,
         stats=stats,
         samples_per_run=int(sim.counted_samples),
         histogram_edges=edges,
-        histogram_counts=counts,
+        histogram_counts=out.histogram_counts,
         spectrum_freq=freq,
         spectra=spectra,
         spectrum_runs=np.asarray(spec_list, dtype=np.int64),
@@ -382,3 +359,13 @@ def batch(
         method=method,
         tolerance=float(tolerance),
     )
+
+
+def _listed(name: str, value: Iterable[int]) -> list[int]:
+    """Run indices listed in ``record`` or ``spectrum_runs`` (possibly none)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Iterable, np.ndarray)):
+        raise invalid(name, value, "must be a list, range or array of run indices (or empty)")
+    items = (
+        list(np.asarray(value).ravel().tolist()) if isinstance(value, np.ndarray) else list(value)
+    )
+    return [check.integer(f"{name}[{i}]", r, 0, check.MAX_INDEX) for i, r in enumerate(items)]

@@ -85,7 +85,7 @@ class Measurement:
         if missing:
             raise ParameterError(f"measurement needs {sorted(missing)}")
         arr = {k: np.asarray(v, dtype=float) for k, v in m.items() if k != "speed"}
-        return cls(speed=float(m["speed"]), **arr)  # type: ignore[arg-type]
+        return cls(speed=float(m["speed"]), **arr)
 
     def validate(self) -> None:
         t, dh = np.asarray(self.t), np.asarray(self.depth_deviation)
@@ -341,7 +341,8 @@ def identify(
             imp = with_params(
                 implement, {p: start[p] * float(v) for p, v in zip(params, s, strict=True)}
             )
-            return response(imp) - measured
+            misfit: FloatArray = response(imp) - measured
+            return misfit
         except TillvibError:
             return np.full(measured.size, 1e3 * scale)
 

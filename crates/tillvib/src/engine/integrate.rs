@@ -6,7 +6,8 @@
 //! only its step ([`Integrator`]): nonlinear RK4 in lane groups
 //! ([`crate::engine::rk4::NonlinearLanes`]), the exact linear discretisation in lane
 //! groups ([`crate::engine::exact::LinearLanes`]) and Dormand–Prince one run at a time
-//! ([`crate::engine::dopri5::NonlinearRun`]).
+//! ([`crate::engine::dopri5::NonlinearRun`]). It also stops a run whose batch was
+//! cancelled (looked at every 1024 steps).
 
 use crate::engine::outputs::Outputs;
 use crate::lanes::Real;
@@ -54,6 +55,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
 ) -> Result<()> {
     let mut x = it.initial();
     for n in 0..steps {
+        out.cancelled(n)?;
         let next = it.advance(&x, n, out)?;
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
         let sum = next[0] + next[1] + next[2] + next[3];

@@ -6,6 +6,9 @@
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
 use crate::lanes::Real;
+use crate::{Error, Result};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The time series of one run, decimated.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -78,11 +81,13 @@ pub(crate) struct Outputs<T> {
     decimate: usize,
     warmup_steps: usize,
     dt: f64,
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 impl<T: Real> Outputs<T> {
-    /// Outputs for the lanes of `keep`, one per lane.
-    pub(crate) fn new(sampling: Sampling, keep: &[Keep]) -> Outputs<T> {
+    /// Outputs for the lanes of `keep`, one per lane, of a batch whose cancel flag is
+    /// `cancel`.
+    pub(crate) fn new(sampling: Sampling, keep: &[Keep], cancel: Option<Arc<AtomicBool>>) -> Outputs<T> {
         let tol = sampling.tolerance;
         Outputs {
             stats: LaneStats::new(tol),
@@ -100,6 +105,18 @@ impl<T: Real> Outputs<T> {
             decimate: keep.iter().map(|k| k.decimate).max().unwrap_or(1).max(1),
             warmup_steps: sampling.warmup_steps,
             dt: sampling.dt,
+            cancel,
+        }
+    }
+
+    /// Whether the batch was cancelled; looked at every 1024 steps (about a millisecond).
+    #[inline(always)]
+    pub(crate) fn cancelled(&self, n: usize) -> Result<()> {
+        match &self.cancel {
+            Some(c) if n.is_multiple_of(1024) && c.load(Ordering::Relaxed) => {
+                Err(Error::Cancelled { finished: 0, total: self.lanes.len() })
+            }
+            _ => Ok(()),
         }
     }
 

@@ -4,7 +4,8 @@
 //! they are built once per thread, not once per lane group, and fills it with the
 //! profiles of the group's runs.
 
-use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
 
 use crate::Result;
 use crate::engine::track::{Layout, Track};
@@ -16,6 +17,8 @@ pub struct Scratch {
     synth: Synthesizer,
     profile: Vec<Vec<f64>>,
     roller_track: Vec<[Vec<f64>; 2]>,
+    /// The cancel flag of the batch this thread works for.
+    pub(crate) cancel: Option<Arc<AtomicBool>>,
 }
 
 /// How the profiles of a run are laid out: samples, spacing and what the rollers read.
@@ -38,7 +41,7 @@ pub(crate) struct ProfileShape<'a> {
 impl Scratch {
     /// Empty buffers around a copy of the generator `synth`.
     pub(crate) fn new(synth: &Synthesizer) -> Scratch {
-        Scratch { synth: synth.clone(), profile: Vec::new(), roller_track: Vec::new() }
+        Scratch { synth: synth.clone(), profile: Vec::new(), roller_track: Vec::new(), cancel: None }
     }
 
     /// The tracks of runs `runs` of campaign `seed`, one per lane: their profiles
@@ -108,7 +111,8 @@ impl ScratchPool {
     }
 
     /// Returns buffers for the next lane group.
-    pub(crate) fn give_back(&self, scratch: Scratch) {
+    pub(crate) fn give_back(&self, mut scratch: Scratch) {
+        scratch.cancel = None;
         if let Ok(mut v) = self.spare.lock() {
             v.push(scratch);
         }
@@ -124,8 +128,10 @@ pub(crate) struct Lease<'a> {
 
 impl<'a> Lease<'a> {
     /// Borrows buffers from `pool` (new ones around `synth` if it has none).
-    pub(crate) fn new(pool: &'a ScratchPool, synth: &Synthesizer) -> Lease<'a> {
-        Lease { pool, scratch: Some(pool.take(synth)) }
+    pub(crate) fn new(pool: &'a ScratchPool, synth: &Synthesizer, cancel: Arc<AtomicBool>) -> Lease<'a> {
+        let mut scratch = pool.take(synth);
+        scratch.cancel = Some(cancel);
+        Lease { pool, scratch: Some(scratch) }
     }
 }
 

@@ -8,7 +8,11 @@
 //! Times are on the step grid t_n = n·dt, n = 0..=N with N = round(duration/dt); the
 //! statistics count the samples n ≥ n_w = ceil(warmup/dt).
 
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
 use crate::dispatch::{self, Kernel, Simd};
+use crate::engine::batch::Control;
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
 use crate::engine::integrate::integrate;
@@ -189,8 +193,9 @@ impl Simulation {
     }
 
     /// Runs `runs` (in lane groups of four, each group on one thread), keeping for each
-    /// what `keep(run)` says. Outputs in the order of `runs`.
-    pub fn runs<K>(&self, seed: u64, runs: &[u64], keep: K) -> Result<Vec<RunOutput>>
+    /// what `keep(run)` says. Outputs in the order of `runs`. `control` counts the
+    /// finished runs; once it is cancelled the groups stop ([`Error::Cancelled`]).
+    pub fn runs<K>(&self, seed: u64, runs: &[u64], keep: K, control: &Control) -> Result<Vec<RunOutput>>
     where
         K: Fn(u64) -> Keep + Sync,
     {
@@ -200,13 +205,20 @@ impl Simulation {
         let groups: Vec<Result<Vec<RunOutput>>> = runs
             .par_chunks(lanes)
             .map_init(
-                || Lease::new(&self.spare, &self.synth),
+                || Lease::new(&self.spare, &self.synth, control.flag()),
                 |lease, chunk| {
+                    if control.is_cancelled() {
+                        return Err(Error::Cancelled { finished: 0, total: runs.len() });
+                    }
                     let keeps: Vec<Keep> = chunk.iter().map(|&r| keep(r)).collect();
-                    match lease.scratch.as_mut() {
+                    let out = match lease.scratch.as_mut() {
                         Some(s) => self.group(simd, s, seed, chunk, &keeps),
                         None => Err(Error::invalid("runs", chunk.len(), "lost its buffers")),
+                    };
+                    if out.is_ok() {
+                        control.add_finished(chunk.len());
                     }
+                    out
                 },
             )
             .collect();
@@ -258,14 +270,15 @@ impl Simulation {
             dt: self.dt,
         };
         let (runs, keep) = (&runs[..lanes], &keep[..lanes]);
+        let cancel = scratch.cancel.clone();
         let tracks = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
         if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, runs, keep);
+            return self.dopri5_runs(&tracks, runs, keep, cancel);
         }
         let readers = self.readers(&tracks)?;
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
-        let mut out = Outputs::<T>::new(self.sampling(), keep);
+        let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
         match &self.linear {
             Some(lin) => integrate(LinearLanes::<T>::new(lin, &heights, dt), steps, dt, runs, &mut out)?,
             None => {
@@ -280,12 +293,18 @@ impl Simulation {
     /// Dormand–Prince over each run of `tracks` in turn. Kept out of the lane kernels:
     /// it is scalar, so a copy per instruction set would only add code to them.
     #[inline(never)]
-    fn dopri5_runs(&self, tracks: &[Track<'_>], runs: &[u64], keep: &[Keep]) -> Result<Vec<RunOutput>> {
+    fn dopri5_runs(
+        &self,
+        tracks: &[Track<'_>],
+        runs: &[u64],
+        keep: &[Keep],
+        cancel: Option<Arc<AtomicBool>>,
+    ) -> Result<Vec<RunOutput>> {
         let (steps, dt) = (self.steps, self.dt);
         let mut all = Vec::with_capacity(tracks.len());
         for (l, track) in tracks.iter().enumerate() {
             let (run, keep) = (&runs[l..=l], &keep[l..=l]);
-            let mut out = Outputs::<f64>::new(self.sampling(), keep);
+            let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
             let it =
                 NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
             integrate(it, steps, dt, run, &mut out)?;
@@ -480,12 +499,12 @@ mod tests {
             let (steps, dt, runs) = (sim.steps, sim.dt, [7, 8]);
             let err = match (model, method) {
                 (Model::Linear, _) => {
-                    let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2]);
+                    let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2], None);
                     let lin = sim.linear.as_ref().unwrap();
                     integrate(LinearLanes::new(lin, &heights, dt), steps, dt, &runs, &mut out)
                 }
                 (_, Method::Rk4) => {
-                    let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2]);
+                    let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2], None);
                     let x = NonlinearLanes::start(&imp, &readers).unwrap();
                     integrate(
                         NonlinearLanes::new(&imp, x, &heights, dt, sim.depth_star),
@@ -496,7 +515,7 @@ mod tests {
                     )
                 }
                 (_, Method::Dopri5) => {
-                    let mut out = Outputs::<f64>::new(sim.sampling(), &[Keep::default()]);
+                    let mut out = Outputs::<f64>::new(sim.sampling(), &[Keep::default()], None);
                     let it = NonlinearRun::new(&imp, &tracks[1], dt, set.rtol, sim.depth_star, 8).unwrap();
                     integrate(it, steps, dt, &runs[1..], &mut out)
                 }

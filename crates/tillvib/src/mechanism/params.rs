@@ -97,12 +97,35 @@ pub struct ImplementParams {
     pub tau_h: f64,
 }
 
+/// The names of [`ImplementParams`]' fields, in the order of the parameter dictionary
+/// (MODEL.md §2.6): `e` and `w` are (x, z) pairs, `rollers` the two [`Roller`]s.
+pub const PARAMETER_NAMES: [&str; 16] = [
+    "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
+    "tau_h",
+];
+
+/// Other names a parameter dictionary may use: `phi0_deg` is `phi0` in degrees.
+pub const PARAMETER_ALIASES: [&str; 1] = ["phi0_deg"];
+
+/// The names of a [`Roller`]'s fields, in the order of its parameter dictionary.
+pub const ROLLER_PARAMETER_NAMES: [&str; 7] = ["x", "z", "r", "k", "c", "p", "f"];
+
+/// The names of the two components of the pairs `e` and `w`, as errors name them
+/// (`e.x`, `w.z`).
+pub const PAIR_COMPONENTS: [&str; 2] = ["x", "z"];
+
 const ROLLER_NAMES: [&str; 2] = ["rollers[0]", "rollers[1]"];
 
 impl ImplementParams {
     /// Checks every value; the error names the first bad parameter, its value and the fix.
     pub fn validate(&self) -> Result<()> {
-        finite("h_a", self.h_a)?;
+        if !(self.h_a.is_finite() && self.h_a > 0.0) {
+            return Err(Error::invalid(
+                "h_a",
+                self.h_a,
+                "the hitch point A must be above the soil surface: give a height > 0 m",
+            ));
+        }
         positive("l_ab", self.l_ab)?;
         finite("phi0", self.phi0)?;
         if self.phi0.abs() >= 1.4 {
