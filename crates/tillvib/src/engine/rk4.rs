@@ -1,10 +1,16 @@
-//! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time).
+//! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time), and
+//! [`NonlinearLanes`], the nonlinear implement stepped by it over a lane group of runs.
 //!
 //! Generic over the scalar `T` so the same step advances one run (`f64`) or several
 //! runs in SIMD lanes ([`crate::lanes::Pack`]): every operation is lane-wise, so a lane's
 //! result depends only on its own inputs, never on its neighbours.
 
-use crate::lanes::{Real, each};
+use crate::Result;
+use crate::engine::integrate::{Integrator, Sample};
+use crate::engine::outputs::Outputs;
+use crate::engine::track::{LaneHeights, StepReader};
+use crate::lanes::{MAX_LANES, Real, each};
+use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
 
 /// Where in the step a right-hand side is evaluated: at t, t + dt/2 (twice) or t + dt.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +75,150 @@ where
 /// below a few per cent per period.
 pub fn stable_step(lambda_max: f64) -> f64 {
     2.0 / lambda_max
+}
+
+/// The nonlinear model as RK4's right-hand side over one step: the soil at the
+/// step's start, midpoint and end, and the evaluation at the start (the step's output
+/// sample) kept. The start stage computes the posture's sines and cosines; the inner
+/// stages, whose angles differ from it by about q̇·dt, take theirs from it by series
+/// ([`Implement::evaluate_near`]).
+struct Nonlinear<'a, T> {
+    imp: &'a Implement,
+    soil: [SoilInput<T>; 3],
+    start: Evaluation<T>,
+    base: Posture<T>,
+}
+
+impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[T; 4]) -> [T; 4] {
+        let soil = match stage {
+            Stage::Start => &self.soil[0],
+            Stage::Mid => &self.soil[1],
+            Stage::End => &self.soil[2],
+        };
+        let ev = if stage == Stage::Start {
+            self.base = self.imp.posture([y[0], y[1]]);
+            // evaluated once per step, at the state the step starts from
+            self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil);
+            self.start
+        } else {
+            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil)
+        };
+        [y[2], y[3], ev.qdd[0], ev.qdd[1]]
+    }
+}
+
+/// The nonlinear model (MODEL.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
+/// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
+/// soil held linearly over each step (first-order hold).
+///
+/// It borrows the lane heights rather than owning them (a struct with a destructor has
+/// its address taken by the drop call), and builds the right-hand side afresh each step
+/// rather than keeping it: values kept in the struct from one step to the next were
+/// kept in memory by LLVM, not in registers.
+pub(crate) struct NonlinearLanes<'a, T> {
+    imp: &'a Implement,
+    heights: &'a LaneHeights<T>,
+    /// The start posture, the right-hand side's initial `base` (overwritten by each
+    /// step's first stage before it is read).
+    base: Posture<T>,
+    /// All zeros: the right-hand side's initial `start` (likewise overwritten).
+    blank: Evaluation<T>,
+    /// The state at t = 0.
+    x: [T; 4],
+    u0: [T; 3],
+    dt: f64,
+    inv_dt: T,
+    half: T,
+    depth_star: T,
+}
+
+impl<'a, T: Real> NonlinearLanes<'a, T> {
+    /// Each lane's start: rest in the equilibrium on the heights of its readers at
+    /// t = 0 (lanes beyond the readers repeat the last).
+    pub(crate) fn start(imp: &Implement, readers: &[[StepReader<'_>; 3]]) -> Result<[T; 4]> {
+        let mut start = [[0.0; MAX_LANES]; 4];
+        for l in 0..T::WIDTH {
+            let r = &readers[l.min(readers.len() - 1)];
+            let eq = imp.equilibrium_on([r[0].at(0), r[1].at(0), r[2].at(0)])?;
+            start[0][l] = eq.q[0];
+            start[1][l] = eq.q[1];
+        }
+        Ok(start.map(T::pack))
+    }
+
+    /// The lanes from state `x` (e.g. [`NonlinearLanes::start`]) over heights
+    /// `heights` at step `dt`; Δh is measured from the working depth `depth_star`.
+    #[inline(always)]
+    pub(crate) fn new(
+        imp: &'a Implement,
+        x: [T; 4],
+        heights: &'a LaneHeights<T>,
+        dt: f64,
+        depth_star: f64,
+    ) -> Self {
+        let u0 = heights.at(0);
+        let base = imp.posture([x[0], x[1]]);
+        let zero = T::zero();
+        let blank = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
+        NonlinearLanes {
+            imp,
+            heights,
+            base,
+            blank,
+            x,
+            u0,
+            dt,
+            inv_dt: T::splat(1.0 / dt),
+            half: T::splat(0.5),
+            depth_star: T::splat(depth_star),
+        }
+    }
+}
+
+impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
+    #[inline(always)]
+    fn initial(&self) -> [T; 4] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
+        let (u0, half) = (self.u0, self.half);
+        // first-order hold over the step: linear heights, constant rates
+        let u1: [T; 3] = self.heights.at(n + 1);
+        let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
+        let soil = [
+            SoilInput { height: u0, rate },
+            SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
+            SoilInput { height: u1, rate },
+        ];
+        let mut rhs = Nonlinear { imp: self.imp, soil, start: self.blank, base: self.base };
+        let next = step(x, self.dt, &mut rhs);
+        // the output at t_n is the evaluation of the step's first stage
+        let ev = rhs.start;
+        let sample =
+            Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: *x };
+        out.push(n, &sample, self);
+        self.u0 = u1;
+        Ok(next)
+    }
+
+    #[inline(always)]
+    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T> {
+        // the last sample keeps the last step's rate (recomputed: the same operations)
+        let x = *x;
+        let (before, at) = (self.heights.at(steps - 1), self.u0);
+        let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
+        let ev = self.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
+        Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
+    }
+
+    #[inline(always)]
+    fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        ([x[0], x[1]], [x[2], x[3]])
+    }
 }
 
 #[cfg(test)]
