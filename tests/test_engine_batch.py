@@ -85,7 +85,10 @@ def test_trace_statistics_recomputed_with_numpy(row_unit):
 
 
 def test_liftoff_reported_and_force_never_negative(row_unit):
-    field = tv.Field.iso8608("G")
+    # class F: rough enough to lift the rollers, and inside the model's domain (on
+    # class G this run presses its rear roller in deeper than its radius, which is
+    # refused: test_model_domain.py)
+    field = tv.Field.iso8608("F")
     tr = tv.simulate(row_unit, field, SPEED, 3.0, seed=1, dt=5e-4)
     st = tr.stats()
     assert (tr.roller_force >= 0.0).all()
@@ -208,7 +211,9 @@ def test_a_diverging_run_names_its_index_and_the_time(cultivator):
     """A measured profile with a finite 1000 km cliff at x = 3 m passes every input
     check (finite heights, dt within the RK4 and profile limits of the linear model),
     but the roller force k·1e6 m overflows the state: the run must end in an
-    IntegrationError naming its index and when it diverged, not return NaN."""
+    IntegrationError naming its index and when it failed, not return NaN. (The hitch
+    link is thrown past the vertical within a step, so it is the domain check that
+    names it, before the state is NaN.)"""
     dx, dt, cliff = 0.01, 1e-3, 3.0
     x = np.arange(0.0, 30.0 + dx / 2, dx)
     z = np.where(x >= cliff - dx / 2, 1e6, 0.0)
@@ -217,10 +222,13 @@ def test_a_diverging_run_names_its_index_and_the_time(cultivator):
     # the profile starts under the rearmost point; the front point reads the linear
     # piece from x = cliff - dx (height 0) to the cliff at this time
     t_rise = (cliff - dx - (off.max() - off.min())) / SPEED
-    with pytest.raises(tv.IntegrationError, match=r"run (\d+) diverged at t = (\S+) s") as err:
+    with pytest.raises(
+        tv.IntegrationError, match=r"run 5 (diverged|left the model's domain) at"
+    ) as err:
         tv.simulate(cultivator, field, SPEED, 2.0, dt=dt, seed=1, run=5)
-    m = re.search(r"run (\d+) diverged at t = (\S+) s", str(err.value))
-    assert int(m.group(1)) == 5
+    assert err.value.run == 5
+    m = re.search(r"at t = (\S+) s", str(err.value))
+    assert m is not None and float(m.group(1)) == err.value.time
     # not before the cliff reaches the implement; measured one step after it, and the
     # bound leaves two more (the time is on the step grid)
-    assert t_rise < float(m.group(2)) <= t_rise + 3 * dt + 1e-12, (m.group(2), t_rise)
+    assert t_rise < err.value.time <= t_rise + 3 * dt + 1e-12, (err.value.time, t_rise)

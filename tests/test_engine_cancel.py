@@ -25,7 +25,10 @@ import tillvib as tv
 R, C = tv.Implement.preset("row-unit"), tv.Field.iso8608("C")
 """
 
-# each call takes minutes uninterrupted, so an early finish cannot pass for a cancel
+# each call takes far longer than the delay before its signal uninterrupted (the
+# profiles about a second on a fast 2-core machine, the others minutes), so an early
+# finish cannot pass for a cancel
+SIGNAL_AFTER = {"sample_runs": 0.25}
 LONG_CALLS = {
     "batch": "tv.batch(R, C, 3.0, 60.0, runs=100_000, dt=1e-3, progress=lambda n: None)",
     "simulate": "tv.simulate(R, C, 3.0, 16_000.0, dt=1e-3, decimate=100_000)",
@@ -67,7 +70,7 @@ def interrupt(call: str, after: float = 1.0) -> tuple[int, str, float]:
 
 @pytest.mark.parametrize("name", sorted(LONG_CALLS))
 def test_ctrl_c_stops_a_long_call_with_keyboard_interrupt(name):
-    code, out, took = interrupt(LONG_CALLS[name])
+    code, out, took = interrupt(LONG_CALLS[name], SIGNAL_AFTER.get(name, 1.0))
     assert "caught KeyboardInterrupt" in out, out
     assert "PanicException" not in out and "Traceback" not in out, out
     assert code == 3, out

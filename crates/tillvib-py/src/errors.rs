@@ -89,6 +89,18 @@ pub fn to_py(err: Error) -> PyErr {
             Error::Diverged { run, time, .. } => {
                 (IntegrationError::new_err(msg), vec![("run", object(py, run)), ("time", object(py, time))])
             }
+            Error::LeftDomain { run, time, .. } => {
+                (IntegrationError::new_err(msg), vec![("run", object(py, run)), ("time", object(py, time))])
+            }
+            Error::StepOutgrown { run, dt, safe_dt, .. } => (
+                IntegrationError::new_err(msg),
+                vec![
+                    ("run", object(py, run)),
+                    ("parameter", object(py, "dt")),
+                    ("value", object(py, dt.to_string())),
+                    ("safe_dt", object(py, safe_dt)),
+                ],
+            ),
             Error::NotConverged { .. } => (ConvergenceError::new_err(msg), vec![]),
             Error::TooLarge { name, value, bytes, budget, what } => {
                 let fix = format!(

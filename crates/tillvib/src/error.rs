@@ -66,6 +66,28 @@ pub enum Error {
         /// What became non-finite.
         detail: String,
     },
+    /// A nonlinear run left the model's domain (docs/model.md §4.7).
+    #[error("run {run} left the model's domain at t = {time} s: {detail}")]
+    LeftDomain {
+        /// The run index within its campaign.
+        run: u64,
+        /// Simulation time of the first sample outside the domain, s.
+        time: f64,
+        /// Which quantity, its value and the bound.
+        detail: String,
+    },
+    /// A run reached a state where its fixed RK4 step is no longer safe.
+    #[error("run {run} outgrew its time step dt = {dt} s: {reason}; use dt <= {safe_dt} s")]
+    StepOutgrown {
+        /// The run index within its campaign.
+        run: u64,
+        /// The step used.
+        dt: f64,
+        /// A step that is safe for the stiffest state the run reached.
+        safe_dt: f64,
+        /// Which stiffness, reached where.
+        reason: String,
+    },
     /// An iterative computation did not converge.
     #[error("{what} did not converge: {detail}")]
     NotConverged {

@@ -197,7 +197,12 @@ impl<'a, 't> NonlinearRun<'a, 't> {
             [x[2], x[3]],
             &SoilInput { height: soil.height, rate: soil.rate },
         );
-        Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
+        Sample {
+            depth_deviation: ev.depth - self.depth_star,
+            roller_force: ev.roller_force,
+            penetration: ev.penetration,
+            state: x,
+        }
     }
 }
 

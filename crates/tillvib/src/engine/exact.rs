@@ -249,7 +249,8 @@ impl<'a, T: Real> LinearLanes<'a, T> {
         // a method, not `each` with a closure: this runs from two places, and LLVM then
         // leaves the closure out of line, compiled without the kernel's instruction set
         let force = [self.roller_force(0, u1, &dz, &dzd), self.roller_force(1, u1, &dz, &dzd)];
-        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, state: *x }
+        // the linear model has no domain to leave: its penetrations are not followed
+        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, penetration: [T::zero(); 2], state: *x }
     }
 
     /// Roller r's force over the input piece ending at `u1`, given the roller points'

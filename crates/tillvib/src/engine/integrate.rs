@@ -21,6 +21,8 @@ pub(crate) struct Sample<T> {
     pub depth_deviation: T,
     /// Roller forces, front and rear, N.
     pub roller_force: [T; 2],
+    /// Roller penetrations, front and rear, m (nonlinear runs; zero for the linear).
+    pub penetration: [T; 2],
     /// The integrator's state at that time.
     pub state: [T; 4],
 }
@@ -57,6 +59,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     for n in 0..steps {
         out.cancelled(n)?;
         let next = it.advance(&x, n, out)?;
+        out.left_domain(runs)?;
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
         let sum = next[0] + next[1] + next[2] + next[3];
         if !sum.all_finite() {
@@ -67,7 +70,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     }
     let s = it.last(&x, steps);
     out.push(steps, &s, &it);
-    Ok(())
+    out.left_domain(runs)
 }
 
 /// The error of lane `lane` (of runs `runs`) whose state stopped being finite at `time`.

@@ -6,6 +6,7 @@
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
 use crate::lanes::Real;
+use crate::mechanism::Domain;
 use crate::{Error, Result};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -67,6 +68,9 @@ pub(crate) struct Sampling {
     pub counted: usize,
     /// Depth-deviation band, m.
     pub tolerance: f64,
+    /// The model's domain (nonlinear runs only): a sample outside it ends the run
+    /// ([`Error::LeftDomain`]).
+    pub domain: Option<Domain>,
 }
 
 /// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
@@ -82,6 +86,12 @@ pub(crate) struct Outputs<T> {
     warmup_steps: usize,
     dt: f64,
     cancel: Option<Arc<AtomicBool>>,
+    domain: Option<Domain>,
+    /// The deepest roller penetrations seen, lane-wise (for RK4's a-posteriori step
+    /// check).
+    max_penetration: [T; 2],
+    /// The first sample outside the domain: (step, lane, what).
+    left: Option<(usize, usize, String)>,
 }
 
 impl<T: Real> Outputs<T> {
@@ -106,7 +116,29 @@ impl<T: Real> Outputs<T> {
             warmup_steps: sampling.warmup_steps,
             dt: sampling.dt,
             cancel,
+            domain: sampling.domain,
+            max_penetration: [T::zero(); 2],
+            left: None,
         }
+    }
+
+    /// The first sample outside the model's domain, as the error naming its run (of
+    /// the lanes' runs `runs`), time and quantity.
+    #[inline(always)]
+    pub(crate) fn left_domain(&self, runs: &[u64]) -> Result<()> {
+        match &self.left {
+            None => Ok(()),
+            Some((n, lane, why)) => Err(Error::LeftDomain {
+                run: runs.get(*lane).or(runs.last()).copied().unwrap_or_default(),
+                time: *n as f64 * self.dt,
+                detail: why.clone(),
+            }),
+        }
+    }
+
+    /// The deepest penetration of each roller in each lane, m.
+    pub(crate) fn max_penetration(&self) -> [[f64; crate::lanes::MAX_LANES]; 2] {
+        self.max_penetration.map(T::unpack)
     }
 
     /// Whether the batch was cancelled; looked at every 1024 steps (about a millisecond).
@@ -128,6 +160,14 @@ impl<T: Real> Outputs<T> {
         // compiled without the kernel's instruction set and pins the integrator's state
         // to memory
         let (dh, force) = (sample.depth_deviation, sample.roller_force);
+        if let Some(domain) = &self.domain {
+            let (q, delta) = (it.coordinates(&sample.state).0, sample.penetration);
+            self.max_penetration =
+                [self.max_penetration[0].max(delta[0]), self.max_penetration[1].max(delta[1])];
+            if self.left.is_none() && !domain.contains(q, delta) {
+                self.left = self.first_exit(domain, n, q, delta);
+            }
+        }
         if n >= self.warmup_steps {
             self.stats.push(dh, force);
             self.histograms.push(dh);
@@ -153,6 +193,20 @@ impl<T: Real> Outputs<T> {
                 }
             }
         }
+    }
+
+    /// Which lane left the domain at step n, and how (the scalar check of each lane).
+    #[inline(never)]
+    fn first_exit(
+        &self,
+        domain: &Domain,
+        n: usize,
+        q: [T; 2],
+        delta: [T; 2],
+    ) -> Option<(usize, usize, String)> {
+        let (q, delta) = (q.map(T::unpack), delta.map(T::unpack));
+        (0..self.lanes.len())
+            .find_map(|l| domain.exit([q[0][l], q[1][l]], [delta[0][l], delta[1][l]]).map(|why| (n, l, why)))
     }
 
     /// The outputs of the lanes' runs `runs`, in lane order.

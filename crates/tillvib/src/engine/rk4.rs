@@ -161,7 +161,8 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         let u0 = heights.at(0);
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
-        let blank = Evaluation { qdd: [zero; 2], roller_force: [zero; 2], depth: zero };
+        let blank =
+            Evaluation { qdd: [zero; 2], roller_force: [zero; 2], penetration: [zero; 2], depth: zero };
         NonlinearLanes {
             imp,
             heights,
@@ -198,8 +199,12 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
         let ev = rhs.start;
-        let sample =
-            Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: *x };
+        let sample = Sample {
+            depth_deviation: ev.depth - self.depth_star,
+            roller_force: ev.roller_force,
+            penetration: ev.penetration,
+            state: *x,
+        };
         out.push(n, &sample, self);
         self.u0 = u1;
         Ok(next)
@@ -212,7 +217,12 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         let (before, at) = (self.heights.at(steps - 1), self.u0);
         let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
         let ev = self.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
-        Sample { depth_deviation: ev.depth - self.depth_star, roller_force: ev.roller_force, state: x }
+        Sample {
+            depth_deviation: ev.depth - self.depth_star,
+            roller_force: ev.roller_force,
+            penetration: ev.penetration,
+            state: x,
+        }
     }
 
     #[inline(always)]

@@ -17,14 +17,14 @@ use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
 use crate::engine::integrate::integrate;
 use crate::engine::outputs::{Keep, Outputs, RunOutput, Sampling};
-use crate::engine::rk4::NonlinearLanes;
+use crate::engine::rk4::{self, NonlinearLanes};
 use crate::engine::scratch::{Lease, ProfileShape, Scratch, ScratchPool};
 use crate::engine::settings::{Model, Settings};
 use crate::engine::stats::welch_segment;
 use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
 use crate::lanes::Real;
-use crate::mechanism::Implement;
+use crate::mechanism::{Implement, LinearModel};
 use crate::profile::{Field, Synthesizer};
 use crate::{Error, Result};
 
@@ -56,6 +56,9 @@ pub struct Simulation {
     radius: [f64; 2],
     depth_star: f64,
     linear: Option<LinearRun>,
+    /// The linear model, kept for nonlinear RK4 runs to check their step against the
+    /// stiffest contact they reach.
+    step_check: Option<LinearModel>,
     synth: Synthesizer,
     spare: ScratchPool,
 }
@@ -127,11 +130,24 @@ impl Simulation {
         }
         let synth = field.synthesizer(samples, dx)?;
         let flat = implement.equilibrium()?;
+        if flat.working_depth.is_nan() || flat.working_depth <= 0.0 {
+            return Err(Error::invalid(
+                "h_a",
+                implement.params().h_a,
+                format!(
+                    "puts the working body out of the soil at equilibrium (working depth {:.4} m): \
+                     the model's soil force would act in the air; lower the hitch (h_a) or the \
+                     working body (w.z)",
+                    flat.working_depth
+                ),
+            ));
+        }
         let radius = [implement.params().rollers[0].r, implement.params().rollers[1].r];
         let linear = match s.model {
             Model::Linear => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             Model::Nonlinear => None,
         };
+        let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
         Ok(Simulation {
             implement: implement.clone(),
             settings: s,
@@ -144,6 +160,7 @@ impl Simulation {
             radius,
             depth_star: flat.working_depth,
             linear,
+            step_check,
             synth,
             spare: ScratchPool::default(),
         })
@@ -247,7 +264,43 @@ impl Simulation {
             warmup_steps: self.warmup_steps,
             counted: self.counted_samples(),
             tolerance: self.settings.tolerance,
+            domain: (self.settings.model == Model::Nonlinear).then(|| self.implement.domain()),
         }
+    }
+
+    /// RK4's step checked a posteriori (docs/model.md §4.1): the step was chosen or
+    /// checked on the modes at the equilibrium, which a hardening contact (p > 1)
+    /// outgrows as it is pressed in. With each roller's tangent stiffness at the largest
+    /// penetration a lane's run reached, the fastest mode must still allow the step.
+    fn check_rk4_step(
+        &self,
+        runs: &[u64],
+        max_penetration: [[f64; crate::lanes::MAX_LANES]; 2],
+    ) -> Result<()> {
+        let Some(lin) = &self.step_check else { return Ok(()) };
+        for (l, &run) in runs.iter().enumerate() {
+            let k_t = [0, 1].map(|i| self.implement.contact_stiffness_at(i, max_penetration[i][l]));
+            if (0..2).all(|i| k_t[i] <= lin.roller_stiffness[i] * (1.0 + 1e-9)) {
+                continue;
+            }
+            let stiff = lin.with_contact_stiffness([0, 1].map(|i| k_t[i].max(lin.roller_stiffness[i])));
+            let rates = ModeRates::of(&stiff.state_matrix())?;
+            let stable = rk4::stable_step(rates.fastest);
+            if self.dt > stable {
+                return Err(Error::StepOutgrown {
+                    run,
+                    dt: self.dt,
+                    safe_dt: step::round_down_125(stable),
+                    reason: format!(
+                        "its rollers were pressed in to a contact stiffness of [{:.3e}, {:.3e}] N/m \
+                         (at equilibrium [{:.3e}, {:.3e}]), where the fastest mode has |lambda| = {:.1} 1/s \
+                         and RK4 is unstable or grossly inaccurate",
+                        k_t[0], k_t[1], lin.roller_stiffness[0], lin.roller_stiffness[1], rates.fastest
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Up to `T::WIDTH` runs side by side in the lanes of `T`. Inlined into each
@@ -284,7 +337,10 @@ impl Simulation {
             None => {
                 let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
                 let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star);
-                integrate(it, steps, dt, runs, &mut out)?
+                let result = integrate(it, steps, dt, runs, &mut out);
+                // an outgrown step is the cause of a divergence or a domain exit it led to
+                self.check_rk4_step(runs, out.max_penetration())?;
+                result?
             }
         }
         Ok(out.finish(runs))

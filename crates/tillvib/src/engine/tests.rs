@@ -4,6 +4,7 @@
 use super::batch::{Batch, Control, Pool, Recording};
 use super::rk4;
 use super::run::{Keep, Method, Model, Settings, Simulation};
+use crate::Error;
 use crate::mechanism::{Implement, SoilInput};
 use crate::profile::{DEFAULT_BAND, Field, IsoClass};
 
@@ -94,9 +95,11 @@ fn rk4_agrees_with_dormand_prince_on_a_profile() {
 
 #[test]
 fn liftoff_is_counted_and_the_force_is_never_negative() {
-    // class H at 3 m/s throws the light row unit off the ground
+    // class G at 3 m/s throws the light row unit off the ground (class H presses its
+    // rollers into bumps deeper than their radius: outside the model's domain, which
+    // `a_run_that_leaves_the_domain_names_the_quantity` checks)
     let imp = Implement::preset("row-unit").unwrap();
-    let sim = Simulation::new(&imp, &class(IsoClass::H), &settings(Model::Nonlinear, 5e-4, 3.0)).unwrap();
+    let sim = Simulation::new(&imp, &class(IsoClass::G), &settings(Model::Nonlinear, 5e-4, 3.0)).unwrap();
     let out = sim.run(2, 0, Keep { decimate: 1, spectrum: false }).unwrap();
     let tr = out.trace.unwrap();
     assert!(tr.roller_force.iter().flatten().all(|&f| f >= 0.0));
@@ -107,4 +110,55 @@ fn liftoff_is_counted_and_the_force_is_never_negative() {
     assert_eq!(st.liftoff_fraction()[0], lifted as f64 / st.count as f64);
     assert!(st.liftoff_count[0] >= 1);
     assert_eq!(st.min_roller_force[0], 0.0);
+}
+
+#[test]
+fn a_run_that_leaves_the_domain_names_the_quantity() {
+    // The row unit on class H at 3 m/s meets bumps higher than its rear roller's axle:
+    // the run fails, naming the run, the time and the penetration, instead of returning
+    // statistics. The linear model has no such domain.
+    let imp = Implement::preset("row-unit").unwrap();
+    let err = Simulation::new(&imp, &class(IsoClass::H), &settings(Model::Nonlinear, 5e-4, 3.0))
+        .unwrap()
+        .run(2, 0, Keep::default())
+        .unwrap_err();
+    match err {
+        Error::LeftDomain { run, time, detail } => {
+            assert_eq!(run, 0);
+            assert!(time > 0.0 && time < 5.0, "{time}");
+            assert!(detail.contains("deeper than its radius"), "{detail}");
+        }
+        other => panic!("{other}"),
+    }
+    let linear = Simulation::new(&imp, &class(IsoClass::H), &settings(Model::Linear, 5e-4, 3.0)).unwrap();
+    assert!(linear.run(2, 0, Keep::default()).is_ok());
+}
+
+#[test]
+fn a_hardening_contact_that_outgrows_the_step_is_refused_with_a_safe_step() {
+    // p = 3 and a huge k: the modes at the equilibrium allow a step the pressed-in
+    // contact does not (issue 13's reproduction); a small step passes the same check.
+    let mut p = crate::mechanism::presets::params("row-unit").unwrap();
+    p.rollers[0].p = 3.0;
+    p.rollers[0].k = 1e12;
+    let imp = Implement::new(p).unwrap();
+    let field = Field::iso8608(IsoClass::E, 2.0, (0.05, 2.0)).unwrap();
+    let lambda = imp.linearize().unwrap().modes().iter().map(|m| m.eigenvalue.norm()).fold(0.0, f64::max);
+    let coarse = settings(Model::Nonlinear, 1.5 / lambda, 3.0);
+    let err = Simulation::new(&imp, &field, &Settings { duration: 10.0, ..coarse }).unwrap().run(
+        0,
+        0,
+        Keep::default(),
+    );
+    match err {
+        Err(Error::StepOutgrown { dt, safe_dt, .. }) => assert!(safe_dt < dt, "{safe_dt} {dt}"),
+        other => panic!("expected StepOutgrown, got {other:?}"),
+    }
+    let fine = settings(Model::Nonlinear, 0.1 / lambda, 3.0);
+    assert!(
+        Simulation::new(&imp, &field, &Settings { duration: 10.0, ..fine })
+            .unwrap()
+            .run(0, 0, Keep::default())
+            .is_ok()
+    );
 }

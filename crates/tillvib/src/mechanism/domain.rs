@@ -7,10 +7,12 @@
 //!
 //! - the hitch link passes the vertical: |φ₀ + φ| ≥ [`LINK_LIMIT`];
 //! - the body of a pin hitch rotates by more than [`BODY_ROTATION_LIMIT`];
-//! - a roller is pressed in beyond its radius: its force exceeds the contact law's
-//!   force at a penetration of one radius, k r^p (plus the damping's share is not
-//!   counted: a fast penetration is caught earlier, never later);
-//! - the working body leaves the soil: h_W ≤ 0 (its soil force would act in the air).
+//! - a roller is pressed into the soil deeper than its radius: δ_i > r_i;
+//!
+//! A value that is not finite is left to the engine's divergence check, which names it
+//! as such. A working body that leaves the soil for a moment during a run is not an
+//! exit (its linear soil force then still acts: a limit of the model, docs/model.md
+//! §4.7); one out of the soil at the static equilibrium is refused before any run.
 //!
 //! The checks cost four lane-wise comparisons per step.
 
@@ -29,61 +31,51 @@ pub const BODY_ROTATION_LIMIT: f64 = std::f64::consts::FRAC_PI_4;
 pub struct Domain {
     phi0: f64,
     pin: bool,
-    /// k r^p of each roller, N.
-    force_limit: [f64; 2],
+    /// Each roller's radius, m: the deepest penetration the model describes.
+    radius: [f64; 2],
 }
 
 impl Implement {
     /// This implement's domain (see the module documentation).
     pub fn domain(&self) -> Domain {
         let p = &self.params;
-        Domain {
-            phi0: p.phi0,
-            pin: p.hitch == Hitch::Pin,
-            force_limit: p.rollers.map(|r| r.k * r.r.powf(r.p)),
-        }
+        Domain { phi0: p.phi0, pin: p.hitch == Hitch::Pin, radius: p.rollers.map(|r| r.r) }
     }
 }
 
 impl Domain {
     /// Whether every lane's state is inside the domain.
     #[inline(always)]
-    pub fn contains<T: Real>(&self, q: [T; 2], roller_force: [T; 2], depth: T) -> bool {
+    pub fn contains<T: Real>(&self, q: [T; 2], penetration: [T; 2]) -> bool {
         (q[0] + T::splat(self.phi0)).abs().all_at_most(LINK_LIMIT)
             && (!self.pin || q[1].abs().all_at_most(BODY_ROTATION_LIMIT))
-            && roller_force[0].all_at_most(self.force_limit[0])
-            && roller_force[1].all_at_most(self.force_limit[1])
-            && (-depth).all_at_most(-f64::MIN_POSITIVE)
+            && penetration[0].all_at_most(self.radius[0])
+            && penetration[1].all_at_most(self.radius[1])
     }
 
     /// What is outside the domain in one lane's state, for the error message; `None`
     /// inside it.
-    pub fn exit(&self, q: [f64; 2], roller_force: [f64; 2], depth: f64) -> Option<String> {
+    pub fn exit(&self, q: [f64; 2], penetration: [f64; 2]) -> Option<String> {
         let link = self.phi0 + q[0];
-        if !(link.abs() <= LINK_LIMIT) {
+        if link.abs() > LINK_LIMIT {
             return Some(format!(
                 "the hitch link passed the vertical (phi0 + phi = {link:.3} rad; the model holds for \
                  |phi0 + phi| < {LINK_LIMIT:.4} rad): the implement flipped over"
             ));
         }
-        if self.pin && !(q[1].abs() <= BODY_ROTATION_LIMIT) {
+        if self.pin && q[1].abs() > BODY_ROTATION_LIMIT {
             return Some(format!(
                 "the body rotated by gamma = {:.3} rad, beyond the model's bound of {BODY_ROTATION_LIMIT:.4} rad",
                 q[1]
             ));
         }
         for (i, name) in ["front", "rear"].iter().enumerate() {
-            if !(roller_force[i] <= self.force_limit[i]) {
+            if penetration[i] > self.radius[i] {
                 return Some(format!(
-                    "the {name} roller was pressed in beyond its radius (force {:.4e} N > k r^p = {:.4e} N)",
-                    roller_force[i], self.force_limit[i]
+                    "the {name} roller was pressed into the soil by {:.4} m, deeper than its radius {:.4} m",
+                    penetration[i], self.radius[i]
                 ));
             }
-        }
-        if !(depth > 0.0) {
-            return Some(format!(
-                "the working body left the soil (working depth {depth:.4} m <= 0): its soil force would act in the air"
-            ));
         }
         None
     }
@@ -100,26 +92,26 @@ mod tests {
         assert_eq!(imp.hitch(), Hitch::Pin);
         let d = imp.domain();
         let eq = imp.equilibrium().expect("equilibrium");
-        let inside = (eq.q, eq.roller_load, eq.working_depth);
-        assert_eq!(d.exit(inside.0, inside.1, inside.2), None);
-        assert!(d.contains(inside.0, inside.1, inside.2));
+        let inside = (eq.q, eq.penetration);
+        assert_eq!(d.exit(inside.0, inside.1), None);
+        assert!(d.contains(inside.0, inside.1));
         let phi0 = imp.params().phi0;
-        let cases: [([f64; 2], [f64; 2], f64, &str); 5] = [
-            ([std::f64::consts::FRAC_PI_2 - phi0, 0.0], eq.roller_load, eq.working_depth, "vertical"),
-            ([eq.q[0], 0.9], eq.roller_load, eq.working_depth, "rotated"),
-            (eq.q, [1e12, eq.roller_load[1]], eq.working_depth, "front roller"),
-            (eq.q, [eq.roller_load[0], 1e12], eq.working_depth, "rear roller"),
-            (eq.q, eq.roller_load, -1e-3, "left the soil"),
+        let cases: [([f64; 2], [f64; 2], &str); 4] = [
+            ([std::f64::consts::FRAC_PI_2 - phi0, 0.0], eq.penetration, "vertical"),
+            ([eq.q[0], 0.9], eq.penetration, "rotated"),
+            (eq.q, [0.5, eq.penetration[1]], "front roller"),
+            (eq.q, [eq.penetration[0], 0.5], "rear roller"),
         ];
-        for (q, f, h, what) in cases {
-            let why = d.exit(q, f, h).expect(what);
+        for (q, f, what) in cases {
+            let why = d.exit(q, f).expect(what);
             assert!(why.contains(what), "{why}");
             // one lane out of four is enough to leave the domain
             let lane = |x: f64, y: f64| Pack::<4>::pack([x, y, x, y, 0.0, 0.0, 0.0, 0.0]);
             let q4 = [lane(inside.0[0], q[0]), lane(inside.0[1], q[1])];
             let f4 = [lane(inside.1[0], f[0]), lane(inside.1[1], f[1])];
-            assert!(!d.contains(q4, f4, lane(inside.2, h)), "{what}");
+            assert!(!d.contains(q4, f4), "{what}");
         }
-        assert!(d.exit([f64::NAN, 0.0], eq.roller_load, eq.working_depth).is_some());
+        // a NaN is the divergence check's to name, not the domain's
+        assert!(d.exit([f64::NAN, 0.0], [f64::NAN; 2]).is_none());
     }
 }

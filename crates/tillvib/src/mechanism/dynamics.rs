@@ -35,6 +35,8 @@ pub struct Evaluation<T> {
     pub qdd: [T; 2],
     /// Roller normal forces F_i ≥ 0 (unilateral), front then rear, N.
     pub roller_force: [T; 2],
+    /// Roller penetrations δ_i = ξ_i − Z_i + r_i, m (negative: clear of the soil).
+    pub penetration: [T; 2],
     /// Working depth h_W = ξ_W − Z_W, m.
     pub depth: T,
 }
@@ -109,6 +111,7 @@ impl Implement {
         gf[0] += T::splat(p.tau_h) - T::splat(p.k_h) * q[0] - T::splat(p.c_h) * qd[0];
 
         let mut roller_force = [zero; 2];
+        let mut penetration = [zero; 2];
         for (i, roller) in p.rollers.iter().enumerate() {
             let axle = frame.point(d.roller_offsets[i]);
             let delta = soil.height[i] - axle.z + T::splat(roller.r);
@@ -127,6 +130,7 @@ impl Implement {
             gf[0] += g[0];
             gf[1] += g[1];
             roller_force[i] = force;
+            penetration[i] = delta;
         }
 
         // Working body: vertical soil force and draft at W.
@@ -156,6 +160,6 @@ impl Implement {
             // A pure translation of the body: M = m l_ab², and h vanishes.
             [gf[0] / T::splat(d.m_phi), zero]
         };
-        Evaluation { qdd, roller_force, depth }
+        Evaluation { qdd, roller_force, penetration, depth }
     }
 }

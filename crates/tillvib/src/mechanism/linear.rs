@@ -230,15 +230,15 @@ impl LinearModel {
     /// run reached (docs/model.md §4.1).
     pub fn with_contact_stiffness(&self, k_t: [f64; 2]) -> LinearModel {
         let mut out = self.clone();
-        for i in 0..2 {
-            let dk = k_t[i] - self.roller_stiffness[i];
+        for (i, &k) in k_t.iter().enumerate() {
+            let dk = k - self.roller_stiffness[i];
             let j = &self.roller_q[i];
             for r in 0..self.dof {
                 for c in 0..self.dof {
                     out.k[(r, c)] += dk * j[r] * j[c];
                 }
             }
-            out.roller_stiffness[i] = k_t[i];
+            out.roller_stiffness[i] = k;
         }
         out
     }

@@ -82,14 +82,13 @@ impl Implement {
         [x_b + p.rollers[0].x, x_b + p.rollers[1].x, x_b + p.w[0]]
     }
 
-    /// Tangent contact stiffness k p δ^(p−1) of roller `i` (0 front, 1 rear) when it
-    /// carries the static-law force `force` = k δ^p, N/m (0 for no force).
-    pub fn contact_stiffness_at_force(&self, i: usize, force: f64) -> f64 {
+    /// Tangent contact stiffness k p δ^(p−1) of roller `i` (0 front, 1 rear) at
+    /// penetration `penetration` = δ, N/m (0 clear of the soil).
+    pub fn contact_stiffness_at(&self, i: usize, penetration: f64) -> f64 {
         let r = &self.params.rollers[i.min(1)];
-        if !(force > 0.0) {
+        if penetration.is_nan() || penetration <= 0.0 {
             return 0.0;
         }
-        let penetration = (force / r.k).powf(1.0 / r.p);
         r.k * r.p * penetration.powf(r.p - 1.0)
     }
 

@@ -243,7 +243,9 @@ fn equilibrium_is_robust_at_the_kink_and_reports_lift_off() {
     p.w[1] += 2.0;
     let eq = Implement::new(p).expect("valid").equilibrium().expect("hangs");
     assert_eq!(eq.in_contact, [false, false]);
-    assert_eq!(eq.warnings.len(), 2);
+    // two lifted rollers, and the working body (raised with them) out of the soil
+    assert_eq!(eq.warnings.len(), 3);
+    assert!(eq.warnings[2].contains("out of the soil"), "{:?}", eq.warnings);
     // Parallelogram clear of the soil, no hitch spring: the link would swing down
     // to the vertical, which is no working posture.
     let mut p = presets::params("row-unit").expect("preset");
@@ -324,12 +326,12 @@ fn variance_is_the_integral_of_the_spectra() {
 fn contact_stiffness_from_force_and_a_stiffened_linear_model() {
     let imp = Implement::preset("cultivator").unwrap();
     let lin = imp.linearize().unwrap();
-    // at the static load the tangent stiffness is the linear model's own
+    // at the static penetration the tangent stiffness is the linear model's own
     for i in 0..2 {
-        let k = imp.contact_stiffness_at_force(i, lin.equilibrium.roller_load[i]);
+        let k = imp.contact_stiffness_at(i, lin.equilibrium.penetration[i]);
         assert!((k - lin.roller_stiffness[i]).abs() <= 1e-9 * k, "{k} vs {}", lin.roller_stiffness[i]);
     }
-    assert_eq!(imp.contact_stiffness_at_force(0, 0.0), 0.0);
+    assert_eq!(imp.contact_stiffness_at(0, -0.01), 0.0);
     // unchanged stiffness: the same model; stiffer contact: a faster fastest mode
     assert_eq!(lin.with_contact_stiffness(lin.roller_stiffness), lin);
     let fastest = |l: &LinearModel| l.modes().iter().map(|m| m.natural_frequency).fold(0.0, f64::max);
