@@ -158,7 +158,9 @@ class Document:
 def read_document(path: str | os.PathLike[str]) -> Document:
     """Reads a TOML file. An unreadable, binary, non-UTF-8, malformed or too deeply
     nested file is a :class:`tillvib.ParameterError` whose ``path`` is the file."""
-    file = Path(path)
+    from tillvib.validate import path as file_path
+
+    file = Path(file_path("path", path))
     try:
         raw = file.read_bytes()
     except FileNotFoundError:

@@ -20,7 +20,7 @@ from tillvib import _core
 from tillvib import validate as check
 from tillvib._core import Field as _CoreField
 from tillvib._core import ParameterError, roller_envelope
-from tillvib.errors import invalid, unknown
+from tillvib.errors import _facts, invalid, missing, unknown
 
 #: The one default band of every field, cycles/m: wavelengths 20 m down to 0.1 m
 #: (docs/model.md §3 says why). Defined by the core (``tillvib::profile::DEFAULT_BAND``).
@@ -90,7 +90,14 @@ def as_field(
             path = Path(spec["measured"])
             if base_dir is not None and not path.is_absolute():
                 path = Path(base_dir) / path
-            return Field.from_csv(path)
+            try:
+                return Field.from_csv(path)
+            except ParameterError as err:  # the survey file, named as the input names it
+                if err.parameter != "path":
+                    raise
+                raise invalid(
+                    f"{parameter}.measured", str(spec["measured"]), err.fix or str(err)
+                ) from None
         w = spec.get("w", 2.0)
         if isinstance(w, bool) or not isinstance(w, (int, float)):
             raise invalid(f"{parameter}.w", w, "must be a number (the waviness, 2 for ISO 8608)")
@@ -130,19 +137,28 @@ class Field(_CoreField):
     def iso8608(cls, iso_class: str, w: float = 2.0, band: Sequence[float] | None = None) -> Field:
         """ISO 8608 class ``iso_class`` ("A".."H") at its geometric mean, waviness
         ``w``, over ``band`` = (n_min, n_max) cycles/m (default :data:`DEFAULT_BAND`)."""
-        return cls("iso8608", iso_class=str(iso_class), w=float(w), band=_band(band))
+        if not isinstance(iso_class, str):
+            raise invalid("class", iso_class, "must be an ISO 8608 class letter A..H")
+        return cls("iso8608", iso_class=iso_class, w=check.number("w", w), band=_band(band))
 
     @classmethod
     def psd(cls, gd0: float, w: float = 2.0, band: Sequence[float] | None = None) -> Field:
         """``G_d(n) = gd0 (n/n0)^(-w)`` on ``band``, n0 = 0.1 cycles/m, gd0 in m³."""
-        return cls("psd", gd0=float(gd0), w=float(w), band=_band(band))
+        return cls(
+            "psd",
+            gd0=check.number("gd0", gd0, positive=True),
+            w=check.number("w", w),
+            band=_band(band),
+        )
 
     @classmethod
     def measured(cls, x: npt.ArrayLike, z: npt.ArrayLike) -> Field:
         """A surveyed profile: heights ``z`` (m) at strictly increasing positions
         ``x`` (m), evenly spaced or not (sampling interpolates linearly)."""
-        xa = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
-        za = np.ascontiguousarray(np.asarray(z, dtype=float).ravel())
+        if np.ndim(x) != 1 and not isinstance(x, (str, bytes)):
+            raise invalid("x", x, "must be a sequence of positions, m")
+        xa = np.ascontiguousarray(check.numbers("x", x, finite=False).ravel())
+        za = np.ascontiguousarray(check.numbers("z", z, finite=False).ravel())
         return cls("measured", x=xa, z=za)
 
     @classmethod
@@ -155,58 +171,62 @@ class Field(_CoreField):
         xs: list[float] = []
         zs: list[float] = []
         header_seen = False
-        with open(path, encoding="utf-8") as fh:
-            for lineno, raw in enumerate(fh, start=1):
-                line = raw.strip()
-                if not line or line.startswith("#"):
+        path = check.path("path", path)
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except (OSError, UnicodeDecodeError) as err:
+            reason = "not UTF-8 text" if isinstance(err, UnicodeDecodeError) else err.strerror or ""
+            fix = f"give a CSV file of x, z in m ({reason or type(err).__name__})"
+            raise _facts(invalid("path", str(path), fix), path=path) from None
+        for lineno, raw in enumerate(text.splitlines(), start=1):
+            line = raw.strip()
+            if not line or line.startswith("#"):
+                continue
+            parts = line.replace(";", ",").replace(",", " ").split()
+            try:
+                if len(parts) < 2:
+                    raise ValueError
+                x, z = float(parts[0]), float(parts[1])
+            except ValueError:
+                if not header_seen and not xs:
+                    header_seen = True
                     continue
-                parts = line.replace(";", ",").replace(",", " ").split()
-                try:
-                    if len(parts) < 2:
-                        raise ValueError
-                    x, z = float(parts[0]), float(parts[1])
-                except ValueError:
-                    if not header_seen and not xs:
-                        header_seen = True
-                        continue
-                    raise ParameterError(
-                        f"parameter `path` = {str(path)!r} is invalid: line {lineno} "
-                        f"({line!r}) is not two numbers x, z"
-                    ) from None
-                xs.append(x)
-                zs.append(z)
+                raise invalid(
+                    "path",
+                    str(path),
+                    f"line {lineno} ({line!r}) is not two numbers x, z",
+                    path=path,
+                    line=lineno,
+                ) from None
+            xs.append(x)
+            zs.append(z)
         return cls.measured(xs, zs)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Field:
         """The inverse of :meth:`to_dict`."""
+        check.mapping("field", d)
         if "kind" not in d:
-            raise ParameterError(
-                "parameter `kind` is required: one of 'iso8608', 'psd', 'measured'"
-            )
+            raise missing("kind", "one of 'iso8608', 'psd', 'measured'")
         kind = d["kind"]
         known = {
             "iso8608": {"kind", "class", "w", "band"},
             "psd": {"kind", "gd0", "w", "band"},
             "measured": {"kind", "x", "z"},
         }
-        if kind not in known:
-            raise ParameterError(
-                f"parameter `kind` = {kind!r} is invalid: must be 'iso8608', 'psd' or 'measured'"
-            )
+        if not isinstance(kind, str) or kind not in known:
+            raise invalid("kind", kind, "must be 'iso8608', 'psd' or 'measured'")
         extra = set(d) - known[kind]
         if extra:
-            raise ParameterError(
-                f"unknown parameter `{sorted(extra)[0]}`; known parameters: "
-                + ", ".join(sorted(known[kind]))
-            )
+            raise unknown(sorted(str(k) for k in extra)[0], sorted(known[kind]))
         if kind == "iso8608":
             if "class" not in d:
-                raise ParameterError("parameter `class` is required: an ISO 8608 letter A..H")
+                raise missing("class", "an ISO 8608 letter A..H")
             return cls.iso8608(d["class"], d.get("w", 2.0), d.get("band"))
         if kind == "psd":
             if "gd0" not in d:
-                raise ParameterError("parameter `gd0` is required: G_d(n0) in m^3")
+                raise missing("gd0", "G_d(n0) in m^3")
             return cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"))
         return cls.measured(d.get("x", []), d.get("z", []))
 
@@ -248,7 +268,10 @@ class Field(_CoreField):
         ``seed``: the same numbers whatever else is computed, by whom, in which order.
         A measured field returns its survey resampled (seed and run do not change it)."""
         return super().sample(
-            length, dx, check.seed("seed", seed), check.integer("run", run, 0, check.MAX_SEED)
+            check.number("length", length, positive=True),
+            check.number("dx", dx, positive=True),
+            check.seed("seed", seed),
+            check.integer("run", run, 0, check.MAX_SEED),
         )
 
     def sample_runs(
@@ -256,12 +279,16 @@ class Field(_CoreField):
     ) -> npt.NDArray[np.float64]:
         """The profiles of several runs, one row each (in the order of ``runs``), made
         in parallel; each row equals :meth:`sample` of its run, whatever ``threads``."""
-        if isinstance(runs, (str, bytes)) or not isinstance(runs, (Iterable, np.ndarray)):
+        if isinstance(runs, (str, bytes, Mapping)) or not isinstance(runs, (Iterable, np.ndarray)):
             raise invalid("runs", runs, "must be a sequence of integer run indices")
         items = np.asarray(runs).ravel().tolist() if isinstance(runs, np.ndarray) else list(runs)
         run_list = [check.integer(f"runs[{i}]", r, 0, check.MAX_SEED) for i, r in enumerate(items)]
         return super().sample_runs(
-            length, dx, check.seed("seed", seed), run_list, check.threads("threads", threads)
+            check.number("length", length, positive=True),
+            check.number("dx", dx, positive=True),
+            check.seed("seed", seed),
+            run_list,
+            check.threads("threads", threads),
         )
 
     def phi_at(self, omega: npt.ArrayLike) -> Any:
@@ -290,10 +317,12 @@ class Field(_CoreField):
         """The profile a rigid roller of ``radius`` (m) rides on, for run ``run`` of
         ``seed`` sampled at ``dx`` over ``length`` (MODEL.md §3). A measured field
         defaults to its whole survey at its mean spacing."""
+        radius = check.number("radius", radius, positive=True)
         if length is None or dx is None:
             if self.kind != "measured":
-                raise ParameterError(
-                    "parameter `length` is required: give length and dx (m) for a random field"
+                raise missing(
+                    "length" if length is None else "dx",
+                    "give length and dx (m) for a random field",
                 )
             xs = self.survey_x
             assert xs is not None
@@ -327,13 +356,12 @@ def welch_psd(
 def _band(band: Sequence[float] | None) -> tuple[float, float]:
     if band is None:
         return DEFAULT_BAND
-    try:
-        lo, hi = band
-        return float(lo), float(hi)
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"parameter `band` = {band!r} is invalid: give (n_min, n_max) in cycles/m"
-        ) from None
+    if isinstance(band, (str, bytes, Mapping)) or not isinstance(band, (Sequence, np.ndarray)):
+        raise invalid("band", band, "give (n_min, n_max) in cycles/m")
+    if len(band) != 2:
+        raise invalid("band", band, "give (n_min, n_max) in cycles/m")
+    lo, hi = band
+    return check.number("band[0]", lo), check.number("band[1]", hi)
 
 
 def _as_dict(f: _CoreField) -> dict[str, Any]:

@@ -12,13 +12,16 @@ implement. A field is given in any form :func:`tillvib.field.as_field` takes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core
+from tillvib import validate as check
 from tillvib._core import (
     VARIANCE_RTOL,
     Coefficients,
@@ -27,6 +30,7 @@ from tillvib._core import (
     Mode,
     SpectralVariance,
 )
+from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 
 __all__ = [
@@ -52,6 +56,44 @@ class Implement(_core.Implement):
     """
 
     PRESETS: tuple[str, ...] = tuple(_core.IMPLEMENT_PRESETS)
+
+    @classmethod
+    def preset(cls, name: str) -> Implement:
+        """A documented example implement: ``"row-unit"`` or ``"cultivator"``."""
+        if not isinstance(name, str):
+            check.choice("preset", name, cls.PRESETS)
+        return super().preset(name)
+
+    @classmethod
+    def from_dict(cls, params: Mapping[str, Any]) -> Implement:
+        """Builds an implement from a parameter mapping (docs/model.md §2.6 names)."""
+        check.mapping("params", params)
+        for key in params:
+            if not isinstance(key, str):
+                raise invalid("params", key, "parameter names must be strings")
+        return super().from_dict(dict(params))
+
+    def equilibrium(self, heights: Sequence[float] = (0.0, 0.0, 0.0)) -> Equilibrium:
+        """Static equilibrium for constant soil heights [O, O1, W] (flat soil by default)."""
+        return super().equilibrium(check.numbers("heights", heights, length=3).tolist())
+
+    def accelerations(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        heights: Sequence[float] = (0.0, 0.0, 0.0),
+        rates: Sequence[float] = (0.0, 0.0, 0.0),
+        bilateral: bool = False,
+    ) -> Any:
+        """The nonlinear model at one state (docs/model.md §2.3): q, qd one entry per
+        coordinate, heights and rates of the soil under O, O1, W."""
+        return super().accelerations(
+            check.numbers("q", q).ravel().tolist(),
+            check.numbers("qd", qd).ravel().tolist(),
+            check.numbers("heights", heights, length=3).tolist(),
+            check.numbers("rates", rates, length=3).tolist(),
+            check.flag("bilateral", bilateral),
+        )
 
     @classmethod
     def from_toml(cls, path: str | PathLike[str]) -> Implement:
@@ -82,17 +124,19 @@ class Implement(_core.Implement):
         """Complex transfer H from the soil track to the depth deviation (docs/model.md
         §2.4), with the delays of O, O₁ and W at travel speed ``speed`` (m/s); same
         shape as ``freq_hz`` (Hz)."""
-        return self.linearize().depth_frf(_frequencies(freq_hz), speed)
+        return self.linearize().depth_frf(_frequencies(freq_hz), _speed(speed))
 
     def roller_force_frf(self, freq_hz: npt.ArrayLike, speed: float) -> ComplexArray:
         """Complex transfers from the soil track to each roller's linear force, N/m
         (docs/model.md §2.8): shape ``freq_hz.shape + (2,)``, front then rear."""
-        return self.linearize().roller_force_frf(_frequencies(freq_hz), speed)
+        return self.linearize().roller_force_frf(_frequencies(freq_hz), _speed(speed))
 
     def depth_spectrum(self, freq_hz: npt.ArrayLike, speed: float, field: FieldLike) -> FloatArray:
         """One-sided PSD of the depth deviation, m²/Hz: S(f) = |H(2πf)|² G_d(f/V₀)/V₀,
         over ``field`` (a :class:`tillvib.Field`, a class letter or a table)."""
-        return self.linearize().depth_spectrum(_frequencies(freq_hz), speed, as_field(field))
+        return self.linearize().depth_spectrum(
+            _frequencies(freq_hz), _speed(speed), as_field(field)
+        )
 
     def variance(
         self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
@@ -100,7 +144,9 @@ class Implement(_core.Implement):
         """Variances of the depth deviation and of both roller forces over ``field`` at
         ``speed`` (m/s), from one quadrature (docs/model.md §2.4), with the Gaussian
         exceedance and lift-off probabilities that follow from them."""
-        return self.linearize().variance(speed, as_field(field), rtol)
+        return self.linearize().variance(
+            _speed(speed), as_field(field), check.number("rtol", rtol, positive=True)
+        )
 
     def depth_variance(self, speed: float, field: FieldLike) -> float:
         """Variance of the depth deviation, m²: σ² = ∫ S(f) df over the field's band."""
@@ -112,4 +158,8 @@ class Implement(_core.Implement):
 
 
 def _frequencies(freq_hz: npt.ArrayLike) -> FloatArray:
-    return np.asarray(freq_hz, dtype=np.float64)
+    return check.numbers("freq_hz", freq_hz)
+
+
+def _speed(speed: float) -> float:
+    return check.number("speed", speed, positive=True)

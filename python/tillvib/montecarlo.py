@@ -253,6 +253,14 @@ def monte_carlo(
             "has no submit(): give a concurrent.futures.Executor, e.g. "
             "dask.distributed.Client(...).get_executor(), or None",
         )
+    if not callable(getattr(implement, "to_dict", None)):
+        raise invalid(
+            "implement",
+            implement,
+            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
+        )
+    if checkpoint is not None:
+        check.path("checkpoint", checkpoint)
     parameters = campaign_parameters(
         implement, field, speed, duration, runs, seed, model, dt, tolerance
     )
@@ -502,7 +510,10 @@ class MonteCarloResult:
 
         run = check.integer("i", i)
         if run >= self.runs:
-            raise ParameterError(f"i={i} is not a run of this campaign (0 … {self.runs - 1})")
+            fix = f"is not a run of this campaign (0 … {self.runs - 1})"
+            err = ParameterError(f"i={i} {fix}")
+            err.parameter, err.value, err.fix = "i", str(i), fix
+            raise err
         c = self.parameters["campaign"]
         return tillvib.simulate(
             self.implement,

@@ -50,7 +50,9 @@ def read_npz(
 ) -> dict[str, npt.NDArray[np.generic]]:
     """Every array of the NPZ file ``path``, after checking it is ``what`` (for the
     messages, e.g. "a saved MonteCarloResult") with the ``required`` members."""
-    p = Path(path)
+    from tillvib.validate import path as file_path
+
+    p = Path(file_path("path", path))
     if not p.exists():
         raise _fail(p, f"no such file (expected {what})")
     if not p.is_file():

@@ -150,10 +150,9 @@ def _model(coeffs: object, inputs: Mapping[str, float]) -> tuple[Coefficients, f
 
 
 def _array(x: object, name: str) -> tuple[_F64, tuple[int, ...]]:
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise invalid(name, x, "must be numbers") from err
+    from tillvib import validate as check
+
+    arr = check.numbers(name, x, finite=False)
     return np.ascontiguousarray(arr.ravel()), arr.shape
 
 
@@ -349,7 +348,12 @@ def published_observations(
     quantities: Iterable[str] = ("T_A", "T_B"), tables: Iterable[int] = (2, 3, 4)
 ) -> list[Observation]:
     """The published cells of Tables 2–4 as observations for :func:`identify`."""
-    q, t = set(quantities), set(tables)
+    from tillvib import validate as check
+
+    q = set(check.names("quantities", quantities))
+    if isinstance(tables, (str, bytes, Mapping)) or not isinstance(tables, Iterable):
+        raise invalid("tables", tables, "give table numbers among 2, 3, 4")
+    t = {check.integer(f"tables[{i}]", n, 2, 4) for i, n in enumerate(tables)}
     _check_quantities(q)
     return [
         Observation(c.key, c.value, {c.variable: c.value_of_variable}, None, c.label)
@@ -462,7 +466,19 @@ def identify(
     """
     from scipy.optimize import least_squares
 
-    names = (unknowns,) if isinstance(unknowns, str) else tuple(unknowns)
+    from tillvib import validate as check
+
+    names = tuple(check.names("unknowns", unknowns, allow_one=True))
+    absolute_sigma = check.flag("absolute_sigma", absolute_sigma)
+    if initial is not None:
+        check.mapping("initial", initial)
+        for k, v in initial.items():
+            if k not in _SPECS:
+                raise unknown(f"initial.{k}", _SPECS)
+            check.number(f"initial.{k}", v)
+    for k, v in inputs.items():
+        if k in _SPECS:
+            check.number(k, v)
     if not names:
         raise invalid("unknowns", names, "name at least one input to identify, e.g. ('c1',)")
     for n in (*names, *inputs):
@@ -470,7 +486,17 @@ def identify(
             raise unknown(n, _SPECS)
     if len(set(names)) != len(names):
         raise invalid("unknowns", names, "names an input twice; name each input once")
-    obs = list(published_observations(quantities) if observations is None else observations)
+    if observations is None:
+        obs = published_observations(quantities)
+    else:
+        if isinstance(observations, (str, bytes, Mapping)) or not isinstance(
+            observations, Iterable
+        ):
+            raise invalid("observations", observations, "give a list of paper.Observation")
+        obs = list(observations)
+        for i, o in enumerate(obs):
+            if not isinstance(o, Observation):
+                raise invalid(f"observations[{i}]", o, "must be a paper.Observation")
     _check_quantities(o.quantity for o in obs)
     for o in obs:
         where = f"observations[{o.label or o.quantity}]"

@@ -14,7 +14,7 @@ same in :func:`simulate` as in :func:`batch`. The engine's typed results
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -362,7 +362,7 @@ def batch(
 
 def _listed(name: str, value: Iterable[int]) -> list[int]:
     """Run indices listed in ``record`` or ``spectrum_runs`` (possibly none)."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Iterable, np.ndarray)):
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Iterable, np.ndarray)):
         raise invalid(name, value, "must be a list, range or array of run indices (or empty)")
     items = (
         list(np.asarray(value).ravel().tolist()) if isinstance(value, np.ndarray) else list(value)

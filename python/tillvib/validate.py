@@ -9,8 +9,9 @@ the value and the range (docs/model.md §4.6 lists the ranges).
 from __future__ import annotations
 
 import math
-import numbers
-from collections.abc import Iterable, Sequence
+import numbers as _numbers
+import os
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,8 +25,13 @@ __all__ = [
     "MAX_THREADS",
     "choice",
     "flag",
+    "implement",
     "integer",
+    "mapping",
+    "names",
     "number",
+    "numbers",
+    "path",
     "run_selection",
     "seed",
     "threads",
@@ -40,7 +46,7 @@ MAX_THREADS = 1024
 
 
 def _is_integer(value: Any) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+    return isinstance(value, _numbers.Integral) and not isinstance(value, (bool, np.bool_))
 
 
 def integer(name: str, value: Any, minimum: int = 0, maximum: int = MAX_INDEX) -> int:
@@ -61,7 +67,7 @@ def integer(name: str, value: Any, minimum: int = 0, maximum: int = MAX_INDEX) -
 def number(name: str, value: Any, *, positive: bool = False, minimum: float | None = None) -> float:
     """``value`` as a finite ``float`` (an int or float, Python or numpy; not a bool or
     a string), > 0 if ``positive``, ≥ ``minimum`` if given."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, _numbers.Real):
         raise invalid(name, value, f"must be a number (not {type(value).__name__})")
     x = float(value)
     if not math.isfinite(x):
@@ -71,6 +77,75 @@ def number(name: str, value: Any, *, positive: bool = False, minimum: float | No
     if minimum is not None and x < minimum:
         raise invalid(name, value, f"must be at least {minimum}")
     return x
+
+
+def numbers(
+    name: str, value: Any, *, length: int | None = None, finite: bool = True
+) -> npt.NDArray[np.float64]:
+    """``value`` — a number, a sequence of numbers or a numeric array (not a bool, a
+    string, bytes or a mapping) — as a float64 array of its shape; every entry finite
+    if ``finite``, and ``length`` entries (1-D) if given."""
+    shown = value if not isinstance(value, np.ndarray) else f"an array of {value.dtype}"
+    if isinstance(value, (str, bytes, bool, np.bool_, Mapping)) or value is None:
+        raise invalid(name, shown, f"must be numbers (not {type(value).__name__})")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise invalid(name, shown, "must be numbers (a number, a list or an array)") from err
+    if arr.dtype.kind not in "iuf" and not (arr.size == 0 and arr.dtype.kind in "O"):
+        raise invalid(name, shown, f"must be numbers (not {arr.dtype.name} values)")
+    out = arr.astype(np.float64)
+    if finite and not np.isfinite(out).all():
+        raise invalid(name, shown, "must be finite numbers")
+    if length is not None and out.shape != (length,):
+        raise invalid(name, shown, f"must be {length} numbers")
+    return out
+
+
+def path(name: str, value: Any) -> str | os.PathLike[str]:
+    """``value`` if it is a file path: a non-empty ``str`` or ``os.PathLike`` (not an
+    integer, which ``open`` would take for a file descriptor, nor bytes)."""
+    if isinstance(value, os.PathLike):
+        fs = os.fspath(value)
+        if isinstance(fs, str) and fs:
+            return value
+    elif isinstance(value, str) and value:
+        return value
+    raise invalid(
+        name, value, f"must be a file path (a str or pathlib.Path, not {type(value).__name__})"
+    )
+
+
+def mapping(name: str, value: Any) -> Mapping[str, Any]:
+    """``value`` if it is a mapping (a dict or a TOML table)."""
+    if not isinstance(value, Mapping):
+        raise invalid(name, value, f"must be a mapping (dict), not {type(value).__name__}")
+    return value
+
+
+def names(name: str, value: Any, *, allow_one: bool = False) -> list[str]:
+    """``value`` as a list of names: a sequence (or set) of strings; one string on its
+    own if ``allow_one``."""
+    if isinstance(value, str) and allow_one:
+        return [value]
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise invalid(name, value, "must be a list of names (strings)")
+    out = list(value)
+    for i, item in enumerate(out):
+        if not isinstance(item, str):
+            raise invalid(f"{name}[{i}]", item, "must be a name (a string)")
+    return out
+
+
+def implement(name: str, value: Any) -> Any:
+    """``value`` if it is a :class:`tillvib.Implement`."""
+    from tillvib._core import Implement
+
+    if not isinstance(value, Implement):
+        raise invalid(
+            name, value, "must be a tillvib.Implement (e.g. tillvib.Implement.preset('row-unit'))"
+        )
+    return value
 
 
 def flag(name: str, value: Any) -> bool:

@@ -83,6 +83,7 @@ pub fn to_py(err: Error) -> PyErr {
                 vec![
                     ("parameter", object(py, "dt")),
                     ("value", object(py, dt.to_string())),
+                    ("fix", object(py, format!("use dt <= {safe_dt} s"))),
                     ("safe_dt", object(py, safe_dt)),
                 ],
             ),

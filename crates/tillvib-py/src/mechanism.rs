@@ -5,7 +5,6 @@
 
 use std::sync::OnceLock;
 
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyType};
 use tillvib::Error;
@@ -33,8 +32,15 @@ const TOP_KEYS: [&str; 17] = {
 };
 const ROLLER_KEYS: [&str; 7] = tillvib::mechanism::ROLLER_PARAMETER_NAMES;
 
+/// True for a Python or NumPy boolean (`numpy.bool_` is no `bool` subclass but converts
+/// to a float all the same).
+pub fn is_boolean(value: &Bound<'_, PyAny>) -> bool {
+    value.is_instance_of::<PyBool>()
+        || value.get_type().fully_qualified_name().is_ok_and(|n| n == "numpy.bool" || n == "numpy.bool_")
+}
+
 fn number(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
-    if value.is_instance_of::<PyBool>() {
+    if is_boolean(value) {
         return Err(to_py(Error::invalid(name, value.repr()?, "must be a number, not a boolean")));
     }
     value.extract::<f64>().map_err(|_| {
@@ -103,8 +109,10 @@ fn roller(index: usize, value: &Bound<'_, PyAny>) -> PyResult<Roller> {
 /// Parses a parameter dict (MODEL.md §2.6 names) into validated core parameters.
 fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
     for key in dict.keys() {
-        let key: String =
-            key.extract().map_err(|_| PyValueError::new_err("parameter names must be strings"))?;
+        let key: String = key.extract().map_err(|_| {
+            let shown = key.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+            to_py(Error::invalid("params", shown, "parameter names must be strings"))
+        })?;
         if !TOP_KEYS.contains(&key.as_str()) {
             return Err(unknown(key, &TOP_KEYS[..16]));
         }

@@ -28,6 +28,13 @@ fn pairs(inputs: &Bound<'_, PyDict>) -> PyResult<Vec<(String, f64)>> {
         .iter()
         .map(|(k, v)| {
             let name: String = k.extract()?;
+            if crate::mechanism::is_boolean(&v) {
+                return Err(to_py(Error::invalid(
+                    &name,
+                    v.repr().map(|r| r.to_string()).unwrap_or_default(),
+                    "must be a number, not a boolean",
+                )));
+            }
             let value: f64 = v.extract().map_err(|_| {
                 to_py(Error::invalid(
                     &name,

@@ -32,8 +32,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.paths import get_param, with_params
+from tillvib.errors import _facts, invalid, missing, unknown
 from tillvib.implement import Implement
 
 __all__ = [
@@ -73,40 +75,54 @@ class Measurement:
         if isinstance(m, Measurement):
             return m
         if not isinstance(m, Mapping):
-            raise ParameterError(
-                f"parameter `measurement` = {type(m).__name__} is invalid: give a "
-                "tillvib.design.Measurement or a dict with t, depth_deviation, speed and x, z "
-                "or heights"
+            raise invalid(
+                "measurement",
+                m,
+                "give a tillvib.design.Measurement or a dict with t, depth_deviation, speed "
+                "and x, z or heights",
             )
-        unknown = set(m) - {"t", "depth_deviation", "speed", "x", "z", "heights"}
-        if unknown:
-            raise ParameterError(f"unknown measurement key(s) {sorted(unknown)}")
-        missing = {"t", "depth_deviation", "speed"} - set(m)
-        if missing:
-            raise ParameterError(f"measurement needs {sorted(missing)}")
-        arr = {k: np.asarray(v, dtype=float) for k, v in m.items() if k != "speed"}
-        return cls(speed=float(m["speed"]), **arr)
+        keys = ("t", "depth_deviation", "speed", "x", "z", "heights")
+        extra = sorted(str(k) for k in m if k not in keys)
+        if extra:
+            raise unknown(f"measurement.{extra[0]}", keys)
+        absent = [k for k in ("t", "depth_deviation", "speed") if k not in m]
+        if absent:
+            raise missing(f"measurement.{absent[0]}", "t, depth_deviation and speed are needed")
+        arr = {
+            k: check.numbers(f"measurement.{k}", v, finite=False)
+            for k, v in m.items()
+            if k != "speed"
+        }
+        speed = check.number("measurement.speed", m["speed"], positive=True)
+        return cls(speed=speed, **arr)
 
     def validate(self) -> None:
         t, dh = np.asarray(self.t), np.asarray(self.depth_deviation)
-        if t.ndim != 1 or t.size < 8 or dh.shape != t.shape:
-            raise ParameterError(
-                f"measurement `t` ({t.shape}) and `depth_deviation` ({dh.shape}) must be 1-D "
-                "of the same length, at least 8 samples"
+        if t.ndim != 1 or t.size < 8:
+            raise invalid("measurement.t", f"shape {t.shape}", "must be 1-D, at least 8 samples")
+        if dh.shape != t.shape:
+            raise invalid(
+                "measurement.depth_deviation",
+                f"shape {dh.shape}",
+                f"must have the shape of t, {t.shape}",
             )
         steps = np.diff(t)
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(dh))):
-            raise ParameterError("measurement `t` and `depth_deviation` must be finite")
+        for name, values in (("t", t), ("depth_deviation", dh)):
+            if not np.all(np.isfinite(values)):
+                raise invalid(f"measurement.{name}", "non-finite values", "must be finite")
         if np.any(steps <= 0) or np.ptp(steps) > 1e-6 * steps.mean():
-            raise ParameterError("measurement `t` must be uniformly spaced and increasing")
+            raise invalid(
+                "measurement.t", "uneven steps", "must be uniformly spaced and increasing"
+            )
         if not (math.isfinite(self.speed) and self.speed > 0):
-            raise ParameterError(f"measurement `speed` = {self.speed} is invalid: must be > 0 m/s")
+            raise invalid("measurement.speed", self.speed, "must be > 0 m/s")
         if (self.heights is None) == (self.x is None or self.z is None):
-            raise ParameterError("measurement needs either `x` and `z` (a profile) or `heights`")
+            raise missing("measurement.x", "give either x and z (a profile) or heights")
         if self.heights is not None and np.shape(self.heights) != (t.size, 3):
-            raise ParameterError(
-                f"measurement `heights` has shape {np.shape(self.heights)}: need ({t.size}, 3) "
-                "(O, O1, W at each time)"
+            raise invalid(
+                "measurement.heights",
+                f"shape {np.shape(self.heights)}",
+                f"need ({t.size}, 3) (O, O1, W at each time)",
             )
 
 
@@ -116,13 +132,17 @@ def track_heights(implement: Implement, measurement: Measurement) -> FloatArray:
         return np.asarray(measurement.heights, dtype=float)
     x, z = np.asarray(measurement.x, dtype=float), np.asarray(measurement.z, dtype=float)
     if x.shape != z.shape or x.ndim != 1 or np.any(np.diff(x) <= 0):
-        raise ParameterError("measurement `x` must increase and have the shape of `z`")
+        raise invalid(
+            "measurement.x", f"shape {x.shape}", "must increase and have the shape of `z`"
+        )
     offsets = np.asarray(implement.track_offsets())
     at = measurement.speed * np.asarray(measurement.t)[:, None] + offsets[None, :]
     if at.min() < x[0] or at.max() > x[-1]:
-        raise ParameterError(
-            f"measurement profile covers X = [{x[0]:.3f}, {x[-1]:.3f}] m but the run reads "
-            f"X = [{at.min():.3f}, {at.max():.3f}] m (A at X = speed * t): extend the profile"
+        raise invalid(
+            "measurement.x",
+            f"[{x[0]:.3f}, {x[-1]:.3f}] m",
+            f"the run reads X = [{at.min():.3f}, {at.max():.3f}] m (A at X = speed * t): "
+            "extend the profile",
         )
     return np.stack([np.interp(at[:, j], x, z) for j in range(3)], axis=1)
 
@@ -265,10 +285,11 @@ def _check_identifiable(jac: FloatArray, params: Sequence[str], where: str) -> f
         p for p, v in zip(params, norms, strict=True) if not v > 1e-12 * max(norms.max(), 1e-300)
     ]
     if dead:
-        raise ParameterError(
+        fix = (
             f"cannot identify {', '.join(dead)}: no effect on the depth deviation {where} "
             "(the Jacobian's column is zero); drop it from `params`"
         )
+        raise _facts(ParameterError(fix), parameter="params", value=str(dead), fix=fix)
     jn = jac / norms
     _, sv, vt = np.linalg.svd(jn, full_matrices=False)
     condition = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
@@ -278,12 +299,13 @@ def _check_identifiable(jac: FloatArray, params: Sequence[str], where: str) -> f
         combo = " + ".join(
             f"{c:+.2f}·ln {p}" for p, c in zip(params, v, strict=True) if abs(c) > 0.1
         )
-        raise ParameterError(
+        fix = (
             f"cannot identify {', '.join(involved)} together {where}: the Jacobian is "
             f"ill-conditioned (condition number {condition:.3g} > {MAX_CONDITION:g}); the "
             f"data barely see the combination {combo}. Fix one of them or add a measurement "
             "that separates them"
         )
+        raise _facts(ParameterError(fix), parameter="params", value=str(involved), fix=fix)
     return condition
 
 
@@ -303,26 +325,25 @@ def identify(
     :func:`linear_depth_response` (linear only; accepts heights per track)."""
     from scipy.optimize import least_squares
 
+    check.implement("implement", implement)
     m = Measurement.coerce(measurement)
     m.validate()
-    params = list(params)
+    params = check.names("params", params)
     if not params or len(set(params)) != len(params):
-        raise ParameterError(f"parameter `params` = {params} is invalid: give distinct paths")
+        raise invalid("params", params, "give distinct paths")
+    max_nfev = check.integer("max_nfev", max_nfev, 1, 10**6)
     start = {p: float(get_param(implement, p)) for p in params}
     zero = [p for p, v in start.items() if v == 0.0]
     if zero:
-        raise ParameterError(
-            f"cannot identify {', '.join(zero)} from a start value of 0: set a non-zero guess"
+        raise invalid(
+            zero[0],
+            0.0,
+            f"cannot identify {', '.join(zero)} from a start value of 0: set a "
+            "non-zero value in the implement as the guess",
         )
-    if forward not in ("engine", "filter"):
-        raise ParameterError(
-            f"parameter `forward` = {forward!r} is invalid: use 'engine' or 'filter'"
-        )
+    check.choice("forward", forward, ("engine", "filter"))
     if model not in ("linear", "nonlinear") or (forward == "filter" and model != "linear"):
-        raise ParameterError(
-            f"parameter `model` = {model!r} is invalid: 'linear', or 'nonlinear' with "
-            "forward='engine'"
-        )
+        raise invalid("model", model, "'linear', or 'nonlinear' with forward='engine'")
     if forward == "engine" and m.heights is not None:
         forward = "filter"  # the engine reads a profile; heights per track need the filter
 

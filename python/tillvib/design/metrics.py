@@ -108,9 +108,10 @@ def linear_metrics(
 
 def metric_columns(metric: Any) -> list[str]:
     """Column names for a metric request: a name, a group name, or a list of them."""
-    names = [metric] if isinstance(metric, str) else list(metric)
+    from tillvib.validate import names as name_list
+
     out: list[str] = []
-    for name in names:
+    for name in name_list("metric", metric, allow_one=True):
         if name in METRIC_GROUPS:
             out.extend(METRIC_GROUPS[name])
         elif name in METRICS:

@@ -21,9 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics
 from tillvib.design.paths import get_param, with_params
+from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import Implement
 
@@ -94,15 +96,13 @@ def _constraint_functions(
     out: list[tuple[str, Callable[[dict[str, float]], float]]] = []
     for key, value in constraints.items():
         if key == "frequency_outside":
+            band = "give (f_lo, f_hi) in Hz with 0 <= f_lo < f_hi"
             try:
-                lo, hi = (float(v) for v in value)
-            except (TypeError, ValueError):
-                lo, hi = math.nan, math.nan
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-                raise ParameterError(
-                    f"constraint `frequency_outside` = {value!r} is invalid: give (f_lo, f_hi) "
-                    "in Hz with 0 <= f_lo < f_hi"
-                )
+                lo, hi = check.numbers("constraints.frequency_outside", value, length=2)
+            except ParameterError:
+                raise invalid("constraints.frequency_outside", value, band) from None
+            if not 0 <= lo < hi:
+                raise invalid("constraints.frequency_outside", value, band)
             mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
             for col in METRIC_GROUPS["natural_frequency"]:
                 out.append(
@@ -112,20 +112,17 @@ def _constraint_functions(
                     )
                 )
             continue
-        kind, _, name = key.partition("_")
+        kind, _, name = key.partition("_") if isinstance(key, str) else ("", "", "")
         columns = METRIC_GROUPS.get(name, (name,) if name in METRICS else ())
         if kind not in ("min", "max") or not columns:
-            raise ParameterError(
-                f"unknown constraint {key!r}: use frequency_outside = (f_lo, f_hi), or "
-                "min_<metric> / max_<metric> with a metric of "
-                f"{', '.join([*METRICS, *METRIC_GROUPS])}"
+            raise unknown(
+                f"constraints.{key}",
+                [
+                    "frequency_outside",
+                    *(f"min_/max_{m}" for m in [*METRICS, *METRIC_GROUPS]),
+                ],
             )
-        try:
-            limit = float(value)
-        except (TypeError, ValueError):
-            limit = math.nan
-        if not math.isfinite(limit):
-            raise ParameterError(f"constraint `{key}` = {value!r} is invalid: must be a number")
+        limit = check.number(f"constraints.{key}", value)
         scale = abs(limit) if limit != 0.0 else 1.0
         sign = 1.0 if kind == "min" else -1.0
         for col in columns:
@@ -162,28 +159,32 @@ def optimize(
     infeasible."""
     from scipy.optimize import minimize
 
+    check.implement("implement", implement)
+    check.mapping("bounds", bounds)
     if not bounds:
-        raise ParameterError("parameter `bounds` is empty: give {'path': (lower, upper), ...}")
+        raise invalid("bounds", bounds, "is empty: give {'path': (lower, upper), ...}")
     paths = list(bounds)
     lower, upper = np.empty(len(paths)), np.empty(len(paths))
     for i, path in enumerate(paths):
         get_param(implement, path)
+        pair = "need finite (lower, upper) with lower < upper"
         try:
-            lo, hi = (float(v) for v in bounds[path])
-        except (TypeError, ValueError):
-            lo, hi = math.nan, math.nan
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(
-                f"parameter `bounds[{path!r}]` = {bounds[path]!r} is invalid: need finite "
-                "(lower, upper) with lower < upper"
-            )
+            lo, hi = check.numbers(f"bounds.{path}", bounds[path], length=2)
+        except ParameterError:
+            raise invalid(f"bounds.{path}", bounds[path], pair) from None
+        if not lo < hi:
+            raise invalid(f"bounds.{path}", bounds[path], pair)
         lower[i], upper[i] = lo, hi
-    if not callable(objective) and objective not in METRICS:
-        raise ParameterError(
-            f"parameter `objective` = {objective!r} is invalid: a metric of "
-            f"{', '.join(METRICS)} or a callable"
-        )
+    if not callable(objective) and not (isinstance(objective, str) and objective in METRICS):
+        raise invalid("objective", objective, f"a metric of {', '.join(METRICS)} or a callable")
+    speed = check.number("speed", speed, positive=True)
+    tolerance = check.number("tolerance", tolerance, positive=True)
+    starts = check.integer("starts", starts, 0, 10_000)
+    seed = check.seed("seed", seed)
+    maxiter = check.integer("maxiter", maxiter, 1, 10**6)
     field = as_field(field)
+    if constraints is not None:
+        check.mapping("constraints", constraints)
     cons = _constraint_functions(constraints or {})
     width = upper - lower
     cache: dict[tuple[float, ...], tuple[float, dict[str, float] | None]] = {}

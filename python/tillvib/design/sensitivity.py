@@ -18,9 +18,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRICS, linear_metrics
 from tillvib.design.paths import get_param, numeric_paths, with_params
+from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 
@@ -77,15 +79,16 @@ def sensitivity(
     """Normalised sensitivities of ``metric`` (a column of
     :data:`tillvib.design.metrics.METRICS` or a callable ``(implement, field, speed) ->
     float``) to ``params`` (default: every numeric parameter), ranked."""
-    if not (math.isfinite(step) and 0.0 < step < 0.1):
-        raise ParameterError(f"parameter `step` = {step} is invalid: need 0 < step < 0.1")
-    if not callable(metric) and metric not in METRICS:
-        raise ParameterError(
-            f"parameter `metric` = {metric!r} is invalid: a metric of {', '.join(METRICS)} "
-            "or a callable"
-        )
+    check.implement("implement", implement)
+    step = check.number("step", step)
+    if not 0.0 < step < 0.1:
+        raise invalid("step", step, "need 0 < step < 0.1")
+    if not callable(metric) and not (isinstance(metric, str) and metric in METRICS):
+        raise invalid("metric", metric, f"a metric of {', '.join(METRICS)} or a callable")
+    speed = check.number("speed", speed, positive=True)
+    tolerance = check.number("tolerance", tolerance, positive=True)
     field = as_field(field)
-    paths = list(params) if params is not None else numeric_paths(implement)
+    paths = check.names("params", params) if params is not None else numeric_paths(implement)
     for p in paths:
         get_param(implement, p)
 

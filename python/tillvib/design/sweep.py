@@ -12,15 +12,16 @@ import itertools
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import linear_metrics, metric_columns
 from tillvib.design.paths import get_param, with_params
+from tillvib.errors import invalid, unknown
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 
@@ -150,23 +151,34 @@ def _axes(
     params: Mapping[str, Sequence[float]], implement: Implement
 ) -> dict[str, npt.NDArray[np.float64]]:
     if not params:
-        raise ParameterError("parameter `params` is empty: give {'path': [values, ...], ...}")
+        raise invalid("params", params, "is empty: give {'path': [values, ...], ...}")
     axes: dict[str, npt.NDArray[np.float64]] = {}
     for path, values in params.items():
         if path != "speed":
             get_param(implement, path)  # a bad path fails here, naming it
-        try:
-            arr = np.asarray(values, dtype=float).ravel()
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"parameter `params[{path!r}]` = {values!r} is invalid: give a list of numbers"
-            ) from None
-        if arr.size == 0 or not np.all(np.isfinite(arr)):
-            raise ParameterError(
-                f"parameter `params[{path!r}]` is invalid: need at least one value, all finite"
-            )
+        arr = check.numbers(f"params.{path}", values).ravel()
+        if arr.size == 0:
+            raise invalid(f"params.{path}", values, "give at least one value")
         axes[path] = arr
     return axes
+
+
+def _pool_map(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> list[Any]:
+    """``[fn(t) for t in tasks]`` on a pool of ``workers`` processes. An exception here
+    (Ctrl-C's ``KeyboardInterrupt`` above all) terminates the workers at once instead of
+    waiting for the queued tasks, so nothing is left running."""
+    import multiprocessing
+
+    pool = multiprocessing.get_context().Pool(workers)
+    try:
+        results = pool.map(fn, tasks, chunksize=max(1, len(tasks) // (4 * workers)))
+        pool.close()
+        return results
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
 
 
 def _analytic_point(
@@ -214,18 +226,15 @@ def sweep(
     (95 % intervals). ``workers``: processes for the analytic
     method (default: one per core for grids of 64 points or more, else serial; a
     point costs a few milliseconds)."""
-    axes = _axes(params, implement)
+    check.implement("implement", implement)
+    axes = _axes(check.mapping("params", params), implement)
     names = list(axes)
-    if method not in ("analytic", "montecarlo"):
-        raise ParameterError(
-            f"parameter `method` = {method!r} is invalid: use 'analytic' or 'montecarlo'"
-        )
+    check.choice("method", method, ("analytic", "montecarlo"))
     if montecarlo and method != "montecarlo":
-        raise ParameterError(
-            f"unknown keyword argument(s) {sorted(montecarlo)} for method='analytic'"
-        )
-    if not math.isfinite(float(speed)) or float(speed) <= 0.0:
-        raise ParameterError(f"parameter `speed` = {speed} is invalid: must be > 0 m/s")
+        raise unknown(sorted(montecarlo)[0], ["the keyword arguments of method='analytic'"])
+    speed = check.number("speed", speed, positive=True)
+    tolerance = check.number("tolerance", tolerance, positive=True)
+    workers = check.threads("workers", workers)
     field = as_field(field)  # one surface for every grid point; a bad field fails here
     columns_wanted = None if callable(metric) else metric_columns(metric)
     grid = list(itertools.product(*(axes[n] for n in names)))
@@ -258,10 +267,7 @@ def sweep(
         if workers > 1:
             # the platform's start method (fork on Linux); with spawn (macOS, Windows)
             # the calling script needs the usual `if __name__ == "__main__":` guard
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                results = list(
-                    pool.map(_analytic_point, tasks, chunksize=max(1, len(tasks) // (4 * workers)))
-                )
+            results = _pool_map(_analytic_point, tasks, workers)
         else:
             results = [_analytic_point(t) for t in tasks]
     found = [k for r, _ in results for k in r]
