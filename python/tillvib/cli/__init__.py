@@ -8,6 +8,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from tillvib import TillvibError, __version__
 
@@ -38,18 +39,54 @@ def output_dir(path: Path) -> Path:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as err:
-        raise ParameterError(
+        exc = ParameterError(
             f"--out {str(path)!r} is not a writable directory ({err.strerror or err}); "
             "give a directory you can write to"
-        ) from err
+        )
+        exc.parameter, exc.value, exc.fix = "--out", str(path), "give a directory you can write to"
+        raise exc from err
     return path
+
+
+def output_file(path: Path | str, option: str) -> Path:
+    """Checks *before* a long computation that the output file ``path`` (given as
+    ``option``, e.g. ``--output``) can be written: it is not a directory, and its
+    directory exists (or can be made) and is writable. Nothing is left behind."""
+    from tillvib.errors import invalid
+
+    path = Path(path)
+    if path.is_dir():
+        raise invalid(option, str(path), "is a directory: give a file name")
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        probe = parent / f".tillvib-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise invalid(
+            option,
+            str(path),
+            f"its directory {str(parent)!r} is not writable ({err.strerror or err}); "
+            "give a path you can write to",
+        ) from err
+    if path.exists() and not os.access(path, os.W_OK):
+        raise invalid(option, str(path), "the file exists and is not writable")
+    return path
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error in one line like every other error (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
     import importlib
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="tillvib",
         description="Vertical oscillations and depth deviation of towed tillage and seeding "
         "implements on two support rollers.",

@@ -5,10 +5,12 @@ Bode-style PNG of its depth frequency response (MODEL.md §2.4)."""
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from tillvib import ParameterError
+from tillvib.errors import invalid
 from tillvib.implement import Implement
 
 
@@ -61,7 +63,11 @@ def _implement(args: argparse.Namespace) -> Implement:
 
 
 def run_modes(args: argparse.Namespace) -> int:
+    from tillvib.cli import output_dir
+
     imp = _implement(args)
+    if args.plot is not None:
+        output_dir(args.plot)
     eq = imp.equilibrium()
     names = ("phi", "gamma")[: imp.dof]
     print(f"hitch: {imp.hitch} ({imp.dof} degree{'s' if imp.dof > 1 else ''} of freedom)")
@@ -127,12 +133,15 @@ def _deg(v: complex) -> float:
 def run_frf(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from tillvib.cli import output_dir
     from tillvib.plotting.mechanism import plot_depth_frf
 
     imp = _implement(args)
     if not (0.0 < args.fmin < args.fmax):
-        raise ParameterError(f"need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}")
-    args.out.mkdir(parents=True, exist_ok=True)
+        raise invalid("--fmin", args.fmin, f"need 0 < --fmin < --fmax (--fmax is {args.fmax})")
+    if not (math.isfinite(args.speed) and args.speed > 0.0):
+        raise invalid("--speed", args.speed, "must be a travel speed > 0 m/s")
+    output_dir(args.out)
     path = args.out / "depth_frf.png"
     source = args.preset or args.config.name
     fig = plot_depth_frf(

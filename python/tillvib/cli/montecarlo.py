@@ -10,6 +10,11 @@ import contextlib
 from pathlib import Path
 from typing import Any
 
+from tillvib.errors import invalid
+
+#: Seconds to wait for the ``--dask-scheduler`` to answer before giving up.
+DASK_CONNECT_TIMEOUT_S = 5.0
+
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
@@ -67,8 +72,8 @@ def executor_for(args: argparse.Namespace) -> Any:
             "python3 -m pip install 'tillvib[distributed]'"
         ) from err
     if args.dask_local is not None:
-        if args.dask_local < 1:
-            raise ParameterError(f"--dask-local={args.dask_local} must be >= 1 worker")
+        if not 1 <= args.dask_local <= 1024:
+            raise invalid("--dask-local", args.dask_local, "must be from 1 to 1024 workers")
         with (
             LocalCluster(
                 n_workers=args.dask_local,
@@ -80,7 +85,18 @@ def executor_for(args: argparse.Namespace) -> Any:
         ):
             yield client.get_executor()
     else:
-        with Client(args.dask_scheduler) as client:
+        try:
+            client = Client(args.dask_scheduler, timeout=DASK_CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError, TypeError) as err:
+            # OSError/TimeoutError: nobody answers; ValueError/TypeError: not an address
+            raise invalid(
+                "--dask-scheduler",
+                args.dask_scheduler,
+                f"no Dask scheduler answered there within {DASK_CONNECT_TIMEOUT_S:g} s "
+                f"({type(err).__name__}); start one (dask scheduler) or give its "
+                "address, e.g. tcp://host:8786",
+            ) from None
+        with client:
             yield client.get_executor()
 
 

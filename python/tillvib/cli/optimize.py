@@ -23,6 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def handler(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from tillvib.cli import output_file
     from tillvib.design.config import load_study
     from tillvib.design.optimize import optimize
 
@@ -30,6 +31,8 @@ def handler(args: argparse.Namespace) -> int:
     output = study.pop("output")
     if args.output:
         output = Path(args.output)
+    if output:
+        output = output_file(output, "--output" if args.output else "optimize.output")
     result = optimize(**study)
     print(result)
     if result.constraints:

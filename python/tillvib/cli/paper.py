@@ -41,6 +41,12 @@ def _table1() -> str:
 
 
 def handler(args: argparse.Namespace) -> int:
+    if not args.no_figures:
+        from pathlib import Path
+
+        from tillvib.cli import output_dir
+
+        output_dir(Path(args.out))
     print(_table1())
     print()
     inputs: dict[str, float] = {}

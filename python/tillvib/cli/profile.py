@@ -40,9 +40,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def handler(args: argparse.Namespace) -> int:
+    from tillvib.cli import output_dir
     from tillvib.field import Field
     from tillvib.plotting.profile import plot_profile
 
+    output_dir(args.out)
     field = Field.iso8608(args.iso_class, w=args.w, band=args.band)
     n_min, n_max = field.band
     length = args.length if args.length is not None else max(200.0, 5.0 / n_min)

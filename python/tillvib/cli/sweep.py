@@ -23,12 +23,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def handler(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from tillvib.cli import output_file
     from tillvib.design.config import load_study
     from tillvib.design.sweep import sweep
 
     study = load_study(args.config, "sweep")
     csv = Path(args.csv) if args.csv else study.pop("csv")
     plot = Path(args.plot) if args.plot else study.pop("plot")
+    if csv:
+        csv = output_file(csv, "--csv" if args.csv else "sweep.csv")
+    if plot:
+        plot = output_file(plot, "--plot" if args.plot else "sweep.plot")
     study.pop("csv", None)
     study.pop("plot", None)
     table = sweep(**study)
