@@ -164,21 +164,28 @@ def _axes(
 
 
 def _pool_map(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> list[Any]:
-    """``[fn(t) for t in tasks]`` on a pool of ``workers`` processes. An exception here
-    (Ctrl-C's ``KeyboardInterrupt`` above all) terminates the workers at once instead of
-    waiting for the queued tasks, so nothing is left running."""
-    import multiprocessing
+    """``[fn(t) for t in tasks]`` on a pool of ``workers`` processes, in chunks of at
+    most :data:`MAX_CHUNK` tasks. On an exception here (Ctrl-C's ``KeyboardInterrupt``
+    above all) the queued chunks are cancelled and only the running ones finish (a few
+    milliseconds each), so the pool is gone when the exception leaves this call."""
+    from concurrent.futures import ProcessPoolExecutor
 
-    pool = multiprocessing.get_context().Pool(workers)
+    chunk = max(1, min(MAX_CHUNK, len(tasks) // (4 * workers)))
+    # the platform's start method (fork on Linux); with spawn (macOS, Windows) the
+    # calling script needs the usual `if __name__ == "__main__":` guard
+    pool = ProcessPoolExecutor(max_workers=workers)
     try:
-        results = pool.map(fn, tasks, chunksize=max(1, len(tasks) // (4 * workers)))
-        pool.close()
-        return results
+        return list(pool.map(fn, tasks, chunksize=chunk))
     except BaseException:
-        pool.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
         raise
     finally:
-        pool.join()
+        pool.shutdown(wait=True)
+
+
+#: Most grid points a worker takes at once: small enough that a chunk in progress ends
+#: within tens of milliseconds when the sweep is cancelled.
+MAX_CHUNK = 64
 
 
 def _analytic_point(
@@ -265,8 +272,6 @@ def sweep(
         if workers is None:
             workers = min(os.cpu_count() or 1, 8) if len(tasks) >= 64 else 1
         if workers > 1:
-            # the platform's start method (fork on Linux); with spawn (macOS, Windows)
-            # the calling script needs the usual `if __name__ == "__main__":` guard
             results = _pool_map(_analytic_point, tasks, workers)
         else:
             results = [_analytic_point(t) for t in tasks]
