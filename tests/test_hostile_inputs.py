@@ -681,7 +681,7 @@ def test_hostile_parameter(case: Case, label: str) -> None:
 NUMERIC = [c for c in CASES if c.kind in ("real", "positive", "int", "count")]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)  # examples: the profile's (fast: 40, thorough: 1000)
 @given(
     index=st.integers(0, len(NUMERIC) - 1),
     value=st.one_of(
