@@ -234,6 +234,12 @@ def monte_carlo(
     on the executor, the shard size or an interruption, bit for bit.
     """
     field = as_field(field)
+    if not callable(getattr(implement, "equilibrium", None)):
+        raise invalid(
+            "implement",
+            implement,
+            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
+        )
     warn_equilibrium(implement.equilibrium().warnings)
     runs = check.integer("runs", runs, 1, check.MAX_INDEX)
     seed = check.seed("seed", seed)

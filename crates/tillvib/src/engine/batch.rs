@@ -1,4 +1,4 @@
-//! Many runs on all cores (MODEL.md §2.7 over a campaign): one call runs a whole run
+//! Many runs on all cores (docs/model.md §2.7 over a campaign): one call runs a whole run
 //! list, spread over the engine's rayon pool in lane groups, statistics streamed per
 //! run, the histogram merged by integer addition. Whoever waits on a batch reads its
 //! progress and may cancel it through a [`Control`]. A run's outputs depend only on
@@ -157,6 +157,30 @@ pub struct Batch {
 }
 
 impl Simulation {
+    /// Refuses a batch whose buffers would exceed the memory budget
+    /// ([`crate::budget`]): each thread's lane group of profiles (three tracks, their
+    /// interleaved copies and the synthesis, about 4 × 8 bytes per sample and lane),
+    /// the recorded traces (t, q, q̇, Δh and the roller forces: 64 bytes per kept
+    /// sample) and the per-run statistics.
+    pub fn check_memory(&self, threads: usize, runs: usize, recorded: usize, decimate: usize) -> Result<()> {
+        let lanes = crate::dispatch::Isa::current().lanes() as f64;
+        let (samples, _) = self.profile_sampling();
+        let profiles = threads.max(1) as f64 * lanes * samples as f64 * 32.0;
+        let traces = recorded as f64 * (self.steps() / decimate.max(1) + 1) as f64 * 64.0;
+        let stats = runs as f64 * 256.0;
+        crate::budget::check(
+            "duration",
+            self.settings().duration,
+            profiles + traces + stats,
+            &format!(
+                "{} threads' profiles of {samples} samples, {recorded} recorded traces of {} samples \
+                 and {runs} runs' statistics",
+                threads.max(1),
+                self.steps() / decimate.max(1) + 1
+            ),
+        )
+    }
+
     /// Runs `runs` of campaign `seed` on `pool`, keeping what `recording` asks for.
     /// `control` counts the finished runs; once cancelled, the call returns
     /// [`Error::Cancelled`] within a lane group's start or a thousand steps.
@@ -171,6 +195,7 @@ impl Simulation {
         let record: HashSet<u64> = recording.record.iter().copied().collect();
         let spectrum: HashSet<u64> = recording.spectrum_runs.iter().copied().collect();
         let decimate = recording.decimate.max(1);
+        self.check_memory(pool.threads()?, runs.len(), record.len(), decimate)?;
         let keep = |r: u64| Keep {
             decimate: if record.contains(&r) { decimate } else { 0 },
             spectrum: spectrum.contains(&r),
@@ -253,7 +278,7 @@ pub enum Value {
     CountPerRoller([u64; 2]),
 }
 
-/// A per-run statistic (MODEL.md §2.7): its name, unit and how it is read.
+/// A per-run statistic (docs/model.md §2.7): its name, unit and how it is read.
 #[derive(Debug, Clone, Copy)]
 pub struct Statistic {
     /// The name users index by.

@@ -162,7 +162,7 @@ impl<const N: usize> Dopri5<N> {
     }
 }
 
-/// The nonlinear model (MODEL.md §2.3) over one run by Dormand–Prince, from rest in
+/// The nonlinear model (docs/model.md §2.3) over one run by Dormand–Prince, from rest in
 /// the equilibrium on the heights at t = 0, restarted at every step time (where the
 /// first-order-hold input has its kinks), so it only sees a smooth right-hand side.
 pub(crate) struct NonlinearRun<'a, 't> {

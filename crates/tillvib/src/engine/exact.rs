@@ -1,4 +1,4 @@
-//! Exact discretisation of the linear model (MODEL.md §2.4) for a piecewise-linear
+//! Exact discretisation of the linear model (docs/model.md §2.4) for a piecewise-linear
 //! input: M₀ Δq̈ + C Δq̇ + K Δq = B u + B_d u̇.
 //!
 //! As a first-order system x = (Δq, Δq̇), x' = A x + E u + F u̇ with
@@ -199,7 +199,7 @@ impl LinearRun {
     }
 }
 
-/// The linear model (MODEL.md §2.4) stepped exactly over up to `T::WIDTH` runs at
+/// The linear model (docs/model.md §2.4) stepped exactly over up to `T::WIDTH` runs at
 /// once, each lane starting from the static deflection on its heights at t = 0.
 ///
 /// It borrows the lane heights rather than owning them, so that it has no destructor

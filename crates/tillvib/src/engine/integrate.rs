@@ -1,4 +1,4 @@
-//! The one time loop of a run (MODEL.md §2.5), shared by the three integrators: the
+//! The one time loop of a run (docs/model.md §2.5), shared by the three integrators: the
 //! output sample at every step time t_n = n·dt, n = 0..=N, fed to the
 //! [`Outputs`](crate::engine::outputs::Outputs), and the divergence check after every
 //! step (a state that is no longer finite ends the run with

@@ -1,6 +1,6 @@
-//! Integration of the equations of motion (MODEL.md §2.3, §2.4) over field profiles
-//! (MODEL.md §3, read as in §2.5), one run or many, with streaming per-run statistics
-//! (MODEL.md §2.7).
+//! Integration of the equations of motion (docs/model.md §2.3, §2.4) over field profiles
+//! (docs/model.md §3, read as in §2.5), one run or many, with streaming per-run statistics
+//! (docs/model.md §2.7).
 //!
 //! - [`settings`]: what a simulation does (model, method, speed, step…) and its checks.
 //! - [`simulation`]: the set-up with defaults resolved, and a lane group of runs on the

@@ -1,4 +1,4 @@
-//! What a run produces (MODEL.md §2.7): its statistics, histogram, spectrum and trace,
+//! What a run produces (docs/model.md §2.7): its statistics, histogram, spectrum and trace,
 //! and the sampler that feeds them from the output samples of the time loop — the
 //! counting after the warm-up, the trace decimation and the spectrum series, written
 //! once for every integrator ([`crate::engine::integrate`]).

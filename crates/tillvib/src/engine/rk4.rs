@@ -1,4 +1,4 @@
-//! Classic fixed-step fourth-order Runge–Kutta (MODEL.md §2.3 integrated in time), and
+//! Classic fixed-step fourth-order Runge–Kutta (docs/model.md §2.3 integrated in time), and
 //! [`NonlinearLanes`], the nonlinear implement stepped by it over a lane group of runs.
 //!
 //! Generic over the scalar `T` so the same step advances one run (`f64`) or several
@@ -109,7 +109,7 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
     }
 }
 
-/// The nonlinear model (MODEL.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
+/// The nonlinear model (docs/model.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
 /// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
 /// soil held linearly over each step (first-order hold).
 ///

@@ -1,4 +1,4 @@
-//! What a simulation does (MODEL.md §2.5): the equations, the integrator, speed,
+//! What a simulation does (docs/model.md §2.5): the equations, the integrator, speed,
 //! duration, step, warm-up and the depth band, and the checks of those values that
 //! need nothing else. Defaults that depend on the implement and the field (step,
 //! warm-up) are resolved by [`crate::engine::simulation::Simulation::new`].
@@ -8,9 +8,9 @@ use crate::{Result, error};
 /// Which equations are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
-    /// The nonlinear model of MODEL.md §2.3 (unilateral contact, exact kinematics).
+    /// The nonlinear model of docs/model.md §2.3 (unilateral contact, exact kinematics).
     Nonlinear,
-    /// The linear model of MODEL.md §2.4, discretised exactly.
+    /// The linear model of docs/model.md §2.4, discretised exactly.
     Linear,
 }
 
@@ -40,7 +40,7 @@ pub struct Settings {
     pub warmup: Option<f64>,
     /// Depth-deviation band for the exceedance fraction and the histogram, m.
     pub tolerance: f64,
-    /// Rollers read their rigid-roller envelope of the profile (MODEL.md §3).
+    /// Rollers read their rigid-roller envelope of the profile (docs/model.md §3).
     pub roller_envelope: bool,
     /// Relative tolerance of Dormand–Prince (absolute: 1e-3 of it, in m, rad, m/s, rad/s).
     pub rtol: f64,

@@ -1,4 +1,4 @@
-//! One run or many of an implement over a field profile (MODEL.md §2.5): the set-up
+//! One run or many of an implement over a field profile (docs/model.md §2.5): the set-up
 //! with every default resolved (step dx = V₀·dt, warm-up, profile length), and a lane
 //! group of runs from its profiles to its outputs on the instruction set of
 //! [`crate::dispatch`]: the nonlinear model by RK4 or Dormand–Prince, or the linear

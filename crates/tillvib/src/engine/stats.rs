@@ -1,4 +1,4 @@
-//! Streaming per-run statistics of MODEL.md §2.7, the pooled depth-deviation histogram
+//! Streaming per-run statistics of docs/model.md §2.7, the pooled depth-deviation histogram
 //! and the Welch spectrum of a run's depth deviation.
 //!
 //! A run's statistics are accumulated sample by sample, in time order, by one
@@ -26,7 +26,7 @@ impl Sample {
     }
 }
 
-/// Per-run statistics after the warm-up (MODEL.md §2.7).
+/// Per-run statistics after the warm-up (docs/model.md §2.7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunStats {
     /// Samples counted.

@@ -1,4 +1,4 @@
-//! Time step and warm-up (MODEL.md §2.5): defaults from the linear model's modes and the
+//! Time step and warm-up (docs/model.md §2.5): defaults from the linear model's modes and the
 //! profile's band, and the checks that refuse a step too coarse for RK4 or for the
 //! profile.
 

@@ -1,4 +1,4 @@
-//! Reading the soil profile at the points O, O₁, W (MODEL.md §2.5).
+//! Reading the soil profile at the points O, O₁, W (docs/model.md §2.5).
 //!
 //! Point P reads the profile at X_P(t) = V₀t + X_P,ref. The sampled profile starts at
 //! the rearmost point at t = 0, so in profile coordinates P is at
@@ -19,7 +19,7 @@ use crate::lanes::{MAX_LANES, Real};
 /// Which soil point: index into the `[O, O₁, W]` arrays.
 pub const POINTS: usize = 3;
 
-/// A run's three profile tracks (the rollers may read an envelope, MODEL.md §3) and
+/// A run's three profile tracks (the rollers may read an envelope, docs/model.md §3) and
 /// where each point sits on them.
 #[derive(Debug, Clone, Copy)]
 pub struct Track<'a> {

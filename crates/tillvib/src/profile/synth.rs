@@ -1,4 +1,4 @@
-//! Spectral synthesis of random profiles (MODEL.md §3): filtered white noise, made at
+//! Spectral synthesis of random profiles (docs/model.md §3): filtered white noise, made at
 //! the requested spacing dx, or at a coarser one and interpolated when dx is fine.
 //!
 //! # The FIR synthesis at a spacing d
