@@ -44,13 +44,18 @@ impl Implement {
 }
 
 impl Domain {
-    /// Whether every lane's state is inside the domain.
+    /// Whether every lane's state is inside the domain: one lane-wise reduction of the
+    /// largest excess over the bounds (cheaper in the step loop than one per bound).
     #[inline(always)]
     pub fn contains<T: Real>(&self, q: [T; 2], penetration: [T; 2]) -> bool {
-        (q[0] + T::splat(self.phi0)).abs().all_at_most(LINK_LIMIT)
-            && (!self.pin || q[1].abs().all_at_most(BODY_ROTATION_LIMIT))
-            && penetration[0].all_at_most(self.radius[0])
-            && penetration[1].all_at_most(self.radius[1])
+        let link = (q[0] + T::splat(self.phi0)).abs() - T::splat(LINK_LIMIT);
+        let rollers =
+            (penetration[0] - T::splat(self.radius[0])).max(penetration[1] - T::splat(self.radius[1]));
+        let mut excess = link.max(rollers);
+        if self.pin {
+            excess = excess.max(q[1].abs() - T::splat(BODY_ROTATION_LIMIT));
+        }
+        excess.all_at_most(0.0)
     }
 
     /// What is outside the domain in one lane's state, for the error message; `None`
