@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use crate::engine::run::{Keep, Simulation, Trace};
 use crate::engine::stats::{Histogram, RunStats};
-use crate::profile::{self, Field};
+use crate::profile::Field;
 use crate::{Error, Result};
 
 /// The threads of one process: a rayon pool and the process id that started it.
@@ -238,28 +238,9 @@ pub fn sample_runs(
     pool: &Pool,
     control: &Control,
 ) -> Result<Vec<f64>> {
-    use rayon::prelude::*;
-    field.check_sampling(length, dx)?;
-    let n = profile::sample_count(length, dx)?;
-    profile::check_runs_size(n, runs.len())?;
-    let proto = field.synthesizer(n, dx)?;
-    let mut data = vec![0.0; n * runs.len()];
-    pool.install(|| {
-        // a few jobs per thread, not one per run: each clones the synthesizer's buffers
-        let jobs = 4 * rayon::current_num_threads();
-        data.par_chunks_mut(n.max(1))
-            .zip(runs.par_iter())
-            .with_min_len(runs.len().div_ceil(jobs).max(1))
-            .for_each_init(
-                || proto.clone(),
-                |synth, (row, &run)| {
-                    if !control.is_cancelled() {
-                        synth.generate(seed, run, row);
-                        control.add_finished(1);
-                    }
-                },
-            )
-    })?;
+    let data = pool.install(|| {
+        field.sample_runs_in(length, dx, seed, runs, &|| !control.is_cancelled(), &|| control.add_finished(1))
+    })??;
     if control.is_cancelled() {
         return Err(Error::Cancelled { finished: control.finished(), total: runs.len() });
     }

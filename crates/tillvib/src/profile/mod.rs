@@ -259,6 +259,29 @@ impl Field {
         runs: &[u64],
         threads: Option<usize>,
     ) -> Result<Vec<f64>> {
+        let work = || self.sample_runs_in(length, dx, seed, runs, &|| true, &|| ());
+        match threads {
+            None => work(),
+            Some(t) => rayon::ThreadPoolBuilder::new()
+                .num_threads(t.max(1))
+                .build()
+                .map_err(|e| Error::invalid("threads", t, format!("could not start a thread pool: {e}")))?
+                .install(work),
+        }
+    }
+
+    /// [`Self::sample_runs`] on the current rayon pool; a run is generated only while
+    /// `go()` holds (the others stay zero), and `done()` is called after each one. The
+    /// engine's cancellable sampling calls it with its own pool and control.
+    pub fn sample_runs_in(
+        &self,
+        length: f64,
+        dx: f64,
+        seed: u64,
+        runs: &[u64],
+        go: &(dyn Fn() -> bool + Sync),
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Vec<f64>> {
         use rayon::prelude::*;
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
@@ -267,21 +290,19 @@ impl Field {
         let mut data = vec![0.0; n * runs.len()];
         // a few jobs per thread, not one per run: each job clones the synthesizer's
         // buffers (megabytes for long kernels)
-        let work = |data: &mut Vec<f64>| {
-            let jobs = 4 * rayon::current_num_threads();
-            data.par_chunks_mut(n.max(1))
-                .zip(runs.par_iter())
-                .with_min_len(runs.len().div_ceil(jobs).max(1))
-                .for_each_init(|| proto.clone(), |synth, (row, &run)| synth.generate(seed, run, row));
-        };
-        match threads {
-            None => work(&mut data),
-            Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t.max(1))
-                .build()
-                .map_err(|e| Error::invalid("threads", t, format!("could not start a thread pool: {e}")))?
-                .install(|| work(&mut data)),
-        }
+        let jobs = 4 * rayon::current_num_threads();
+        data.par_chunks_mut(n.max(1))
+            .zip(runs.par_iter())
+            .with_min_len(runs.len().div_ceil(jobs).max(1))
+            .for_each_init(
+                || proto.clone(),
+                |synth, (row, &run)| {
+                    if go() {
+                        synth.generate(seed, run, row);
+                        done();
+                    }
+                },
+            );
         Ok(data)
     }
 
