@@ -71,6 +71,9 @@ pub(crate) struct Sampling {
     /// The model's domain (nonlinear runs only): a sample outside it ends the run
     /// ([`Error::LeftDomain`]).
     pub domain: Option<Domain>,
+    /// Whether to keep each lane's deepest roller penetration: only for RK4 with a
+    /// hardening contact, whose step is checked against it after the run.
+    pub track_penetration: bool,
 }
 
 /// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
@@ -90,6 +93,7 @@ pub(crate) struct Outputs<T> {
     /// The deepest roller penetrations seen, lane-wise (for RK4's a-posteriori step
     /// check).
     max_penetration: [T; 2],
+    track_penetration: bool,
     /// The first sample outside the domain: (step, lane, what).
     left: Option<(usize, usize, String)>,
 }
@@ -118,6 +122,7 @@ impl<T: Real> Outputs<T> {
             cancel,
             domain: sampling.domain,
             max_penetration: [T::zero(); 2],
+            track_penetration: sampling.track_penetration,
             left: None,
         }
     }
@@ -162,8 +167,10 @@ impl<T: Real> Outputs<T> {
         let (dh, force) = (sample.depth_deviation, sample.roller_force);
         if let Some(domain) = &self.domain {
             let (q, delta) = (it.coordinates(&sample.state).0, sample.penetration);
-            self.max_penetration =
-                [self.max_penetration[0].max(delta[0]), self.max_penetration[1].max(delta[1])];
+            if self.track_penetration {
+                self.max_penetration =
+                    [self.max_penetration[0].max(delta[0]), self.max_penetration[1].max(delta[1])];
+            }
             if self.left.is_none() && !domain.contains(q, delta) {
                 self.left = self.first_exit(domain, n, q, delta);
             }

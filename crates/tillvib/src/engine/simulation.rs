@@ -265,6 +265,9 @@ impl Simulation {
             counted: self.counted_samples(),
             tolerance: self.settings.tolerance,
             domain: (self.settings.model == Model::Nonlinear).then(|| self.implement.domain()),
+            // a linear contact (p = 1) never stiffens: the check has nothing to find
+            track_penetration: self.step_check.is_some()
+                && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
         }
     }
 
