@@ -6,17 +6,13 @@ progress callback is called with counts that add up to the runs."""
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
-import textwrap
 import time
 
 import numpy as np
 import pytest
 
 import tillvib as tv
+from interrupting import interrupt
 from tillvib.simulate import STAT_KEYS, _prepare
 
 PRELUDE = """
@@ -37,40 +33,10 @@ LONG_CALLS = {
 }
 
 
-def interrupt(call: str, after: float = 1.0) -> tuple[int, str, float]:
-    """Runs `call` in a new interpreter, sends it SIGINT `after` s into the call; the
-    exit code, its output and the seconds from the signal to its exit."""
-    script = PRELUDE + textwrap.dedent(f"""
-        print("calling", flush=True)
-        try:
-            {call}
-        except KeyboardInterrupt:
-            print("caught KeyboardInterrupt", flush=True)
-            sys.exit(3)
-        print("finished", flush=True)
-        """)
-    child = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    try:
-        assert child.stdout is not None
-        line = child.stdout.readline()
-        assert line.strip() == "calling", line + child.stdout.read()
-        time.sleep(after)
-        assert child.poll() is None, "the call ended before the signal: " + child.stdout.read()
-        os.kill(child.pid, signal.SIGINT)
-        sent = time.monotonic()
-        rest, _ = child.communicate(timeout=30)
-        return child.returncode, rest, time.monotonic() - sent
-    finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-
-
 @pytest.mark.parametrize("name", sorted(LONG_CALLS))
 def test_ctrl_c_stops_a_long_call_with_keyboard_interrupt(name):
-    code, out, took = interrupt(LONG_CALLS[name], SIGNAL_AFTER.get(name, 1.0))
+    done = interrupt(PRELUDE, LONG_CALLS[name], SIGNAL_AFTER.get(name, 1.0))
+    code, out, took = done.code, done.output, done.took
     assert "caught KeyboardInterrupt" in out, out
     assert "PanicException" not in out and "Traceback" not in out, out
     assert code == 3, out

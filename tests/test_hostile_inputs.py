@@ -34,6 +34,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import tillvib
+from interrupting import interrupt
 from tillvib import Field, Implement, MonteCarloResult, TillvibError, paper
 
 TIMEOUT_S = 20
@@ -774,40 +775,18 @@ def test_ctrl_c_stops_a_study_within_two_seconds_and_leaves_no_workers(study: st
     optimisation: ``KeyboardInterrupt`` reaches the caller's ``except`` within 2 s, and
     no worker process outlives the call."""
     import os
-    import subprocess
-    import textwrap
     import time
 
-    script = SIGINT_PRELUDE + textwrap.dedent(f"""
-        print("calling", flush=True)
-        try:
-            {LONG_STUDIES[study]}
-        except KeyboardInterrupt:
-            print("caught KeyboardInterrupt", flush=True)
-            sys.exit(3)
-        print("finished", flush=True)
-        """)
-    child = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    try:
-        assert child.stdout is not None
-        assert child.stdout.readline().strip() == "calling"
-        time.sleep(1.5)
-        assert child.poll() is None, "the study ended before the signal: " + child.stdout.read()
+    def workers_of(child: Any) -> list[int]:
         workers = _children(child.pid)
         if study == "sweep":
             assert len(workers) == 2, f"expected a pool of 2 workers, found {workers}"
-        os.kill(child.pid, signal.SIGINT)
-        sent = time.monotonic()
-        rest, _ = child.communicate(timeout=30)
-        took = time.monotonic() - sent
-    finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
+        return workers
+
+    done = interrupt(SIGINT_PRELUDE, LONG_STUDIES[study], 1.5, workers_of)
+    rest, took, workers = done.output, done.took, done.seen
     assert "caught KeyboardInterrupt" in rest, rest
-    assert child.returncode == 3, rest
+    assert done.code == 3, rest
     assert took < 2.0, f"{study} took {took:.2f} s to stop after SIGINT"
     time.sleep(0.2)
     orphans = [pid for pid in workers if _alive(pid)]

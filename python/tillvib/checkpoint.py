@@ -35,6 +35,7 @@ import numpy as np
 from tillvib import ParameterError, __version__
 from tillvib.errors import invalid
 from tillvib.npzfile import NpzError, content_hash, read_npz
+from tillvib.validate import probe_directory
 
 MANIFEST = "manifest.json"
 LOCK = ".lock"
@@ -124,10 +125,7 @@ class Checkpoint:
                 "is a file, not a directory: give a directory path (created if missing)",
             )
         try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            probe = self.directory / f".write-test-{os.getpid()}"
-            probe.write_bytes(b"")
-            probe.unlink()
+            probe_directory(self.directory)
         except OSError as err:
             raise invalid(
                 "checkpoint",

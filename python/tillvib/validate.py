@@ -12,6 +12,7 @@ import math
 import numbers as _numbers
 import os
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -225,3 +226,14 @@ def run_selection(
             name, f"{idx.size} runs", f"is more than the {maximum_runs} this call can hold"
         )
     return idx
+
+
+def probe_directory(directory: os.PathLike[str] | str) -> None:
+    """Makes ``directory`` if it is missing and writes and removes a probe file in it,
+    so that an unwritable output place is found before any computing; raises the
+    ``OSError`` that says why it cannot be written."""
+    folder = Path(directory)
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / f".tillvib-write-test-{os.getpid()}"
+    probe.write_bytes(b"")
+    probe.unlink()

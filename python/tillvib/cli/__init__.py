@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from tillvib import TillvibError, __version__
+from tillvib.validate import probe_directory
 
 #: Environment variable that makes the command line show tracebacks, like ``--debug``.
 DEBUG_ENV = "TILLVIB_DEBUG"
@@ -34,10 +35,7 @@ def output_dir(path: Path) -> Path:
     from tillvib import ParameterError
 
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".tillvib-write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        probe_directory(path)
     except OSError as err:
         exc = ParameterError(
             f"--out {str(path)!r} is not a writable directory ({err.strerror or err}); "
@@ -59,10 +57,7 @@ def output_file(path: Path | str, option: str) -> Path:
         raise invalid(option, str(path), "is a directory: give a file name")
     parent = path.parent
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        probe = parent / f".tillvib-write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        probe_directory(parent)
     except OSError as err:
         raise invalid(
             option,
