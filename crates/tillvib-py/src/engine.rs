@@ -15,6 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use tillvib::dispatch::Isa;
 use tillvib::engine::batch::{Batch, Control, Pool, Recording, STATISTICS, Statistic, Value};
+use tillvib::engine::expectation::ControlExpectations;
 use tillvib::engine::run::{Method, Model, Settings, Simulation, Trace};
 use tillvib::engine::stats::{Histogram, RunStats};
 
@@ -386,6 +387,55 @@ impl PyBatch {
     }
 }
 
+/// The exact expectations of a run's control statistics — the linear model's run
+/// statistics over the same heights — under the field's own profile process
+/// (docs/model.md §4.9).
+#[pyclass(name = "ControlExpectations", module = "tillvib._core", frozen)]
+#[derive(Debug, Clone)]
+pub struct PyControlExpectations {
+    inner: ControlExpectations,
+}
+
+#[pymethods]
+impl PyControlExpectations {
+    /// E of a run's counted mean square of the linear Δh, m².
+    #[getter]
+    fn mean_square(&self) -> f64 {
+        self.inner.mean_square
+    }
+    /// E of a run's counted time fraction with |Δh_lin| > tolerance.
+    #[getter]
+    fn exceedance_fraction(&self) -> f64 {
+        self.inner.exceedance_fraction
+    }
+    /// E of a run's counted time fraction with a non-positive linear roller force
+    /// (front, rear).
+    #[getter]
+    fn liftoff_fraction(&self) -> (f64, f64) {
+        (self.inner.liftoff_fraction[0], self.inner.liftoff_fraction[1])
+    }
+    /// Bound on the error of `mean_square`, m².
+    #[getter]
+    fn mean_square_bound(&self) -> f64 {
+        self.inner.mean_square_bound
+    }
+    /// Bound on the error of each fraction.
+    #[getter]
+    fn fraction_bound(&self) -> f64 {
+        self.inner.fraction_bound
+    }
+    fn __repr__(&self) -> String {
+        let e = &self.inner;
+        format!(
+            "ControlExpectations(rms={:.6e} m, exceedance_fraction={:.6e}, liftoff_fraction=({:.6e}, {:.6e}))",
+            e.mean_square.sqrt(),
+            e.exceedance_fraction,
+            e.liftoff_fraction[0],
+            e.liftoff_fraction[1]
+        )
+    }
+}
+
 /// A validated simulation set-up (step, warm-up and profile sampling resolved).
 #[pyclass(name = "Simulation", module = "tillvib._core", frozen)]
 #[derive(Debug)]
@@ -478,6 +528,15 @@ impl PySimulation {
     fn spectrum_frequencies<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, self.inner.spectrum_frequencies())
     }
+    /// The exact expectations of the linear model's run statistics at this set-up
+    /// (its step, start, warm-up and tolerance) under the field's own profile process:
+    /// the known means of the control statistics. Raises ParameterError for a measured
+    /// field or with `roller_envelope`.
+    fn control_expectations(&self, py: Python<'_>) -> PyResult<PyControlExpectations> {
+        let sim = &self.inner;
+        let inner = py.detach(|| sim.control_expectations()).py()?;
+        Ok(PyControlExpectations { inner })
+    }
     /// Histogram edges of the depth deviation, m.
     fn histogram_edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, Histogram::edges(self.inner.settings().tolerance))
@@ -539,6 +598,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     py.import("numpy")?;
     drop(PyArray1::<f64>::zeros(py, 0, false));
     m.add_class::<PySimulation>()?;
+    m.add_class::<PyControlExpectations>()?;
     m.add_class::<PyBatch>()?;
     m.add_class::<PyRunStatistics>()?;
     m.add_class::<PyTrace>()?;

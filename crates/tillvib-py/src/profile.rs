@@ -130,6 +130,18 @@ impl PyField {
         self.inner.variance()
     }
 
+    /// The exact autocovariance R(l), l = 0..=max_lag, of the heights this field is
+    /// sampled as at spacing dx (phase-averaged), m²; ParameterError for a measured field.
+    fn sampled_autocovariance<'py>(
+        &self,
+        py: Python<'py>,
+        dx: f64,
+        max_lag: usize,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let r = self.inner.sampled_autocovariance(dx, max_lag).py()?;
+        Ok(PyArray1::from_vec(py, r))
+    }
+
     /// Checks dx against n_max and length against 1/n_min; raises ParameterError.
     fn check_sampling(&self, length: f64, dx: f64) -> PyResult<()> {
         self.inner.check_sampling(length, dx).py()

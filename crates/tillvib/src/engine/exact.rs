@@ -143,15 +143,15 @@ impl Discretisation {
 /// The linear model prepared for stepping: discretisation and output maps.
 #[derive(Debug, Clone)]
 pub(crate) struct LinearRun {
-    disc: Discretisation,
-    dof: usize,
+    pub(crate) disc: Discretisation,
+    pub(crate) dof: usize,
     /// Static deflection per unit soil height: Δq = K⁻¹B u (rest on constant soil).
-    static_gain: [[f64; 3]; 2],
-    depth_q: [f64; 2],
-    roller_q: [[f64; 2]; 2],
-    stiffness: [f64; 2],
-    damping: [f64; 2],
-    load: [f64; 2],
+    pub(crate) static_gain: [[f64; 3]; 2],
+    pub(crate) depth_q: [f64; 2],
+    pub(crate) roller_q: [[f64; 2]; 2],
+    pub(crate) stiffness: [f64; 2],
+    pub(crate) damping: [f64; 2],
+    pub(crate) load: [f64; 2],
     /// The equilibrium posture the deviations are taken from, rad.
     q_star: [f64; 2],
 }

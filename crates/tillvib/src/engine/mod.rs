@@ -18,6 +18,7 @@
 pub mod batch;
 pub mod dopri5;
 pub mod exact;
+pub mod expectation;
 pub mod integrate;
 pub mod outputs;
 pub mod rk4;
@@ -29,6 +30,7 @@ pub mod stats;
 pub mod step;
 pub mod track;
 
+pub use expectation::ControlExpectations;
 pub use outputs::{Keep, RunOutput, Trace};
 pub use settings::{Method, Model, Settings};
 pub use simulation::Simulation;

@@ -15,6 +15,7 @@ use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
+use crate::engine::expectation::{self, ControlExpectations, Reading};
 use crate::engine::integrate::integrate;
 use crate::engine::outputs::{Keep, Outputs, RunOutput, Sampling};
 use crate::engine::rk4::{self, NonlinearLanes};
@@ -60,6 +61,8 @@ pub struct Simulation {
     /// stiffest contact they reach.
     step_check: Option<LinearModel>,
     synth: Synthesizer,
+    /// The field, for the expectations of the linear statistics.
+    field: Field,
     spare: ScratchPool,
 }
 
@@ -162,6 +165,7 @@ impl Simulation {
             linear,
             step_check,
             synth,
+            field: field.clone(),
             spare: ScratchPool::default(),
         })
     }
@@ -194,6 +198,40 @@ impl Simulation {
     pub fn spectrum_frequencies(&self) -> Vec<f64> {
         let n = welch_segment(self.counted_samples());
         (0..n / 2 + 1).map(|k| k as f64 / (n as f64 * self.dt)).collect()
+    }
+
+    /// The exact expectations of the linear model's run statistics under the field's
+    /// own profile process, at this simulation's step, start, warm-up and tolerance
+    /// ([`crate::engine::expectation`]): the known means of the control statistics of a
+    /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
+    /// synthetic field and rollers reading the surface itself (no envelope).
+    pub fn control_expectations(&self) -> Result<ControlExpectations> {
+        if self.settings.roller_envelope {
+            return Err(Error::invalid(
+                "roller_envelope",
+                true,
+                "makes the rollers' input a nonlinear function of the surface, whose statistics are \
+                 not Gaussian; the expectations need roller_envelope = false",
+            ));
+        }
+        let lin = self.implement.linearize()?;
+        let (a, e, f) = exact::first_order(&lin.m, &lin.c, &lin.k, &lin.b, &lin.bd)?;
+        let flat = self.implement.equilibrium()?;
+        let run = LinearRun::new(&lin, &a, &e, &f, self.dt, flat.q)?;
+        let period = self.synth.upsampling_factor().unwrap_or(1);
+        expectation::control_expectations(&run, &self.field, &self.reading(), period)
+    }
+
+    /// How a run reads its heights and is counted, for [`expectation`].
+    fn reading(&self) -> Reading {
+        Reading {
+            offsets: self.layout.offset.map(|o| o / self.dx),
+            steps: self.steps,
+            warmup_steps: self.warmup_steps,
+            tolerance: self.settings.tolerance,
+            dt: self.dt,
+            dx: self.dx,
+        }
     }
 
     /// Per-thread buffers: a spare one if there is, else new ones.
@@ -532,6 +570,73 @@ mod tests {
         match Simulation::new(&imp, &class_c(), &set) {
             Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, "duration"),
             other => panic!("{other:?}"),
+        }
+    }
+
+    /// E[o_n²] by brute force: each output sample of the engine's own linear stepping
+    /// is linear in the heights, o_n = Σ_i W(n, i) y_i, with W read off runs over unit
+    /// impulses y = e_i; then E[o_n²] = Σ_ii' W(n,i) R(i − i') W(n,i').
+    #[test]
+    fn per_step_variances_equal_the_quadratic_form_of_the_engine_weights() {
+        for (preset, speed, dt) in [("row-unit", 3.33, 2e-3), ("cultivator", 2.0, 4e-3)] {
+            let imp = Implement::preset(preset).unwrap();
+            let field = class_c();
+            let mut set = Settings::new(speed, 1.2);
+            set.dt = Some(dt);
+            set.model = Model::Linear;
+            set.warmup = Some(0.1);
+            let sim = Simulation::new(&imp, &field, &set).unwrap();
+            let (n, dx) = sim.profile_sampling();
+            let lin = sim.linear.as_ref().unwrap();
+            let steps = sim.steps;
+            // weights: W[i] = the trace (Δh, F₀, F₁ per sample) of the unit impulse at i
+            let mut weights: Vec<[Vec<f64>; 3]> = Vec::with_capacity(n);
+            let keep = [Keep { decimate: 1, spectrum: false }; 4];
+            for base in (0..n).step_by(4) {
+                let units: Vec<Vec<f64>> = (base..(base + 4).min(n))
+                    .map(|i| {
+                        let mut y = vec![0.0; n];
+                        y[i] = 1.0;
+                        y
+                    })
+                    .collect();
+                let tracks: Vec<Track<'_>> =
+                    units.iter().map(|p| Track::new([p, p, p], &sim.layout, speed, sim.dt, dx)).collect();
+                let readers = sim.readers(&tracks).unwrap();
+                let heights = LaneHeights::<Pack<4>>::new(&readers, steps + 1);
+                let runs: Vec<u64> = (0..units.len() as u64).collect();
+                let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &keep[..units.len()], None);
+                integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out).unwrap();
+                for r in out.finish(&runs) {
+                    let tr = r.trace.unwrap();
+                    assert_eq!(tr.depth_deviation.len(), steps + 1);
+                    let load = lin.load;
+                    weights.push([
+                        tr.depth_deviation.clone(),
+                        tr.roller_force.iter().map(|f| f[0] - load[0]).collect(),
+                        tr.roller_force.iter().map(|f| f[1] - load[1]).collect(),
+                    ]);
+                }
+            }
+            let r = field.sampled_autocovariance(dx, n).unwrap();
+            let per_step = expectation::per_step_variances(lin, &field, &sim.reading()).unwrap();
+            for nn in [0, 1, 2, 3, 10, 50, 151, steps / 2, steps - 1, steps] {
+                for o in 0..3 {
+                    let w: Vec<f64> = (0..n).map(|i| weights[i][o][nn]).collect();
+                    let support: Vec<usize> = (0..n).filter(|&i| w[i] != 0.0).collect();
+                    let mut brute = 0.0;
+                    for &i in &support {
+                        for &j in &support {
+                            brute += w[i] * w[j] * r[i.abs_diff(j)];
+                        }
+                    }
+                    let fast = per_step[o].get(nn).copied().unwrap_or(*per_step[o].last().unwrap());
+                    assert!(
+                        (fast - brute).abs() <= 1e-9 * brute.abs().max(1e-30),
+                        "{preset} output {o} step {nn}: {fast} vs brute force {brute}"
+                    );
+                }
+            }
         }
     }
 

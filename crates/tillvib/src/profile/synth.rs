@@ -336,6 +336,21 @@ fn windowed_sinc(t: i64, m: usize) -> f64 {
     sinc * bessel_i0(INTERP_BETA * (1.0 - x * x).sqrt()) / bessel_i0(INTERP_BETA)
 }
 
+/// φ_r[k], k < T: the weights of coarse samples q + k in fine sample q·m + r of the
+/// interpolation by `m` (see the module docs), each phase normalised to sum to one.
+/// The interpolator applies them folded ([`Interpolator`]), equal to these to rounding.
+pub(crate) fn interpolation_phase(m: usize, r: usize) -> [f64; INTERP_TAPS] {
+    let mut phase = [0.0; INTERP_TAPS];
+    for (k, w) in phase.iter_mut().enumerate() {
+        let t = r as i64 + (m * (INTERP_TAPS / 2 - 1)) as i64 - (m * k) as i64;
+        *w = windowed_sinc(t, m);
+    }
+    // a constant stays constant: every phase sums to one
+    let sum: f64 = phase.iter().sum();
+    phase.iter_mut().for_each(|w| *w /= sum);
+    phase
+}
+
 /// Half the taps of a phase: the folded sums and differences of a step's window.
 const HALF: usize = INTERP_TAPS / 2;
 
@@ -371,19 +386,7 @@ pub(crate) struct Interpolator {
 impl Interpolator {
     pub(crate) fn new(factor: usize) -> Interpolator {
         let (m, taps) = (factor, INTERP_TAPS);
-        let phases: Vec<[f64; INTERP_TAPS]> = (0..=m / 2)
-            .map(|r| {
-                let mut phase = [0.0; INTERP_TAPS];
-                for (k, w) in phase.iter_mut().enumerate() {
-                    let t = r as i64 + (m * (taps / 2 - 1)) as i64 - (m * k) as i64;
-                    *w = windowed_sinc(t, m);
-                }
-                // a constant stays constant: every phase sums to one
-                let sum: f64 = phase.iter().sum();
-                phase.iter_mut().for_each(|w| *w /= sum);
-                phase
-            })
-            .collect();
+        let phases: Vec<[f64; INTERP_TAPS]> = (0..=m / 2).map(|r| interpolation_phase(m, r)).collect();
         let zero = PairGroup { even: [[0.0; LANES]; HALF], odd: [[0.0; LANES]; HALF] };
         let mut groups = vec![zero; (m / 2).div_ceil(LANES)];
         for (r, phase) in phases.iter().enumerate().skip(1) {
