@@ -550,7 +550,6 @@ class Batch:
     def traces(self) -> tuple[Trace, ...]: ...
 
 @final
-@final
 class ControlExpectations:
     """The exact expectations of a run's control statistics (the linear model's run
     statistics over the same heights) under the field's own profile process."""
@@ -566,6 +565,7 @@ class ControlExpectations:
     @property
     def fraction_bound(self) -> float: ...
 
+@final
 class Simulation:
     """A validated simulation set-up (step, warm-up and profile sampling resolved)."""
 
