@@ -15,6 +15,7 @@ from tillvib._core import (
     UnstableError,
     __version__,
 )
+from tillvib.compare import Comparison, compare  # paired comparisons (common random numbers)
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
 from tillvib.errors import ModelWarning
 from tillvib.field import Field  # profile (docs/model.md §3)
@@ -26,6 +27,7 @@ from tillvib.simulate import BatchResult, Trace, batch, simd, simulate
 
 __all__ = [
     "BatchResult",
+    "Comparison",
     "ConvergenceError",
     "Field",
     "Implement",
@@ -38,6 +40,7 @@ __all__ = [
     "UnstableError",
     "__version__",
     "batch",
+    "compare",
     "identify",
     "monte_carlo",
     "optimize",

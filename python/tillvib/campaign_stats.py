@@ -151,3 +151,145 @@ def figure_summary(values: np.ndarray) -> dict[str, object]:
         "max": float(np.max(x)) if x.size else float("nan"),
         "quantiles": quantiles(x),
     }
+
+
+# ---------------------------------------------------------------- paired differences
+#
+# Two campaigns over the same (seed, run) indices (common random numbers) are *paired*:
+# run r of side a and run r of side b share their random numbers, so their per-run
+# values are correlated, and the run — now the pair — is still the independent unit.
+# The difference b − a then gets its interval from the spread of the per-run paired
+# differences (Student t, R − 1 degrees of freedom), which is narrower than the
+# unpaired interval by √(1 − ρ) when both sides have the same spread and correlation ρ.
+
+PAIRED_INTERVAL_NAME = (
+    "95 % Student t interval of the mean over runs of the paired per-run differences "
+    "(b − a); the pooled RMS by the delta method on the paired mean squares"
+)
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Two sides' estimates over common runs and their difference ``b − a``.
+
+    ``difference``: the paired interval (from the per-run differences); ``unpaired``: the
+    same estimate with the interval it would have if the two sides' runs were
+    independent (Welch); ``correlation``: between the sides' per-run values (those the
+    estimator averages: the mean squares for an RMS), NaN when a side is constant."""
+
+    a: Interval
+    b: Interval
+    difference: Interval
+    unpaired: Interval
+    correlation: float
+
+    @property
+    def width_ratio(self) -> float:
+        """Width of the paired interval over that of the unpaired one (< 1: pairing helps)."""
+        paired = self.difference.high - self.difference.low
+        unpaired = self.unpaired.high - self.unpaired.low
+        if not unpaired > 0 or not math.isfinite(unpaired):
+            return float("nan")
+        return paired / unpaired
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "a": self.a.to_dict(),
+            "b": self.b.to_dict(),
+            "difference": self.difference.to_dict(),
+            "unpaired": self.unpaired.to_dict(),
+            "correlation": self.correlation,
+            "width_ratio": self.width_ratio,
+        }
+
+
+def _paired_arrays(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(a, dtype=np.float64).ravel()
+    y = np.asarray(b, dtype=np.float64).ravel()
+    if x.shape != y.shape:
+        raise ValueError(f"paired values need the same runs on both sides ({x.size} vs {y.size})")
+    return x, y
+
+
+def _correlation(x: np.ndarray, y: np.ndarray) -> float:
+    if x.size < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def _interval(estimate: float, stderr: float, dof: float, level: float) -> Interval:
+    """estimate ± t(dof) · stderr; unbounded for no degrees of freedom."""
+    if not dof >= 1 or not math.isfinite(stderr):
+        return Interval(estimate, -math.inf, math.inf, float("nan"))
+    half = _t_quantile(int(dof), level) * stderr
+    return Interval(estimate, estimate - half, estimate + half, stderr)
+
+
+def _welch(se_a: float, se_b: float, runs: int, estimate: float, level: float) -> Interval:
+    """The interval of a difference of two independent means of ``runs`` values each,
+    with the Welch–Satterthwaite degrees of freedom (rounded down: conservative)."""
+    se = math.hypot(se_a, se_b)
+    if runs < 2 or not math.isfinite(se):
+        return Interval(estimate, -math.inf, math.inf, float("nan"))
+    if se == 0:
+        return Interval(estimate, estimate, estimate, 0.0)
+    dof = se**4 / ((se_a**4 + se_b**4) / (runs - 1))
+    return _interval(estimate, se, math.floor(dof), level)
+
+
+def paired_mean_difference(a: np.ndarray, b: np.ndarray, level: float = LEVEL) -> PairedDifference:
+    """The mean over runs on each side and the difference of the means, b − a, with the
+    t interval of the mean of the per-run differences b_r − a_r."""
+    x, y = _paired_arrays(a, b)
+    ia, ib = mean_interval(x, level), mean_interval(y, level)
+    diff = mean_interval(y - x, level)
+    estimate = ib.estimate - ia.estimate  # = mean(y − x) up to rounding; one value for both
+    diff = Interval(estimate, diff.low, diff.high, diff.stderr)
+    unpaired = _welch(ia.stderr, ib.stderr, x.size, estimate, level)
+    return PairedDifference(ia, ib, diff, unpaired, _correlation(x, y))
+
+
+def paired_fraction_difference(
+    a: np.ndarray, b: np.ndarray, any_a: Interval, any_b: Interval, level: float = LEVEL
+) -> PairedDifference:
+    """:func:`paired_mean_difference` of two pooled time fractions (each side as
+    :func:`fraction_with_bound` reports it, ``any_a``/``any_b`` the Wilson intervals of
+    the share of runs where the event occurs), the difference clipped to [−1, 1]. When
+    neither side ever shows the event, every per-run difference is 0 and the t interval
+    would collapse to [0, 0]; the honest statement is then that each side's fraction is
+    at most its Wilson bound, so the difference lies in [−upper_a, upper_b]."""
+    x, y = _paired_arrays(a, b)
+    out = paired_mean_difference(x, y, level)
+    ia, ib = fraction_with_bound(x, any_a), fraction_with_bound(y, any_b)
+    if ia.estimate == 0.0 and ib.estimate == 0.0:
+        bound = Interval(0.0, -any_a.high, any_b.high, 0.0)
+        return PairedDifference(ia, ib, bound, bound, out.correlation)
+
+    def clip(iv: Interval) -> Interval:
+        return Interval(iv.estimate, max(-1.0, iv.low), min(1.0, iv.high), iv.stderr)
+
+    return PairedDifference(ia, ib, clip(out.difference), clip(out.unpaired), out.correlation)
+
+
+def paired_rms_difference(
+    rms_a: np.ndarray, rms_b: np.ndarray, level: float = LEVEL
+) -> PairedDifference:
+    """The pooled RMS of each side (:func:`rms_interval`) and their difference
+    D = √m̄_b − √m̄_a, m the per-run mean squares, by the delta method on the paired
+    means: D's standard error is that of the mean over runs of the linearised per-run
+    values m_b,r/(2√m̄_b) − m_a,r/(2√m̄_a), with a t interval of R − 1 degrees of freedom.
+    The unpaired interval combines the two sides' delta-method standard errors."""
+    x, y = _paired_arrays(rms_a, rms_b)
+    ia, ib = rms_interval(x, level), rms_interval(y, level)
+    ma, mb = np.square(x), np.square(y)
+    estimate = ib.estimate - ia.estimate
+    n = x.size
+    if n < 2 or not (ia.estimate > 0 and ib.estimate > 0):
+        nan = float("nan")
+        unbounded = Interval(estimate, -math.inf, math.inf, nan)
+        return PairedDifference(ia, ib, unbounded, unbounded, _correlation(ma, mb))
+    z = mb / (2.0 * ib.estimate) - ma / (2.0 * ia.estimate)
+    se = float(np.std(z, ddof=1)) / math.sqrt(n)
+    diff = _interval(estimate, se, n - 1, level)
+    unpaired = _welch(ia.stderr, ib.stderr, n, estimate, level)
+    return PairedDifference(ia, ib, diff, unpaired, _correlation(ma, mb))

@@ -10,20 +10,32 @@ runs:
   ``liftoff_share`` the larger;
 - ``natural_frequency_1``/``_2``: of the linear model (a property of the implement, not
   of the runs).
+
+**Common random numbers.** Every grid point runs the same runs ``0 … runs − 1`` of the
+same ``seed`` (default 0), so the points are paired: beside each point's own interval,
+the sweep reports its difference from the *reference point* (the first valid grid
+point, ``reference`` column) with the paired interval of :mod:`tillvib.compare`, the
+interval from the per-run differences (:data:`PAIRED_METRICS`):
+``<metric>_diff`` (point − reference), ``<metric>_diff_ci_low``/``_diff_ci_high`` and
+``<metric>_diff_width_ratio`` (the paired interval's width over the width it would have
+if the points' runs were independent; < 1 where the pairing narrows it). The reference
+row itself has difference 0 with the interval [0, 0].
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+import numpy as np
 
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.paths import with_params
 from tillvib.field import as_field
 from tillvib.implement import Implement
 
-__all__ = ["MONTECARLO_METRICS", "montecarlo_point"]
+__all__ = ["MONTECARLO_METRICS", "PAIRED_METRICS", "montecarlo_point", "paired_columns"]
 
 #: The metrics the Monte-Carlo method estimates.
 MONTECARLO_METRICS = (
@@ -36,6 +48,17 @@ MONTECARLO_METRICS = (
     "natural_frequency_2",
 )
 
+#: The metrics with a paired difference from the reference point, and the figure of
+#: :data:`tillvib.compare.FIGURES` each one is.
+PAIRED_METRICS = {
+    "rms_depth_deviation": "rms_depth_deviation",
+    "exceedance_probability": "exceedance_fraction",
+    "liftoff_probability_front": "liftoff_fraction_front",
+    "liftoff_probability_rear": "liftoff_fraction_rear",
+}
+#: The columns a paired metric adds, in order (suffixes of the metric's name).
+PAIRED_SUFFIXES = ("_diff", "_diff_ci_low", "_diff_ci_high", "_diff_width_ratio")
+
 _CAMPAIGN_KEYS = {"runs", "duration", "seed", "model", "dt", "executor", "shard_size"}
 
 
@@ -46,8 +69,9 @@ def montecarlo_point(
     speed: float,
     tolerance: float,
     options: Mapping[str, Any],
-) -> tuple[dict[str, float], str]:
-    """One grid point of a Monte-Carlo sweep: (metrics, reason)."""
+) -> tuple[dict[str, float], str, Mapping[str, np.ndarray] | None]:
+    """One grid point of a Monte-Carlo sweep: (metrics, reason, per-run table); the
+    table (:attr:`tillvib.MonteCarloResult.table`) is ``None`` for an invalid point."""
     from tillvib.montecarlo import monte_carlo
 
     unknown = set(options) - _CAMPAIGN_KEYS
@@ -69,7 +93,7 @@ def montecarlo_point(
         )
         modes = [m.natural_frequency for m in imp.modes() if not m.overdamped]
     except TillvibError as err:
-        return {}, f"{type(err).__name__}: {err}"
+        return {}, f"{type(err).__name__}: {err}", None
     summary = result.summary()
     out: dict[str, float] = {}
 
@@ -86,4 +110,35 @@ def montecarlo_point(
     freq = [*modes, math.nan, math.nan]
     out["natural_frequency_1"], out["natural_frequency_2"] = freq[0], freq[1]
     out["runs"] = float(result.runs)
-    return out, ""
+    return out, "", result.table
+
+
+def paired_columns(
+    tables: Sequence[Mapping[str, np.ndarray] | None], tolerance: float, metrics: Sequence[str]
+) -> tuple[dict[str, np.ndarray], int | None]:
+    """The paired-difference columns of a Monte-Carlo sweep (see the module's
+    documentation) for ``metrics`` (those of :data:`PAIRED_METRICS`), from each grid
+    point's per-run table (``None``: an invalid point, NaN differences); and the index of
+    the reference point (the first valid one; ``None`` if no point is valid)."""
+    from tillvib.compare import table_difference
+
+    ref = next((i for i, t in enumerate(tables) if t is not None), None)
+    columns: dict[str, np.ndarray] = {}
+    for m in metrics:
+        cols = {sfx: np.full(len(tables), math.nan) for sfx in PAIRED_SUFFIXES}
+        for i, t in enumerate(tables):
+            if t is None or ref is None:
+                continue
+            reference = tables[ref]
+            assert reference is not None
+            d = table_difference(reference, t, PAIRED_METRICS[m], tolerance, tolerance)
+            cols["_diff"][i] = d.difference.estimate
+            cols["_diff_ci_low"][i] = d.difference.low
+            cols["_diff_ci_high"][i] = d.difference.high
+            cols["_diff_width_ratio"][i] = d.width_ratio
+        columns.update({f"{m}{sfx}": v for sfx, v in cols.items()})
+    reference_column = np.zeros(len(tables), dtype=bool)
+    if ref is not None:
+        reference_column[ref] = True
+    columns["reference"] = reference_column
+    return columns, ref

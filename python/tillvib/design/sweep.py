@@ -231,7 +231,10 @@ def sweep(
     :func:`tillvib.monte_carlo` at each point (keyword arguments ``runs``, ``duration``
     and optionally ``seed``, ``model``, ``dt``, ``executor``, ``shard_size``; see
     :mod:`tillvib.design.montecarlo`), adding ``<metric>_ci_low``/``_ci_high`` columns
-    (95 % intervals). ``workers``: processes for the analytic
+    (95 % intervals); every point runs the same (seed, run) indices, and each point's
+    difference from the first valid point (``reference`` column) gets its own paired
+    interval (``<metric>_diff``, ``_diff_ci_low``, ``_diff_ci_high``,
+    ``_diff_width_ratio``). ``workers``: processes for the analytic
     method (default: one per core for grids of 64 points or more, else serial; a
     point costs a few milliseconds)."""
     check.implement("implement", implement)
@@ -252,6 +255,7 @@ def sweep(
     )
     grid = list(itertools.product(*(axes[n] for n in names)))
     points = [dict(zip(names, map(float, p), strict=True)) for p in grid]
+    tables: list[Mapping[str, npt.NDArray[Any]] | None] = []  # Monte-Carlo: per-run tables
     if method == "montecarlo":
         from tillvib.design.montecarlo import MONTECARLO_METRICS, montecarlo_point
 
@@ -265,10 +269,13 @@ def sweep(
                 f"metric(s) {missing} are not estimated by method='montecarlo'; it gives "
                 f"{', '.join(MONTECARLO_METRICS)}"
             )
-        results = [
+        # every point runs the same (seed, run) indices: common random numbers
+        outcomes = [
             montecarlo_point(implement, values, field, float(speed), tolerance, montecarlo)
             for values in points
         ]
+        results = [(metrics, reason) for metrics, reason, _ in outcomes]
+        tables = [table for _, _, table in outcomes]
     else:
         base = implement.to_dict()
         tasks = [
@@ -283,18 +290,35 @@ def sweep(
             results = [_analytic_point(t) for t in tasks]
     found = [k for r, _ in results for k in r]
     metric_names = columns_wanted or list(dict.fromkeys(found))
-    if method == "montecarlo":  # each metric with its confidence interval, and the runs
+    paired: dict[str, npt.NDArray[Any]] = {}
+    if method == "montecarlo":
+        from tillvib.design.montecarlo import PAIRED_METRICS, PAIRED_SUFFIXES, paired_columns
+
+        # each metric with its confidence interval, its paired difference from the
+        # reference point with that difference's interval, and the runs
+        with_diff = [m for m in metric_names if m in PAIRED_METRICS]
+        paired, _ = paired_columns(tables, tolerance, with_diff)
         metric_names = [
             c
             for m in metric_names
-            for c in (m, f"{m}_ci_low", f"{m}_ci_high")
-            if c == m or c in found
+            for c in (
+                m,
+                f"{m}_ci_low",
+                f"{m}_ci_high",
+                *(f"{m}{sfx}" for sfx in PAIRED_SUFFIXES),
+            )
+            if c == m or c in found or c in paired
         ] + ["runs"]
     columns: dict[str, npt.NDArray[Any]] = {
         n: np.array([p[n] for p in points], dtype=float) for n in names
     }
     for m in metric_names:
-        columns[m] = np.array([r.get(m, math.nan) for r, _ in results], dtype=float)
+        if m in paired:
+            columns[m] = paired[m]
+        else:
+            columns[m] = np.array([r.get(m, math.nan) for r, _ in results], dtype=float)
+    if "reference" in paired:
+        columns["reference"] = paired["reference"]
     columns["valid"] = np.array([not reason for _, reason in results], dtype=bool)
     columns["reason"] = np.array([reason for _, reason in results], dtype=object)
     return SweepTable(columns, names, axes, metric_names, method)
