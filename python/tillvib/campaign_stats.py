@@ -218,23 +218,25 @@ def _correlation(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def _interval(estimate: float, stderr: float, dof: float, level: float) -> Interval:
-    """estimate ± t(dof) · stderr; unbounded for no degrees of freedom."""
-    if not dof >= 1 or not math.isfinite(stderr):
+    """estimate ± t(dof) · stderr (dof may be fractional); unbounded without a spread."""
+    if not dof > 0 or not math.isfinite(stderr):
         return Interval(estimate, -math.inf, math.inf, float("nan"))
-    half = _t_quantile(int(dof), level) * stderr
+    from scipy.special import stdtrit
+
+    half = float(stdtrit(dof, 0.5 + level / 2.0)) * stderr
     return Interval(estimate, estimate - half, estimate + half, stderr)
 
 
 def _welch(se_a: float, se_b: float, runs: int, estimate: float, level: float) -> Interval:
-    """The interval of a difference of two independent means of ``runs`` values each,
-    with the Welch–Satterthwaite degrees of freedom (rounded down: conservative)."""
+    """The interval of a difference of two independent means of ``runs`` values each:
+    standard error √(se_a² + se_b²), Welch–Satterthwaite degrees of freedom."""
     se = math.hypot(se_a, se_b)
     if runs < 2 or not math.isfinite(se):
         return Interval(estimate, -math.inf, math.inf, float("nan"))
     if se == 0:
         return Interval(estimate, estimate, estimate, 0.0)
     dof = se**4 / ((se_a**4 + se_b**4) / (runs - 1))
-    return _interval(estimate, se, math.floor(dof), level)
+    return _interval(estimate, se, dof, level)
 
 
 def paired_mean_difference(a: np.ndarray, b: np.ndarray, level: float = LEVEL) -> PairedDifference:

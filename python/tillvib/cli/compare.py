@@ -108,10 +108,10 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 
 
 def handler(args: argparse.Namespace) -> int:
+    from tillvib import TillvibError
     from tillvib.cli import output_file
     from tillvib.compare import compare
     from tillvib.config import Campaign, load_campaign
-    from tillvib import TillvibError
     from tillvib.errors import located
 
     json_path = output_file(args.json, "--json") if args.json else None
