@@ -20,6 +20,7 @@ import textwrap
 import numpy as np
 import pytest
 from scipy import stats
+from test_hostile_inputs import HOSTILE
 
 import tillvib
 from tillvib import ParameterError, campaign_stats
@@ -395,3 +396,53 @@ def test_sweep_cli_csv_has_the_paired_columns(tmp_path, capsys):
         "rms_depth_deviation_diff_width_ratio",
     ):
         assert column in header
+
+
+# ---------------------------------------------------------------- hostile values
+# the hostile values of the API suite (tests/test_hostile_inputs.py), into compare()
+
+#: Values that cannot be meant for a number, a flag or a campaign side.
+NOT_A_NUMBER = {"True", "False", "str", "numeric-str", "bytes", "empty-list", "list"}
+NOT_A_NUMBER |= {"empty-dict", "dict", "object", "nan", "inf", "-inf", "None"}
+BASE = {"implement": ROW, "field": FIELD, "speed": 2.0, "duration": 0.5, "model": "linear"}
+
+
+def _call(parameter, value):
+    kw = {**BASE, "runs": 2, "figures": ["rms_depth_deviation"]}
+    a, b = {}, {"speed": 2.5}
+    if parameter == "a":
+        a = value
+    elif parameter == "b":
+        b = value
+    elif parameter == "b.speed":
+        b = {"speed": value}
+    else:
+        kw[parameter] = value
+    return tillvib.compare(a, b, **kw)
+
+
+@pytest.mark.parametrize("label", sorted(HOSTILE))
+@pytest.mark.parametrize(
+    "parameter",
+    ["a", "b", "b.speed", "runs", "seed", "figures", "duration", "progress", "shard_size"],
+)
+def test_hostile_values_end_in_an_error_naming_the_parameter(parameter, label):
+    if parameter == "b.speed" and label in ("1e300", "2**70"):
+        pytest.skip("as in the API suite: the step count names duration (see test_hostile_inputs)")
+    value = HOSTILE[label]
+    optional = parameter in ("figures", "seed", "shard_size") and label == "None"
+    try:
+        result = _call(parameter, value)
+    except tillvib.TillvibError as err:
+        named = err.parameter or ""
+        assert named == parameter or named.endswith("." + parameter.split(".")[-1]) or (
+            parameter in ("a", "b") and named.startswith(parameter + ".")
+        ), (named, err)
+        return
+    assert isinstance(result, Comparison)
+    if parameter in ("a", "b"):
+        assert label in ("empty-dict",), label  # {}: the side is the shared settings
+    elif parameter == "progress":
+        assert label in ("True", "False", "np.bool_(True)"), label
+    else:
+        assert optional or label not in NOT_A_NUMBER, label

@@ -311,7 +311,7 @@ def _figure_names(figures: Sequence[str] | None) -> list[str]:
     if not isinstance(figures, Sequence) or not figures:
         raise invalid("figures", figures, f"give a list of names from {', '.join(FIGURES)}")
     for name in figures:
-        if name not in _BY_NAME:
+        if not isinstance(name, str) or name not in _BY_NAME:
             raise _facts(unknown("figures", FIGURES), value=repr(name))
     return list(dict.fromkeys(figures))
 
@@ -393,6 +393,13 @@ def compare(
             }
         )
     for key in COMMON:
+        # each value checked where it was given, before the two are compared
+        for name, side in (("", shared), ("a.", side_a), ("b.", side_b)):
+            if isinstance(side, Mapping) and side.get(key) is not None:
+                if key == "seed":
+                    check.seed(f"{name}seed", side[key])
+                else:
+                    check.integer(f"{name}runs", side[key], 1)
         va, vb = settings["a"].get(key), settings["b"].get(key)
         if key == "runs" and va is None and vb is None:
             raise missing("runs", "give runs=N, the number of runs of both sides")
@@ -445,8 +452,8 @@ def compare(
 def _on_side(err: TillvibError, side: str) -> TillvibError:
     """``err`` of one side's campaign, its parameter prefixed with the side (``b.speed``)."""
     parameter = getattr(err, "parameter", None)
-    if parameter is None or parameter in COMMON:
-        return err
+    if parameter is None or parameter.split(".")[0] not in SETTINGS or parameter in COMMON:
+        return err  # not a setting of one side (shard_size, executor …), or both sides
     named = type(err)(f"side {side}: {err}")
     for attr in ("value", "fix", "path", "line", "run", "time", "safe_dt"):
         value = getattr(err, attr, None)
