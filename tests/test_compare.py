@@ -20,9 +20,9 @@ import textwrap
 import numpy as np
 import pytest
 from scipy import stats
-from test_hostile_inputs import HOSTILE
 
 import tillvib
+from test_hostile_inputs import HOSTILE
 from tillvib import ParameterError, campaign_stats
 from tillvib.cli import main
 from tillvib.compare import FIGURES, Comparison, paired
@@ -217,7 +217,10 @@ def test_finished_campaigns_of_other_runs_are_refused(link_lengths):
     other = monte_carlo(ROW, FIELD, 3.0, 4.0, 16, seed=4, progress=False)
     with pytest.raises(ParameterError) as err:
         tillvib.compare(link_lengths.a, other)
-    assert err.value.parameter == "b.seed" and "seed=3" in err.value.fix
+    assert err.value.parameter == "b.seed" and "run it again with seed=3" in err.value.fix
+    with pytest.raises(ParameterError) as err:
+        tillvib.compare(link_lengths.a, link_lengths.b, runs=8)
+    assert err.value.parameter == "runs" and "finished campaigns" in err.value.fix
     with pytest.raises(ParameterError) as err:
         link_lengths["nope"]
     assert err.value.parameter == "figure"
@@ -435,8 +438,10 @@ def test_hostile_values_end_in_an_error_naming_the_parameter(parameter, label):
         result = _call(parameter, value)
     except tillvib.TillvibError as err:
         named = err.parameter or ""
-        assert named == parameter or named.endswith("." + parameter.split(".")[-1]) or (
-            parameter in ("a", "b") and named.startswith(parameter + ".")
+        assert (
+            named == parameter
+            or named.endswith("." + parameter.split(".")[-1])
+            or (parameter in ("a", "b") and named.startswith(parameter + "."))
         ), (named, err)
         return
     assert isinstance(result, Comparison)

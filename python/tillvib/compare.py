@@ -379,19 +379,20 @@ def compare(
     names = _figure_names(figures)  # an unknown figure fails before any run
     progress = check.flag("progress", progress)
     results = [s for s in (side_a, side_b) if isinstance(s, MonteCarloResult)]
-    base = dict(shared)
-    if results:
-        base = {**_settings_of(results[0]), **shared}
-    settings: dict[str, dict[str, Any]] = {}
-    for name, side in (("a", side_a), ("b", side_b)):
-        settings[name] = (
-            _settings_of(side)
-            if isinstance(side, MonteCarloResult)
-            else {
-                **base,
-                **side,
-            }
+    if len(results) == 2 and shared:
+        key = next(iter(shared))
+        raise invalid(
+            key,
+            shared[key],
+            "both sides are finished campaigns, whose settings cannot change: "
+            "leave it out, or give a side as a mapping of its settings",
         )
+    # a mapping side: the finished side's settings (if any), then shared, then its own
+    base = {**(_settings_of(results[0]) if results else {}), **shared}
+    settings = {
+        name: _settings_of(side) if isinstance(side, MonteCarloResult) else {**base, **side}
+        for name, side in (("a", side_a), ("b", side_b))
+    }
     for key in COMMON:
         # each value checked where it was given, before the two are compared
         for name, side in (("", shared), ("a.", side_a), ("b.", side_b)):
@@ -409,11 +410,17 @@ def compare(
         if va != vb:
             where = "a" if _sets(side_a, key) and not _sets(side_b, key) else "b"
             other = vb if where == "a" else va
+            blamed = side_a if where == "a" else side_b
+            how = (
+                f"run it again with {key}={other!r}"
+                if isinstance(blamed, MonteCarloResult)
+                else f"give {key}= once, as a keyword of compare()"
+            )
             raise invalid(
                 f"{where}.{key}",
                 settings[where].get(key),
                 f"the other side has {key}={other!r}: a paired comparison needs the same "
-                f"{key} on both sides; give {key}= once, as a keyword of compare()",
+                f"{key} on both sides; {how}",
             )
         for name in ("a", "b"):
             settings[name][key] = va
