@@ -122,6 +122,25 @@ def test_paired_interval_of_two_speeds_covers_the_truth():
     assert 180 <= covered <= 198, covered
 
 
+def test_nonlinear_paired_intervals_cover_a_long_campaigns_difference():
+    """The nonlinear model has no analytic answer: the truth is one long paired campaign
+    (2000 runs of 4 s per side, seed 99999; its standard errors are 1/16 of the small
+    campaigns' paired ones, so using it as the truth moves their coverage by < 0.5 %).
+    200 small campaigns of 8 runs (seeds 20000…) at 2 and 3 m/s: each figure's paired
+    interval should cover it in 180–198 of them (Binomial(200, 0.95), > 0.99 each).
+    Measured: 190 (RMS), 188 (rear lift-off share), 189 (mean max |Δh|); the unpaired
+    intervals covered 199, 200 and 196."""
+    figures = ["rms_depth_deviation", "liftoff_fraction_rear", "max_abs_depth_deviation"]
+    kw = dict(implement=ROW, field=FIELD, duration=4.0, figures=figures)
+    long = tillvib.compare({"speed": 2.0}, {"speed": 3.0}, runs=2000, seed=99999, **kw)
+    covered = dict.fromkeys(figures, 0)
+    for seed in range(200):
+        c = tillvib.compare({"speed": 2.0}, {"speed": 3.0}, runs=8, seed=20000 + seed, **kw)
+        for f in figures:
+            covered[f] += c[f].difference.contains(long[f].difference.estimate)
+    assert all(180 <= n <= 198 for n in covered.values()), covered
+
+
 @pytest.fixture(scope="module")
 def link_lengths() -> Comparison:
     """Two nearby link lengths (0.40 and 0.42 m), nonlinear, over the same runs."""
