@@ -317,11 +317,14 @@ def test_cli_two_files_and_a_parameter_pair(tmp_path, capsys):
         (["{a}", "{b8}"], "campaign.runs"),
         (["{a}", "--speed", "2,3", "--figures", "rms"], "figures"),
         (["{a}", "--set", "l_abc=0.4,0.5"], "l_abc"),
+        (["{a}", "{missing}"], "missing.toml"),
+        (["{a}", "{a}", "--runs", "0"], "runs"),
     ],
 )
 def test_cli_refusals_are_one_line(tmp_path, capsys, args, words):
     files = {"a": write(tmp_path, "a.toml"), "b6": write(tmp_path, "b6.toml")}
     files["b8"] = write(tmp_path, "b8.toml", runs=8)
+    files["missing"] = tmp_path / "missing.toml"
     argv = ["compare", *(x.format(**files) for x in args), "--no-progress"]
     assert main(argv) == 1
     err = capsys.readouterr().err
