@@ -1,7 +1,7 @@
 """Type stubs of the tillvib._core extension module (checked by mypy.stubtest in CI)."""
 
 from collections.abc import Callable, Sequence
-from typing import Any, final
+from typing import Any, ClassVar, final
 
 import numpy as np
 import numpy.typing as npt
@@ -156,6 +156,8 @@ class PaperCoefficients:
 class PaperCharacteristicPoint:
     """A characteristic point: T (s), φ (rad), Δz (m) and H = |Δz| (m)."""
 
+    UNITS: ClassVar[tuple[tuple[str, str], ...]]
+    def _repr_html_(self) -> str: ...
     @property
     def time(self) -> float: ...
     @property
@@ -169,6 +171,8 @@ class PaperCharacteristicPoint:
 class PaperCharacteristicPoints:
     """The regime of (6) and its points A and B (None when aperiodic)."""
 
+    UNITS: ClassVar[tuple[tuple[str, str], ...]]
+    def _repr_html_(self) -> str: ...
     @property
     def regime(self) -> str: ...
     @property
@@ -289,6 +293,8 @@ IMPLEMENT_PARAMETERS: list[str]
 IMPLEMENT_PARAMETER_ALIASES: list[str]
 ROLLER_PARAMETERS: list[str]
 PAIR_COMPONENTS: list[str]
+IMPLEMENT_PARAMETER_UNITS: dict[str, str]
+ROLLER_PARAMETER_UNITS: dict[str, str]
 VARIANCE_RTOL: float
 _C128 = npt.NDArray[np.complex128]
 
@@ -303,6 +309,8 @@ class Evaluation:
 
 @final
 class Equilibrium:
+    UNITS: ClassVar[tuple[tuple[str, str], ...]]
+    def _repr_html_(self) -> str: ...
     @property
     def q(self) -> _F64: ...
     @property
@@ -320,6 +328,8 @@ class Equilibrium:
 
 @final
 class Mode:
+    UNITS: ClassVar[tuple[tuple[str, str], ...]]
+    def _repr_html_(self) -> str: ...
     @property
     def natural_frequency(self) -> float: ...
     @property

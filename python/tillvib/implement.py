@@ -39,11 +39,22 @@ __all__ = [
     "Implement",
     "LinearModel",
     "Mode",
+    "Modes",
     "SpectralVariance",
 ]
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
+
+
+class Modes(list[Mode]):
+    """The modes of an implement, slowest first: a plain list of :class:`Mode` that a
+    notebook shows as one table (:func:`tillvib.display.modes_html`)."""
+
+    def _repr_html_(self) -> str:
+        from tillvib.display import modes_html
+
+        return modes_html(self)
 
 
 class Implement(_core.Implement):
@@ -72,6 +83,16 @@ class Implement(_core.Implement):
             if not isinstance(key, str):
                 raise invalid("params", key, "parameter names must be strings")
         return super().from_dict(dict(params))
+
+    def _repr_html_(self) -> str:
+        from tillvib.display import implement_html
+
+        return implement_html(self)
+
+    def modes(self) -> Modes:
+        """Natural frequencies, damping ratios and shapes of the linear model about the
+        flat-soil equilibrium (docs/model.md §2.4), slowest first."""
+        return Modes(super().modes())
 
     def equilibrium(self, heights: Sequence[float] = (0.0, 0.0, 0.0)) -> Equilibrium:
         """Static equilibrium for constant soil heights [O, O1, W] (flat soil by default)."""

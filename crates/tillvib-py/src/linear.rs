@@ -7,7 +7,7 @@ use nalgebra::{Complex, DMatrix};
 use numpy::ndarray::{Array2, ArrayD, IxDyn};
 use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
-use pyo3::types::PyComplex;
+use pyo3::types::{PyComplex, PyTuple};
 use tillvib::Error;
 use tillvib::mechanism::{Equilibrium, Hitch, LinearModel, Mode, SpectralVariance, VARIANCE_RTOL};
 use tillvib::profile::IsoSpectrum;
@@ -32,6 +32,19 @@ fn spectrum(field: &PyField) -> PyResult<IsoSpectrum> {
             "the analytic response needs a spectral field: Field.iso8608(...) or Field.psd(...)",
         ))
     })
+}
+
+/// The HTML table of a result for a notebook: `tillvib.display.<renderer>(result)`.
+/// Presentation is Python's (`python/tillvib/display.py`); a frozen class cannot be
+/// given the method from Python, so its `_repr_html_` calls the renderer from here.
+pub(crate) fn html(slf: &Bound<'_, PyAny>, renderer: &str) -> PyResult<String> {
+    slf.py().import("tillvib.display")?.getattr(renderer)?.call1((slf,))?.extract()
+}
+
+/// `((name, unit), ...)` of a class's numeric getters: its `UNITS` class attribute,
+/// what displays and exports label the figures with.
+pub(crate) fn units<'py>(py: Python<'py>, pairs: &[(&str, &str)]) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, pairs.iter().map(|&(name, unit)| (name, unit)))
 }
 
 /// The nonlinear model evaluated at one state (docs/model.md §2.3).
@@ -78,6 +91,23 @@ pub struct PyEquilibrium {
 
 #[pymethods]
 impl PyEquilibrium {
+    /// The unit of each numeric getter, as `((name, unit), ...)`.
+    #[classattr]
+    #[pyo3(name = "UNITS")]
+    fn units(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        let pairs = [
+            ("q", "rad"),
+            ("roller_load", "N"),
+            ("penetration", "m"),
+            ("working_depth", "m"),
+            ("residual", "1"),
+        ];
+        Ok(units(py, &pairs)?.unbind())
+    }
+    /// An HTML table for a notebook (`tillvib.display.equilibrium_html`).
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        html(slf.as_any(), "equilibrium_html")
+    }
     /// q* = (φ*, γ*) for a pin hitch or (φ*,) for a parallelogram, rad.
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -135,6 +165,22 @@ pub struct PyMode {
 
 #[pymethods]
 impl PyMode {
+    /// The unit of each numeric getter, as `((name, unit), ...)`.
+    #[classattr]
+    #[pyo3(name = "UNITS")]
+    fn units(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        let pairs = [
+            ("natural_frequency", "Hz"),
+            ("damping_ratio", "1"),
+            ("damped_frequency", "Hz"),
+            ("eigenvalue", "1/s"),
+        ];
+        Ok(units(py, &pairs)?.unbind())
+    }
+    /// An HTML table for a notebook (`tillvib.display.mode_html`).
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        html(slf.as_any(), "mode_html")
+    }
     /// f_n = |λ|/(2π), Hz.
     #[getter]
     fn natural_frequency(&self) -> f64 {

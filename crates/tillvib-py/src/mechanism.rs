@@ -390,5 +390,16 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("IMPLEMENT_PARAMETER_ALIASES", tillvib::mechanism::PARAMETER_ALIASES.to_vec())?;
     m.add("ROLLER_PARAMETERS", ROLLER_KEYS.to_vec())?;
     m.add("PAIR_COMPONENTS", tillvib::mechanism::PAIR_COMPONENTS.to_vec())?;
+    // Each parameter's unit, for displays and exports (`tillvib.display`).
+    let units = |names: &[&str], units: &[&str]| -> PyResult<Bound<'_, PyDict>> {
+        let d = PyDict::new(m.py());
+        for (name, unit) in names.iter().zip(units) {
+            d.set_item(name, unit)?;
+        }
+        Ok(d)
+    };
+    use tillvib::mechanism::{PARAMETER_NAMES, PARAMETER_UNITS, ROLLER_PARAMETER_UNITS};
+    m.add("IMPLEMENT_PARAMETER_UNITS", units(&PARAMETER_NAMES, &PARAMETER_UNITS)?)?;
+    m.add("ROLLER_PARAMETER_UNITS", units(&ROLLER_KEYS, &ROLLER_PARAMETER_UNITS)?)?;
     Ok(())
 }

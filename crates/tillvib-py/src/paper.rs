@@ -350,6 +350,17 @@ pub struct PyCharacteristicPoint(CharacteristicPoint);
 
 #[pymethods]
 impl PyCharacteristicPoint {
+    /// The unit of each getter, as `((name, unit), ...)`.
+    #[classattr]
+    #[pyo3(name = "UNITS")]
+    fn units(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        let pairs = [("time", "s"), ("phi", "rad"), ("delta_z", "m"), ("height", "m")];
+        Ok(crate::linear::units(py, &pairs)?.unbind())
+    }
+    /// An HTML table for a notebook (`tillvib.display.characteristic_point_html`).
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::linear::html(slf.as_any(), "characteristic_point_html")
+    }
     fn __hash__(&self) -> u64 {
         let p = self.0;
         hash_of(&[p.time, p.phi, p.delta_z, p.height], &[])
@@ -391,6 +402,17 @@ pub struct PyCharacteristicPoints(CharacteristicPoints);
 
 #[pymethods]
 impl PyCharacteristicPoints {
+    /// The unit of each numeric getter, as `((name, unit), ...)`.
+    #[classattr]
+    #[pyo3(name = "UNITS")]
+    fn units(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        let pairs = [("phi_inf", "rad"), ("n", "1/s"), ("k", "rad/s"), ("damped_frequency", "rad/s")];
+        Ok(crate::linear::units(py, &pairs)?.unbind())
+    }
+    /// An HTML table for a notebook (`tillvib.display.characteristic_points_html`).
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::linear::html(slf.as_any(), "characteristic_points_html")
+    }
     fn __hash__(&self) -> u64 {
         let p = &self.0;
         let (a, b) = (p.a.map(|x| x.time), p.b.map(|x| x.time));

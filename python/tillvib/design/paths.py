@@ -16,11 +16,12 @@ import math
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+from tillvib import _core
 from tillvib._core import ParameterError
 from tillvib.errors import _facts, invalid
 from tillvib.implement import Implement
 
-__all__ = ["get_param", "numeric_paths", "set_params", "with_params"]
+__all__ = ["get_param", "numeric_paths", "parameter_unit", "set_params", "with_params"]
 
 
 def _bad_path(path: Any, fix: str) -> ParameterError:
@@ -109,3 +110,16 @@ def numeric_paths(implement: Implement) -> list[str]:
                 yield prefix[:-1]
 
     return list(leaves(implement.to_dict(), ""))
+
+
+def parameter_unit(path: str) -> str:
+    """The SI unit of the parameter at ``path`` (``"l_ab"`` → ``"m"``, ``"rollers.0.k"``
+    → ``"N/m^p"``, ``"e.1"`` → ``"m"``), from the core's tables
+    (``_core.IMPLEMENT_PARAMETER_UNITS``, ``_core.ROLLER_PARAMETER_UNITS``); ``""`` for a
+    path that names no number with a unit."""
+    parts = str(path).split(".")
+    if parts[0] == "rollers":
+        return str(_core.ROLLER_PARAMETER_UNITS.get(parts[2], "")) if len(parts) == 3 else ""
+    if len(parts) > 2 or (len(parts) == 2 and parts[0] not in ("e", "w")):
+        return ""
+    return str(_core.IMPLEMENT_PARAMETER_UNITS.get(parts[0], ""))

@@ -32,8 +32,8 @@ pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
 pub use kinematics::{Posture, SERIES_STEP};
 pub use linear::{LinearModel, Mode};
 pub use params::{
-    Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, ROLLER_PARAMETER_NAMES,
-    Roller,
+    Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, PARAMETER_UNITS,
+    ROLLER_PARAMETER_NAMES, ROLLER_PARAMETER_UNITS, Roller,
 };
 
 use crate::Result;

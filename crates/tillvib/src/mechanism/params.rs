@@ -104,11 +104,36 @@ pub const PARAMETER_NAMES: [&str; 16] = [
     "tau_h",
 ];
 
+/// The SI unit of each of [`PARAMETER_NAMES`], in the same order (docs/model.md §2.6):
+/// "1" for a pure number, "" where the entry is not a number (`hitch`, `rollers`).
+pub const PARAMETER_UNITS: [&str; 16] = [
+    "",
+    "m",
+    "m",
+    "rad",
+    "kg",
+    "kg·m²",
+    "m",
+    "m",
+    "",
+    "N/m",
+    "N·s/m",
+    "N",
+    "N",
+    "N·m/rad",
+    "N·m·s/rad",
+    "N·m",
+];
+
 /// Other names a parameter dictionary may use: `phi0_deg` is `phi0` in degrees.
 pub const PARAMETER_ALIASES: [&str; 1] = ["phi0_deg"];
 
 /// The names of a [`Roller`]'s fields, in the order of its parameter dictionary.
 pub const ROLLER_PARAMETER_NAMES: [&str; 7] = ["x", "z", "r", "k", "c", "p", "f"];
+
+/// The SI unit of each of [`ROLLER_PARAMETER_NAMES`], in the same order: k in N/m^p
+/// (the force is k δ^p), p and f pure numbers.
+pub const ROLLER_PARAMETER_UNITS: [&str; 7] = ["m", "m", "m", "N/m^p", "N·s/m", "1", "1"];
 
 /// The names of the two components of the pairs `e` and `w`, as errors name them
 /// (`e.x`, `w.z`).
