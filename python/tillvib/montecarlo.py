@@ -28,14 +28,22 @@ import numpy as np
 from tillvib import ParameterError, TillvibError, __version__, _core
 from tillvib import campaign_stats as cs
 from tillvib import validate as check
-from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
+from tillvib.checkpoint import (
+    Checkpoint,
+    atomic_write,
+    canonical,
+    missing_ranges,
+    parameter_hash,
+)
 from tillvib.errors import invalid, located, warn_equilibrium
+from tillvib.export import require
 from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
     ROLLER_KEYS,
     ROW_BYTES,
     STAT_KEYS,
+    STATISTICS,
     BatchResult,
     Trace,
 )  # per-run figures (docs/model.md §2.7)
@@ -46,6 +54,14 @@ SPECTRUM_RUNS = 256
 MODELS = ("nonlinear", "linear")
 METHOD = "rk4"
 FORMAT = "tillvib.MonteCarloResult/1"
+#: The units of a campaign's settings, as displays and exports label them.
+CAMPAIGN_UNITS: dict[str, str] = {
+    "speed": "m/s",
+    "duration": "s",
+    "dt": "s",
+    "warmup": "s",
+    "tolerance": "m",
+}
 
 
 # ---------------------------------------------------------------- validation
@@ -410,26 +426,84 @@ class MonteCarloResult:
             f"rms_depth_deviation={rms.estimate:.4g} m [{rms.low:.4g}, {rms.high:.4g}])"
         )
 
+    def _repr_html_(self) -> str:
+        from tillvib.display import monte_carlo_html
+
+        return monte_carlo_html(self)
+
     # --- the table
     def __getitem__(self, name: str) -> np.ndarray:
         return self.table[name]
 
+    def provenance(self) -> dict[str, str | int | float]:
+        """Where the numbers come from, as flat attributes (strings and numbers, what
+        pandas' ``attrs``, xarray and netCDF keep): the format and tillvib version, every
+        campaign setting (``dt`` and ``warmup`` as used), the implement's and the field's
+        parameters as JSON with their SHA-256 (:func:`tillvib.checkpoint.parameter_hash`,
+        as a checkpoint's manifest has it for the whole campaign), and the settings'
+        units as JSON (:data:`CAMPAIGN_UNITS`)."""
+        c = self.parameters["campaign"]
+        implement, field = self.parameters["implement"], self.parameters["field"]
+        return {
+            "format": FORMAT,
+            "tillvib_version": self.version,
+            "runs": self.runs,
+            "seed": self.seed,
+            "model": self.model,
+            "method": str(c["method"]),
+            "speed": self.speed,
+            "duration": self.duration,
+            "tolerance": self.tolerance,
+            "dt": self.dt,
+            "warmup": self.warmup,
+            "samples_per_run": self.samples_per_run,
+            "spectrum_runs": int(c["spectrum_runs"]),
+            "implement": json.dumps(implement, sort_keys=True),
+            "implement_sha256": parameter_hash(implement),
+            "field": json.dumps(field, sort_keys=True),
+            "field_sha256": parameter_hash(field),
+            "parameters_sha256": parameter_hash(self.parameters),
+            "setting_units": json.dumps(CAMPAIGN_UNITS, sort_keys=True),
+        }
+
     def to_pandas(self) -> Any:
         """The per-run table as a :class:`pandas.DataFrame` indexed by run (per-roller
-        figures as ``<name>_front`` and ``<name>_rear`` columns). Needs pandas."""
-        try:
-            import pandas as pd
-        except ImportError as err:  # pragma: no cover - depends on the environment
-            raise ImportError("to_pandas() needs pandas: python3 -m pip install pandas") from err
+        figures as ``<name>_front`` and ``<name>_rear`` columns), the values and dtypes
+        of :attr:`table` unchanged. ``attrs["units"]`` maps each column to its unit
+        (``tillvib._core.STATISTICS``), ``attrs["descriptions"]`` to its definition, and
+        the other attrs are :meth:`provenance`. Needs pandas (``tillvib[pandas]``)."""
+        pd = require("pandas", "MonteCarloResult.to_pandas()", "pandas")
         columns: dict[str, np.ndarray] = {}
-        for key in STAT_KEYS:
-            col = self.table[key]
-            if col.ndim == 2:
-                for j, roller in enumerate(ROLLERS):
-                    columns[f"{key}_{roller}"] = col[:, j]
-            else:
-                columns[key] = col
-        return pd.DataFrame(columns, index=pd.Index(self.table["run"], name="run"))
+        units: dict[str, str] = {}
+        descriptions: dict[str, str] = {}
+        for s in STATISTICS:
+            col = self.table[s.name]
+            names = [f"{s.name}_{r}" for r in ROLLERS] if col.ndim == 2 else [s.name]
+            for j, name in enumerate(names):
+                columns[name] = col[:, j] if col.ndim == 2 else col
+                units[name], descriptions[name] = s.unit, s.description
+        frame = pd.DataFrame(columns, index=pd.Index(self.table["run"], name="run"))
+        frame.attrs.update(self.provenance(), units=units, descriptions=descriptions)
+        return frame
+
+    def to_xarray(self) -> Any:
+        """The per-run table as an :class:`xarray.Dataset` over the dimension ``run``
+        (coordinate: the run indices), the per-roller statistics over ``run`` and
+        ``roller`` (``"front"``, ``"rear"``); each variable's ``attrs`` hold its
+        ``units`` and ``description`` (``tillvib._core.STATISTICS``), the Dataset's
+        :meth:`provenance`. The values and dtypes of :attr:`table` are unchanged. Needs
+        xarray (``tillvib[xarray]``)."""
+        xr = require("xarray", "MonteCarloResult.to_xarray()", "xarray")
+        data_vars = {
+            s.name: (
+                ("run", "roller") if s.per_roller else ("run",),
+                self.table[s.name],
+                {"units": s.unit, "description": s.description},
+            )
+            for s in STATISTICS
+        }
+        coords = {"run": self.table["run"], "roller": list(ROLLERS)}
+        return xr.Dataset(data_vars, coords=coords, attrs=self.provenance())
 
     @property
     def mean_spectrum(self) -> np.ndarray:

@@ -9,6 +9,7 @@ and the reason, not an error.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -17,12 +18,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tillvib import _core
+from tillvib import __version__, _core
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import linear_metrics, metric_columns
-from tillvib.design.paths import get_param, with_params
+from tillvib.checkpoint import canonical, parameter_hash
+from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
+from tillvib.design.paths import get_param, parameter_unit, with_params
 from tillvib.errors import invalid, unknown
+from tillvib.export import require
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 
@@ -52,12 +55,14 @@ class SweepTable:
         axes: dict[str, npt.NDArray[np.float64]],
         metrics: list[str],
         method: str,
+        provenance: Mapping[str, str | int | float] | None = None,
     ) -> None:
         self.columns = columns
         self.params = params
         self.axes = axes
         self.metrics = metrics
         self.method = method
+        self._provenance = dict(provenance or {})
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -90,13 +95,65 @@ class SweepTable:
         i = int(np.argmin(values))
         return {k: v[i].item() if hasattr(v[i], "item") else v[i] for k, v in self.columns.items()}
 
+    def units(self) -> dict[str, str]:
+        """Each column's unit: a parameter's from its path
+        (:func:`tillvib.design.paths.parameter_unit`; ``speed`` in m/s), a metric's and
+        its interval's from :data:`tillvib.design.metrics.METRICS`; ``""`` where there
+        is none (``valid``, ``reason``, ``runs``, a callable metric's columns)."""
+        from tillvib.montecarlo import CAMPAIGN_UNITS
+
+        out: dict[str, str] = {}
+        for name in self.columns:
+            if name in self.params:
+                out[name] = CAMPAIGN_UNITS["speed"] if name == "speed" else parameter_unit(name)
+                continue
+            base = name.removesuffix("_ci_low").removesuffix("_ci_high")
+            out[name] = METRICS.get(base, "") if base in self.metrics else ""
+        return out
+
+    def provenance(self) -> dict[str, str | int | float]:
+        """Where the table comes from, as flat attributes (strings and numbers): the
+        tillvib version, the method, the swept paths and metrics, and what :func:`sweep`
+        was given (speed, tolerance, the implement's and the field's parameters as JSON
+        with their SHA-256, the Monte-Carlo options)."""
+        return {
+            "tillvib_version": __version__,
+            "method": self.method,
+            "params": json.dumps(self.params),
+            "metrics": json.dumps(self.metrics),
+            **self._provenance,
+        }
+
+    def _repr_html_(self) -> str:
+        from tillvib.display import sweep_html
+
+        return sweep_html(self)
+
     def to_pandas(self) -> Any:
-        """A pandas DataFrame of the table (pandas is an optional dependency)."""
-        try:
-            import pandas as pd
-        except ImportError:  # pragma: no cover - depends on the environment
-            raise ImportError("SweepTable.to_pandas() needs pandas: pip install pandas") from None
-        return pd.DataFrame(self.columns)
+        """The table as a :class:`pandas.DataFrame`, one row per grid point, the columns
+        and their values unchanged; ``attrs["units"]`` maps each column to its unit
+        (:meth:`units`), the other attrs are :meth:`provenance`. Needs pandas
+        (``tillvib[pandas]``)."""
+        pd = require("pandas", "SweepTable.to_pandas()", "pandas")
+        frame = pd.DataFrame(self.columns)
+        frame.attrs.update(self.provenance(), units=self.units())
+        return frame
+
+    def to_xarray(self) -> Any:
+        """The table as an :class:`xarray.Dataset` on the grid: one dimension per swept
+        parameter (in the order of ``params``, its values the coordinate), every other
+        column a variable of the grid's shape (:meth:`grid`) with its ``units`` in its
+        ``attrs``; the Dataset's attrs are :meth:`provenance`. Needs xarray
+        (``tillvib[xarray]``)."""
+        xr = require("xarray", "SweepTable.to_xarray()", "xarray")
+        units = self.units()
+        coords = {p: (p, self.axes[p], {"units": units[p]}) for p in self.params}
+        data_vars = {
+            name: (self.params, self.grid(name), {"units": units[name]})
+            for name in self.columns
+            if name not in self.params
+        }
+        return xr.Dataset(data_vars, coords=coords, attrs=self.provenance())
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the table as CSV (reasons quoted), numbers at full precision (a float
@@ -297,4 +354,16 @@ def sweep(
         columns[m] = np.array([r.get(m, math.nan) for r, _ in results], dtype=float)
     columns["valid"] = np.array([not reason for _, reason in results], dtype=bool)
     columns["reason"] = np.array([reason for _, reason in results], dtype=object)
-    return SweepTable(columns, names, axes, metric_names, method)
+    implement_params, field_params = canonical(implement.to_dict()), canonical(field.to_dict())
+    provenance: dict[str, str | int | float] = {
+        "speed": float(speed),
+        "tolerance": float(tolerance),
+        "implement": json.dumps(implement_params, sort_keys=True),
+        "implement_sha256": parameter_hash(implement_params),
+        "field": json.dumps(field_params, sort_keys=True),
+        "field_sha256": parameter_hash(field_params),
+    }
+    if method == "montecarlo":  # the executor decides nothing of the numbers
+        options = {k: v for k, v in montecarlo.items() if k != "executor"}
+        provenance["montecarlo"] = json.dumps(canonical(options), sort_keys=True)
+    return SweepTable(columns, names, axes, metric_names, method, provenance)
