@@ -474,3 +474,32 @@ def test_sweep_to_xarray_round_trips(sweep_table):
             assert at == sweep_table[name][i] or (np.isnan(at) and np.isnan(sweep_table[name][i]))
     assert np.array_equal(ds["valid"].values, sweep_table.grid("valid"))
     check_sweep_provenance(ds.attrs, sweep_table)
+
+
+def test_montecarlo_sweep_exports_its_campaign_options_and_interval_units():
+    pytest.importorskip("pandas")
+    table = tillvib.sweep(
+        ROW,
+        {"l_ab": [0.4]},
+        "C",
+        3.0,
+        metric="rms_depth_deviation",
+        method="montecarlo",
+        runs=3,
+        duration=2.0,
+        seed=5,
+    )
+    frame = table.to_pandas()
+    assert json.loads(frame.attrs["montecarlo"]) == {"runs": 3, "duration": 2.0, "seed": 5}
+    assert frame.attrs["method"] == "montecarlo"
+    for name in (
+        "rms_depth_deviation",
+        "rms_depth_deviation_ci_low",
+        "rms_depth_deviation_ci_high",
+    ):
+        assert frame.attrs["units"][name] == "m"
+        assert np.array_equal(frame[name].to_numpy(), table[name])
+    assert frame.attrs["units"]["runs"] == ""
+    page = parse(table)
+    assert "rms_depth_deviation_ci_low [m]" in page.rows[0]
+    assert f6(table["rms_depth_deviation"][0]) in page.rows[1]
