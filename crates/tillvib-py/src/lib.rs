@@ -2,7 +2,7 @@
 //!
 //! Thin by design: each area file converts Python values to core types, calls the
 //! core (releasing the GIL around heavy work), and converts back. Core errors become
-//! the exceptions defined in [`errors`]; no panic is allowed to reach Python.
+//! the exceptions defined in `errors.rs`; no panic is allowed to reach Python.
 
 mod engine;
 mod errors;

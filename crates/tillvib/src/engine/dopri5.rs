@@ -5,7 +5,7 @@
 //! step-size controller h ← h · clamp(0.9 · err^(−1/5), 0.2, 5). Output times are hit
 //! exactly: [`Dopri5::advance`] integrates to a given time, shortening the last step.
 //!
-//! [`NonlinearRun`] is the nonlinear implement integrated by it over one run.
+//! `NonlinearRun` (crate-internal) is the nonlinear implement integrated by it over one run.
 
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;

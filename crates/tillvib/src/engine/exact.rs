@@ -14,8 +14,8 @@
 //! Collecting terms, x_{n+1} = Φ x_n + P₀ u_n + P₁ u_{n+1}: exact at any h for an input
 //! that is linear between the step times.
 //!
-//! [`LinearRun`] is the implement's linear model prepared for this stepping (the
-//! discretisation and the output maps), [`LinearLanes`] a lane group of runs stepped
+//! `LinearRun` (crate-internal) is the implement's linear model prepared for this stepping (the
+//! discretisation and the output maps), `LinearLanes` a lane group of runs stepped
 //! by it.
 
 use nalgebra::DMatrix;

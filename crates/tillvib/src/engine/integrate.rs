@@ -1,12 +1,12 @@
 //! The one time loop of a run (docs/model.md §2.5), shared by the three integrators: the
 //! output sample at every step time t_n = n·dt, n = 0..=N, fed to the
-//! [`Outputs`](crate::engine::outputs::Outputs), and the divergence check after every
+//! crate-internal `Outputs`, and the divergence check after every
 //! step (a state that is no longer finite ends the run with
 //! [`Error::Diverged`] naming the lane's run and the time). The integrator supplies
-//! only its step ([`Integrator`]): nonlinear RK4 in lane groups
-//! ([`crate::engine::rk4::NonlinearLanes`]), the exact linear discretisation in lane
-//! groups ([`crate::engine::exact::LinearLanes`]) and Dormand–Prince one run at a time
-//! ([`crate::engine::dopri5::NonlinearRun`]). It also stops a run whose batch was
+//! only its step (the crate-internal `Integrator` trait): nonlinear RK4 in lane groups
+//! (`rk4::NonlinearLanes`), the exact linear discretisation in lane
+//! groups (`exact::LinearLanes`) and Dormand–Prince one run at a time
+//! (`dopri5::NonlinearRun`). It also stops a run whose batch was
 //! cancelled (looked at every 1024 steps).
 
 use crate::engine::outputs::Outputs;

@@ -1,5 +1,5 @@
 //! Classic fixed-step fourth-order Runge–Kutta (docs/model.md §2.3 integrated in time), and
-//! [`NonlinearLanes`], the nonlinear implement stepped by it over a lane group of runs.
+//! `NonlinearLanes`, the nonlinear implement stepped by it over a lane group of runs.
 //!
 //! Generic over the scalar `T` so the same step advances one run (`f64`) or several
 //! runs in SIMD lanes ([`crate::lanes::Pack`]): every operation is lane-wise, so a lane's

@@ -1,6 +1,6 @@
 //! The per-thread buffers of a simulation (docs/model.md §3 profiles read as in §2.5): each
 //! thread of a batch borrows a [`Scratch`] — its profile generator and one run's
-//! profile (and roller envelopes) per lane — from the simulation's [`ScratchPool`], so
+//! profile (and roller envelopes) per lane — from the simulation's `ScratchPool`, so
 //! they are built once per thread, not once per lane group, and fills it with the
 //! profiles of the group's runs.
 

@@ -43,6 +43,33 @@ pub const MAX_RUN_SAMPLES: usize = 2 * MAX_STEPS;
 /// resolved. Shared by the threads of a batch; each thread borrows its buffers
 /// (profile generator, tracks) from a pool kept here, so they are built once per
 /// thread, not once per chunk.
+///
+/// A short campaign: one run alone is bit for bit the same run inside a batch, and
+/// its statistics count the samples after the warm-up.
+///
+/// ```
+/// use tillvib::engine::batch::Control;
+/// use tillvib::engine::{Keep, Settings, Simulation};
+/// use tillvib::mechanism::Implement;
+/// use tillvib::profile::{DEFAULT_BAND, Field, IsoClass};
+///
+/// let implement = Implement::preset("row-unit")?;
+/// let field = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND)?;
+/// let mut settings = Settings::new(3.0, 4.0); // 3 m/s for 4 s, nonlinear RK4
+/// settings.warmup = Some(1.0);
+/// let sim = Simulation::new(&implement, &field, &settings)?;
+///
+/// let alone = sim.run(42, 2, Keep::default())?;
+/// assert_eq!(alone.stats.count, sim.counted_samples() as u64);
+/// assert!(alone.stats.rms_depth_deviation() > 0.0);
+///
+/// let batch = sim.runs(42, &[0, 1, 2, 3, 4], |_| Keep::default(), &Control::new())?;
+/// assert_eq!(batch.len(), 5);
+/// assert_eq!(batch[2].run, 2);
+/// assert_eq!(batch[2].stats, alone.stats);
+/// assert_ne!(batch[1].stats, alone.stats); // another run rolls over another profile
+/// # Ok::<(), tillvib::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Simulation {
     implement: Implement,

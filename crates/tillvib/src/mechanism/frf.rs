@@ -172,6 +172,28 @@ impl LinearModel {
     /// n, period 1/(V₀ Δτ)) and on a log grid of ratio 1.25; the nodes per piece double
     /// from 8 until two estimates of every variance agree to `rtol`
     /// ([`Error::NotConverged`] past 512).
+    ///
+    /// The model is linear, so the variances scale with the spectrum's level: one ISO
+    /// class rougher (G_d(n₀) × 4, same waviness and band) gives exactly four times the
+    /// variances, to the quadrature's tolerance:
+    ///
+    /// ```
+    /// use tillvib::mechanism::{Implement, VARIANCE_RTOL};
+    /// use tillvib::profile::{DEFAULT_BAND, Field, IsoClass};
+    ///
+    /// let lin = Implement::preset("row-unit")?.linearize()?;
+    /// let class_c = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND)?;
+    /// let class_d = Field::iso8608(IsoClass::D, 2.0, DEFAULT_BAND)?;
+    /// let speed = 3.0; // m/s
+    /// let c = lin.variance(speed, class_c.spectrum().unwrap(), VARIANCE_RTOL)?;
+    /// let d = lin.variance(speed, class_d.spectrum().unwrap(), VARIANCE_RTOL)?;
+    /// assert!(c.depth > 0.0 && c.depth_rms() == c.depth.sqrt());
+    /// assert!((d.depth / c.depth - 4.0).abs() < 1e-8);
+    /// for roller in 0..2 {
+    ///     assert!((d.roller_force[roller] / c.roller_force[roller] - 4.0).abs() < 1e-8);
+    /// }
+    /// # Ok::<(), tillvib::Error>(())
+    /// ```
     pub fn variance(&self, speed: f64, spectrum: &IsoSpectrum, rtol: f64) -> Result<SpectralVariance> {
         positive("rtol", rtol)?;
         let delays = self.track_delays(speed)?;

@@ -190,6 +190,34 @@ impl Implement {
     }
 
     /// Exact linearisation about the flat-soil static equilibrium (docs/model.md §2.4).
+    ///
+    /// Every mode's eigenvalue λ is a root of the characteristic polynomial
+    /// det(λ²M + λC + K) = 0 of the linear model (checked here by the 2×2 determinant,
+    /// independently of the state-matrix eigensolver [`LinearModel::modes`] uses):
+    ///
+    /// ```
+    /// use tillvib::mechanism::Implement;
+    ///
+    /// let lin = Implement::preset("cultivator")?.linearize()?;
+    /// // the equilibrium it linearises about balances the forces to the model's 1e-9
+    /// assert!(lin.equilibrium.residual < 1e-9);
+    ///
+    /// let modes = lin.modes();
+    /// assert_eq!(modes.len(), lin.dof); // two underdamped modes for a pin hitch
+    /// for mode in &modes {
+    ///     assert!(mode.natural_frequency > 0.0 && mode.damping_ratio > 0.0); // stable
+    ///     let l = mode.eigenvalue;
+    ///     let a = |i: usize, j: usize| l * l * lin.m[(i, j)] + l * lin.c[(i, j)] + lin.k[(i, j)];
+    ///     let (det, scale) = match lin.dof {
+    ///         1 => (a(0, 0), (l * l * lin.m[(0, 0)]).norm()),
+    ///         _ => (a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0), (a(0, 0) * a(1, 1)).norm()),
+    ///     };
+    ///     assert!(det.norm() <= 1e-9 * scale, "λ = {l}: |det| = {}", det.norm());
+    /// }
+    /// // slowest first
+    /// assert!(modes.windows(2).all(|w| w[0].eigenvalue.norm() <= w[1].eigenvalue.norm()));
+    /// # Ok::<(), tillvib::Error>(())
+    /// ```
     pub fn linearize(&self) -> Result<LinearModel> {
         let equilibrium = self.equilibrium()?;
         Ok(self.linearize_about(equilibrium))

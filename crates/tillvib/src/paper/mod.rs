@@ -3,12 +3,12 @@
 //!
 //! - [`inputs`]: Table 1 with its names and every symbol the formulas use but Table 1
 //!   does not give, each with its documented default; validation (§1.1).
-//! - [`coefficients`]: a, b, c, d of equation (6) by (7)–(10) exactly as printed (§1.2).
+//! - [`coefficients`](mod@coefficients): a, b, c, d of equation (6) by (7)–(10) exactly as printed (§1.2).
 //! - [`transient`]: the exact solution of (6) from rest in every regime, the
 //!   characteristic points A and B, the frequency response and the normalised
 //!   amplitude spectrum of the transient (§1.3).
 //! - [`tables`]: the published Tables 2–4 (H and T at A and B) as data with provenance.
-//! - [`study`]: the parametric study of Tables 2–4 beside the published values (§1.4).
+//! - [`study`](mod@study): the parametric study of Tables 2–4 beside the published values (§1.4).
 //!
 //! Identification of unstated inputs (§1.4) is done in the Python layer
 //! (`tillvib.paper.identify`) around these pure functions.

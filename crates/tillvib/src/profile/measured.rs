@@ -76,7 +76,7 @@ impl Measured {
         self.span() / (self.x.len() - 1) as f64
     }
 
-    /// Linear interpolation at x[0] + i·dx for i = 0..out.len(); positions beyond the
+    /// Linear interpolation at `x[0] + i·dx` for i = 0..out.len(); positions beyond the
     /// survey (only by rounding, after validation) take the last height.
     pub fn resample_into(&self, dx: f64, out: &mut [f64]) {
         let x0 = self.x[0];

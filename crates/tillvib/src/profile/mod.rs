@@ -4,8 +4,8 @@
 //! A [`Field`] is either an ISO-form spectrum over a band ([`Field::iso8608`],
 //! [`Field::psd`]) or a surveyed profile ([`Field::measured`]). [`Field::sample`] gives
 //! the heights at x = i·dx for one run; a [`Synthesizer`] does the same into a
-//! caller's buffer without allocating, for campaigns of many runs. [`envelope`] turns a
-//! profile into what a rigid roller rides on.
+//! caller's buffer without allocating, for campaigns of many runs.
+//! [`envelope`](fn@envelope) turns a profile into what a rigid roller rides on.
 //!
 //! - [`spectrum`]: the ISO 8608 classes, the power law, its integrals, Φ(Ω) conversion.
 //! - [`rng`]: per-(seed, run, block) white noise, the root of reproducibility.
@@ -230,6 +230,24 @@ impl Field {
     /// both are longer than the synthesis kernel, which at a fine dx runs at m·dx:
     /// then both longer than about m·K samples, see [`Synthesizer::upsampling_factor`]).
     /// A measured field returns its survey resampled (seed and run do not change it).
+    ///
+    /// ```
+    /// use tillvib::profile::{DEFAULT_BAND, Field, IsoClass, sample_count};
+    ///
+    /// let field = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND)?;
+    /// let (length, dx) = (40.0, 0.05); // m; dx resolves n_max = 10 cycles/m
+    /// let heights = field.sample(length, dx, 7, 3)?;
+    /// assert_eq!(heights.len(), sample_count(length, dx)?);
+    /// assert_eq!(heights.len(), 801); // x = 0, 0.05, …, 40 m
+    ///
+    /// // the same (seed, run) gives the same profile, bit for bit; another run another one
+    /// assert_eq!(heights, field.sample(length, dx, 7, 3)?);
+    /// assert_ne!(heights, field.sample(length, dx, 7, 4)?);
+    /// // and so does the parallel sampling of several runs, row by row
+    /// let rows = field.sample_runs(length, dx, 7, &[4, 3], Some(2))?;
+    /// assert_eq!(&rows[heights.len()..], &heights[..]);
+    /// # Ok::<(), tillvib::Error>(())
+    /// ```
     pub fn sample(&self, length: f64, dx: f64, seed: u64, run: u64) -> Result<Vec<f64>> {
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
