@@ -56,6 +56,7 @@ class Implement(_core.Implement):
     """
 
     PRESETS: tuple[str, ...] = tuple(_core.IMPLEMENT_PRESETS)
+    """The names of the documented example implements."""
 
     @classmethod
     def preset(cls, name: str) -> Implement:

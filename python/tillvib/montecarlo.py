@@ -348,47 +348,73 @@ class MonteCarloResult:
         version: str = __version__,
     ):
         self.implement = implement
+        """The implement of the campaign (an :class:`tillvib.Implement`)."""
         self.field = field
+        """The field of the campaign (a :class:`tillvib.Field`)."""
         self.parameters = canonical(parameters)
+        """Every parameter that decides the numbers: ``implement`` and ``field`` (their ``to_dict``
+        forms) and ``campaign`` (speed, duration, runs, seed, model, method, dt, tolerance,
+        spectrum runs).
+        """
         self.table = dict(table)
+        """The per-run table: ``"run"`` and each docs/model.md §2.7 figure, in run order;
+        per-roller figures have shape (runs, 2).
+        """
         self.samples_per_run = int(samples_per_run)
+        """Samples counted by the statistics in each run (after the warm-up)."""
         self.histogram_edges = np.asarray(histogram_edges)
+        """Bin edges of the pooled Δh histogram, m."""
         self.histogram_counts = np.asarray(histogram_counts)
+        """Counted Δh samples of every run per bin."""
         self.spectrum_freq = np.asarray(spectrum_freq)
+        """Frequencies of the spectra, Hz."""
         self.spectra = np.asarray(spectra)
+        """One-sided Welch PSD of Δh, m²/Hz, of the first runs (up to ``SPECTRUM_RUNS``)."""
         self.dt = float(dt)
+        """The time step, s."""
         self.warmup = float(warmup)
+        """Time not counted in the statistics, s."""
         self.wall_time = float(wall_time)
+        """Wall time of the call that computed it, s (NaN if unknown)."""
         self.computed_runs = int(computed_runs)
+        """Runs this call computed (the others were resumed from a checkpoint)."""
         self.version = version
+        """The tillvib version that computed it."""
 
     # --- campaign parameters
     @property
     def campaign(self) -> dict[str, Any]:
+        """The campaign's settings: speed, duration, runs, seed, model, method, dt, tolerance."""
         return dict(self.parameters["campaign"])
 
     @property
     def runs(self) -> int:
+        """Number of runs."""
         return int(self.parameters["campaign"]["runs"])
 
     @property
     def seed(self) -> int:
+        """The campaign's seed: run i rolls over the profile of (seed, i)."""
         return int(self.parameters["campaign"]["seed"])
 
     @property
     def speed(self) -> float:
+        """Travel speed, m/s."""
         return float(self.parameters["campaign"]["speed"])
 
     @property
     def duration(self) -> float:
+        """Simulated time of each run, warm-up included, s."""
         return float(self.parameters["campaign"]["duration"])
 
     @property
     def model(self) -> str:
+        """``"nonlinear"`` or ``"linear"``."""
         return str(self.parameters["campaign"]["model"])
 
     @property
     def tolerance(self) -> float:
+        """The depth-deviation band of the exceedance statistics, m."""
         return float(self.parameters["campaign"]["tolerance"])
 
     @property

@@ -233,9 +233,13 @@ class PublishedTable(TypedDict):
     column by column, and each quantity's published numbers in the same order."""
 
     caption: str
+    """The table's caption, e.g. "Table 2: H and T at A1, B1 for link length l_ab (m)"."""
     variable: str
+    """The input the table varies (``"l_ab"``, ``"l_be"`` or ``"m3"``)."""
     values: tuple[float, ...]
+    """Its values, column by column."""
     cells: dict[str, tuple[float, ...]]
+    """Each quantity's published numbers (``"T_A"`` → one per column)."""
 
 
 def _tables() -> dict[int, PublishedTable]:
@@ -269,9 +273,11 @@ class Study:
     :class:`StudyRow` of each variant, with the summary and the text tables."""
 
     rows: tuple[StudyRow, ...]
+    """One :class:`StudyRow` per variant of Tables 2–4."""
 
     @property
     def cells(self) -> list[StudyCell]:
+        """Every cell of every row."""
         return [c for r in self.rows for c in r.cells]
 
     def rms_relative_difference(self, quantities: Iterable[str] = QUANTITIES) -> float:
@@ -338,10 +344,15 @@ class Observation:
     """
 
     quantity: str
+    """``"H_A"``, ``"T_A"``, ``"H_B"`` or ``"T_B"`` (:data:`QUANTITIES`)."""
     value: float
+    """The observed value (m for H, s for T)."""
     inputs: Mapping[str, float] = field(default_factory=dict)
+    """The variant's own inputs, on top of the fixed ones."""
     sigma: float | None = None
+    """The residual's scale; None: ``abs(value)`` (relative differences)."""
     label: str = ""
+    """A name for the reports (the published cell's, for instance)."""
 
 
 def published_observations(
@@ -373,18 +384,26 @@ class IdentifiedCell:
     """One observation beside the identified model."""
 
     label: str
+    """The observation's label (its quantity if it had none)."""
     quantity: str
+    """The quantity observed."""
     inputs: Mapping[str, float]
+    """The variant's own inputs."""
     observed: float
+    """The observed value."""
     sigma: float
+    """The residual's scale used in the fit."""
     model: float | None
+    """The identified model's value; None when it has no such characteristic point."""
 
     @property
     def residual(self) -> float | None:
+        """Model minus observation (None without a model value)."""
         return None if self.model is None else self.model - self.observed
 
     @property
     def relative_difference(self) -> float | None:
+        """(model − observation)/observation (None without a model value)."""
         return None if self.model is None else (self.model - self.observed) / self.observed
 
 
@@ -398,29 +417,44 @@ class Identification:
     """
 
     unknowns: tuple[str, ...]
+    """The estimated inputs."""
     estimates: dict[str, float]
+    """Name → estimate."""
     standard_errors: dict[str, float]
+    """Name → standard error (1 s.e.)."""
     covariance: _F64
+    """Covariance of the estimates, in the order of ``unknowns``."""
     cells: tuple[IdentifiedCell, ...]
+    """Each observation beside the identified model."""
     dof: int
+    """Degrees of freedom: observations minus unknowns."""
     cost: float
+    """Half the sum of the squared weighted residuals at the solution."""
     success: bool
+    """Whether the least-squares solver reported convergence."""
     message: str
+    """Notes on the fit (an estimate at its bound, cells without a model value), or ""."""
     at_bound: tuple[str, ...]
+    """Estimates at their lower bound, whose standard error is not meaningful."""
     inputs: dict[str, float]
+    """The fixed inputs plus the estimates, ready for :func:`study` etc."""
 
     @property
     def rms_relative_difference(self) -> float:
+        """RMS of the cells' relative differences (a cell without a model value counts as
+        −100 %)."""
         d = [-1.0 if c.relative_difference is None else c.relative_difference for c in self.cells]
         return float(np.sqrt(np.mean(np.square(d))))
 
     @property
     def correlation(self) -> _F64:
+        """Correlation matrix of the estimates, in the order of ``unknowns``."""
         s = np.sqrt(np.diag(self.covariance))
         corr: _F64 = self.covariance / np.outer(s, s)
         return corr
 
     def format(self) -> str:
+        """The estimates and the fit as text."""
         lines = [f"identified from {len(self.cells)} observations ({self.dof} degrees of freedom):"]
         for name in self.unknowns:
             lines.append(

@@ -61,19 +61,33 @@ class Trace:
     """
 
     t: FloatArray
+    """Times of the samples, s (t = n·dt for every ``decimate``-th step n)."""
     q: FloatArray
+    """Generalized coordinates (φ, γ) at each sample, rad; shape (samples, 2)."""
     qd: FloatArray
+    """Their rates (φ̇, γ̇), rad/s; shape (samples, 2)."""
     depth_deviation: FloatArray
+    """Δh = h_W − h_W*, the working body's depth minus its static depth, m."""
     roller_force: FloatArray
+    """Soil force on each roller (front, rear), N; shape (samples, 2)."""
     in_contact: npt.NDArray[np.bool_]
+    """Whether each roller carries a positive force; shape (samples, 2)."""
     dt: float
+    """The time step of the integration, s (the samples are ``decimate``·dt apart)."""
     warmup: float
+    """Time not counted in the statistics, s."""
     run: int
+    """The run's index in its campaign."""
     seed: int
+    """The campaign's seed: the profile is that of (seed, run)."""
     model: str
+    """``"nonlinear"`` or ``"linear"``."""
     method: str
+    """The integrator of the nonlinear model, ``"rk4"`` or ``"dopri5"``."""
     tolerance: float
+    """The depth-deviation band of the exceedance statistics, m."""
     decimate: int
+    """Every ``decimate``-th step is recorded."""
     _stats: dict[str, Any] = field(repr=False)
 
     @classmethod
@@ -116,19 +130,35 @@ class BatchResult:
     """
 
     runs: IntArray
+    """The run indices, in the order of the rows."""
     stats: dict[str, np.ndarray]
+    """Per-run statistics by name (``STAT_KEYS``): one row per run, two columns (front, rear) for
+    the roller figures.
+    """
     samples_per_run: int
+    """Samples counted by the statistics in each run (after the warm-up)."""
     histogram_edges: FloatArray
+    """Bin edges of the pooled Δh histogram, m (±10·tolerance in bins of tolerance/10)."""
     histogram_counts: IntArray
+    """Counted Δh samples of every run per bin (the outer bins take the tails)."""
     spectrum_freq: FloatArray
+    """Frequencies of the spectra, Hz."""
     spectra: FloatArray
+    """One-sided Welch PSD of Δh, m²/Hz, one row per run of ``spectrum_runs``."""
     spectrum_runs: IntArray
+    """The runs whose spectrum was computed, in the order of the rows of ``spectra``."""
     traces: dict[int, Trace]
+    """The recorded runs' traces, by run index."""
     dt: float
+    """The time step, s."""
     warmup: float
+    """Time not counted in the statistics, s."""
     model: str
+    """``"nonlinear"`` or ``"linear"``."""
     method: str
+    """The integrator of the nonlinear model, ``"rk4"`` or ``"dopri5"``."""
     tolerance: float
+    """The depth-deviation band of the exceedance statistics, m."""
 
 
 #: The models and nonlinear integrators the engine offers.

@@ -64,14 +64,21 @@ class Measurement:
     O, O₁ and W at each time, ``heights`` (n, 3)."""
 
     t: FloatArray
+    """Sample times, s (uniform, at least 8)."""
     depth_deviation: FloatArray
+    """Measured Δh at each time, m."""
     speed: float
+    """Travel speed, m/s."""
     x: FloatArray | None = None
+    """Measured profile positions along travel, m (with ``z``)."""
     z: FloatArray | None = None
+    """Measured profile heights at ``x``, m."""
     heights: FloatArray | None = None
+    """Or the soil heights under O, O₁ and W at each time, m; shape (n, 3)."""
 
     @classmethod
     def coerce(cls, m: Any) -> Measurement:
+        """A :class:`Measurement` from itself or from a mapping with the same keys."""
         if isinstance(m, Measurement):
             return m
         if not isinstance(m, Mapping):
@@ -97,6 +104,9 @@ class Measurement:
         return cls(speed=speed, **arr)
 
     def validate(self) -> None:
+        """Raises :class:`tillvib.ParameterError` unless the measurement is usable (uniform times,
+        matching shapes, a profile or heights).
+        """
         t, dh = np.asarray(self.t), np.asarray(self.depth_deviation)
         if t.ndim != 1 or t.size < 8:
             raise invalid("measurement.t", f"shape {t.shape}", "must be 1-D, at least 8 samples")
@@ -246,9 +256,13 @@ class IdentificationResult:
     """Estimates with standard errors (from the Jacobian and the residual variance)."""
 
     params: list[str]
+    """The identified parameter paths."""
     estimate: dict[str, float]
+    """Path → estimate."""
     standard_error: dict[str, float]
+    """Path → standard error of the estimate."""
     start: dict[str, float]
+    """Path → the start value (the implement's own)."""
     correlation: FloatArray
     """Correlation matrix of the estimates, in the order of ``params``."""
     residual_rms: float

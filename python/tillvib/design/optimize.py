@@ -43,6 +43,7 @@ class OptimizationResult:
     params: dict[str, float]
     """The optimum, path → value."""
     implement: Implement
+    """The implement at the optimum."""
     objective: float
     """The objective at the optimum."""
     start_objective: float
@@ -58,8 +59,11 @@ class OptimizationResult:
     active_bounds: list[str]
     """Parameters at a bound ("l_ab (lower)")."""
     feasible: bool
+    """Whether the optimum meets every constraint."""
     success: bool
+    """Whether the local optimiser of the best start reported convergence."""
     message: str
+    """The local optimiser's message for the best start."""
     starts: list[dict[str, Any]] = dc_field(default_factory=list)
     """Each start: its point, the local optimum's objective, feasibility, message."""
 

@@ -34,9 +34,11 @@ class SensitivityResult:
     """Sensitivities ranked by magnitude (NaN entries last)."""
 
     metric: str
+    """The metric differentiated."""
     nominal: float
     """The metric at the nominal implement."""
     params: list[str]
+    """The parameter paths, ranked by the magnitude of their sensitivity."""
     values: list[float]
     """Nominal parameter values."""
     sensitivity: list[float]
@@ -44,8 +46,10 @@ class SensitivityResult:
     note: list[str]
     """Why a sensitivity is NaN, or that it is one-sided ("" otherwise)."""
     step: float
+    """The relative step h of the central differences in ln p."""
 
     def as_dict(self) -> dict[str, float]:
+        """Path → sensitivity."""
         return dict(zip(self.params, self.sensitivity, strict=True))
 
     def __getitem__(self, path: str) -> float:
@@ -57,6 +61,7 @@ class SensitivityResult:
             ) from None
 
     def to_text(self) -> str:
+        """A ranked text table: path, nominal value, sensitivity, note."""
         lines = [
             f"sensitivity of {self.metric} = {self.nominal:.6g} "
             f"(d ln M / d ln p, step {self.step:g})"

@@ -54,13 +54,19 @@ class SweepTable:
         method: str,
     ) -> None:
         self.columns = columns
+        """Every column by name: the swept parameters, the metrics, ``valid`` and ``reason``."""
         self.params = params
+        """The swept parameter paths, in the order of the grid's axes."""
         self.axes = axes
+        """Each swept parameter's values."""
         self.metrics = metrics
+        """The metric columns."""
         self.method = method
+        """How the metrics were computed: ``"linear"`` or ``"montecarlo"``."""
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """The grid's shape: one axis per swept parameter."""
         return tuple(len(self.axes[p]) for p in self.params)
 
     def __len__(self) -> int:
@@ -74,6 +80,7 @@ class SweepTable:
         return self.columns[name]
 
     def keys(self) -> list[str]:
+        """The column names."""
         return list(self.columns)
 
     def grid(self, name: str) -> npt.NDArray[Any]:
