@@ -65,7 +65,7 @@ def runtime_doc(module: Any, qualname: str) -> str | None:
 
 
 def definitions(tree: ast.Module) -> list[tuple[str, Definition]]:
-    """Every class, function and method of the stub with its qualified name."""
+    """Every public class, function and method of the stub with its qualified name."""
     found: list[tuple[str, Definition]] = []
 
     def visit(body: list[ast.stmt], prefix: str) -> None:
@@ -77,7 +77,11 @@ def definitions(tree: ast.Module) -> list[tuple[str, Definition]]:
                     visit(node.body, f"{name}.")
 
     visit(tree.body, "")
-    return found
+    # private and special methods are not in the reference, and a slot's runtime doc is
+    # Python's generic one ("Return len(self).")
+    return [
+        (name, node) for name, node in found if not any(p.startswith("_") for p in name.split("."))
+    ]
 
 
 def stale(source: str, module: Any) -> list[Stale]:

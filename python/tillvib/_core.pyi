@@ -192,14 +192,10 @@ class PaperInputs:
     @property
     def theta_deg(self) -> float:
         """The input `theta_deg` (see `tillvib.paper.INPUTS` for its symbol, unit and note)."""
-    def __getitem__(self, name: str, /) -> float:
-        """Return self[key]."""
-    def __contains__(self, name: str, /) -> bool:
-        """Return key in self."""
-    def __len__(self) -> int:
-        """Return len(self)."""
-    def __iter__(self) -> Iterator[str]:
-        """Implement iter(self)."""
+    def __getitem__(self, name: str, /) -> float: ...
+    def __contains__(self, name: str, /) -> bool: ...
+    def __len__(self) -> int: ...
+    def __iter__(self) -> Iterator[str]: ...
     def get(self, name: str, default: float | None = None) -> float | None:
         """The value of the input `name`, or `default` if there is no such input."""
     def keys(self) -> list[str]:
@@ -215,8 +211,7 @@ class PaperInputs:
 class PaperCoefficients:
     """a, b, c, d of equation (6), a φ̈ + b φ̇ + c φ = d."""
 
-    def __new__(cls, a: float, b: float, c: float, d: float) -> Self:
-        """Create and return a new object.  See help(type) for accurate signature."""
+    def __new__(cls, a: float, b: float, c: float, d: float) -> Self: ...
     @property
     def a(self) -> float:
         """Inertia coefficient, (7)."""
@@ -635,8 +630,7 @@ class LinearModel:
 class Implement:
     """A towed implement: planar rigid-body model of docs/model.md §2."""
 
-    def __new__(cls, **params: Any) -> Self:
-        """Create and return a new object.  See help(type) for accurate signature."""
+    def __new__(cls, **params: Any) -> Self: ...
     @classmethod
     def from_dict(cls, params: dict[str, Any]) -> Self:
         """Builds an implement from a parameter dict (docs/model.md §2.6 names)."""
@@ -696,8 +690,7 @@ class Field:
         band: tuple[float, float] | None = None,
         x: npt.NDArray[np.float64] | None = None,
         z: npt.NDArray[np.float64] | None = None,
-    ) -> Field:
-        """Create and return a new object.  See help(type) for accurate signature."""
+    ) -> Field: ...
     @property
     def kind(self) -> str:
         """ "iso8608", "psd" or "measured"."""
@@ -784,12 +777,9 @@ class RunStatistics:
         """Number of runs (rows)."""
     def keys(self) -> list[str]:
         """The statistics' names, in the order of `STATISTICS`."""
-    def __len__(self) -> int:
-        """Return len(self)."""
-    def __contains__(self, name: str, /) -> bool:
-        """Return key in self."""
-    def __getitem__(self, name: str, /) -> _F64 | _I64:
-        """Return self[key]."""
+    def __len__(self) -> int: ...
+    def __contains__(self, name: str, /) -> bool: ...
+    def __getitem__(self, name: str, /) -> _F64 | _I64: ...
 
 @final
 class Trace:
@@ -858,8 +848,7 @@ class Simulation:
         roller_envelope: bool = False,
         rtol: float = 1e-08,
         threads: int | None = None,
-    ) -> Self:
-        """Create and return a new object.  See help(type) for accurate signature."""
+    ) -> Self: ...
     @property
     def dt(self) -> float:
         """Time step, s."""
