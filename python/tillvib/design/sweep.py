@@ -58,14 +58,20 @@ class SweepTable:
         provenance: Mapping[str, str | int | float] | None = None,
     ) -> None:
         self.columns = columns
+        """Every column by name: the swept parameters, the metrics, ``valid`` and ``reason``."""
         self.params = params
+        """The swept parameter paths, in the order of the grid's axes."""
         self.axes = axes
+        """Each swept parameter's values."""
         self.metrics = metrics
+        """The metric columns."""
         self.method = method
+        """How the metrics were computed: ``"linear"`` or ``"montecarlo"``."""
         self._provenance = dict(provenance or {})
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """The grid's shape: one axis per swept parameter."""
         return tuple(len(self.axes[p]) for p in self.params)
 
     def __len__(self) -> int:
@@ -79,6 +85,7 @@ class SweepTable:
         return self.columns[name]
 
     def keys(self) -> list[str]:
+        """The column names."""
         return list(self.columns)
 
     def grid(self, name: str) -> npt.NDArray[Any]:
