@@ -16,6 +16,7 @@ use pyo3::types::{PyDict, PyTuple};
 use tillvib::dispatch::Isa;
 use tillvib::engine::batch::{Batch, Control, Pool, Recording, STATISTICS, Statistic, Value};
 use tillvib::engine::expectation::ControlExpectations;
+use tillvib::engine::importance::Importance;
 use tillvib::engine::run::{Method, Model, Settings, Simulation, Trace};
 use tillvib::engine::stats::{Histogram, RunStats};
 
@@ -324,6 +325,8 @@ pub struct PyBatch {
     spectrum_runs: Py<PyAny>,
     spectra: Py<PyAny>,
     traces: Py<PyTuple>,
+    log_weights: Py<PyAny>,
+    levels: Py<PyAny>,
 }
 
 impl PyBatch {
@@ -349,6 +352,8 @@ impl PyBatch {
             spectrum_runs: frozen(py, index(spectrum_runs))?,
             spectra: frozen(py, spectra)?,
             traces: PyTuple::new(py, traces)?.unbind(),
+            log_weights: frozen(py, numpy::ndarray::Array1::from_vec(b.log_weights))?,
+            levels: frozen(py, numpy::ndarray::Array1::from_vec(b.levels))?,
         })
     }
 }
@@ -359,6 +364,16 @@ impl PyBatch {
     #[getter]
     fn runs(&self, py: Python<'_>) -> Py<PyAny> {
         self.runs.clone_ref(py)
+    }
+    /// Each run's log likelihood ratio under importance sampling (0 without), float64.
+    #[getter]
+    fn log_weights(&self, py: Python<'_>) -> Py<PyAny> {
+        self.log_weights.clone_ref(py)
+    }
+    /// Each run's importance-sampling level β, σ units (0: the plain surface), float64.
+    #[getter]
+    fn levels(&self, py: Python<'_>) -> Py<PyAny> {
+        self.levels.clone_ref(py)
     }
     /// Per-run statistics, one row per run.
     #[getter]
@@ -467,7 +482,8 @@ impl PySimulation {
 impl PySimulation {
     #[new]
     #[pyo3(signature = (implement, field, speed, duration, *, dt=None, model="nonlinear", method="rk4",
-                        warmup=None, tolerance=0.02, roller_envelope=false, rtol=1e-8, threads=None))]
+                        warmup=None, tolerance=0.02, roller_envelope=false, rtol=1e-8, threads=None,
+                        importance_levels=None, importance_defensive=0.1))]
     fn new(
         py: Python<'_>,
         implement: PyRef<'_, PyImplement>,
@@ -482,6 +498,8 @@ impl PySimulation {
         roller_envelope: bool,
         rtol: f64,
         threads: Option<usize>,
+        importance_levels: Option<Vec<f64>>,
+        importance_defensive: f64,
     ) -> PyResult<Self> {
         let settings = Settings {
             speed,
@@ -493,6 +511,8 @@ impl PySimulation {
             tolerance,
             roller_envelope,
             rtol,
+            importance: importance_levels
+                .map(|levels| Importance { levels, defensive: importance_defensive }),
         };
         let (imp, fld) = (implement.inner.clone(), field.inner.clone());
         let inner = py.detach(|| Simulation::new(&imp, &fld, &settings)).py()?;
@@ -513,6 +533,12 @@ impl PySimulation {
     #[getter]
     fn steps(&self) -> usize {
         self.inner.steps()
+    }
+    /// σ of the stationary linear Δh that the importance-sampling levels are measured
+    /// in, m (None without importance sampling).
+    #[getter]
+    fn importance_sigma(&self) -> Option<f64> {
+        self.inner.importance_sigma()
     }
     /// Samples counted by the statistics per run.
     #[getter]

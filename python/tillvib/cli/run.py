@@ -26,6 +26,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="output directory (default: tillvib-out)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--tails",
+        type=int,
+        nargs="?",
+        const=1000,
+        default=None,
+        metavar="RUNS",
+        help="also estimate the exceedance curve P(|Δh| > a) down to 1e-6 by importance sampling "
+        "over RUNS runs (default 1000): tails.json, tails.png and a 'tails' section in report.json",
+    )
     p.set_defaults(func=handler)
 
 
@@ -42,7 +52,38 @@ def handler(args: argparse.Namespace) -> int:
     campaign = load(args.config)
     output_dir(args.out)
     result = campaign.run(progress=not args.no_progress)
-    text, _ = write_report(result, args.out, source=campaign.source)
+    text, report = write_report(result, args.out, source=campaign.source)
     print(text)
     print(f"\nwrote {args.out / 'report.json'} and {args.out / 'report.png'}")
+    if args.tails is not None:
+        write_tails(campaign, args.tails, args.out, report, progress=not args.no_progress)
     return 0
+
+
+def write_tails(
+    campaign: Campaign, runs: int, out: Path, report: dict[str, object], progress: bool
+) -> None:
+    """The campaign's exceedance curve by importance sampling (docs/model.md §4.10)."""
+    import json
+
+    import matplotlib.pyplot as plt
+
+    from tillvib.tails import tail_campaign
+
+    tails = tail_campaign(
+        campaign.implement,
+        campaign.field,
+        campaign.speed,
+        duration=campaign.duration,
+        runs=runs,
+        seed=campaign.seed,
+        model=campaign.model,
+        dt=campaign.dt,
+        progress=progress,
+    )
+    print("\n" + tails.summary())
+    report["tails"] = tails.to_dict()
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    (out / "tails.json").write_text(json.dumps(tails.to_dict(), indent=2) + "\n", encoding="utf-8")
+    plt.close(tails.plot(out / "tails.png"))
+    print(f"wrote {out / 'tails.json'} and {out / 'tails.png'}")

@@ -154,6 +154,10 @@ pub struct Batch {
     pub spectra: Vec<(u64, Vec<f64>)>,
     /// Traces of the runs asked for, in run order.
     pub traces: Vec<(u64, Trace)>,
+    /// Each run's log likelihood ratio under importance sampling (0 without).
+    pub log_weights: Vec<f64>,
+    /// Each run's importance-sampling level β (0: the plain surface).
+    pub levels: Vec<f64>,
 }
 
 impl Simulation {
@@ -210,10 +214,14 @@ impl Simulation {
             histogram: Histogram::new(self.settings().tolerance),
             spectra: Vec::new(),
             traces: Vec::new(),
+            log_weights: Vec::with_capacity(outs.len()),
+            levels: Vec::with_capacity(outs.len()),
         };
         for o in outs {
             batch.runs.push(o.run);
             batch.stats.push(o.stats);
+            batch.log_weights.push(o.log_weight);
+            batch.levels.push(o.level);
             batch.histogram.merge(&o.histogram);
             if let Some(s) = o.spectrum {
                 batch.spectra.push((o.run, s));

@@ -67,11 +67,11 @@ pub struct ControlExpectations {
 }
 
 /// Outputs: Δh, front roller force, rear roller force.
-const OUTPUTS: usize = 3;
+pub(crate) const OUTPUTS: usize = 3;
 /// Inputs: heights under O, O₁, W.
 const INPUTS: usize = 3;
 
-type Row = [f64; INPUTS];
+pub(crate) type Row = [f64; INPUTS];
 type Mat = [[f64; INPUTS]; INPUTS];
 
 /// How a run reads its heights and is counted.
@@ -107,9 +107,19 @@ fn row_times(v: &[f64; 4], m: &[[f64; INPUTS]; 4], n: usize) -> Row {
 /// E[o_n²] of the outputs Δh, F_front − F₀, F_rear − F₀ of the linear model `lin` read
 /// as `reading` says over `field`, for n = 0..=L (L ≤ N the decay length: later samples
 /// have the value at L).
+/// The outputs' impulse responses on the inputs and the start's corrections (see the
+/// module docs): `t[o][k + 1]` = t_k for k = −1..=L, `delta[o][n]` = δ_n for n = 0..=L.
+#[derive(Debug, Clone)]
+pub(crate) struct Responses {
+    pub t: [Vec<Row>; OUTPUTS],
+    pub delta: [Vec<Row>; OUTPUTS],
+    /// L: c Φ^L has decayed below 1e-18 of c, or L = the run's steps.
+    pub len: usize,
+}
+
+/// [`Responses`] of the linear model `lin` at step `dt` for a run of `steps` steps.
 #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
-pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Reading) -> Result<[Vec<f64>; 3]> {
-    let Reading { offsets, steps, dt, dx, .. } = *reading;
+pub(crate) fn responses(lin: &LinearRun, dt: f64, steps: usize) -> Result<Responses> {
     let disc = &lin.disc;
     let (n, dof) = (disc.n, lin.dof);
 
@@ -171,7 +181,13 @@ pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Readi
     if !v.iter().flatten().all(|x| x.is_finite()) {
         return Err(Error::invalid("dt", dt, "gives a linear model whose impulse response is not finite"));
     }
+    Ok(Responses { t, delta, len })
+}
 
+#[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
+pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Reading) -> Result<[Vec<f64>; 3]> {
+    let Reading { offsets, steps, dt, dx, .. } = *reading;
+    let Responses { t, delta, len } = responses(lin, dt, steps)?;
     // input cross-covariance C(j), j = 0..=L+1 (C(−j) = C(j)ᵀ)
     let first: [i64; INPUTS] = offsets.map(|o| o.floor() as i64);
     let frac: [f64; INPUTS] = std::array::from_fn(|p| offsets[p] - first[p] as f64);

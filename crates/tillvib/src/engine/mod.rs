@@ -19,6 +19,7 @@ pub mod batch;
 pub mod dopri5;
 pub mod exact;
 pub mod expectation;
+pub mod importance;
 pub mod integrate;
 pub mod outputs;
 pub mod rk4;
@@ -31,6 +32,7 @@ pub mod step;
 pub mod track;
 
 pub use expectation::ControlExpectations;
+pub use importance::Importance;
 pub use outputs::{Keep, RunOutput, Trace};
 pub use settings::{Method, Model, Settings};
 pub use simulation::Simulation;

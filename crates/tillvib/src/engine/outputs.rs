@@ -39,6 +39,10 @@ pub struct RunOutput {
     pub spectrum: Option<Vec<f64>>,
     /// Its trace, if asked.
     pub trace: Option<Trace>,
+    /// Its likelihood ratio's logarithm under importance sampling (0: the plain surface).
+    pub log_weight: f64,
+    /// Its importance-sampling level β (0: the plain surface).
+    pub level: f64,
 }
 
 /// What to keep of a run beyond its statistics.
@@ -230,6 +234,8 @@ impl<T: Real> Outputs<T> {
                 histogram: histograms.lane(l),
                 spectrum: e.series.map(|x| welch(&x, dt, welch_segment(x.len())).1),
                 trace: e.trace,
+                log_weight: 0.0,
+                level: 0.0,
             })
             .collect()
     }

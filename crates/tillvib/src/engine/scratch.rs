@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use crate::Result;
+use crate::engine::importance::Proposal;
 use crate::engine::track::{Layout, Track};
 use crate::profile::{Synthesizer, envelope};
 
@@ -36,6 +37,8 @@ pub(crate) struct ProfileShape<'a> {
     pub speed: f64,
     /// Time step, s.
     pub dt: f64,
+    /// The importance-sampling mixture whose design-point shift each run's profile gets.
+    pub proposal: Option<&'a Proposal>,
 }
 
 impl Scratch {
@@ -66,7 +69,12 @@ impl Scratch {
             let prof = &mut rest[0];
             match (0..l).find(|&k| runs[k] == runs[l]) {
                 Some(k) => prof.copy_from_slice(&done[k]),
-                None => self.synth.generate(seed, runs[l], prof),
+                None => {
+                    self.synth.generate(seed, runs[l], prof);
+                    if let Some(p) = shape.proposal {
+                        p.shift(seed, runs[l], prof);
+                    }
+                }
             }
             if let Some(radius) = shape.envelope_radius {
                 for (r, track) in radius.iter().zip(self.roller_track[l].iter_mut()) {

@@ -3,6 +3,7 @@
 //! need nothing else. Defaults that depend on the implement and the field (step,
 //! warm-up) are resolved by [`crate::engine::simulation::Simulation::new`].
 
+use crate::engine::importance::Importance;
 use crate::{Result, error};
 
 /// Which equations are integrated.
@@ -44,6 +45,9 @@ pub struct Settings {
     pub roller_envelope: bool,
     /// Relative tolerance of Dormand–Prince (absolute: 1e-3 of it, in m, rad, m/s, rad/s).
     pub rtol: f64,
+    /// Importance sampling of the surface around the linear model's design points
+    /// (docs/model.md §4.10); None: the plain surface.
+    pub importance: Option<Importance>,
 }
 
 impl Settings {
@@ -59,6 +63,7 @@ impl Settings {
             tolerance: 0.02,
             roller_envelope: false,
             rtol: 1e-8,
+            importance: None,
         }
     }
 
@@ -89,6 +94,17 @@ impl Settings {
         }
         if let Some(dt) = self.dt {
             error::positive("dt", dt)?;
+        }
+        if let Some(imp) = &self.importance {
+            imp.validate()?;
+            if self.roller_envelope {
+                return Err(error::Error::invalid(
+                    "roller_envelope",
+                    true,
+                    "cannot be combined with importance sampling: the rollers' envelope is not linear in \
+                     the surface; give roller_envelope = false",
+                ));
+            }
         }
         Ok(())
     }

@@ -16,6 +16,7 @@ use crate::engine::batch::Control;
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
 use crate::engine::expectation::{self, ControlExpectations, Reading};
+use crate::engine::importance::{self as importance, Proposal};
 use crate::engine::integrate::integrate;
 use crate::engine::outputs::{Keep, Outputs, RunOutput, Sampling};
 use crate::engine::rk4::{self, NonlinearLanes};
@@ -63,6 +64,8 @@ pub struct Simulation {
     synth: Synthesizer,
     /// The field, for the expectations of the linear statistics.
     field: Field,
+    /// The importance-sampling mixture, if asked.
+    proposal: Option<Proposal>,
     spare: ScratchPool,
 }
 
@@ -97,7 +100,11 @@ impl Simulation {
             ));
         }
         let steps = steps_f as usize;
-        let warmup = s.warmup.unwrap_or_else(|| rates.default_warmup());
+        let warmup = s.warmup.unwrap_or_else(|| match s.importance {
+            // the run's linear response must have forgotten its start (docs/model.md §4.10)
+            Some(_) => importance::WARMUP_TIME_CONSTANTS / rates.slowest_decay,
+            None => rates.default_warmup(),
+        });
         let warmup_steps = (warmup / dt - 1e-9).ceil().max(0.0) as usize;
         if warmup_steps.saturating_add(16) > steps {
             return Err(Error::invalid(
@@ -150,6 +157,22 @@ impl Simulation {
             Model::Linear => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             Model::Nonlinear => None,
         };
+        let proposal = match &s.importance {
+            Some(imp) => {
+                if field.spectrum().is_none() {
+                    return Err(Error::invalid(
+                        "field",
+                        "a measured profile",
+                        "cannot be importance-sampled: it is one surface, not a random process; \
+                         use a synthetic (ISO 8608 or PSD) field",
+                    ));
+                }
+                let run = LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?;
+                let offsets = layout.offset.map(|o| o / dx);
+                Some(Proposal::new(imp, run, field, offsets, dt, dx, steps, warmup_steps, samples)?)
+            }
+            None => None,
+        };
         let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
         Ok(Simulation {
             implement: implement.clone(),
@@ -166,6 +189,7 @@ impl Simulation {
             step_check,
             synth,
             field: field.clone(),
+            proposal,
             spare: ScratchPool::default(),
         })
     }
@@ -198,6 +222,12 @@ impl Simulation {
     pub fn spectrum_frequencies(&self) -> Vec<f64> {
         let n = welch_segment(self.counted_samples());
         (0..n / 2 + 1).map(|k| k as f64 / (n as f64 * self.dt)).collect()
+    }
+
+    /// σ of the stationary linear Δh the importance-sampling levels are measured in, m
+    /// (None without importance sampling).
+    pub fn importance_sigma(&self) -> Option<f64> {
+        self.proposal.as_ref().map(Proposal::sigma)
     }
 
     /// The exact expectations of the linear model's run statistics under the field's
@@ -362,15 +392,31 @@ impl Simulation {
             layout: &self.layout,
             speed: self.settings.speed,
             dt: self.dt,
+            proposal: self.proposal.as_ref(),
         };
         let (runs, keep) = (&runs[..lanes], &keep[..lanes]);
         let cancel = scratch.cancel.clone();
         let tracks = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
-        if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, runs, keep, cancel);
-        }
         let readers = self.readers(&tracks)?;
+        // each run's likelihood ratio from its own heights (docs/model.md §4.10)
+        let weights: Vec<(f64, f64)> = match &self.proposal {
+            Some(p) => readers
+                .iter()
+                .zip(runs)
+                .map(|(r, &run)| (p.log_weight(r), p.component(seed, run).level))
+                .collect(),
+            None => vec![(0.0, 0.0); runs.len()],
+        };
+        let weigh = |mut outs: Vec<RunOutput>| {
+            for (o, &(lw, level)) in outs.iter_mut().zip(&weights) {
+                (o.log_weight, o.level) = (lw, level);
+            }
+            outs
+        };
+        if self.settings.is_dopri5() {
+            return self.dopri5_runs(&tracks, runs, keep, cancel).map(weigh);
+        }
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
         let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
         match &self.linear {
@@ -384,7 +430,7 @@ impl Simulation {
                 result?
             }
         }
-        Ok(out.finish(runs))
+        Ok(weigh(out.finish(runs)))
     }
 
     /// Dormand–Prince over each run of `tracks` in turn. Kept out of the lane kernels:

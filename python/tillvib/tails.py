@@ -1,0 +1,293 @@
+"""Rare depth excursions: P(|Δh| > a) and P(max |Δh| > a) down to 1e-6 by importance
+sampling around the linear model's design points (docs/model.md §4.10).
+
+A plain campaign of 1000 runs sees no exceedance of a level the depth leaves once in a
+million samples, and can only bound it (``tillvib run``'s ``0 % [0 %, 0.383 %]``). Here
+each run's surface is drawn from a *defensive mixture* (the core's
+``Simulation(importance_levels=..., importance_defensive=...)``): with probability
+``defensive`` the field's own surface, else the surface shifted to the linear model's
+design point of {Δh_k = ±β σ} at a random counted step k, for a level β among
+``levels``. Every run carries its likelihood ratio w (``Batch.log_weights``), computed
+in the core from the linear model over the run's own heights, and for any run figure f
+the weighted mean of w·f is an unbiased estimate of E[f] over the field's own surface
+(Au & Beck 2001's ISEE; the defensive share after Hesterberg 1995 bounds w by
+1/defensive). The figures here:
+
+- ``exceedance``: P(|Δh| > a) at a random counted time — the mean of w·f_r(a), f_r the
+  run's time fraction above a; Student t interval over runs;
+- ``max_exceedance``: P(max over a run's counted time of |Δh| > a) — the mean of
+  w·1{max_r > a};
+- beside them the plain estimates from the runs of the plain share alone (``plain_*``:
+  t interval, with the Wilson bound of the share of runs when none exceeded) and, for
+  reference, the linear model's exact Gaussian answer at the same set-up
+  (``Simulation.control_expectations``).
+
+The method assumes what makes it efficient: that the linear model's design points are
+near the nonlinear model's (true while the rollers stay on the ground; the report says
+the effective sample size, which falls when they are not). The estimate stays unbiased
+either way; only its interval widens.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tillvib import _core
+from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
+from tillvib.errors import invalid
+from tillvib.field import as_field
+
+#: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
+#: default.
+DEFAULT_PROBABILITIES: tuple[float, ...] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
+#: Runs whose traces are held at once (each 64 bytes per sample).
+SHARD = 64
+ESTIMATOR = (
+    "defensive-mixture importance sampling around the linear model's design points "
+    "(Au & Beck 2001; Hesterberg 1995); 95 % Student t interval of the weighted mean over runs"
+)
+
+
+def _z(p: float) -> float:
+    from scipy.special import ndtri
+
+    return float(-ndtri(p / 2.0))
+
+
+@dataclass(frozen=True)
+class TailPoint:
+    """The estimates at one threshold ``a`` (m)."""
+
+    threshold: float
+    #: P(|Δh| > a) at a random counted time: importance-sampling estimate.
+    exceedance: Interval
+    #: P(max |Δh| > a over a run's counted time): importance-sampling estimate.
+    max_exceedance: Interval
+    #: The same from the plain-surface runs alone.
+    plain_exceedance: Interval
+    plain_max_exceedance: Interval
+    #: The linear model's exact P(|Δh_lin| > a) at the same set-up.
+    linear_exact: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "threshold": self.threshold,
+            "exceedance": self.exceedance.to_dict(),
+            "max_exceedance": self.max_exceedance.to_dict(),
+            "plain_exceedance": self.plain_exceedance.to_dict(),
+            "plain_max_exceedance": self.plain_max_exceedance.to_dict(),
+            "linear_exact": self.linear_exact,
+        }
+
+
+@dataclass
+class TailResult:
+    """A tail campaign: the exceedance curve with intervals and how it was sampled."""
+
+    points: list[TailPoint]
+    runs: int
+    seed: int
+    speed: float
+    duration: float
+    model: str
+    #: σ of the stationary linear Δh, m: the unit of the levels.
+    sigma: float
+    levels: tuple[float, ...]
+    defensive: float
+    #: (Σw)²/Σw²: how many plain runs the weighted ones are worth for the mean weight.
+    effective_sample_size: float
+    #: Runs over the plain surface.
+    plain_runs: int
+    log_weights: np.ndarray = field(repr=False)
+    extra: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "estimator": ESTIMATOR,
+            "runs": self.runs,
+            "seed": self.seed,
+            "speed": self.speed,
+            "duration": self.duration,
+            "model": self.model,
+            "sigma_linear": self.sigma,
+            "levels": list(self.levels),
+            "defensive": self.defensive,
+            "effective_sample_size": self.effective_sample_size,
+            "plain_runs": self.plain_runs,
+            "points": [p.to_dict() for p in self.points],
+        }
+
+    def summary(self) -> str:
+        def iv(i: Interval) -> str:
+            return f"{i.estimate:.3e} [{i.low:.3e}, {i.high:.3e}]"
+
+        lines = [
+            f"tail campaign: {self.runs} runs ({self.plain_runs} over the plain surface), "
+            f"{self.model}, {self.speed:g} m/s, {self.duration:g} s; "
+            f"σ_lin = {self.sigma * 1e3:.4f} mm, "
+            f"levels β = {', '.join(f'{b:.2f}' for b in self.levels)}, "
+            f"effective sample size {self.effective_sample_size:.1f}",
+            f"{'a (mm)':>8}  {'a/σ':>5}  {'P(|Δh|>a), importance':>36}  {'plain':>36}  "
+            f"{'linear exact':>12}  {'P(max|Δh|>a), importance':>36}",
+        ]
+        for p in self.points:
+            lines.append(
+                f"{p.threshold * 1e3:8.3f}  {p.threshold / self.sigma:5.2f}  "
+                f"{iv(p.exceedance):>36}  "
+                f"{iv(p.plain_exceedance):>36}  {p.linear_exact:12.3e}  {iv(p.max_exceedance):>36}"
+            )
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (
+            f"TailResult(runs={self.runs}, model={self.model!r}, thresholds="
+            f"{[round(p.threshold * 1e3, 3) for p in self.points]} mm)"
+        )
+
+    def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
+        """The exceedance curve: P(|Δh| > a) and P(max |Δh| > a) against a, with intervals,
+        beside the plain estimates and the linear model's exact answer."""
+        from tillvib.plotting.tails import plot_tails
+
+        return plot_tails(self, None if path is None else Path(path))
+
+
+def tail_campaign(
+    implement: Any,
+    field_spec: Any,
+    speed: float,
+    duration: float = 30.0,
+    runs: int = 1000,
+    seed: int = 0,
+    *,
+    thresholds: Sequence[float] | None = None,
+    probabilities: Sequence[float] = DEFAULT_PROBABILITIES,
+    levels: Sequence[float] | None = None,
+    defensive: float = 0.1,
+    model: str = "nonlinear",
+    dt: float | None = None,
+    warmup: float | None = None,
+    threads: int | None = None,
+    progress: bool = False,
+) -> TailResult:
+    """Estimate P(|Δh| > a) and P(max |Δh| > a) over ``runs`` importance-sampled runs.
+
+    ``thresholds`` in m, or by default σ_lin·z(p) for the Gaussian two-sided
+    ``probabilities``; ``levels`` (in σ_lin) default to the thresholds' own a/σ_lin of
+    2.5 and above. The warm-up defaults to 20 time constants of the slowest mode (the
+    run's linear response must have forgotten its start for the weights to be exact).
+    """
+    fld = as_field(field_spec)
+    if not (isinstance(runs, int) and runs >= 2):
+        raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
+    common: dict[str, Any] = {"model": model, "dt": dt, "warmup": warmup, "threads": threads}
+    # σ_lin first: the levels and the default thresholds are in its units
+    probe = _core.Simulation(implement, fld, speed, duration, importance_levels=[1.0], **common)
+    sigma = float(probe.importance_sigma or float("nan"))
+    if thresholds is None:
+        for p in probabilities:
+            if not (0.0 < p < 1.0):
+                raise invalid("probabilities", p, "each must be a probability in (0, 1)")
+        a = [sigma * _z(p) for p in probabilities]
+    else:
+        a = [float(x) for x in thresholds]
+        for x in a:
+            if not (math.isfinite(x) and x > 0.0):
+                raise invalid(
+                    "thresholds", x, "each threshold must be a positive depth deviation, m"
+                )
+    if not a:
+        raise invalid("thresholds", thresholds, "give at least one threshold")
+    a = sorted(a)
+    lv = tuple(levels) if levels is not None else tuple(x / sigma for x in a if x / sigma >= 2.5)
+    if not lv:
+        lv = (a[-1] / sigma,)
+    sim = _core.Simulation(
+        implement,
+        fld,
+        speed,
+        duration,
+        importance_levels=list(lv),
+        importance_defensive=defensive,
+        **common,
+    )
+    counted = sim.counted_samples
+    first = sim.steps + 1 - counted
+    thr = np.asarray(a)
+    fractions = np.empty((runs, thr.size))
+    maxima = np.empty(runs)
+    log_w = np.empty(runs)
+    level = np.empty(runs)
+    bar = None
+    if progress:
+        from tillvib.montecarlo import _progress_bar
+
+        bar = _progress_bar(runs, 0, True)
+    for start in range(0, runs, SHARD):
+        chunk = list(range(start, min(runs, start + SHARD)))
+        b = sim.batch(seed, chunk, record=chunk, decimate=1)
+        for i, tr in zip(chunk, b.traces, strict=True):
+            dh = np.abs(np.asarray(tr.depth_deviation)[first:])
+            fractions[i] = (dh[:, None] > thr[None, :]).mean(axis=0)
+            maxima[i] = dh.max()
+        log_w[chunk] = b.log_weights
+        level[chunk] = b.levels
+        if bar is not None:
+            bar.update(len(chunk))
+    if bar is not None:
+        bar.close()
+    w = np.exp(log_w)
+    plain = level == 0.0
+    points = []
+    for j, x in enumerate(a):
+        exc = mean_interval(w * fractions[:, j])
+        mx = mean_interval(w * (maxima > x))
+        any_plain = int(np.sum(maxima[plain] > x))
+        plain_runs = int(plain.sum())
+        share = share_interval(any_plain, plain_runs)
+        plain_exc = fraction_with_bound(fractions[plain, j], share)
+        lin = _core.Simulation(
+            implement,
+            fld,
+            speed,
+            duration,
+            model="linear",
+            dt=sim.dt,
+            warmup=sim.warmup,
+            tolerance=x,
+        ).control_expectations()
+        points.append(
+            TailPoint(
+                threshold=x,
+                exceedance=Interval(exc.estimate, max(0.0, exc.low), exc.high, exc.stderr),
+                max_exceedance=Interval(
+                    mx.estimate, max(0.0, mx.low), min(1.0, mx.high), mx.stderr
+                ),
+                plain_exceedance=plain_exc,
+                plain_max_exceedance=share,
+                linear_exact=lin.exceedance_fraction,
+            )
+        )
+    ess = float(w.sum() ** 2 / np.square(w).sum())
+    return TailResult(
+        points=points,
+        runs=runs,
+        seed=seed,
+        speed=float(speed),
+        duration=float(duration),
+        model=model,
+        sigma=sigma,
+        levels=lv,
+        defensive=defensive,
+        effective_sample_size=ess,
+        plain_runs=int(plain.sum()),
+        log_weights=log_w,
+        extra={"dt": sim.dt, "warmup": sim.warmup, "counted_samples": counted},
+    )
