@@ -842,6 +842,12 @@ class Batch:
     @property
     def traces(self) -> tuple[Trace, ...]:
         """The traces asked for, in run order."""
+    @property
+    def log_weights(self) -> _F64:
+        """Each run's log likelihood ratio under importance sampling (0 without), float64."""
+    @property
+    def levels(self) -> _F64:
+        """Each run's importance-sampling level β, σ units (0: the plain surface), float64."""
 
 @final
 class ControlExpectations:
@@ -878,7 +884,14 @@ class Simulation:
         roller_envelope: bool = False,
         rtol: float = 1e-08,
         threads: int | None = None,
+        importance_levels: Sequence[float] | None = None,
+        importance_defensive: float = 0.1,
     ) -> Self: ...
+    @property
+    def importance_sigma(self) -> float | None:
+        """σ of the stationary linear Δh that the importance-sampling levels are measured
+        in, m (None without importance sampling).
+        """
     @property
     def dt(self) -> float:
         """Time step, s."""
