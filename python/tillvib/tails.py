@@ -289,5 +289,12 @@ def tail_campaign(
         effective_sample_size=ess,
         plain_runs=int(plain.sum()),
         log_weights=log_w,
-        extra={"dt": sim.dt, "warmup": sim.warmup, "counted_samples": counted},
+        extra={
+            "dt": sim.dt,
+            "warmup": sim.warmup,
+            "counted_samples": counted,
+            # per run: the time fraction above each threshold, the largest |Δh|
+            "fractions": fractions,
+            "maxima": maxima,
+        },
     )
