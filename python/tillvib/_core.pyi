@@ -851,19 +851,28 @@ class Batch:
 
 @final
 class ControlExpectations:
-    """The exact expectations of a run's control statistics (the linear model's run
-    statistics over the same heights) under the field's own profile process."""
+    """The exact expectations of a run's control statistics — the linear model's run
+    statistics over the same heights — under the field's own profile process
+    (docs/model.md §4.9).
+    """
 
     @property
-    def mean_square(self) -> float: ...
+    def mean_square(self) -> float:
+        """E of a run's counted mean square of the linear Δh, m²."""
     @property
-    def exceedance_fraction(self) -> float: ...
+    def exceedance_fraction(self) -> float:
+        """E of a run's counted time fraction with |Δh_lin| > tolerance."""
     @property
-    def liftoff_fraction(self) -> tuple[float, float]: ...
+    def liftoff_fraction(self) -> tuple[float, float]:
+        """E of a run's counted time fraction with a non-positive linear roller force
+        (front, rear).
+        """
     @property
-    def mean_square_bound(self) -> float: ...
+    def mean_square_bound(self) -> float:
+        """Bound on the error of `mean_square`, m²."""
     @property
-    def fraction_bound(self) -> float: ...
+    def fraction_bound(self) -> float:
+        """Bound on the error of each fraction."""
 
 @final
 class Simulation:
