@@ -136,3 +136,69 @@ impl<T: Real> Point<T> {
         [self.jx[0] * fx + self.jz[0] * fz, self.jx[1] * fx + self.jz[1] * fz]
     }
 }
+
+/// Where the implement's points are at one state (docs/model.md §2.1), for drawing it
+/// to scale: X relative to the hitch pivot A (which moves uniformly with the tractor),
+/// Z absolute (0 at the mean soil surface), m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// The coordinates (φ, γ), rad (γ = 0 for a parallelogram hitch).
+    pub q: [f64; 2],
+    /// The hitch pivot A = (0, h_a).
+    pub hitch: [f64; 2],
+    /// The joint B at the end of the hitch link AB.
+    pub joint: [f64; 2],
+    /// The centre of mass E.
+    pub centre_of_mass: [f64; 2],
+    /// The working-body tip W.
+    pub tip: [f64; 2],
+    /// The roller axles O (front) and O₁ (rear).
+    pub axles: [[f64; 2]; 2],
+    /// The roller radii, m.
+    pub radius: [f64; 2],
+    /// The soil heights ξ under O, O₁, W, m (as given).
+    pub soil: [f64; 3],
+    /// The contact points: the soil under each axle, (X_i, ξ_i). The model reads the soil
+    /// at the axle's reference X (§2.5), so ξ_i is drawn at the axle's X.
+    pub contact: [[f64; 2]; 2],
+    /// Penetrations δ_i = ξ_i − (Z_i − r_i), m (negative: clear of the soil).
+    pub penetration: [f64; 2],
+    /// Whether each roller touches the soil (δ_i > 0).
+    pub in_contact: [bool; 2],
+    /// The working depth h_W = ξ_W − Z_W, m.
+    pub depth: f64,
+}
+
+impl super::Implement {
+    /// The positions of A, B, E, W and the roller axles at coordinates `q` over soil
+    /// heights `soil` (under O, O₁, W), with the contact geometry of docs/model.md
+    /// §2.2. For a parallelogram hitch `q[1]` is ignored (γ ≡ 0).
+    pub fn pose(&self, q: [f64; 2], soil: [f64; 3]) -> Pose {
+        let p = &self.params;
+        let pin = p.hitch == super::Hitch::Pin;
+        let q = if pin { q } else { [q[0], 0.0] };
+        let frame = Frame::new(p.h_a, p.l_ab, p.phi0, q, pin);
+        let at = |offset: Offset| {
+            let point = frame.point(offset);
+            [frame.bx + point.rx, point.z]
+        };
+        let axles = [at(self.derived.roller_offsets[0]), at(self.derived.roller_offsets[1])];
+        let radius = [p.rollers[0].r, p.rollers[1].r];
+        let penetration = [0, 1].map(|i| soil[i] - (axles[i][1] - radius[i]));
+        let tip = at(p.w);
+        Pose {
+            q,
+            hitch: [0.0, p.h_a],
+            joint: [frame.bx, frame.bz],
+            centre_of_mass: at(p.e),
+            tip,
+            axles,
+            radius,
+            soil,
+            contact: [[axles[0][0], soil[0]], [axles[1][0], soil[1]]],
+            penetration,
+            in_contact: penetration.map(|d| d > 0.0),
+            depth: soil[2] - tip[1],
+        }
+    }
+}

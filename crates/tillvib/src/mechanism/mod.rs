@@ -29,7 +29,7 @@ pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT};
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
-pub use kinematics::{Posture, SERIES_STEP};
+pub use kinematics::{Pose, Posture, SERIES_STEP};
 pub use linear::{LinearModel, Mode};
 pub use params::{
     Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, ROLLER_PARAMETER_NAMES,

@@ -346,3 +346,62 @@ fn contact_stiffness_from_force_and_a_stiffened_linear_model() {
             && dk[(0, 0)] * dk[(1, 1)] - dk[(0, 1)] * dk[(1, 0)] >= -1e-6 * dk[(0, 0)] * dk[(1, 1)]
     );
 }
+
+#[test]
+fn pose_follows_the_written_out_kinematics() {
+    // docs/model.md §2.1 written out with plain trigonometry, independent of `Frame`
+    for imp in presets() {
+        let p = imp.params().clone();
+        let pin = p.hitch == Hitch::Pin;
+        for (q, soil) in [([0.0, 0.0], [0.0; 3]), ([0.04, -0.03], [0.01, -0.02, 0.005])] {
+            let pose = imp.pose(q, soil);
+            let (alpha, gamma) = (p.phi0 + q[0], if pin { q[1] } else { 0.0 });
+            let b = [-p.l_ab * alpha.cos(), p.h_a - p.l_ab * alpha.sin()];
+            let at = |o: [f64; 2]| {
+                [
+                    b[0] + o[0] * gamma.cos() - o[1] * gamma.sin(),
+                    b[1] + o[0] * gamma.sin() + o[1] * gamma.cos(),
+                ]
+            };
+            let close = |a: [f64; 2], e: [f64; 2]| (0..2).all(|k| (a[k] - e[k]).abs() <= 1e-14);
+            assert_eq!(pose.hitch, [0.0, p.h_a]);
+            assert!(close(pose.joint, b));
+            assert!(close(pose.centre_of_mass, at(p.e)));
+            assert!(close(pose.tip, at(p.w)));
+            for i in 0..2 {
+                let axle = at([p.rollers[i].x, p.rollers[i].z]);
+                assert!(close(pose.axles[i], axle));
+                assert_eq!(pose.radius[i], p.rollers[i].r);
+                let delta = soil[i] - (axle[1] - p.rollers[i].r);
+                assert!((pose.penetration[i] - delta).abs() <= 1e-14);
+                assert_eq!(pose.in_contact[i], pose.penetration[i] > 0.0);
+                assert_eq!(pose.contact[i], [pose.axles[i][0], soil[i]]);
+            }
+            assert!((pose.depth - (soil[2] - at(p.w)[1])).abs() <= 1e-14);
+            if !pin {
+                assert_eq!(pose.q[1], 0.0);
+            }
+        }
+    }
+}
+
+#[test]
+fn pose_at_equilibrium_sits_the_rollers_on_the_soil_to_their_penetration() {
+    // at the static equilibrium a linear contact (p = 1) carries k δ: the rollers'
+    // bottoms sit δ = F/k below the surface, and the pose's depth is the equilibrium's
+    for imp in presets() {
+        let heights = [0.01, -0.004, 0.002];
+        let eq = imp.equilibrium_on(heights).expect("equilibrium");
+        let pose = imp.pose(eq.q, heights);
+        for i in 0..2 {
+            let r = &imp.params().rollers[i];
+            if r.p == 1.0 && eq.roller_load[i] > 0.0 {
+                let bottom = pose.axles[i][1] - r.r;
+                let expected = heights[i] - eq.roller_load[i] / r.k;
+                assert!((bottom - expected).abs() <= 1e-9 * r.r, "{bottom} vs {expected}");
+            }
+            assert!((pose.penetration[i] - eq.penetration[i]).abs() <= 1e-12);
+        }
+        assert!((pose.depth - eq.working_depth).abs() <= 1e-12);
+    }
+}
