@@ -24,6 +24,18 @@ pub struct Trace {
     pub depth_deviation: Vec<f64>,
     /// Roller forces, N.
     pub roller_force: Vec<[f64; 2]>,
+    /// The soil heights the run read under O, O₁, W at each sample's time (the
+    /// rollers' envelope with `roller_envelope`), m: what [`Implement::pose`] takes.
+    ///
+    /// [`Implement::pose`]: crate::mechanism::Implement::pose
+    pub soil: Vec<[f64; 3]>,
+    /// The run's soil profile ξ (the working body's track), samples `surface_dx` apart.
+    pub surface: Vec<f64>,
+    /// Spacing of [`Trace::surface`], m.
+    pub surface_dx: f64,
+    /// X of the profile's first sample relative to A at t = 0, m: sample i lies at
+    /// X = surface_origin + i·surface_dx − V₀ t (docs/model.md §4.2).
+    pub surface_origin: f64,
 }
 
 /// Everything one run produced.

@@ -346,7 +346,31 @@ impl Simulation {
                 result?
             }
         }
-        Ok(out.finish(runs))
+        Ok(self.with_soil(out.finish(runs), &tracks))
+    }
+
+    /// The outputs with each trace's soil (the heights under O, O₁, W at its samples'
+    /// step times, as the integrators read them) and its run's profile, for drawing
+    /// the run ([`crate::mechanism::Implement::pose`]).
+    fn with_soil(&self, mut outputs: Vec<RunOutput>, tracks: &[Track<'_>]) -> Vec<RunOutput> {
+        let origin = self.layout_origin();
+        for (o, track) in outputs.iter_mut().zip(tracks) {
+            if let Some(trace) = o.trace.as_mut() {
+                // t = n·dt exactly, so the step index comes back exactly
+                trace.soil =
+                    trace.t.iter().map(|&t| track.heights_at_step((t / self.dt).round() as usize)).collect();
+                trace.surface = track.heights[2].to_vec();
+                trace.surface_dx = self.dx;
+                trace.surface_origin = origin;
+            }
+        }
+        outputs
+    }
+
+    /// X of the rearmost soil-reading point relative to A, where each run's profile
+    /// starts (docs/model.md §4.2), m.
+    fn layout_origin(&self) -> f64 {
+        self.implement.track_offsets().iter().copied().fold(f64::INFINITY, f64::min)
     }
 
     /// Dormand–Prince over each run of `tracks` in turn. Kept out of the lane kernels:
@@ -367,7 +391,7 @@ impl Simulation {
             let it =
                 NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
             integrate(it, steps, dt, run, &mut out)?;
-            all.extend(out.finish(run));
+            all.extend(self.with_soil(out.finish(run), std::slice::from_ref(track)));
         }
         Ok(all)
     }
