@@ -127,6 +127,11 @@ fn pairs(v: Vec<[f64; 2]>) -> Array2<f64> {
     Array2::from_shape_vec((n, 2), v.into_flattened()).unwrap_or_else(|_| Array2::zeros((0, 2)))
 }
 
+fn triples(v: Vec<[f64; 3]>) -> Array2<f64> {
+    let n = v.len();
+    Array2::from_shape_vec((n, 3), v.into_flattened()).unwrap_or_else(|_| Array2::zeros((0, 3)))
+}
+
 /// A per-run statistic: its name, unit, and whether it has one value per roller.
 #[pyclass(name = "Statistic", module = "tillvib._core", frozen)]
 #[derive(Debug)]
@@ -263,6 +268,10 @@ pub struct PyTrace {
     qd: Py<PyAny>,
     depth_deviation: Py<PyAny>,
     roller_force: Py<PyAny>,
+    soil: Py<PyAny>,
+    surface: Py<PyAny>,
+    surface_dx: f64,
+    surface_origin: f64,
 }
 
 impl PyTrace {
@@ -274,6 +283,10 @@ impl PyTrace {
             qd: frozen(py, pairs(t.qd))?,
             depth_deviation: frozen(py, numpy::ndarray::Array1::from_vec(t.depth_deviation))?,
             roller_force: frozen(py, pairs(t.roller_force))?,
+            soil: frozen(py, triples(t.soil))?,
+            surface: frozen(py, numpy::ndarray::Array1::from_vec(t.surface))?,
+            surface_dx: t.surface_dx,
+            surface_origin: t.surface_origin,
         })
     }
 }
@@ -309,6 +322,27 @@ impl PyTrace {
     #[getter]
     fn roller_force(&self, py: Python<'_>) -> Py<PyAny> {
         self.roller_force.clone_ref(py)
+    }
+    /// Soil heights under O, O1, W at each sample, m, shape (N, 3).
+    #[getter]
+    fn soil(&self, py: Python<'_>) -> Py<PyAny> {
+        self.soil.clone_ref(py)
+    }
+    /// The run's soil profile ξ, samples `surface_dx` apart, m.
+    #[getter]
+    fn surface(&self, py: Python<'_>) -> Py<PyAny> {
+        self.surface.clone_ref(py)
+    }
+    /// Spacing of `surface`, m.
+    #[getter]
+    fn surface_dx(&self) -> f64 {
+        self.surface_dx
+    }
+    /// X of the profile's first sample relative to A at t = 0, m (sample i lies at
+    /// X = surface_origin + i·surface_dx − V₀ t).
+    #[getter]
+    fn surface_origin(&self) -> f64 {
+        self.surface_origin
     }
 }
 

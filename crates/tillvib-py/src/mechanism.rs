@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyType};
 use tillvib::Error;
-use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Roller, SoilInput};
+use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Pose, Roller, SoilInput};
 
 use crate::errors::{IntoPyResult, to_py};
 use crate::linear::{PyEquilibrium, PyEvaluation, PyLinearModel, PyMode};
@@ -380,10 +380,103 @@ impl PyImplement {
         let t = self.inner.track_delays(speed).py()?;
         Ok((t[0], t[1], t[2]))
     }
+
+    /// The positions of the implement's points at coordinates `q` over soil heights
+    /// `heights` [O, O1, W] (flat soil by default), for drawing it to scale.
+    #[pyo3(signature = (q, heights = vec![0.0; 3]))]
+    fn pose(&self, q: Vec<f64>, heights: Vec<f64>) -> PyResult<PyPose> {
+        let q = state("q", &q, self.inner.dof())?;
+        Ok(PyPose { inner: self.inner.pose(q, triple("heights", &heights)?) })
+    }
+}
+
+/// Where the implement's points are at one state (docs/model.md §2.1): X relative to
+/// the hitch pivot A, Z absolute (0 at the mean soil surface), m.
+#[pyclass(name = "Pose", module = "tillvib._core", frozen)]
+#[derive(Debug, Clone)]
+pub struct PyPose {
+    inner: Pose,
+}
+
+fn point(p: [f64; 2]) -> (f64, f64) {
+    (p[0], p[1])
+}
+
+#[pymethods]
+impl PyPose {
+    /// The coordinates (φ, γ), rad (γ = 0 for a parallelogram hitch).
+    #[getter]
+    fn q(&self) -> (f64, f64) {
+        point(self.inner.q)
+    }
+    /// The hitch pivot A = (0, h_a), m.
+    #[getter]
+    fn hitch(&self) -> (f64, f64) {
+        point(self.inner.hitch)
+    }
+    /// The joint B at the end of the hitch link, m.
+    #[getter]
+    fn joint(&self) -> (f64, f64) {
+        point(self.inner.joint)
+    }
+    /// The centre of mass E, m.
+    #[getter]
+    fn centre_of_mass(&self) -> (f64, f64) {
+        point(self.inner.centre_of_mass)
+    }
+    /// The working-body tip W, m.
+    #[getter]
+    fn tip(&self) -> (f64, f64) {
+        point(self.inner.tip)
+    }
+    /// The roller axles, front (O) then rear (O1), m.
+    #[getter]
+    fn axles(&self) -> ((f64, f64), (f64, f64)) {
+        (point(self.inner.axles[0]), point(self.inner.axles[1]))
+    }
+    /// The roller radii, front then rear, m.
+    #[getter]
+    fn radius(&self) -> (f64, f64) {
+        point(self.inner.radius)
+    }
+    /// The soil heights under O, O1, W, m.
+    #[getter]
+    fn soil(&self) -> (f64, f64, f64) {
+        let s = self.inner.soil;
+        (s[0], s[1], s[2])
+    }
+    /// The soil under each axle, (X_i, ξ_i), m.
+    #[getter]
+    fn contact(&self) -> ((f64, f64), (f64, f64)) {
+        (point(self.inner.contact[0]), point(self.inner.contact[1]))
+    }
+    /// Penetrations δ_i = ξ_i − (Z_i − r_i), m (negative: clear of the soil).
+    #[getter]
+    fn penetration(&self) -> (f64, f64) {
+        point(self.inner.penetration)
+    }
+    /// Whether each roller touches the soil (δ_i > 0).
+    #[getter]
+    fn in_contact(&self) -> (bool, bool) {
+        (self.inner.in_contact[0], self.inner.in_contact[1])
+    }
+    /// The working depth h_W = ξ_W − Z_W, m.
+    #[getter]
+    fn depth(&self) -> f64 {
+        self.inner.depth
+    }
+    fn __repr__(&self) -> String {
+        let p = &self.inner;
+        format!(
+            "Pose(joint=({:.4}, {:.4}) m, tip=({:.4}, {:.4}) m, in_contact={:?}, depth={:.4} m)",
+            p.joint[0], p.joint[1], p.tip[0], p.tip[1], p.in_contact, p.depth
+        )
+    }
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyImplement>()?;
+    m.add_class::<PyPose>()?;
     m.add("IMPLEMENT_PRESETS", tillvib::mechanism::presets::NAMES.to_vec())?;
     // The parameter names, once, for the configuration files (`tillvib.config`).
     m.add("IMPLEMENT_PARAMETERS", tillvib::mechanism::PARAMETER_NAMES.to_vec())?;
