@@ -163,8 +163,10 @@ def test_replay_reproduces_each_row(setup):
         stats = r.replay_stats(i)
         for key, value in r.row(i).items():
             assert np.array_equal(np.asarray(stats[key]), value), (i, key)
-    with pytest.raises(ParameterError, match="i=23"):
+    with pytest.raises(ParameterError, match="`i` = 23") as err:
         r.replay(23)
+    assert (err.value.parameter, err.value.value) == ("i", "23")
+    assert "from 0 to 22" in err.value.fix
 
 
 def test_save_load_round_trip_is_exact(setup, tmp_path):

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import ParameterError, TillvibError, __version__, _core
+from tillvib import TillvibError, __version__, _core
 from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
@@ -518,12 +518,7 @@ class MonteCarloResult:
         ``stats()`` equal row ``i`` of the table exactly."""
         import tillvib
 
-        run = check.integer("i", i)
-        if run >= self.runs:
-            fix = f"is not a run of this campaign (0 … {self.runs - 1})"
-            err = ParameterError(f"i={i} {fix}")
-            err.parameter, err.value, err.fix = "i", str(i), fix
-            raise err
+        run = check.integer("i", i, 0, self.runs - 1)
         c = self.parameters["campaign"]
         return tillvib.simulate(
             self.implement,

@@ -13,9 +13,12 @@ same in :func:`simulate` as in :func:`batch`. The engine's typed results
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -58,6 +61,13 @@ class Trace:
     ``depth_deviation`` Δh = h_W − h_W* in m, ``roller_force`` (front, rear) in N and
     ``in_contact`` whether each roller carries a positive force. Samples before
     ``warmup`` are included (the start transient); the statistics skip them.
+
+    ``soil`` (shape (N, 3)) holds the soil heights the run read under O, O₁ and W at
+    each sample (the rollers' envelopes with ``roller_envelope``), ``surface`` the run's
+    soil profile ξ, ``surface_dx`` apart, its sample i at X = ``surface_origin`` +
+    i·``surface_dx`` − ``speed``·t relative to the hitch pivot A. With ``implement``,
+    ``field`` and ``speed`` the trace says everything needed to draw the run
+    (:meth:`pose`, :meth:`animate`).
     """
 
     t: FloatArray
@@ -74,7 +84,14 @@ class Trace:
     method: str
     tolerance: float
     decimate: int
-    _stats: dict[str, Any] = field(repr=False)
+    soil: FloatArray = dataclass_field(repr=False)
+    surface: FloatArray = dataclass_field(repr=False)
+    surface_dx: float = dataclass_field(repr=False)
+    surface_origin: float = dataclass_field(repr=False)
+    implement: Implement = dataclass_field(repr=False)
+    field: Field = dataclass_field(repr=False)
+    speed: float = dataclass_field(repr=False)
+    _stats: dict[str, Any] = dataclass_field(repr=False)
 
     @classmethod
     def _from_core(cls, raw: _core.Trace, stats: dict[str, Any], **meta: Any) -> Trace:
@@ -86,6 +103,10 @@ class Trace:
             depth_deviation=raw.depth_deviation,
             roller_force=force,
             in_contact=force > 0.0,
+            soil=raw.soil,
+            surface=raw.surface,
+            surface_dx=raw.surface_dx,
+            surface_origin=raw.surface_origin,
             _stats=stats,
             **meta,
         )
@@ -102,6 +123,43 @@ class Trace:
         from tillvib.plotting.simulation import plot_trace
 
         return plot_trace(self, path=path, ax=ax)
+
+    def pose(self, i: int) -> _core.Pose:
+        """The implement's pose at sample ``i`` (:meth:`tillvib.Implement.pose` of the
+        recorded state over the soil the run read then)."""
+        i = check.integer("i", i, -len(self.t), len(self.t) - 1)
+        return self.implement.pose(self.q[i].tolist(), self.soil[i].tolist())
+
+    def animate(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        fps: float = 20.0,
+        start: float | None = None,
+        duration: float | None = 10.0,
+        stride: int | None = None,
+        dpi: float = 80.0,
+        figsize: tuple[float, float] = (8.0, 6.0),
+    ) -> Path:
+        """Writes an animation of the run to ``path``: a GIF (``.gif``, through Pillow)
+        or an MP4 (``.mp4``, through ffmpeg, which must be on PATH). The implement is
+        drawn to scale with the soil passing under it, the rollers coloured by contact,
+        and Δh and the roller forces as live gauges. Real time at ``fps`` frames per
+        second from ``start`` (default: the end of the warm-up) over ``duration`` s
+        (default 10 s, ``None``: to the end); ``stride`` (samples per frame) overrides
+        ``fps``. See :mod:`tillvib.plotting.animation`."""
+        from tillvib.plotting.animation import animate
+
+        return animate(
+            self,
+            path,
+            fps=fps,
+            start=start,
+            duration=duration,
+            stride=stride,
+            dpi=dpi,
+            figsize=figsize,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,6 +287,9 @@ def simulate(
     return Trace._from_core(
         out.traces[0],
         stats,
+        implement=implement,
+        field=as_field(field),
+        speed=float(speed),
         dt=sim.dt,
         warmup=sim.warmup,
         run=int(run),
@@ -325,6 +386,7 @@ def batch(
         progress=progress,
     )
     stats = _columns(out.statistics)
+    drawn_field = as_field(field)
     edges = np.asarray(sim.histogram_edges())
     freq = np.asarray(sim.spectrum_frequencies())
     # the engine gives the spectra in run order; they are reported in the order asked
@@ -334,6 +396,9 @@ def batch(
         t.run: Trace._from_core(
             t,
             _row(stats, int(np.searchsorted(idx, t.run))),
+            implement=implement,
+            field=drawn_field,
+            speed=float(speed),
             dt=sim.dt,
             warmup=sim.warmup,
             run=t.run,
