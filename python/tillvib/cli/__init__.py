@@ -21,6 +21,7 @@ DEBUG_ENV = "TILLVIB_DEBUG"
 _COMMANDS: tuple[str, ...] = (
     "run",
     "montecarlo",
+    "replay",
     "sweep",
     "optimize",
     "paper",
