@@ -303,6 +303,8 @@ def cases() -> list[Case]:
     add(Case("depth_spectrum", "speed", "positive", lambda v: IMP.depth_spectrum([1.0], v, FIELD)))
     add(Case("depth_spectrum", "field", "field", lambda v: IMP.depth_spectrum([1.0], 3.0, v)))
     add(Case("equilibrium", "heights", "array", lambda v: IMP.equilibrium(v)))
+    add(Case("pose", "q", "array", lambda v: IMP.pose(v)))
+    add(Case("pose", "heights", "array", lambda v: IMP.pose([0.0], v)))
     add(Case("accelerations", "q", "array", lambda v: IMP.accelerations(v, [0.0])))
     add(Case("accelerations", "qd", "array", lambda v: IMP.accelerations([0.0], v)))
     add(Case("accelerations", "heights", "array", lambda v: IMP.accelerations([0.0], [0.0], v)))
@@ -439,6 +441,19 @@ def cases() -> list[Case]:
     add(Case("monte_carlo", "progress", "flag", lambda v: mc(progress=v)))
     result = _mc_result()
     add(Case("MonteCarloResult.replay", "i", "int", lambda v: result.replay(v)))
+    trace = tillvib.simulate(IMP, FIELD, **SHORT)
+
+    def film(**kw):
+        args = {"path": "run.gif", "duration": 0.1, "dpi": 20, "figsize": (2, 2), **kw}
+        return trace.animate(args.pop("path"), **args)
+
+    add(Case("Trace.animate", "path", "path", lambda v: film(path=v)))
+    add(Case("Trace.animate", "fps", "positive", lambda v: film(fps=v), skip=HUGE))
+    add(Case("Trace.animate", "duration", "optional-positive", lambda v: film(duration=v)))
+    add(Case("Trace.animate", "stride", "optional-int", lambda v: film(stride=v)))
+    add(Case("Trace.animate", "dpi", "positive", lambda v: film(dpi=v)))
+    add(Case("Trace.animate", "figsize", "array", lambda v: film(figsize=v)))
+    add(Case("Trace.pose", "i", "int", lambda v: trace.pose(v), skip={"-1"}))
     add(Case("MonteCarloResult.load", "path", "path", lambda v: MonteCarloResult.load(v)))
 
     # design studies

@@ -5,7 +5,8 @@ responses, response spectra and spectral variances of the depth deviation and th
 roller forces over a field (docs/model.md §2.4, §2.8).
 
 Every number here is computed by the core: the result types (:class:`Equilibrium`,
-:class:`LinearModel`, :class:`Mode`, :class:`Coefficients`, :class:`SpectralVariance`)
+:class:`LinearModel`, :class:`Mode`, :class:`Coefficients`, :class:`SpectralVariance`,
+:class:`Pose`)
 are the core's own frozen classes, and the linear model is linearised once per
 implement. A field is given in any form :func:`tillvib.field.as_field` takes.
 """
@@ -28,6 +29,7 @@ from tillvib._core import (
     Equilibrium,
     LinearModel,
     Mode,
+    Pose,
     SpectralVariance,
 )
 from tillvib.errors import invalid
@@ -39,6 +41,7 @@ __all__ = [
     "Implement",
     "LinearModel",
     "Mode",
+    "Pose",
     "SpectralVariance",
 ]
 
@@ -93,6 +96,16 @@ class Implement(_core.Implement):
             check.numbers("heights", heights, length=3).tolist(),
             check.numbers("rates", rates, length=3).tolist(),
             check.flag("bilateral", bilateral),
+        )
+
+    def pose(self, q: Sequence[float], heights: Sequence[float] = (0.0, 0.0, 0.0)) -> Pose:
+        """Where the implement's points are at coordinates ``q`` (one entry per
+        coordinate) over soil heights ``heights`` under O, O1, W (docs/model.md §2.1):
+        A, B, E, W, the roller axles and contact points, X relative to A and Z absolute,
+        m. What :meth:`tillvib.Trace.animate` draws."""
+        return super().pose(
+            check.numbers("q", q).ravel().tolist(),
+            check.numbers("heights", heights, length=3).tolist(),
         )
 
     @classmethod

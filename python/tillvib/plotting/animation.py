@@ -42,6 +42,10 @@ DEFAULT_FPS = 20.0
 DEFAULT_DURATION = 10.0
 #: The writers, by file suffix.
 WRITERS = {".gif": "pillow", ".mp4": "ffmpeg"}
+#: Resolutions a frame may have, dots per inch (below 20 the fonts cannot be drawn).
+DPI_RANGE = (20.0, 600.0)
+#: Figure sizes, inches (each of width and height).
+FIGSIZE_RANGE = (1.0, 40.0)
 #: Roller colours: carrying a load (force > 0), lifted.
 CONTACT_COLOUR, LIFTED_COLOUR = "C2", "C3"
 
@@ -157,10 +161,16 @@ def build(
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Polygon
 
+    lo, hi = FIGSIZE_RANGE
+    size = check.numbers("figsize", figsize, length=2)
+    if not ((size >= lo) & (size <= hi)).all():
+        raise invalid(
+            "figsize", figsize, f"must be (width, height) in inches, each {lo:g} to {hi:g}"
+        )
     frames, rate = frame_indices(trace, fps, start, duration, stride)
     if frames.size == 0:
         raise invalid("duration", duration, "leaves no sample to show: give a longer window")
-    fig = plt.figure(figsize=figsize, layout="constrained")
+    fig = plt.figure(figsize=(float(size[0]), float(size[1])), layout="constrained")
     grid = fig.add_gridspec(2, 3, height_ratios=(2.2, 1.0))
     scene = fig.add_subplot(grid[0, :])
     series = fig.add_subplot(grid[1, :2])
@@ -267,6 +277,10 @@ def animate(
             "install ffmpeg) or write a .gif",
         )
     dpi = check.number("dpi", dpi, positive=True)
+    if not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise invalid(
+            "dpi", dpi, f"must be from {DPI_RANGE[0]:g} to {DPI_RANGE[1]:g} dots per inch"
+        )
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.animation import FFMpegWriter, PillowWriter

@@ -368,11 +368,11 @@ fn pose_follows_the_written_out_kinematics() {
             assert!(close(pose.joint, b));
             assert!(close(pose.centre_of_mass, at(p.e)));
             assert!(close(pose.tip, at(p.w)));
-            for i in 0..2 {
-                let axle = at([p.rollers[i].x, p.rollers[i].z]);
+            for (i, roller) in p.rollers.iter().enumerate() {
+                let axle = at([roller.x, roller.z]);
                 assert!(close(pose.axles[i], axle));
-                assert_eq!(pose.radius[i], p.rollers[i].r);
-                let delta = soil[i] - (axle[1] - p.rollers[i].r);
+                assert_eq!(pose.radius[i], roller.r);
+                let delta = soil[i] - (axle[1] - roller.r);
                 assert!((pose.penetration[i] - delta).abs() <= 1e-14);
                 assert_eq!(pose.in_contact[i], pose.penetration[i] > 0.0);
                 assert_eq!(pose.contact[i], [pose.axles[i][0], soil[i]]);
@@ -393,8 +393,7 @@ fn pose_at_equilibrium_sits_the_rollers_on_the_soil_to_their_penetration() {
         let heights = [0.01, -0.004, 0.002];
         let eq = imp.equilibrium_on(heights).expect("equilibrium");
         let pose = imp.pose(eq.q, heights);
-        for i in 0..2 {
-            let r = &imp.params().rollers[i];
+        for (i, r) in imp.params().rollers.iter().enumerate() {
             if r.p == 1.0 && eq.roller_load[i] > 0.0 {
                 let bottom = pose.axles[i][1] - r.r;
                 let expected = heights[i] - eq.roller_load[i] / r.k;
