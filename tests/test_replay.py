@@ -175,7 +175,11 @@ def test_drawn_positions_are_the_pose_of_the_recorded_state(name, traces):
         sx, sz = a["soil"].get_data()
         first = round((sx[0] - tr.surface_origin + SPEED * tr.t[i]) / tr.surface_dx)
         assert_same(sz, tr.surface[first : first + len(sz)])
-        assert sx[0] <= a["scene"].get_xlim()[0] and sx[-1] >= a["scene"].get_xlim()[1]
+        # the line spans the view wherever the run's profile reaches (it begins under
+        # the rearmost point at t = 0 and ends under the front one at the last step)
+        lo, hi = a["scene"].get_xlim()
+        x = tr.surface_origin + tr.surface_dx * np.arange(tr.surface.size) - SPEED * tr.t[i]
+        assert sx[0] <= max(lo, x[0]) and sx[-1] >= min(hi, x[-1])
         assert a["cursor"].get_xdata()[0] == tr.t[i]
         for j, bar in enumerate(a["force_bars"]):
             assert bar.get_height() == pytest.approx(1e-3 * tr.roller_force[i, j], rel=1e-15)
@@ -205,6 +209,12 @@ def test_a_gif_has_one_frame_per_frame_asked(traces, tmp_path):
     with Image.open(path) as gif:
         assert gif.n_frames == frames.size == 6
         assert gif.info["duration"] == pytest.approx(1000 / fps, abs=10)
+        assert gif.size == (160, 120)  # 4 x 3 in at 40 dpi
+        pixels = []
+        for k in (0, 5):
+            gif.seek(k)
+            pixels.append(np.asarray(gif.convert("RGB")))
+        assert (pixels[0] != pixels[1]).any()  # the frames move
 
 
 def test_mp4_without_ffmpeg_and_other_suffixes_are_refused(traces, tmp_path, monkeypatch):
