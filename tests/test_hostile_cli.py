@@ -94,6 +94,7 @@ FILE_COMMANDS = {
     "optimize": ["optimize", "{}"],
     "modes": ["modes", "{}"],
     "frf": ["frf", "{}", "--speed", "2.0", "--out", "out"],
+    "replay": ["replay", "{}", "--run", "0", "--no-progress"],
 }
 BAD_FILES = ["missing", "directory", "binary", "nested", "not-toml", "empty"]
 
@@ -101,7 +102,7 @@ BAD_FILES = ["missing", "directory", "binary", "nested", "not-toml", "empty"]
 @pytest.mark.parametrize("bad", BAD_FILES)
 @pytest.mark.parametrize("command", sorted(FILE_COMMANDS))
 def test_bad_input_files_are_one_line(command: str, bad: str, files, tmp_path: Path) -> None:
-    if bad == "empty" and command in ("run", "montecarlo", "modes", "frf"):
+    if bad == "empty" and command in ("run", "montecarlo", "modes", "frf", "replay"):
         pytest.skip("an empty file is the default campaign or preset (documented, valid)")
     path = files[bad]
     args = [a.format(path) for a in FILE_COMMANDS[command]]
@@ -139,6 +140,15 @@ BAD_ARGUMENTS = [
     (["profile", "--class", "C", "--run", "-1", "--out", "out"], "run"),
     (["profile", "--class", "C", "--radius", "-1", "--out", "out"], "radius"),
     (["profile", "--class", "C"], "--out"),
+    (["replay", "{campaign}", "--run", "abc"], "--run"),
+    (["replay", "{campaign}"], "--run"),
+    (["replay", "{campaign}", "--run", "100000"], "--run"),
+    (["replay", "{campaign}", "--run", "-1"], "--run"),
+    (["replay", "{campaign}", "--worst", "mean"], "--worst"),
+    (["replay", "{campaign}", "--run", "0", "--fps", "0"], "--fps"),
+    (["replay", "{campaign}", "--run", "0", "--window", "nan"], "--window"),
+    (["replay", "{campaign}", "--run", "0", "--start", "-1"], "--start"),
+    (["replay", "{plain-file}", "--run", "0"], "source"),
     (["run", "{campaign}", "--bogus"], "--bogus"),
     (["nosuchcommand"], "nosuchcommand"),
 ]
@@ -173,6 +183,10 @@ BAD_OUTPUTS = [
     (["modes", "{implement}", "--plot", UNWRITABLE + "/m"], "--out"),
     (["frf", "{implement}", "--speed", "2", "--out", UNWRITABLE + "/f"], "--out"),
     (["frf", "{implement}", "--speed", "2", "--out", "{plain-file}"], "--out"),
+    (["replay", "{campaign}", "--run", "0", "--animate", UNWRITABLE + "/r.gif"], "--animate"),
+    (["replay", "{campaign}", "--run", "0", "--animate", "{directory}"], "--animate"),
+    (["replay", "{campaign}", "--run", "0", "--animate", "run.avi"], "--animate"),
+    (["replay", "{campaign}", "--run", "0", "--plot", UNWRITABLE + "/r.png"], "--plot"),
     (["paper", "--c1", "5000", "--out", UNWRITABLE + "/p"], "--out"),
     (["profile", "--class", "C", "--out", UNWRITABLE + "/p"], "--out"),
     (["profile", "--class", "C", "--out", "{plain-file}"], "--out"),

@@ -48,17 +48,22 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.set_defaults(func=handler)
 
 
-def load_result(source: Path, progress: bool) -> Any:
+def load_result(source: Path, run: int | None, progress: bool) -> Any:
     """The campaign's :class:`tillvib.MonteCarloResult`: read from ``.npz``, or computed
-    from a ``.toml`` campaign file."""
+    from a ``.toml`` campaign file — after ``run`` (if given) is checked against the
+    file's number of runs, so that a bad run costs no campaign."""
     from tillvib.config import load_campaign
     from tillvib.montecarlo import MonteCarloResult
 
     suffix = source.suffix.lower()
     if suffix == ".npz":
-        return MonteCarloResult.load(source)
+        result = MonteCarloResult.load(source)
+        pick_run(result.runs, run)
+        return result
     if suffix == ".toml":
-        return load_campaign(source).run(progress=progress)
+        campaign = load_campaign(source)
+        pick_run(campaign.runs, run)
+        return campaign.run(progress=progress)
     raise invalid(
         "source",
         str(source),
@@ -66,14 +71,14 @@ def load_result(source: Path, progress: bool) -> Any:
     )
 
 
-def pick_run(result: Any, run: int | None, worst: str | None) -> int:
-    """The run asked for: ``run`` checked against the campaign's runs, or the run with the
-    largest ``WORST[worst]`` (the first of equals)."""
+def pick_run(runs: int, run: int | None, table: Any = None, worst: str | None = None) -> int:
+    """The run asked for: ``run`` checked against the campaign's ``runs``, or the run with
+    the largest ``WORST[worst]`` of ``table`` (the first of equals)."""
     from tillvib import validate as check
 
     if worst is not None:
-        return int(np.argmax(result.table[WORST[worst]]))
-    return check.integer("--run", run, 0, result.runs - 1)
+        return int(np.argmax(table[WORST[worst]]))
+    return check.integer("--run", run, 0, runs - 1)
 
 
 def _shown(value: Any) -> str:
@@ -105,6 +110,7 @@ def compare(replayed: dict[str, Any], row: dict[str, Any]) -> tuple[str, bool]:
 def handler(args: argparse.Namespace) -> int:
     import sys
 
+    from tillvib import validate as check
     from tillvib.cli import output_file
 
     # the outputs are checked before the campaign is read or run
@@ -113,15 +119,18 @@ def handler(args: argparse.Namespace) -> int:
             output_file(path, option)
     if args.animate is not None and args.animate.suffix.lower() not in (".gif", ".mp4"):
         raise invalid("--animate", str(args.animate), "must end in .gif or .mp4")
-    result = load_result(args.source, progress=not args.no_progress)
-    run = pick_run(result, args.run, args.worst)
+    fps = check.number("--fps", args.fps, positive=True)
+    window = check.number("--window", args.window, positive=True)
+    start = None if args.start is None else check.number("--start", args.start, minimum=0.0)
+    result = load_result(args.source, None if args.worst else args.run, not args.no_progress)
+    run = pick_run(result.runs, args.run, result.table, args.worst)
     trace = result.replay(run)
     how = f", the worst by {WORST[args.worst]}" if args.worst else ""
     print(f"run {run} of {result.runs} (seed {result.seed}){how}: {args.source}")
     text, same = compare(trace.stats(), result.row(run))
     print(text)
     if args.animate is not None:
-        trace.animate(args.animate, fps=args.fps, start=args.start, duration=args.window)
+        trace.animate(args.animate, fps=fps, start=start, duration=window)
         print(f"wrote {args.animate}")
     if args.plot is not None:
         import matplotlib.pyplot as plt
