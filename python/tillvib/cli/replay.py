@@ -58,11 +58,13 @@ def load_result(source: Path, run: int | None, progress: bool) -> Any:
     suffix = source.suffix.lower()
     if suffix == ".npz":
         result = MonteCarloResult.load(source)
-        pick_run(result.runs, run)
+        if run is not None:
+            pick_run(result.runs, run)
         return result
     if suffix == ".toml":
         campaign = load_campaign(source)
-        pick_run(campaign.runs, run)
+        if run is not None:
+            pick_run(campaign.runs, run)
         return campaign.run(progress=progress)
     raise invalid(
         "source",
