@@ -162,3 +162,52 @@ fn a_hardening_contact_that_outgrows_the_step_is_refused_with_a_safe_step() {
             .is_ok()
     );
 }
+
+#[test]
+fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
+    // the row unit lifts off on class G: over every decimated sample of RK4 and
+    // Dormand–Prince runs (with and without the rollers' envelopes) the soil recorded is
+    // the run's profile under each point, a loaded roller is pressed into it, and the
+    // working depth of the pose is the recorded depth deviation from h_W*
+    let imp = Implement::preset("row-unit").unwrap();
+    let depth_star = imp.equilibrium().unwrap().working_depth;
+    let x_ref = imp.track_offsets();
+    for (method, envelope) in [(Method::Rk4, false), (Method::Rk4, true), (Method::Dopri5, false)] {
+        let mut s = settings(Model::Nonlinear, 5e-4, 2.0);
+        s.method = method;
+        s.roller_envelope = envelope;
+        let sim = Simulation::new(&imp, &class(IsoClass::G), &s).unwrap();
+        let tr = sim.run(2, 0, Keep { decimate: 7, spectrum: false }).unwrap().trace.unwrap();
+        assert_eq!(tr.soil.len(), tr.t.len());
+        assert_eq!(tr.surface_dx, 3.0 * 5e-4);
+        let scale = tr.surface.iter().fold(0.0_f64, |m, z| m.max(z.abs()));
+        let mut lifted = 0;
+        for (n, &t) in tr.t.iter().enumerate() {
+            // the profile under reference X `x` at time t, linear between samples
+            let under = |x: f64| {
+                let pos = (x - tr.surface_origin + 3.0 * t) / tr.surface_dx;
+                let i = pos.floor() as usize;
+                tr.surface[i] + (pos - i as f64) * (tr.surface[i + 1] - tr.surface[i])
+            };
+            let soil = tr.soil[n];
+            assert!((soil[2] - under(x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");
+            for i in 0..2 {
+                if envelope {
+                    assert!(soil[i] >= under(x_ref[i]) - 1e-12 * scale);
+                } else {
+                    assert!((soil[i] - under(x_ref[i])).abs() <= 1e-12 * scale);
+                }
+            }
+            let pose = imp.pose(tr.q[n], soil);
+            for i in 0..2 {
+                if tr.roller_force[n][i] > 0.0 {
+                    assert!(pose.in_contact[i], "{method:?} n = {n} roller {i}");
+                } else {
+                    lifted += 1;
+                }
+            }
+            assert!((pose.depth - depth_star - tr.depth_deviation[n]).abs() <= 1e-12);
+        }
+        assert!(lifted > 0, "{method:?}: the run was meant to lift a roller");
+    }
+}
