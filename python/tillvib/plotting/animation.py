@@ -129,10 +129,10 @@ class Animator:
 
     def blitted(self, dpi: float) -> Iterator[memoryview]:
         """Each frame's pixels at ``dpi`` (RGBA, height × width × 4 bytes, overwritten by
-        the next frame): the still parts (axes, ticks,
-        the Δh series, the legend) are drawn once, then for each frame only the moving
-        artists over them, which is what makes a long animation affordable (a full
-        redraw per frame costs about 16 times more)."""
+        the next frame): the still parts (axes, ticks, the Δh series, the legend) are
+        drawn once, then for each frame only the moving artists over them, which is what
+        makes a long animation affordable (a full redraw of this figure draws about 16
+        times as long)."""
         fig = self.figure
         fig.set_dpi(dpi)
         fig.canvas.draw()  # lays the figure out with every artist in it, then freezes it
@@ -250,7 +250,14 @@ def build(
         scene.add_patch(c)
     (contacts,) = scene.plot([], [], "x", color="k", ms=6, label="contact points")
     clock = scene.set_title("")
-    scene.legend(loc="upper left", fontsize="x-small", ncols=3)
+    handles, _ = scene.get_legend_handles_labels()
+    handles += [
+        Circle(
+            (0.0, 0.0), 1.0, fc=CONTACT_COLOUR, ec=CONTACT_COLOUR, alpha=0.6, label="roller loaded"
+        ),
+        Circle((0.0, 0.0), 1.0, fc="none", ec=LIFTED_COLOUR, lw=2.0, label="roller lifted"),
+    ]
+    scene.legend(handles=handles, loc="upper left", fontsize="x-small", ncols=4)
 
     # Δh over the window with a moving cursor
     window = slice(int(frames[0]), int(frames[-1]) + 1)
