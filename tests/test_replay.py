@@ -205,11 +205,11 @@ def test_a_gif_has_one_frame_per_frame_asked(traces, tmp_path):
     tr = traces["cultivator"]
     kw = dict(fps=5.0, start=1.0, duration=1.0)
     frames, fps = frame_indices(tr, **kw)
-    path = tr.animate(tmp_path / "run.gif", dpi=40, figsize=(4, 3), **kw)
+    path = tr.animate(tmp_path / "run.gif", dpi=50, figsize=(6, 4), **kw)
     with Image.open(path) as gif:
         assert gif.n_frames == frames.size == 6
         assert gif.info["duration"] == pytest.approx(1000 / fps, abs=10)
-        assert gif.size == (160, 120)  # 4 x 3 in at 40 dpi
+        assert gif.size == (300, 200)  # 6 x 4 in at 50 dpi
         pixels = []
         for k in (0, 5):
             gif.seek(k)
