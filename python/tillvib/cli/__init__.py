@@ -22,6 +22,7 @@ _COMMANDS: tuple[str, ...] = (
     "run",
     "montecarlo",
     "compare",
+    "replay",
     "sweep",
     "optimize",
     "paper",
