@@ -1,4 +1,4 @@
-"""The package as installed: version, exception hierarchy, command line."""
+"""The package as installed: exception hierarchy, command line (the version: test_release.py)."""
 
 from __future__ import annotations
 
@@ -9,19 +9,6 @@ import pytest
 
 import tillvib
 from tillvib.cli import main
-
-
-def test_version_matches_cargo():
-    import sys
-    from pathlib import Path
-
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # Python 3.10: the same parser, a dependency of tillvib there
-        import tomli as tomllib
-
-    cargo = tomllib.loads((Path(__file__).parents[1] / "Cargo.toml").read_text())
-    assert tillvib.__version__ == cargo["workspace"]["package"]["version"]
 
 
 @pytest.mark.parametrize(
