@@ -342,8 +342,12 @@ def check_wheel_installs(wheel: Path, python_version: str, version: str) -> None
             env=env,
             cwd=work,
         )
+        installed = time.monotonic()
         said = smoke_test(venv, work, version)
-    print(f"  Python {python_version} ({python}): {said} — {time.monotonic() - started:.0f} s")
+    print(
+        f"  Python {python_version} ({python}): {said} — install {installed - started:.0f} s, "
+        f"smoke test {time.monotonic() - installed:.0f} s"
+    )
 
 
 def check_sdist(dist: Path) -> None:
