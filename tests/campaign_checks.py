@@ -12,7 +12,8 @@ def assert_identical(a: MonteCarloResult, b: MonteCarloResult) -> None:
     assert a.table.keys() == b.table.keys()
     for key in a.table:
         assert a.table[key].dtype == b.table[key].dtype, key
-        assert np.array_equal(a.table[key], b.table[key]), key
+        # bit for bit, NaN included (the control columns of a run without controls)
+        assert a.table[key].tobytes() == b.table[key].tobytes(), key
     for name in ("histogram_edges", "histogram_counts", "spectrum_freq", "spectra"):
         x, y = getattr(a, name), getattr(b, name)
         assert x.dtype == y.dtype and np.array_equal(x, y), name

@@ -88,17 +88,58 @@ def _dt(dt):
     return 0.01 if dt is None else dt
 
 
-def _series(implement, field, speed, duration, dt, model, seed, run):
+def _linear_series(implement, field, speed, duration, dt, seed, run):
     a, s = _ar(implement, speed, field)
     n = round(duration / dt)
     rng = np.random.default_rng([seed, run])
     e = rng.standard_normal(n) * s
     start = rng.standard_normal() * s / np.sqrt(1 - a * a)
-    x = lfilter([1.0], [1.0, -a], e, zi=[a * start])[0]  # x_k = a x_(k-1) + e_k
+    return lfilter([1.0], [1.0, -a], e, zi=[a * start])[0]  # x_k = a x_(k-1) + e_k
+
+
+def _force(x):
+    return np.stack([300.0 + 3e4 * x, 250.0 - 4e4 * x], axis=1)
+
+
+def _series(implement, field, speed, duration, dt, model, seed, run):
+    x = _linear_series(implement, field, speed, duration, dt, seed, run)
     if model == "nonlinear":
+        _, s = _ar(implement, speed, field)
         x = x + 0.3 * x * np.abs(x) / s
-    force = np.stack([300.0 + 3e4 * x, 250.0 - 4e4 * x], axis=1)
-    return x, force
+    return x, _force(x)
+
+
+def _controls(implement, field, speed, duration, dt, model, seed, run, tolerance, control):
+    """The double's control statistics: its linear AR(1) series beside a nonlinear run."""
+    if model != "nonlinear" or not control:
+        nan = float("nan")
+        return {
+            "control_mean_square": nan,
+            "control_exceedance_fraction": nan,
+            "control_liftoff_fraction": np.full(2, nan),
+        }
+    x = _linear_series(implement, field, speed, duration, dt, seed, run)
+    return {
+        "control_mean_square": float(np.mean(x * x)),
+        "control_exceedance_fraction": float(np.mean(np.abs(x) > tolerance)),
+        "control_liftoff_fraction": (_force(x) <= 0).mean(axis=0),
+    }
+
+
+def control_expectations(implement, field, speed, tolerance):
+    """The exact expectations of the double's controls: its AR(1) series is a stationary
+    Gaussian sequence of variance s²/(1 − a²)."""
+    from scipy.special import erfc, ndtr
+
+    a, s = _ar(implement, speed, field)
+    sigma = s / np.sqrt(1 - a * a)
+    return SimpleNamespace(
+        mean_square=float(sigma**2),
+        exceedance_fraction=float(erfc(tolerance / (sigma * np.sqrt(2)))),
+        liftoff_fraction=(float(ndtr(-0.01 / sigma)), float(ndtr(-0.00625 / sigma))),
+        mean_square_bound=0.0,
+        fraction_bound=0.0,
+    )
 
 
 def _edges(tolerance):
@@ -121,12 +162,12 @@ def _stats(x, force, tolerance):
 
 
 class FakeTrace:
-    def __init__(self, t, x, force, tolerance):
+    def __init__(self, t, x, force, tolerance, controls):
         self.t, self.depth_deviation, self.roller_force = t, x, np.maximum(force, 0)
-        self._force, self._tolerance = force, tolerance
+        self._force, self._tolerance, self._controls = force, tolerance, controls
 
     def stats(self):
-        return _stats(self.depth_deviation, self._force, self._tolerance)
+        return {**_stats(self.depth_deviation, self._force, self._tolerance), **self._controls}
 
 
 def fake_simulate(
@@ -143,10 +184,12 @@ def fake_simulate(
     decimate=1,
     roller_envelope=False,
     tolerance=0.02,
+    control=True,
 ):
     dt = _dt(dt)
     x, force = _series(implement, field, speed, duration, dt, model, seed, run)
-    return FakeTrace(np.arange(x.size) * dt, x, force, tolerance)
+    controls = _controls(implement, field, speed, duration, dt, model, seed, run, tolerance, control)
+    return FakeTrace(np.arange(x.size) * dt, x, force, tolerance, controls)
 
 
 def fake_batch(
@@ -165,6 +208,7 @@ def fake_batch(
     spectrum_runs=(),
     roller_envelope=False,
     progress=None,
+    control=True,
 ):
     from scipy.signal import welch
 
@@ -177,7 +221,14 @@ def fake_batch(
     freq = welch(np.zeros(64), fs=1 / dt, nperseg=64)[0]
     for r in runs:
         x, force = _series(implement, field, speed, duration, dt, model, seed, r)
-        rows.append(_stats(x, force, tolerance))
+        rows.append(
+            {
+                **_stats(x, force, tolerance),
+                **_controls(
+                    implement, field, speed, duration, dt, model, seed, r, tolerance, control
+                ),
+            }
+        )
         counts += np.histogram(x, edges)[0]
         if r in spectrum_runs:
             freq, spectra[r] = welch(x, fs=1 / dt, nperseg=64)
@@ -211,3 +262,8 @@ def install(monkeypatch):
     monkeypatch.setattr(tillvib, "Field", FakeField, raising=False)
     # the campaign converts its field at the edge; the double's field is its own
     monkeypatch.setattr(tillvib.montecarlo, "as_field", lambda f, **_: f)
+    monkeypatch.setattr(
+        tillvib.montecarlo.MonteCarloResult,
+        "control_expectations",
+        lambda self: control_expectations(self.implement, self.field, self.speed, self.tolerance),
+    )

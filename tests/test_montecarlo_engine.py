@@ -247,7 +247,7 @@ def test_replay_reproduces_rows_exactly(row_unit, field, model):
         trace = r.replay(i)
         stats = r.replay_stats(i)
         for key, value in r.row(i).items():
-            assert np.array_equal(np.asarray(stats[key]), value), (i, key)
+            assert np.array_equal(np.asarray(stats[key]), value, equal_nan=True), (i, key)
         assert trace.depth_deviation.shape == trace.t.shape
 
 

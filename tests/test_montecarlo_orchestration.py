@@ -162,7 +162,7 @@ def test_replay_reproduces_each_row(setup):
     for i in (0, 11, 22):
         stats = r.replay_stats(i)
         for key, value in r.row(i).items():
-            assert np.array_equal(np.asarray(stats[key]), value), (i, key)
+            assert np.array_equal(np.asarray(stats[key]), value, equal_nan=True), (i, key)
     with pytest.raises(ParameterError, match="i=23"):
         r.replay(23)
 

@@ -19,6 +19,7 @@ use tillvib::engine::run::{Method, Model, Settings, Simulation, Trace};
 use tillvib::engine::stats::{Histogram, RunStats};
 
 use crate::errors::IntoPyResult;
+use crate::expectation::PyControlExpectations;
 use crate::mechanism::PyImplement;
 use crate::profile::PyField;
 
@@ -417,7 +418,8 @@ impl PySimulation {
 impl PySimulation {
     #[new]
     #[pyo3(signature = (implement, field, speed, duration, *, dt=None, model="nonlinear", method="rk4",
-                        warmup=None, tolerance=0.02, roller_envelope=false, rtol=1e-8, threads=None))]
+                        warmup=None, tolerance=0.02, roller_envelope=false, rtol=1e-8, threads=None,
+                        control=true))]
     fn new(
         py: Python<'_>,
         implement: PyRef<'_, PyImplement>,
@@ -432,6 +434,7 @@ impl PySimulation {
         roller_envelope: bool,
         rtol: f64,
         threads: Option<usize>,
+        control: bool,
     ) -> PyResult<Self> {
         let settings = Settings {
             speed,
@@ -443,6 +446,7 @@ impl PySimulation {
             tolerance,
             roller_envelope,
             rtol,
+            control,
         };
         let (imp, fld) = (implement.inner.clone(), field.inner.clone());
         let inner = py.detach(|| Simulation::new(&imp, &fld, &settings)).py()?;
@@ -468,6 +472,18 @@ impl PySimulation {
     #[getter]
     fn counted_samples(&self) -> usize {
         self.inner.counted_samples()
+    }
+    /// Whether the runs keep control statistics (nonlinear runs with `control` on).
+    #[getter]
+    fn control(&self) -> bool {
+        self.inner.settings().has_control()
+    }
+    /// The expectations of the control statistics of this set-up's runs (a nonlinear
+    /// run's controls, a linear run's statistics).
+    fn control_expectations(&self, py: Python<'_>) -> PyResult<PyControlExpectations> {
+        let sim = &self.inner;
+        let inner = py.detach(|| sim.control_expectations()).py()?;
+        Ok(PyControlExpectations { inner })
     }
     /// Profile samples per run and their spacing, m.
     #[getter]

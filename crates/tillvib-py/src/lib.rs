@@ -6,6 +6,7 @@
 
 mod engine;
 mod errors;
+mod expectation;
 mod linear;
 mod mechanism;
 mod paper;
@@ -27,6 +28,7 @@ mod _core {
         linear::register(m)?;
         profile::register(m)?;
         engine::register(m)?;
+        expectation::register(m)?;
         Ok(())
     }
 }

@@ -278,7 +278,7 @@ pub struct Statistic {
 
 /// Every per-run statistic, in the order they are reported: the one list the bindings
 /// and the Python package take the names, units and shapes from.
-pub const STATISTICS: [Statistic; 8] = [
+pub const STATISTICS: [Statistic; 11] = [
     Statistic {
         name: "mean_depth_deviation",
         unit: "m",
@@ -342,6 +342,33 @@ pub const STATISTICS: [Statistic; 8] = [
         integer: false,
         description: "root mean square of the roller force after the warm-up",
         value: |s| Value::PerRoller(s.rms_roller_force()),
+    },
+    Statistic {
+        name: "control_mean_square",
+        unit: "m^2",
+        per_roller: false,
+        integer: false,
+        description: "control variate: mean square of the linear model's Δh over the same heights \
+                      after the warm-up (NaN without controls: a linear run, or control off)",
+        value: |s| Value::Real(s.control.map_or(f64::NAN, |c| c.mean_square())),
+    },
+    Statistic {
+        name: "control_exceedance_fraction",
+        unit: "1",
+        per_roller: false,
+        integer: false,
+        description: "control variate: fraction of the counted samples with the linear model's \
+                      |Δh| > tolerance (NaN without controls)",
+        value: |s| Value::Real(s.control.map_or(f64::NAN, |c| c.exceedance_fraction())),
+    },
+    Statistic {
+        name: "control_liftoff_fraction",
+        unit: "1",
+        per_roller: true,
+        integer: false,
+        description: "control variate: fraction of the counted samples with the roller's linear \
+                      force F* + ΔF not positive (NaN without controls)",
+        value: |s| Value::PerRoller(s.control.map_or([f64::NAN; 2], |c| c.liftoff_fraction())),
     },
 ];
 

@@ -265,6 +265,21 @@ impl<'a, T: Real> LinearLanes<'a, T> {
     }
 }
 
+impl<T: Real> LinearLanes<'_, T> {
+    /// Step n from state `x` at t_n: the outputs at t_n and the state at t_{n+1}. The
+    /// linear run's step ([`Integrator::advance`]) and a nonlinear run's control
+    /// ([`crate::engine::control::Controlled`]) both take it, so their samples are
+    /// the same bits.
+    #[inline(always)]
+    pub(crate) fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
+        let u1: [T; 3] = self.heights.at(n + 1);
+        let sample = self.sample(x, &u1);
+        let next = self.lin.disc.step(x, &self.u0, &u1);
+        self.u0 = u1;
+        (sample, next)
+    }
+}
+
 impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
     #[inline(always)]
     fn initial(&self) -> [T; 4] {
@@ -273,10 +288,8 @@ impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
-        let u1: [T; 3] = self.heights.at(n + 1);
-        out.push(n, &self.sample(x, &u1), self);
-        let next = self.lin.disc.step(x, &self.u0, &u1);
-        self.u0 = u1;
+        let (sample, next) = self.sample_and_step(x, n);
+        out.push(n, &sample, self);
         Ok(next)
     }
 

@@ -43,6 +43,10 @@ pub(crate) trait Integrator<T: Real> {
     fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T>;
     /// Generalized coordinates (φ, γ) and their rates from a state, for a trace.
     fn coordinates(&self, state: &[T; 4]) -> ([T; 2], [T; 2]);
+    /// Hands anything else the integrator samples at t_N to `out` (the control's last
+    /// sample, [`crate::engine::control::Controlled`]); nothing by default.
+    #[inline(always)]
+    fn finish(&mut self, _steps: usize, _out: &mut Outputs<T>) {}
 }
 
 /// Steps `it` over `steps` steps of `dt`, feeding every output sample to `out`; the
@@ -70,6 +74,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     }
     let s = it.last(&x, steps);
     out.push(steps, &s, &it);
+    it.finish(steps, out);
     out.left_domain(runs)
 }
 

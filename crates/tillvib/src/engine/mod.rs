@@ -13,11 +13,15 @@
 //!   feeds it; [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
 //! - [`scratch`]: per-thread buffers and the runs' profiles; [`track`]: the profile
 //!   under the points O, O₁, W; [`step`]: step size and warm-up.
+//! - [`control`]: a nonlinear run with the linear model stepped beside it, for the
+//!   control statistics; [`expectation`]: their expectations.
 //! - [`run`]: the names of one run under the path the bindings import them from.
 
 pub mod batch;
+pub mod control;
 pub mod dopri5;
 pub mod exact;
+pub mod expectation;
 pub mod integrate;
 pub mod outputs;
 pub mod rk4;
@@ -29,6 +33,7 @@ pub mod stats;
 pub mod step;
 pub mod track;
 
+pub use expectation::ControlExpectations;
 pub use outputs::{Keep, RunOutput, Trace};
 pub use settings::{Method, Model, Settings};
 pub use simulation::Simulation;

@@ -4,7 +4,9 @@
 //! once for every integrator ([`crate::engine::integrate`]).
 
 use crate::engine::integrate::{Integrator, Sample};
-use crate::engine::stats::{Histogram, LaneHistograms, LaneStats, RunStats, welch, welch_segment};
+use crate::engine::stats::{
+    Histogram, LaneControls, LaneHistograms, LaneStats, RunStats, welch, welch_segment,
+};
 use crate::lanes::Real;
 use crate::mechanism::Domain;
 use crate::{Error, Result};
@@ -74,6 +76,9 @@ pub(crate) struct Sampling {
     /// Whether to keep each lane's deepest roller penetration: only for RK4 with a
     /// hardening contact, whose step is checked against it after the run.
     pub track_penetration: bool,
+    /// Whether the runs keep control statistics (their linear model's samples, fed by
+    /// [`Outputs::push_control`]).
+    pub control: bool,
 }
 
 /// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
@@ -81,6 +86,7 @@ pub(crate) struct Sampling {
 #[derive(Debug)]
 pub(crate) struct Outputs<T> {
     stats: LaneStats<T>,
+    controls: Option<LaneControls<T>>,
     histograms: LaneHistograms,
     lanes: Vec<Extras>,
     spectra: bool,
@@ -105,6 +111,7 @@ impl<T: Real> Outputs<T> {
         let tol = sampling.tolerance;
         Outputs {
             stats: LaneStats::new(tol),
+            controls: sampling.control.then(|| LaneControls::new(tol)),
             histograms: LaneHistograms::new(tol, keep.len()),
             lanes: keep
                 .iter()
@@ -202,6 +209,17 @@ impl<T: Real> Outputs<T> {
         }
     }
 
+    /// The linear model's sample at step n (Δh and roller forces per lane), counted
+    /// after the warm-up exactly as [`Outputs::push`] counts a linear run's.
+    #[inline(always)]
+    pub(crate) fn push_control(&mut self, n: usize, dh: T, force: [T; 2]) {
+        if n >= self.warmup_steps
+            && let Some(c) = self.controls.as_mut()
+        {
+            c.push(dh, force);
+        }
+    }
+
     /// Which lane left the domain at step n, and how (the scalar check of each lane).
     #[inline(never)]
     fn first_exit(
@@ -219,14 +237,14 @@ impl<T: Real> Outputs<T> {
     /// The outputs of the lanes' runs `runs`, in lane order.
     pub(crate) fn finish(self, runs: &[u64]) -> Vec<RunOutput> {
         let dt = self.dt;
-        let (stats, histograms) = (self.stats, self.histograms);
+        let (stats, controls, histograms) = (self.stats, self.controls, self.histograms);
         self.lanes
             .into_iter()
             .zip(runs)
             .enumerate()
             .map(|(l, (e, &run))| RunOutput {
                 run,
-                stats: stats.lane(l),
+                stats: stats.lane(l).with_control(controls.map(|c| c.lane(l))),
                 histogram: histograms.lane(l),
                 spectrum: e.series.map(|x| welch(&x, dt, welch_segment(x.len())).1),
                 trace: e.trace,

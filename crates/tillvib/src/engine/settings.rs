@@ -44,6 +44,10 @@ pub struct Settings {
     pub roller_envelope: bool,
     /// Relative tolerance of Dormand–Prince (absolute: 1e-3 of it, in m, rad, m/s, rad/s).
     pub rtol: f64,
+    /// A nonlinear run also steps the exact linear model over the same heights and keeps
+    /// its control statistics ([`crate::engine::stats::ControlStats`]); a linear run has
+    /// none, whatever this says.
+    pub control: bool,
 }
 
 impl Settings {
@@ -59,7 +63,13 @@ impl Settings {
             tolerance: 0.02,
             roller_envelope: false,
             rtol: 1e-8,
+            control: true,
         }
+    }
+
+    /// Whether runs keep control statistics: nonlinear runs with `control` on.
+    pub fn has_control(&self) -> bool {
+        self.control && self.model == Model::Nonlinear
     }
 
     /// Whether the nonlinear model is stepped by RK4 (the lane-group integrator whose

@@ -13,6 +13,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
+use crate::engine::control::Controlled;
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
 use crate::engine::integrate::integrate;
@@ -25,7 +26,7 @@ use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
 use crate::lanes::Real;
 use crate::mechanism::{Implement, LinearModel};
-use crate::profile::{Field, Synthesizer};
+use crate::profile::{Field, IsoSpectrum, Synthesizer};
 use crate::{Error, Result};
 
 /// Most time steps one run may take (2^24, 4.7 h of simulated time at dt = 1 ms).
@@ -56,6 +57,12 @@ pub struct Simulation {
     radius: [f64; 2],
     depth_star: f64,
     linear: Option<LinearRun>,
+    /// The linear model stepped beside a nonlinear run for its control statistics
+    /// (the same discretisation a linear run at this dt has), if it keeps them.
+    control: Option<LinearRun>,
+    /// The field's displacement spectrum (none for a measured profile), for the
+    /// control statistics' expectations.
+    pub(crate) spectrum: Option<IsoSpectrum>,
     /// The linear model, kept for nonlinear RK4 runs to check their step against the
     /// stiffest contact they reach.
     step_check: Option<LinearModel>,
@@ -147,6 +154,10 @@ impl Simulation {
             Model::Linear => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             Model::Nonlinear => None,
         };
+        let control = match s.has_control() {
+            true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
+            false => None,
+        };
         let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
         Ok(Simulation {
             implement: implement.clone(),
@@ -160,12 +171,18 @@ impl Simulation {
             radius,
             depth_star: flat.working_depth,
             linear,
+            control,
+            spectrum: field.spectrum().copied(),
             step_check,
             synth,
             spare: ScratchPool::default(),
         })
     }
 
+    /// The implement simulated.
+    pub fn implement(&self) -> &Implement {
+        &self.implement
+    }
     /// Time step used, s.
     pub fn dt(&self) -> f64 {
         self.dt
@@ -268,6 +285,7 @@ impl Simulation {
             // a linear contact (p = 1) never stiffens: the check has nothing to find
             track_penetration: self.step_check.is_some()
                 && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
+            control: self.control.is_some(),
         }
     }
 
@@ -340,7 +358,13 @@ impl Simulation {
             None => {
                 let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
                 let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star);
-                let result = integrate(it, steps, dt, runs, &mut out);
+                let result = match &self.control {
+                    Some(lin) => {
+                        let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
+                        integrate(it, steps, dt, runs, &mut out)
+                    }
+                    None => integrate(it, steps, dt, runs, &mut out),
+                };
                 // an outgrown step is the cause of a divergence or a domain exit it led to
                 self.check_rk4_step(runs, out.max_penetration())?;
                 result?
@@ -366,7 +390,22 @@ impl Simulation {
             let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
             let it =
                 NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
-            integrate(it, steps, dt, run, &mut out)?;
+            match &self.control {
+                Some(lin) => {
+                    // the heights at the step times, as the lane kernels read them: the
+                    // linear model's samples are the bits of a linear run's
+                    let readers = self.readers(std::slice::from_ref(track))?;
+                    let heights = LaneHeights::<f64>::new(&readers, steps + 1);
+                    integrate(
+                        Controlled::new(it, LinearLanes::new(lin, &heights, dt)),
+                        steps,
+                        dt,
+                        run,
+                        &mut out,
+                    )?
+                }
+                None => integrate(it, steps, dt, run, &mut out)?,
+            }
             all.extend(out.finish(run));
         }
         Ok(all)

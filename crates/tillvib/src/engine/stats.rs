@@ -44,6 +44,40 @@ pub struct RunStats {
     force_sq: [f64; 2],
     previous_contact: Option<[bool; 2]>,
     tolerance: f64,
+    /// The control statistics of a nonlinear run (its linear model over the same
+    /// heights), if it kept them.
+    pub control: Option<ControlStats>,
+}
+
+/// The control statistics of a nonlinear run: the exact linear model stepped in the
+/// same lanes over the same heights at the same step times, from the same start, its
+/// samples counted after the same warm-up. Each is, bit for bit, the figure a linear
+/// run of the same (seed, run) at the same dt gives: the mean square of Δh (that run's
+/// `rms_depth_deviation` squared before the square root is taken), the fraction with
+/// |Δh| > tolerance (its `exceedance_fraction`) and each roller's fraction with a
+/// linear force F* + ΔF not positive (its `liftoff_fraction`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlStats {
+    /// Samples counted.
+    pub count: u64,
+    sum_sq: f64,
+    exceed: u64,
+    lifted: [u64; 2],
+}
+
+impl ControlStats {
+    /// Mean square of the linear Δh, m².
+    pub fn mean_square(&self) -> f64 {
+        self.sum_sq / self.count as f64
+    }
+    /// Fraction of samples with |Δh_lin| > tolerance.
+    pub fn exceedance_fraction(&self) -> f64 {
+        self.exceed as f64 / self.count as f64
+    }
+    /// Fraction of samples each roller's linear force is not positive.
+    pub fn liftoff_fraction(&self) -> [f64; 2] {
+        [self.lifted[0] as f64 / self.count as f64, self.lifted[1] as f64 / self.count as f64]
+    }
 }
 
 impl RunStats {
@@ -61,6 +95,7 @@ impl RunStats {
             force_sq: [0.0; 2],
             previous_contact: None,
             tolerance,
+            control: None,
         }
     }
 
@@ -86,13 +121,22 @@ impl RunStats {
         self.previous_contact = Some(contact);
     }
 
+    /// These statistics with the control statistics `control`.
+    pub fn with_control(self, control: Option<ControlStats>) -> RunStats {
+        RunStats { control, ..self }
+    }
+
     /// Mean Δh, m.
     pub fn mean_depth_deviation(&self) -> f64 {
         self.sum / self.count as f64
     }
+    /// Mean square of Δh (about zero, the set depth), m².
+    pub fn mean_square_depth_deviation(&self) -> f64 {
+        self.sum_sq / self.count as f64
+    }
     /// RMS of Δh (about zero, the set depth), m.
     pub fn rms_depth_deviation(&self) -> f64 {
-        (self.sum_sq / self.count as f64).sqrt()
+        self.mean_square_depth_deviation().sqrt()
     }
     /// Fraction of samples with |Δh| > tolerance.
     pub fn exceedance_fraction(&self) -> f64 {
@@ -189,6 +233,52 @@ impl<T: Real> LaneStats<T> {
             force_sq: pick2(self.force_sq),
             previous_contact: contact,
             tolerance: self.tol,
+            control: None,
+        }
+    }
+}
+
+/// The sums behind [`ControlStats`] for `T::WIDTH` runs in SIMD lanes: the operations
+/// [`LaneStats::push`] does for Δh², the exceedance and the lift-off, in the same
+/// order, so each lane's figures equal those of a linear run's [`LaneStats`] bit for
+/// bit (and nothing else, to keep the control cheap beside a nonlinear step).
+#[derive(Debug, Clone, Copy)]
+pub struct LaneControls<T> {
+    count: u64,
+    sum_sq: T,
+    exceed: T,
+    lifted: [T; 2],
+    tolerance: T,
+}
+
+impl<T: Real> LaneControls<T> {
+    /// Empty sums for the band `tolerance`.
+    pub fn new(tolerance: f64) -> Self {
+        let z = T::zero();
+        LaneControls { count: 0, sum_sq: z, exceed: z, lifted: [z; 2], tolerance: T::splat(tolerance) }
+    }
+
+    /// Adds one linear sample per lane.
+    #[inline(always)]
+    pub fn push(&mut self, dh: T, force: [T; 2]) {
+        let (one, zero) = (T::splat(1.0), T::zero());
+        self.count += 1;
+        self.sum_sq += dh * dh;
+        self.exceed += dh.abs().select_gt(self.tolerance, one, zero);
+        for i in 0..2 {
+            self.lifted[i] += one - force[i].select_gt(zero, one, zero);
+        }
+    }
+
+    /// The control statistics of lane `lane`.
+    pub fn lane(&self, lane: usize) -> ControlStats {
+        let l = lane.min(MAX_LANES - 1);
+        let pick = |v: T| v.unpack()[l];
+        ControlStats {
+            count: self.count,
+            sum_sq: pick(self.sum_sq),
+            exceed: pick(self.exceed) as u64,
+            lifted: [pick(self.lifted[0]) as u64, pick(self.lifted[1]) as u64],
         }
     }
 }
@@ -451,5 +541,30 @@ mod tests {
             assert_eq!(&lanes.lane(l), s);
             assert!(s.liftoff_count[0] > 0 && s.exceed > 0);
         }
+    }
+
+    #[test]
+    fn lane_controls_equal_the_lane_statistics_bit_for_bit() {
+        use crate::lanes::Pack;
+        let mut stats = LaneStats::<Pack<4>>::new(0.02);
+        let mut controls = LaneControls::<Pack<4>>::new(0.02);
+        for n in 0..1500 {
+            let t = n as f64 * 0.017;
+            let dh = Pack(std::array::from_fn(|l| 0.03 * (t * (1.0 + l as f64)).sin()));
+            let f0 = Pack(std::array::from_fn(|l| 80.0 * (t * 0.9 + l as f64).cos()));
+            let f1 = Pack(std::array::from_fn(|l| if l == 2 { 0.0 } else { 40.0 * (t * 1.3).sin() }));
+            stats.push(dh, [f0, f1]);
+            controls.push(dh, [f0, f1]);
+        }
+        for l in 0..4 {
+            let (s, c) = (stats.lane(l), controls.lane(l));
+            assert_eq!(c.count, s.count);
+            assert_eq!(c.mean_square().to_bits(), s.mean_square_depth_deviation().to_bits());
+            assert_eq!(c.exceedance_fraction().to_bits(), s.exceedance_fraction().to_bits());
+            assert_eq!(c.liftoff_fraction().map(f64::to_bits), s.liftoff_fraction().map(f64::to_bits));
+            assert!(c.exceed > 0 && c.lifted[0] > 0 && c.count > c.exceed);
+        }
+        // a force of exactly zero counts as lifted, as in the statistics
+        assert_eq!(controls.lane(2).liftoff_fraction()[1], 1.0);
     }
 }

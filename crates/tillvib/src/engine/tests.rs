@@ -162,3 +162,66 @@ fn a_hardening_contact_that_outgrows_the_step_is_refused_with_a_safe_step() {
             .is_ok()
     );
 }
+
+#[test]
+fn control_statistics_are_the_linear_run_s_statistics_bit_for_bit() {
+    // class E at 3 m/s: the linear model exceeds the band and its forces go negative,
+    // so every count is exercised; Dormand–Prince too (the control reads the same
+    // heights at the step times)
+    for name in ["row-unit", "cultivator"] {
+        let imp = Implement::preset(name).unwrap();
+        for (method, envelope) in [(Method::Rk4, false), (Method::Rk4, true), (Method::Dopri5, false)] {
+            let mut nonlinear = settings(Model::Nonlinear, 1e-3, 2.5);
+            nonlinear.method = method;
+            nonlinear.roller_envelope = envelope;
+            nonlinear.tolerance = 0.005;
+            nonlinear.rtol = 1e-6;
+            let linear = Settings { model: Model::Linear, ..nonlinear.clone() };
+            let field = class(IsoClass::E);
+            let nl = Simulation::new(&imp, &field, &nonlinear).unwrap();
+            let li = Simulation::new(&imp, &field, &linear).unwrap();
+            assert_eq!((nl.steps(), nl.warmup()), (li.steps(), li.warmup()));
+            let runs: Vec<u64> = if method == Method::Dopri5 { vec![0, 5] } else { (0..6).collect() };
+            let pool = Pool::new(Some(2)).unwrap();
+            let a = nl.run_batch(&pool, 3, &runs, &Recording::default(), &Control::new()).unwrap();
+            let b = li.run_batch(&pool, 3, &runs, &Recording::default(), &Control::new()).unwrap();
+            let mut seen = [false; 2];
+            for (s, l) in a.stats.iter().zip(&b.stats) {
+                let c = s.control.unwrap_or_else(|| panic!("{name} {method:?}: no control"));
+                assert!(l.control.is_none(), "a linear run has no control statistics");
+                assert_eq!(c.count, l.count);
+                assert_eq!(c.mean_square().to_bits(), l.mean_square_depth_deviation().to_bits());
+                assert_eq!(c.mean_square().sqrt().to_bits(), l.rms_depth_deviation().to_bits());
+                assert_eq!(c.exceedance_fraction().to_bits(), l.exceedance_fraction().to_bits());
+                assert_eq!(c.liftoff_fraction(), l.liftoff_fraction(), "{name} {method:?}");
+                // the nonlinear figures are not the linear ones: the control is a control
+                assert_ne!(s.mean_square_depth_deviation(), c.mean_square());
+                seen[0] |= c.exceedance_fraction() > 0.0;
+                seen[1] |= c.liftoff_fraction().iter().any(|&f| f > 0.0);
+            }
+            assert!(seen[0] && seen[1], "{name} {method:?} {envelope}: exceed/lift-off {seen:?}");
+        }
+    }
+}
+
+#[test]
+fn control_off_leaves_the_nonlinear_statistics_as_they_were() {
+    let imp = Implement::preset("cultivator").unwrap();
+    let on = settings(Model::Nonlinear, 1e-3, 2.0);
+    let off = Settings { control: false, ..on.clone() };
+    let field = class(IsoClass::D);
+    let pool = Pool::new(Some(2)).unwrap();
+    let runs: Vec<u64> = (0..5).collect();
+    let batch = |s: &Settings| {
+        Simulation::new(&imp, &field, s)
+            .unwrap()
+            .run_batch(&pool, 1, &runs, &Recording::default(), &Control::new())
+            .unwrap()
+    };
+    let (a, b) = (batch(&on), batch(&off));
+    for (x, y) in a.stats.iter().zip(&b.stats) {
+        assert!(x.control.is_some() && y.control.is_none());
+        assert_eq!(&x.with_control(None), y);
+    }
+    assert_eq!(a.histogram, b.histogram);
+}
