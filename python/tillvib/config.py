@@ -27,6 +27,7 @@ runs = 1000
 seed = 0
 model = "nonlinear"    # or "linear"
 tolerance = 0.02       # m
+control = true         # control variates from the linear model (nonlinear model only)
 # dt = 0.001, shard_size = 64, checkpoint = "ckpt" (relative to this file)
 ```
 
@@ -110,6 +111,7 @@ _CAMPAIGN_KEYS = (
     "model",
     "dt",
     "tolerance",
+    "control",
     "shard_size",
     "checkpoint",
 )
@@ -418,6 +420,7 @@ class Campaign:
     model: str = "nonlinear"
     dt: float | None = None
     tolerance: float = 0.02
+    control: bool = True
     shard_size: int | None = None
     checkpoint: Path | None = None
     source: str = dataclass_field(default="<built-in default campaign>")
@@ -434,6 +437,7 @@ class Campaign:
             model=self.model,
             dt=self.dt,
             tolerance=self.tolerance,
+            control=self.control,
             shard_size=self.shard_size,
             checkpoint=self.checkpoint,
         )
@@ -520,6 +524,10 @@ def _campaign(doc: Document, section: Mapping[str, Any], out: Campaign) -> None:
             out.dt = number(doc, full, value, positive=True)
         elif key == "tolerance":
             out.tolerance = number(doc, full, value, positive=True)
+        elif key == "control":
+            if not isinstance(value, bool):
+                raise doc.invalid(full, value, "must be true or false")
+            out.control = value
         elif key == "shard_size":
             out.shard_size = integer(doc, full, value, 1)
         elif key == "checkpoint":

@@ -27,12 +27,14 @@ import numpy as np
 
 from tillvib import ParameterError, TillvibError, __version__, _core
 from tillvib import campaign_stats as cs
+from tillvib import control_variates as cv
 from tillvib import validate as check
 from tillvib.checkpoint import Checkpoint, atomic_write, canonical, missing_ranges
 from tillvib.errors import invalid, located, warn_equilibrium
 from tillvib.field import as_field
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
+    CONTROL_KEYS,
     ROLLER_KEYS,
     ROW_BYTES,
     STAT_KEYS,
@@ -73,6 +75,7 @@ class _ShardTask:
     model: str
     dt: float | None
     tolerance: float
+    control: bool = True
 
     def batch(
         self, start: int, stop: int, progress: Callable[[int], None] | None = None
@@ -93,6 +96,7 @@ class _ShardTask:
             tolerance=self.tolerance,
             spectrum_runs=spectrum_runs,
             progress=progress,
+            control=self.control,
         )
 
 
@@ -187,6 +191,7 @@ def campaign_parameters(
     model: str,
     dt: float | None,
     tolerance: float,
+    control: bool = True,
 ) -> dict[str, Any]:
     """Every parameter that decides a campaign's numbers (what a checkpoint checks)."""
     return canonical(
@@ -202,6 +207,7 @@ def campaign_parameters(
                 "method": METHOD,
                 "dt": dt,
                 "tolerance": tolerance,
+                "control": control,
                 "spectrum_runs": SPECTRUM_RUNS,
             },
         }
@@ -222,6 +228,7 @@ def monte_carlo(
     shard_size: int | None = None,
     checkpoint: str | os.PathLike[str] | None = None,
     progress: bool = True,
+    control: bool = True,
 ) -> MonteCarloResult:
     """Run ``runs`` independent runs (profiles ``(seed, 0) … (seed, runs - 1)``) of the
     implement over the field at ``speed`` (m/s) for ``duration`` (s) each.
@@ -232,6 +239,11 @@ def monte_carlo(
     :func:`default_shard_size`). ``checkpoint``: a directory where every finished shard
     is stored; calling again with the same arguments resumes. The result does not depend
     on the executor, the shard size or an interruption, bit for bit.
+
+    ``control``: every nonlinear run also steps the exact linear model over the same
+    heights and keeps its statistics (the ``control_*`` columns), and
+    :meth:`MonteCarloResult.summary` gives control-variate estimates beside the plain
+    ones (docs/montecarlo.md); ``False`` turns this off. A linear campaign has none.
     """
     field = as_field(field)
     if not callable(getattr(implement, "equilibrium", None)):
@@ -249,6 +261,7 @@ def monte_carlo(
     dt = None if dt is None else check.number("dt", dt, positive=True)
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
+    control = check.flag("control", control)
     # the shards' tables and their merged copy, before a single run is made
     _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
     shard_size = (
@@ -272,9 +285,9 @@ def monte_carlo(
     if checkpoint is not None:
         check.path("checkpoint", checkpoint)
     parameters = campaign_parameters(
-        implement, field, speed, duration, runs, seed, model, dt, tolerance
+        implement, field, speed, duration, runs, seed, model, dt, tolerance, control
     )
-    task = _ShardTask(implement, field, speed, duration, seed, model, dt, tolerance)
+    task = _ShardTask(implement, field, speed, duration, seed, model, dt, tolerance, control)
 
     store = Checkpoint(checkpoint, parameters) if checkpoint is not None else None
     try:
@@ -392,6 +405,12 @@ class MonteCarloResult:
         return float(self.parameters["campaign"]["tolerance"])
 
     @property
+    def control(self) -> bool:
+        """Whether the runs kept control statistics (a nonlinear campaign with
+        ``control=True``; a file saved before controls existed has none)."""
+        return bool(self.parameters["campaign"].get("control", False)) and self.model != "linear"
+
+    @property
     def steps_per_run(self) -> int:
         """Integration steps of one run, warm-up included (what throughput counts)."""
         return round(self.duration / self.dt)
@@ -456,15 +475,21 @@ class MonteCarloResult:
         )
         exceed = cs.fraction_with_bound(t["exceedance_fraction"], runs_exceeding)
         rollers = {}
+        rollers_plain: list[cs.Interval] = []
         for j, roller in enumerate(ROLLERS):
             lifted_runs = cs.share_interval(
                 int(np.count_nonzero(t["liftoff_fraction"][:, j] > 0)), self.runs
             )
             liftoff = cs.fraction_with_bound(t["liftoff_fraction"][:, j], lifted_runs)
+            rollers_plain.append(liftoff)
             rollers[roller] = {
                 "liftoff_share": liftoff.to_dict(),
                 "runs_with_liftoff": lifted_runs.to_dict(),
-                **{key: cs.figure_summary(t[key][:, j]) for key in ROLLER_KEYS},
+                **{
+                    key: cs.figure_summary(t[key][:, j])
+                    for key in ROLLER_KEYS
+                    if key not in CONTROL_KEYS
+                },
             }
         try:
             sigma = self.analytic_sigma()
@@ -481,6 +506,7 @@ class MonteCarloResult:
             }
         except TillvibError as err:  # the reference is an aside; never lose a campaign to it
             linear = {"error": str(err)}
+        controls = self.control_variates(rms, exceed, rollers_plain)
         return {
             "tillvib_version": self.version,
             "interval": cs.INTERVAL_NAME,
@@ -502,6 +528,7 @@ class MonteCarloResult:
             },
             "rollers": rollers,
             "linear_reference": linear,
+            "control_variates": controls,
             "spectrum": {
                 "freq": self.spectrum_freq,
                 "mean_psd": self.mean_spectrum,
@@ -510,6 +537,86 @@ class MonteCarloResult:
             "histogram": {"edges": self.histogram_edges, "counts": self.histogram_counts},
             "wall_time": self.wall_time,
             "throughput": self.throughput,
+        }
+
+    def control_expectations(self) -> _core.ControlExpectations:
+        """The exact expectations of the runs' control statistics
+        (``Simulation.control_expectations()`` of this campaign's set-up, at its dt)."""
+        cached = getattr(self, "_expectations", None)
+        if cached is None:
+            sim = _core.Simulation(
+                self.implement,
+                self.field,
+                self.speed,
+                self.duration,
+                dt=self.dt,
+                model=self.model,
+                method=str(self.parameters["campaign"]["method"]),
+                tolerance=self.tolerance,
+            )
+            cached = sim.control_expectations()
+            self._expectations = cached
+        return cached
+
+    def control_variates(
+        self, rms: cs.Interval, exceed: cs.Interval, liftoff: list[cs.Interval]
+    ) -> dict[str, Any]:
+        """The control-variate estimates of the summary (:mod:`tillvib.control_variates`)
+        beside the plain ``rms``, ``exceed`` and ``liftoff`` intervals; or why there are
+        none (``enabled`` False and a ``reason``)."""
+        if self.model == "linear":
+            return {
+                "enabled": False,
+                "reason": "a linear campaign has no control: its statistics are the controls'",
+            }
+        if not self.control:
+            return {"enabled": False, "reason": "the campaign ran with control=False"}
+        try:
+            e = self.control_expectations()
+        except TillvibError as err:
+            return {"enabled": False, "reason": str(err)}
+        t = self.table
+        ms = cv.estimate(
+            np.square(t["rms_depth_deviation"]),
+            t["control_mean_square"],
+            e.mean_square,
+            e.mean_square_bound,
+        )
+        exc = cv.clipped(
+            cv.estimate(
+                t["exceedance_fraction"],
+                t["control_exceedance_fraction"],
+                e.exceedance_fraction,
+                e.fraction_bound,
+                plain=exceed,
+            )
+        )
+        lift = {
+            roller: cv.clipped(
+                cv.estimate(
+                    t["liftoff_fraction"][:, j],
+                    t["control_liftoff_fraction"][:, j],
+                    e.liftoff_fraction[j],
+                    e.fraction_bound,
+                    plain=liftoff[j],
+                )
+            ).to_dict()
+            for j, roller in enumerate(ROLLERS)
+        }
+        return {
+            "enabled": True,
+            "estimator": cv.ESTIMATOR_NAME,
+            "expectations": {
+                "mean_square": e.mean_square,
+                "exceedance_fraction": e.exceedance_fraction,
+                "liftoff_fraction": list(e.liftoff_fraction),
+                "mean_square_bound": e.mean_square_bound,
+                "fraction_bound": e.fraction_bound,
+            },
+            "mean_square": ms.to_dict(),
+            "rms_depth_deviation": cv.rms(ms, rms),
+            "exceedance_fraction": exc.to_dict(),
+            "liftoff_fraction": lift,
         }
 
     # --- replay
@@ -536,6 +643,7 @@ class MonteCarloResult:
             seed=self.seed,
             run=run,
             tolerance=self.tolerance,
+            control=self.control,
         )
 
     def replay_stats(self, i: int) -> dict[str, Any]:
@@ -605,6 +713,11 @@ class MonteCarloResult:
             for key, value in arrays.items()
             if key.startswith("table.")
         }
+        # a file saved before the engine kept control statistics: none, as control=False
+        for key in CONTROL_KEYS:
+            if key not in table and "run" in table:
+                shape = (table["run"].shape[0], 2) if key in ROLLER_KEYS else table["run"].shape
+                table[key] = np.full(shape, np.nan)
         absent = [k for k in ("run", *STAT_KEYS) if k not in table]
         if absent:
             raise bad(f"its table lacks the column(s) {', '.join(absent)}")

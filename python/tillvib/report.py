@@ -121,6 +121,37 @@ def _pct(d: Mapping[str, Any]) -> str:
     return f"{p(d['estimate'])}  [{p(d['low'])}, {p(d['high'])}]"
 
 
+def _factor(x: Any) -> str:
+    return "n/a" if x is None else f"{x:.3g}"
+
+
+def _control_lines(cv: Mapping[str, Any] | None, tolerance: float) -> list[str]:
+    """The control-variate estimates beside the plain ones, each labelled."""
+    if not cv:
+        return []
+    if not cv.get("enabled"):
+        return ["", f"Control variates: off ({cv.get('reason', 'not computed')})"]
+    lines = ["", f"Control variates ({cv['estimator']})"]
+    r = cv["rms_depth_deviation"]
+    lines.append(
+        f"  RMS depth deviation:  control variate {_ci_mm(r, 'low', 'high', 'estimate')}"
+        f"   plain {_ci_mm(r['plain'], 'low', 'high', 'estimate')}"
+        f"   variance reduction x{_factor(r['variance_reduction'])}"
+    )
+
+    def fraction(label: str, d: Mapping[str, Any]) -> str:
+        how = "control variate" if d["method"] == "control variate" else "plain (control idle)"
+        return (
+            f"  {label}  {how} {_pct(d)}   plain {_pct(d['plain'])}"
+            f"   variance reduction x{_factor(d['variance_reduction'])}"
+        )
+
+    lines.append(fraction(f"P(|Δh| > {tolerance * 1e3:g} mm):", cv["exceedance_fraction"]))
+    for roller in ("front", "rear"):
+        lines.append(fraction(f"{roller} roller lifted:", cv["liftoff_fraction"][roller]))
+    return lines
+
+
 def format_report(report: Mapping[str, Any]) -> str:
     """The readable text of a report made by :func:`build_report`."""
     s = report["statistics"]
@@ -194,6 +225,7 @@ def format_report(report: Mapping[str, Any]) -> str:
             f"lift-off {_pct(r['runs_with_liftoff'])}; min force "
             f"{r['min_roller_force']['mean']:.1f} N (mean over runs)"
         )
+    out.extend(_control_lines(s.get("control_variates"), e["tolerance"]))
     lin = s["linear_reference"]
     add("")
     if "error" in lin:

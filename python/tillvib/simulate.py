@@ -42,6 +42,9 @@ STATISTICS: tuple[_core.Statistic, ...] = _core.STATISTICS
 STAT_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS)
 #: The per-roller figures among them (arrays of shape (R, 2): front, rear).
 ROLLER_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.per_roller)
+#: The control statistics among them: the exact linear model over the same heights
+#: beside a nonlinear run (NaN in a linear run's row, or with ``control=False``).
+CONTROL_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.name.startswith("control_"))
 #: Bytes one run's statistics take in a table (its run index included).
 ROW_BYTES: int = 8 * (1 + sum(2 if s.per_roller else 1 for s in STATISTICS))
 
@@ -149,6 +152,7 @@ def _prepare(
     roller_envelope: bool,
     rtol: float,
     threads: int | None,
+    control: bool = True,
 ) -> _core.Simulation:
     """The engine's simulation set-up, after every input is checked strictly (nothing
     coerced: see :mod:`tillvib.validate`); the field in any form :func:`as_field` takes."""
@@ -172,6 +176,7 @@ def _prepare(
         roller_envelope=check.flag("roller_envelope", roller_envelope),
         rtol=check.number("rtol", rtol, positive=True),
         threads=check.threads("threads", threads),
+        control=check.flag("control", control),
     )
 
 
@@ -194,6 +199,7 @@ def simulate(
     roller_envelope: bool = False,
     tolerance: float = 0.02,
     rtol: float = 1e-8,
+    control: bool = True,
 ) -> Trace:
     """Integrates run ``run`` of campaign ``seed`` for ``duration`` s at ``speed`` m/s.
 
@@ -203,7 +209,10 @@ def simulate(
     shortest profile wave (rounded down to 1-2-5); ``warmup`` (part of ``duration``)
     to 5 time constants of the slowest mode. ``model="linear"`` integrates the exact
     discretisation of ``implement.linearize()``; ``method`` ("rk4" or "dopri5", with
-    relative tolerance ``rtol``) is the nonlinear integrator. Raises
+    relative tolerance ``rtol``) is the nonlinear integrator. ``control``: a nonlinear
+    run also steps the exact linear model over the same heights and keeps its
+    statistics (``control_*``, bit for bit those of ``model="linear"`` at the same
+    ``dt``; NaN when off or for a linear run). Raises
     :class:`tillvib.IntegrationError` for a step too large (the message gives a safe
     one) or a diverging run.
     """
@@ -223,6 +232,7 @@ def simulate(
         roller_envelope,
         rtol,
         None,
+        control,
     )
     out = sim.run(seed, run, decimate=decimate, spectrum=False)
     stats = _row(_columns(out.statistics), 0)
@@ -271,6 +281,7 @@ def batch(
     chunk_size: int | None = None,
     decimate: int = 1,
     rtol: float = 1e-8,
+    control: bool = True,
 ) -> BatchResult:
     """Integrates runs ``runs`` (a count: 0..runs) of campaign ``seed``, keeping per-run
     statistics, the pooled histogram, the spectra of ``spectrum_runs`` and the traces
@@ -308,6 +319,7 @@ def batch(
         roller_envelope,
         rtol,
         threads,
+        control,
     )
     record_set = sorted(set(_listed("record", record)))
     spec_list = _listed("spectrum_runs", spectrum_runs)

@@ -52,6 +52,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="output directory (default: tillvib-out)",
     )
     p.add_argument("--no-plot", action="store_true", help="skip report.png")
+    p.add_argument(
+        "--no-control",
+        action="store_true",
+        help="no control variates (the linear model beside each nonlinear run)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
@@ -115,6 +120,7 @@ def handler(args: argparse.Namespace) -> int:
             ("model", args.model),
             ("shard_size", args.shard_size),
             ("checkpoint", args.checkpoint),
+            ("control", False if args.no_control else None),
         )
         if value is not None
     }

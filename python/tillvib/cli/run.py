@@ -26,6 +26,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="output directory (default: tillvib-out)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-control",
+        action="store_true",
+        help="no control variates (the linear model beside each nonlinear run)",
+    )
     p.set_defaults(func=handler)
 
 
@@ -41,7 +46,8 @@ def handler(args: argparse.Namespace) -> int:
 
     campaign = load(args.config)
     output_dir(args.out)
-    result = campaign.run(progress=not args.no_progress)
+    overrides = {"control": False} if args.no_control else {}
+    result = campaign.run(progress=not args.no_progress, **overrides)
     text, _ = write_report(result, args.out, source=campaign.source)
     print(text)
     print(f"\nwrote {args.out / 'report.json'} and {args.out / 'report.png'}")

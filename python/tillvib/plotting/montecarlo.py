@@ -69,6 +69,19 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.axvspan(
         pooled["low"] * MM, pooled["high"] * MM, color="C0", alpha=0.25, label="its 95 % interval"
     )
+    controls = s.get("control_variates", {})
+    if controls.get("enabled"):
+        r = controls["rms_depth_deviation"]
+        ax.errorbar(
+            [r["estimate"] * MM],
+            [ax.get_ylim()[1] * 0.9],
+            xerr=[[(r["estimate"] - r["low"]) * MM], [(r["high"] - r["estimate"]) * MM]],
+            fmt="s",
+            color="C5",
+            capsize=4,
+            label=f"control-variate RMS {r['estimate'] * MM:.4g} mm, 95 % CI "
+            f"(variance ÷{r['variance_reduction']:.3g})",
+        )
     sigma = s["linear_reference"].get("analytic_sigma")
     if sigma is not None:
         ax.axvline(sigma * MM, color="k", ls="--", label=f"analytic linear σ {sigma * MM:.3g} mm")
@@ -129,6 +142,17 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
                 fmt="ko",
                 capsize=4,
                 label="pooled P at the tolerance, 95 % CI",
+            )
+        q = controls.get("exceedance_fraction") if controls.get("enabled") else None
+        if q is not None and q["method"] == "control variate" and q["estimate"] > 0:
+            ax.errorbar(
+                [tol],
+                [q["estimate"]],
+                yerr=[[q["estimate"] - q["low"]], [q["high"] - q["estimate"]]],
+                fmt="s",
+                color="C5",
+                capsize=4,
+                label="control-variate P at the tolerance, 95 % CI",
             )
     else:
         ax.annotate(
