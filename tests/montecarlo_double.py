@@ -188,7 +188,9 @@ def fake_simulate(
 ):
     dt = _dt(dt)
     x, force = _series(implement, field, speed, duration, dt, model, seed, run)
-    controls = _controls(implement, field, speed, duration, dt, model, seed, run, tolerance, control)
+    controls = _controls(
+        implement, field, speed, duration, dt, model, seed, run, tolerance, control
+    )
     return FakeTrace(np.arange(x.size) * dt, x, force, tolerance, controls)
 
 

@@ -152,7 +152,9 @@ def _plain(base: cs.Interval, expectation: float) -> ControlVariateEstimate:
     )
 
 
-def clipped(e: ControlVariateEstimate, low: float = 0.0, high: float = 1.0) -> ControlVariateEstimate:
+def clipped(
+    e: ControlVariateEstimate, low: float = 0.0, high: float = 1.0
+) -> ControlVariateEstimate:
     """``e`` with its interval clipped to [low, high] (a fraction cannot leave [0, 1])."""
     return ControlVariateEstimate(
         **{**asdict(e), "plain": e.plain, "low": max(low, e.low), "high": min(high, e.high)}

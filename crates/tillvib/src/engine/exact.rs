@@ -23,7 +23,7 @@ use nalgebra::DMatrix;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::track::LaneHeights;
-use crate::lanes::{Real, each};
+use crate::lanes::Real;
 use crate::mechanism::LinearModel;
 
 use crate::{Error, Result};
@@ -124,10 +124,16 @@ impl Discretisation {
     }
 
     /// One step, lane-wise for SIMD scalars.
+    ///
+    /// Loops, not `each` with a closure: the step runs from two kernels (a linear run
+    /// and a nonlinear run's control), and LLVM then left the closure out of line,
+    /// compiled without the kernel's instruction set (measured: the linear path six
+    /// times slower).
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
-        each(|i| {
+        let mut next = [T::zero(); MAX_STATE];
+        for i in 0..MAX_STATE {
             let mut acc = T::splat(0.0);
             for j in 0..MAX_STATE {
                 acc += T::splat(self.phi[i][j]) * x[j];
@@ -135,8 +141,9 @@ impl Discretisation {
             for j in 0..INPUTS {
                 acc += T::splat(self.p0[i][j]) * u0[j] + T::splat(self.p1[i][j]) * u1[j];
             }
-            acc
-        })
+            next[i] = acc;
+        }
+        next
     }
 }
 
