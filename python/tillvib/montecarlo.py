@@ -612,6 +612,11 @@ class MonteCarloResult:
                 "liftoff_fraction": list(e.liftoff_fraction),
                 "mean_square_bound": e.mean_square_bound,
                 "fraction_bound": e.fraction_bound,
+                # NaN bounds: the expectations' accuracy is not known, and the intervals
+                # take them as exact
+                "bounds_known": bool(
+                    math.isfinite(e.mean_square_bound) and math.isfinite(e.fraction_bound)
+                ),
             },
             "mean_square": ms.to_dict(),
             "rms_depth_deviation": cv.rms(ms, rms),

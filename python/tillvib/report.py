@@ -132,6 +132,10 @@ def _control_lines(cv: Mapping[str, Any] | None, tolerance: float) -> list[str]:
     if not cv.get("enabled"):
         return ["", f"Control variates: off ({cv.get('reason', 'not computed')})"]
     lines = ["", f"Control variates ({cv['estimator']})"]
+    if not cv["expectations"].get("bounds_known"):
+        lines.append(
+            "  the controls' expectations have no error bound: these intervals take them as exact"
+        )
     r = cv["rms_depth_deviation"]
     lines.append(
         f"  RMS depth deviation:  control variate {_ci_mm(r, 'low', 'high', 'estimate')}"

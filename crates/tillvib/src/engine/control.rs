@@ -6,9 +6,9 @@
 //!
 //! The linear model is advanced by [`LinearLanes::sample_and_step`], the very step a
 //! linear run takes, so a run's control statistics are bit for bit the statistics of
-//! the linear run of the same (seed, run) at the same dt. Its state is kept in this
-//! struct rather than by the time loop: it costs a few loads and stores per step beside
-//! the four right-hand sides of RK4.
+//! the linear run of the same (seed, run) at the same dt. The time loop carries its state
+//! beside the nonlinear one, as it carries every integrator's state (so that LLVM can
+//! keep it in registers), not this struct.
 
 use crate::Result;
 use crate::engine::exact::LinearLanes;
@@ -17,41 +17,40 @@ use crate::engine::outputs::Outputs;
 use crate::lanes::Real;
 
 /// A nonlinear integrator `N` (RK4 in lanes, or Dormand–Prince on one run) with the
-/// linear model stepped beside it.
+/// linear model stepped beside it; the time loop carries both states.
 pub(crate) struct Controlled<'a, T, N> {
     nonlinear: N,
     linear: LinearLanes<'a, T>,
-    /// The linear model's state at the current step time.
-    x: [T; 4],
 }
 
-impl<'a, T: Real, N: Integrator<T>> Controlled<'a, T, N> {
+impl<'a, T: Real, N: Integrator<T, State = [T; 4]>> Controlled<'a, T, N> {
     /// `nonlinear` with the linear model `linear` (built on the same heights and dt).
     #[inline(always)]
     pub(crate) fn new(nonlinear: N, linear: LinearLanes<'a, T>) -> Self {
-        let x = linear.initial();
-        Controlled { nonlinear, linear, x }
+        Controlled { nonlinear, linear }
     }
 }
 
-impl<T: Real, N: Integrator<T>> Integrator<T> for Controlled<'_, T, N> {
+impl<T: Real, N: Integrator<T, State = [T; 4]>> Integrator<T> for Controlled<'_, T, N> {
+    /// The nonlinear state, then the linear model's.
+    type State = ([T; 4], [T; 4]);
+
     #[inline(always)]
-    fn initial(&self) -> [T; 4] {
-        self.nonlinear.initial()
+    fn initial(&self) -> Self::State {
+        (self.nonlinear.initial(), self.linear.initial())
     }
 
     #[inline(always)]
-    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
-        let next = self.nonlinear.advance(x, n, out)?;
-        let (s, lin_next) = self.linear.sample_and_step(&self.x, n);
+    fn advance(&mut self, x: &Self::State, n: usize, out: &mut Outputs<T>) -> Result<Self::State> {
+        let next = self.nonlinear.advance(&x.0, n, out)?;
+        let (s, lin_next) = self.linear.sample_and_step(&x.1, n);
         out.push_control(n, s.depth_deviation, s.roller_force);
-        self.x = lin_next;
-        Ok(next)
+        Ok((next, lin_next))
     }
 
     #[inline(always)]
-    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T> {
-        self.nonlinear.last(x, steps)
+    fn last(&mut self, x: &Self::State, steps: usize) -> Sample<T> {
+        self.nonlinear.last(&x.0, steps)
     }
 
     #[inline(always)]
@@ -60,9 +59,9 @@ impl<T: Real, N: Integrator<T>> Integrator<T> for Controlled<'_, T, N> {
     }
 
     #[inline(always)]
-    fn finish(&mut self, steps: usize, out: &mut Outputs<T>) {
-        self.nonlinear.finish(steps, out);
-        let s = self.linear.last(&self.x, steps);
+    fn finish(&mut self, x: &Self::State, steps: usize, out: &mut Outputs<T>) {
+        self.nonlinear.finish(&x.0, steps, out);
+        let s = self.linear.last(&x.1, steps);
         out.push_control(steps, s.depth_deviation, s.roller_force);
     }
 }

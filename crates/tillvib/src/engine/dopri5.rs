@@ -207,6 +207,8 @@ impl<'a, 't> NonlinearRun<'a, 't> {
 }
 
 impl Integrator<f64> for NonlinearRun<'_, '_> {
+    type State = [f64; 4];
+
     fn initial(&self) -> [f64; 4] {
         self.solver.x
     }

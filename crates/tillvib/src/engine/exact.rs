@@ -288,6 +288,8 @@ impl<T: Real> LinearLanes<'_, T> {
 }
 
 impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
+    type State = [T; 4];
+
     #[inline(always)]
     fn initial(&self) -> [T; 4] {
         self.x

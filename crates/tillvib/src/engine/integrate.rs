@@ -27,26 +27,54 @@ pub(crate) struct Sample<T> {
     pub state: [T; 4],
 }
 
+/// The state the time loop carries from step to step: held by the loop, so LLVM keeps
+/// it in registers, and tested for finiteness after every step.
+pub(crate) trait LoopState<T>: Copy {
+    /// A sum of the components whose finiteness decides whether the run diverged: a
+    /// NaN or ±∞ in any of them makes it so.
+    fn probe(&self) -> T;
+}
+
+impl<T: Real> LoopState<T> for [T; 4] {
+    #[inline(always)]
+    fn probe(&self) -> T {
+        self[0] + self[1] + self[2] + self[3]
+    }
+}
+
+/// A nonlinear state with the linear model's beside it (a run with control statistics,
+/// [`crate::engine::control::Controlled`]): only the nonlinear one decides divergence.
+impl<T: Real> LoopState<T> for ([T; 4], [T; 4]) {
+    #[inline(always)]
+    fn probe(&self) -> T {
+        self.0.probe()
+    }
+}
+
 /// One integrator of a run or lane group, as the time loop drives it.
 ///
 /// The state is held by the time loop, not by the integrator: a state kept in the
 /// integrator's struct was kept in memory by LLVM, not in registers.
 pub(crate) trait Integrator<T: Real> {
+    /// What the time loop carries: `[T; 4]` (φ, γ and their rates, or the linear
+    /// model's state), or two of them for a run with control statistics.
+    type State: LoopState<T>;
     /// The state at t = 0.
-    fn initial(&self) -> [T; 4];
+    fn initial(&self) -> Self::State;
     /// Step n from state `x` at t_n: hands the outputs at t_n to `out`
     /// ([`Outputs::push`]) and returns the state at t_{n+1}. Which comes first is the
     /// integrator's choice (RK4 gets the sample from its first stage, the linear model
     /// pushes before its step).
-    fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]>;
+    fn advance(&mut self, x: &Self::State, n: usize, out: &mut Outputs<T>) -> Result<Self::State>;
     /// The outputs at t_N from the state `x` there, after the last step.
-    fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T>;
-    /// Generalized coordinates (φ, γ) and their rates from a state, for a trace.
+    fn last(&mut self, x: &Self::State, steps: usize) -> Sample<T>;
+    /// Generalized coordinates (φ, γ) and their rates from a sample's state, for a trace.
     fn coordinates(&self, state: &[T; 4]) -> ([T; 2], [T; 2]);
-    /// Hands anything else the integrator samples at t_N to `out` (the control's last
-    /// sample, [`crate::engine::control::Controlled`]); nothing by default.
+    /// Hands anything else the integrator samples at t_N, from the state `x` there, to
+    /// `out` (the control's last sample, [`crate::engine::control::Controlled`]);
+    /// nothing by default.
     #[inline(always)]
-    fn finish(&mut self, _steps: usize, _out: &mut Outputs<T>) {}
+    fn finish(&mut self, _x: &Self::State, _steps: usize, _out: &mut Outputs<T>) {}
 }
 
 /// Steps `it` over `steps` steps of `dt`, feeding every output sample to `out`; the
@@ -65,7 +93,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
         let next = it.advance(&x, n, out)?;
         out.left_domain(runs)?;
         // one test of the sum instead of four: a NaN or ±∞ in any component makes it so
-        let sum = next[0] + next[1] + next[2] + next[3];
+        let sum = next.probe();
         if !sum.all_finite() {
             let lane = (0..runs.len()).find(|&l| !sum.unpack()[l].is_finite()).unwrap_or(0);
             return Err(diverged(runs, lane, (n + 1) as f64 * dt));
@@ -74,7 +102,7 @@ pub(crate) fn integrate<T: Real, I: Integrator<T>>(
     }
     let s = it.last(&x, steps);
     out.push(steps, &s, &it);
-    it.finish(steps, out);
+    it.finish(&x, steps, out);
     out.left_domain(runs)
 }
 

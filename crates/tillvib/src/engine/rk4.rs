@@ -179,6 +179,8 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
 }
 
 impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
+    type State = [T; 4];
+
     #[inline(always)]
     fn initial(&self) -> [T; 4] {
         self.x
