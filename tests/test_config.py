@@ -88,6 +88,7 @@ def test_a_psd_field_and_a_speed_in_metres_per_second():
         ("[campaign]\ntolerance = nan\n", 2, "campaign.tolerance"),
         ("[campaign]\nseed = -1\n", 2, "campaign.seed"),
         ("[campaign]\ncheckpoint = 3\n", 2, "campaign.checkpoint"),
+        ("[campaign]\ncontrol = 1\n", 2, "campaign.control"),
         ("[campaing]\nruns = 5\n", 1, "campaing"),
         ("runs = 5\n", 1, "runs"),
         ("[campaign]\nruns = 5\n[sweep]\nspeed = 1.0\n", 3, "sweep"),

@@ -165,6 +165,31 @@ def test_summary_gives_both_estimates_and_off_says_why():
     assert not lin.summary()["control_variates"]["enabled"]
 
 
+def test_coverage_of_whole_campaigns_with_an_exact_expectation(monkeypatch):
+    """The orchestration end to end on the engine double (tests/montecarlo_double.py),
+    whose controls are a stationary Gaussian AR(1) series with exact expectations and
+    whose "nonlinear" figure x + 0.3 x|x|/s has an exact mean square too:
+    σ² + 0.6 E|x|³/s + 0.09 E x⁴/s² = σ² (1 + 1.2 √(2/π) σ/s + 0.27 σ²/s²). 200 campaigns
+    of 10 runs: the summary's control-variate interval of the RMS covers its exact value
+    in 90-99 %, and the variance reduction is real."""
+    import montecarlo_double as double
+
+    double.install(monkeypatch)
+    imp, field = tillvib.Implement.preset("row-unit"), tillvib.Field.iso8608("C")
+    a, s = double._ar(imp, 3.0, field)
+    sigma = s / math.sqrt(1 - a * a)
+    r = sigma / s
+    exact = math.sqrt(sigma**2 * (1 + 1.2 * math.sqrt(2 / math.pi) * r + 0.27 * r * r))
+    covered, reductions = 0, []
+    for seed in range(200):
+        c = monte_carlo(imp, field, 3.0, 2.0, 10, seed=seed, progress=False)
+        rms = c.summary()["control_variates"]["rms_depth_deviation"]
+        covered += rms["low"] <= exact <= rms["high"]
+        reductions.append(rms["variance_reduction"])
+    assert 180 <= covered <= 198, covered
+    assert np.median(reductions) > 2
+
+
 def _stand_in(e) -> bool:
     """The expectation of this branch is the STAND-IN of expectation.rs (no bound)."""
     return math.isnan(e.mean_square_bound)

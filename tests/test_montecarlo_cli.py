@@ -48,6 +48,22 @@ def test_run_writes_the_report(tmp_path, capsys):
     assert report["statistics"]["campaign"]["runs"] == 6
     assert report["parameters"]["campaign"]["speed"] == pytest.approx(12 / 3.6)
     assert (out / "report.png").stat().st_size > 10_000
+    assert "Control variates (control-variate (regression) estimator" in text
+    assert "variance reduction x" in text
+    cv = report["statistics"]["control_variates"]
+    assert cv["enabled"] and cv["rms_depth_deviation"]["method"] == "control variate"
+
+
+def test_no_control_on_the_command_line_and_in_the_file(tmp_path, capsys):
+    config = tmp_path / "tiny.toml"
+    config.write_text(TINY, encoding="utf-8")
+    assert main(["run", str(config), "--out", str(tmp_path / "a"), "--no-control"]) == 0
+    assert "Control variates: off (the campaign ran with control=False)" in capsys.readouterr().out
+    config.write_text(TINY + "control = false\n", encoding="utf-8")
+    out = tmp_path / "b"
+    assert main(["montecarlo", str(config), "--out", str(out), "--no-plot"]) == 0
+    saved = MonteCarloResult.load(out / "result.npz")
+    assert saved.control is False and saved.parameters["campaign"]["control"] is False
 
 
 def test_montecarlo_with_options_and_checkpoint(tmp_path, capsys):

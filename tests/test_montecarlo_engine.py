@@ -78,6 +78,9 @@ def test_local_dask_lost_worker_and_resumed_runs_are_bit_identical(
     args = (row_unit, field, 3.0, 4.0, 24)
     kw = dict(seed=5, progress=False)
     local = monte_carlo(*args, **kw)
+    # the control statistics are on by default, and compared bit for bit below too
+    assert np.isfinite(local.table["control_mean_square"]).all()
+    assert local.summary()["control_variates"]["enabled"]
     assert_identical(local, monte_carlo(*args, shard_size=7, **kw))
 
     with (

@@ -265,8 +265,8 @@ impl<T: Real> LaneControls<T> {
         self.count += 1;
         self.sum_sq += dh * dh;
         self.exceed += dh.abs().select_gt(self.tolerance, one, zero);
-        for i in 0..2 {
-            self.lifted[i] += one - force[i].select_gt(zero, one, zero);
+        for (lifted, f) in self.lifted.iter_mut().zip(force) {
+            *lifted += one - f.select_gt(zero, one, zero);
         }
     }
 
