@@ -78,6 +78,9 @@ def test_local_dask_lost_worker_and_resumed_runs_are_bit_identical(
     args = (row_unit, field, 3.0, 4.0, 24)
     kw = dict(seed=5, progress=False)
     local = monte_carlo(*args, **kw)
+    # the control statistics are on by default, and compared bit for bit below too
+    assert np.isfinite(local.table["control_mean_square"]).all()
+    assert local.summary()["control_variates"]["enabled"]
     assert_identical(local, monte_carlo(*args, shard_size=7, **kw))
 
     with (
@@ -247,7 +250,7 @@ def test_replay_reproduces_rows_exactly(row_unit, field, model):
         trace = r.replay(i)
         stats = r.replay_stats(i)
         for key, value in r.row(i).items():
-            assert np.array_equal(np.asarray(stats[key]), value), (i, key)
+            assert np.array_equal(np.asarray(stats[key]), value, equal_nan=True), (i, key)
         assert trace.depth_deviation.shape == trace.t.shape
 
 

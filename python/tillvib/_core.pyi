@@ -933,6 +933,7 @@ class Simulation:
         threads: int | None = None,
         importance_levels: Sequence[float] | None = None,
         importance_defensive: float = 0.1,
+        control: bool = True,
     ) -> Self: ...
     @property
     def importance_sigma(self) -> float | None:
@@ -951,6 +952,9 @@ class Simulation:
     @property
     def counted_samples(self) -> int:
         """Samples counted by the statistics per run."""
+    @property
+    def control(self) -> bool:
+        """Whether the runs keep control statistics (nonlinear runs with `control` on)."""
     @property
     def profile_sampling(self) -> tuple[int, float]:
         """Profile samples per run and their spacing, m."""

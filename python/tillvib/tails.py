@@ -187,7 +187,14 @@ def tail_campaign(
     fld = as_field(field_spec)
     if not (isinstance(runs, int) and runs >= 2):
         raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
-    common: dict[str, Any] = {"model": model, "dt": dt, "warmup": warmup, "threads": threads}
+    # the weights come from the core's own linear pass: the control statistics are not used
+    common: dict[str, Any] = {
+        "model": model,
+        "dt": dt,
+        "warmup": warmup,
+        "threads": threads,
+        "control": False,
+    }
     # σ_lin first: the levels and the default thresholds are in its units
     probe = _core.Simulation(implement, fld, speed, duration, importance_levels=[1.0], **common)
     sigma = float(probe.importance_sigma or float("nan"))

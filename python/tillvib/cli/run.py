@@ -36,6 +36,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="also estimate the exceedance curve P(|Δh| > a) down to 1e-6 by importance sampling "
         "over RUNS runs (default 1000): tails.json, tails.png and a 'tails' section in report.json",
     )
+    p.add_argument(
+        "--no-control",
+        action="store_true",
+        help="no control variates (the linear model beside each nonlinear run)",
+    )
     p.set_defaults(func=handler)
 
 
@@ -51,7 +56,8 @@ def handler(args: argparse.Namespace) -> int:
 
     campaign = load(args.config)
     output_dir(args.out)
-    result = campaign.run(progress=not args.no_progress)
+    overrides = {"control": False} if args.no_control else {}
+    result = campaign.run(progress=not args.no_progress, **overrides)
     text, report = write_report(result, args.out, source=campaign.source)
     print(text)
     print(f"\nwrote {args.out / 'report.json'} and {args.out / 'report.png'}")

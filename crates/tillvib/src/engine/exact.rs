@@ -23,7 +23,7 @@ use nalgebra::DMatrix;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::track::LaneHeights;
-use crate::lanes::{Real, each};
+use crate::lanes::Real;
 use crate::mechanism::LinearModel;
 
 use crate::{Error, Result};
@@ -124,10 +124,16 @@ impl Discretisation {
     }
 
     /// One step, lane-wise for SIMD scalars.
+    ///
+    /// Loops, not `each` with a closure: the step runs from two kernels (a linear run
+    /// and a nonlinear run's control), and LLVM then left the closure out of line,
+    /// compiled without the kernel's instruction set (measured: the linear path six
+    /// times slower).
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
-        each(|i| {
+        let mut next = [T::zero(); MAX_STATE];
+        for i in 0..MAX_STATE {
             let mut acc = T::splat(0.0);
             for j in 0..MAX_STATE {
                 acc += T::splat(self.phi[i][j]) * x[j];
@@ -135,8 +141,9 @@ impl Discretisation {
             for j in 0..INPUTS {
                 acc += T::splat(self.p0[i][j]) * u0[j] + T::splat(self.p1[i][j]) * u1[j];
             }
-            acc
-        })
+            next[i] = acc;
+        }
+        next
     }
 }
 
@@ -265,7 +272,24 @@ impl<'a, T: Real> LinearLanes<'a, T> {
     }
 }
 
+impl<T: Real> LinearLanes<'_, T> {
+    /// Step n from state `x` at t_n: the outputs at t_n and the state at t_{n+1}. The
+    /// linear run's step ([`Integrator::advance`]) and a nonlinear run's control
+    /// ([`crate::engine::control::Controlled`]) both take it, so their samples are
+    /// the same bits.
+    #[inline(always)]
+    pub(crate) fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
+        let u1: [T; 3] = self.heights.at(n + 1);
+        let sample = self.sample(x, &u1);
+        let next = self.lin.disc.step(x, &self.u0, &u1);
+        self.u0 = u1;
+        (sample, next)
+    }
+}
+
 impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
+    type State = [T; 4];
+
     #[inline(always)]
     fn initial(&self) -> [T; 4] {
         self.x
@@ -273,10 +297,8 @@ impl<T: Real> Integrator<T> for LinearLanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
-        let u1: [T; 3] = self.heights.at(n + 1);
-        out.push(n, &self.sample(x, &u1), self);
-        let next = self.lin.disc.step(x, &self.u0, &u1);
-        self.u0 = u1;
+        let (sample, next) = self.sample_and_step(x, n);
+        out.push(n, &sample, self);
         Ok(next)
     }
 

@@ -13,9 +13,12 @@
 //!   feeds it; [`stats`]: per-run statistics, the pooled histogram and the Welch spectrum.
 //! - [`scratch`]: per-thread buffers and the runs' profiles; [`track`]: the profile
 //!   under the points O, O₁, W; [`step`]: step size and warm-up.
+//! - [`control`]: a nonlinear run with the linear model stepped beside it, for the
+//!   control statistics; [`expectation`]: their expectations.
 //! - [`run`]: the names of one run under the path the bindings import them from.
 
 pub mod batch;
+pub mod control;
 pub mod dopri5;
 pub mod exact;
 pub mod expectation;

@@ -48,6 +48,10 @@ pub struct Settings {
     /// Importance sampling of the surface around the linear model's design points
     /// (docs/model.md §4.10); None: the plain surface.
     pub importance: Option<Importance>,
+    /// A nonlinear run also steps the exact linear model over the same heights and keeps
+    /// its control statistics ([`crate::engine::stats::ControlStats`]); a linear run has
+    /// none, whatever this says.
+    pub control: bool,
 }
 
 impl Settings {
@@ -64,7 +68,13 @@ impl Settings {
             roller_envelope: false,
             rtol: 1e-8,
             importance: None,
+            control: true,
         }
+    }
+
+    /// Whether runs keep control statistics: nonlinear runs with `control` on.
+    pub fn has_control(&self) -> bool {
+        self.control && self.model == Model::Nonlinear
     }
 
     /// Whether the nonlinear model is stepped by RK4 (the lane-group integrator whose
