@@ -221,16 +221,19 @@ def test_linear_campaign_intervals_cover_the_control_expectation():
 
 
 def test_nonlinear_control_variate_intervals_cover_a_long_plain_campaign():
-    """Class C at 12 km/h, row-unit, runs of 3 s: 200 campaigns of 6 runs, each with
+    """Class C at 12 km/h, row-unit, runs of 3 s: 200 campaigns of 100 runs, each with
     the control-variate 95 % interval of the nonlinear mean square, against the plain
-    mean of 16 000 other runs (its standard error is under a quarter of a small campaign's
+    mean of 100 000 other runs (its standard error is under a quarter of a small campaign's
     control-variate one, which alone would lower a 95 % coverage to about 94 %).
     Coverage 90-99 % if the expectation is exact; with a biased expectation the
-    control-variate estimates are biased by β·bias and coverage drops."""
+    control-variate estimates are biased by β·bias and coverage drops. (The regression
+    estimator itself has an O(1/n) bias from β̂'s correlation with X̄ over these skewed
+    per-run mean squares: measured +0.78 of its standard error at 6 runs a campaign
+    (coverage 84 %), +0.40 at 24 (89 %); at 100 it is about 0.2, docs/montecarlo.md.)"""
     imp = tillvib.Implement.preset("row-unit")
     field = tillvib.Field.iso8608("C")
-    runs, duration = 6, 3.0
-    truth_runs = tillvib.batch(imp, field, SPEED, duration, runs=16000, seed=1, control=False)
+    runs, duration = 100, 3.0
+    truth_runs = tillvib.batch(imp, field, SPEED, duration, runs=100_000, seed=1, control=False)
     ms_truth = truth_runs.stats["rms_depth_deviation"] ** 2
     truth, truth_se = ms_truth.mean(), ms_truth.std(ddof=1) / math.sqrt(ms_truth.size)
     res = tillvib.batch(imp, field, SPEED, duration, runs=200 * runs, seed=2)

@@ -678,36 +678,53 @@ class Implement:
         """The exact linear model about the flat-soil equilibrium (linearised once)."""
     def modes(self) -> list[Mode]:
         """Modes of the linear model, slowest first."""
-    def pose(self, q: Sequence[float], heights: Sequence[float] = ...) -> Pose: ...
+    def pose(self, q: Sequence[float], heights: Sequence[float] = ...) -> Pose:
+        """The positions of the implement's points at coordinates `q` over soil heights
+        `heights` [O, O1, W] (flat soil by default), for drawing it to scale.
+        """
 
 @final
 class Pose:
-    """Where the implement's points are at one state: X relative to A, Z absolute, m."""
+    """Where the implement's points are at one state (docs/model.md §2.1): X relative to
+    the hitch pivot A, Z absolute (0 at the mean soil surface), m.
+    """
 
     @property
-    def q(self) -> tuple[float, float]: ...
+    def q(self) -> tuple[float, float]:
+        """The coordinates (φ, γ), rad (γ = 0 for a parallelogram hitch)."""
     @property
-    def hitch(self) -> tuple[float, float]: ...
+    def hitch(self) -> tuple[float, float]:
+        """The hitch pivot A = (0, h_a), m."""
     @property
-    def joint(self) -> tuple[float, float]: ...
+    def joint(self) -> tuple[float, float]:
+        """The joint B at the end of the hitch link, m."""
     @property
-    def centre_of_mass(self) -> tuple[float, float]: ...
+    def centre_of_mass(self) -> tuple[float, float]:
+        """The centre of mass E, m."""
     @property
-    def tip(self) -> tuple[float, float]: ...
+    def tip(self) -> tuple[float, float]:
+        """The working-body tip W, m."""
     @property
-    def axles(self) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    def axles(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The roller axles, front (O) then rear (O1), m."""
     @property
-    def radius(self) -> tuple[float, float]: ...
+    def radius(self) -> tuple[float, float]:
+        """The roller radii, front then rear, m."""
     @property
-    def soil(self) -> tuple[float, float, float]: ...
+    def soil(self) -> tuple[float, float, float]:
+        """The soil heights under O, O1, W, m."""
     @property
-    def contact(self) -> tuple[tuple[float, float], tuple[float, float]]: ...
+    def contact(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The soil under each axle, (X_i, ξ_i), m."""
     @property
-    def penetration(self) -> tuple[float, float]: ...
+    def penetration(self) -> tuple[float, float]:
+        """Penetrations δ_i = ξ_i − (Z_i − r_i), m (negative: clear of the soil)."""
     @property
-    def in_contact(self) -> tuple[bool, bool]: ...
+    def in_contact(self) -> tuple[bool, bool]:
+        """Whether each roller touches the soil (δ_i > 0)."""
     @property
-    def depth(self) -> float: ...
+    def depth(self) -> float:
+        """The working depth h_W = ξ_W − Z_W, m."""
 
 # ---- profile (docs/model.md §3) ----
 
@@ -848,13 +865,19 @@ class Trace:
     def roller_force(self) -> _F64:
         """Roller forces (front, rear), N, shape (N, 2)."""
     @property
-    def soil(self) -> _F64: ...
+    def soil(self) -> _F64:
+        """Soil heights under O, O1, W at each sample, m, shape (N, 3)."""
     @property
-    def surface(self) -> _F64: ...
+    def surface(self) -> _F64:
+        """The run's soil profile ξ, samples `surface_dx` apart, m."""
     @property
-    def surface_dx(self) -> float: ...
+    def surface_dx(self) -> float:
+        """Spacing of `surface`, m."""
     @property
-    def surface_origin(self) -> float: ...
+    def surface_origin(self) -> float:
+        """X of the profile's first sample relative to A at t = 0, m (sample i lies at
+        X = surface_origin + i·surface_dx − V₀ t).
+        """
 
 @final
 class Batch:
@@ -890,27 +913,25 @@ class Batch:
 @final
 class ControlExpectations:
     """The exact expectations of a run's control statistics — the linear model's run
-    statistics over the same heights — under the field's own profile process
-    (docs/model.md §4.9).
+    statistics over the same heights — under the field's own profile process, and bounds
+    on their errors (docs/model.md §4.9).
     """
 
     @property
     def mean_square(self) -> float:
-        """E of a run's counted mean square of the linear Δh, m²."""
+        """E of the run's counted mean square of the linear Δh, m²."""
     @property
     def exceedance_fraction(self) -> float:
-        """E of a run's counted time fraction with |Δh_lin| > tolerance."""
+        """E of the counted time fraction |Δh_lin| > tolerance."""
     @property
     def liftoff_fraction(self) -> tuple[float, float]:
-        """E of a run's counted time fraction with a non-positive linear roller force
-        (front, rear).
-        """
+        """E of the counted time fraction with a linear roller force not positive (front, rear)."""
     @property
     def mean_square_bound(self) -> float:
-        """Bound on the error of `mean_square`, m²."""
+        """Bound on |computed − exact| of `mean_square`, m² ."""
     @property
     def fraction_bound(self) -> float:
-        """Bound on the error of each fraction."""
+        """Bound on |computed − exact| of each fraction ."""
 
 @final
 class Simulation:
@@ -961,10 +982,11 @@ class Simulation:
     def spectrum_frequencies(self) -> _F64:
         """Frequencies of the run spectra, Hz."""
     def control_expectations(self) -> ControlExpectations:
-        """The exact expectations of the linear model's run statistics at this set-up
-        (its step, start, warm-up and tolerance) under the field's own profile process:
-        the known means of the control statistics. Raises ParameterError for a measured
-        field or with `roller_envelope`.
+        """The exact expectations of the linear model's run statistics at this set-up (its
+        step, start, warm-up and tolerance) under the field's own profile process: the
+        known means of a nonlinear run's control statistics and of a linear run's
+        statistics (docs/model.md §4.9). Raises ParameterError for a measured field or
+        with `roller_envelope`.
         """
     def histogram_edges(self) -> _F64:
         """Histogram edges of the depth deviation, m."""
