@@ -95,7 +95,7 @@ WELCH_CASES = {
     "w3": (BAND, DX, 3.0, N_SAMPLES, NPERSEG, RUNS),
     "default-band": ((0.05, 10.0), 0.05, 2.0, 16384, 4096, 48),
     "iso-band": ((0.011, 2.83), 0.1, 2.0, 32768, 8192, 24),
-    # the engine's spacing: synthesised at 8 x 3 mm and interpolated by 8
+    # the engine's spacing: synthesised at d_c = 1/(4 n_max) = 25 mm and interpolated
     "fine-dx-3mm": ((0.5, 10.0), 0.003, 2.0, 32768, 8192, 48),
 }
 
@@ -125,17 +125,16 @@ def test_welch_psd_matches_target_per_octave_and_slope(case):
 
 
 def test_fine_spacing_images_are_suppressed():
-    # at dx = 3 mm the profile is made at dx_c = m dx, m = floor(1/(4 n_max dx)) = 8, and
-    # interpolated: above 1/dx_c - n_max (the images of the band about multiples of the
-    # coarse rate) the Welch PSD is >= 60 dB below the smallest in-band level G_d(n_max)
+    # the surface is made at d_c = 1/(4 n_max) = 25 mm and interpolated to dx = 3 mm:
+    # above 1/d_c - n_max (the images of the band about multiples of the coarse rate)
+    # the Welch PSD is >= 60 dB below the smallest in-band level G_d(n_max)
     f = Field.iso8608("C")  # default band 0.05-10 cycles/m
     dx, n_max = 0.003, f.band[1]
-    m = math.floor(1 / (4 * n_max * dx))
-    assert m == 8
+    d_c = 1 / (4 * n_max)
     profiles = f.sample_runs(((1 << 15) - 1) * dx, dx, seed=3, runs=list(range(16)))
     freq, pxx = signal.welch(profiles, fs=1.0 / dx, nperseg=4096, axis=-1)
     mean_pxx = pxx.mean(axis=0)
-    images = freq >= 1 / (m * dx) - n_max
+    images = freq >= 1 / d_c - n_max
     assert mean_pxx[images].max() < 1e-6 * f.psd_at(n_max)
     # while the top of the band is there (the octave below n_max to 10 %)
     top = (freq >= n_max / 2) & (freq < n_max)
@@ -144,14 +143,14 @@ def test_fine_spacing_images_are_suppressed():
 
 def test_fine_spacing_extends_the_same_profile_whatever_the_threads():
     f = Field.iso8608("C")
-    dx = 0.003  # synthesised at 24 mm with an 8192-tap kernel, interpolated by 8
+    dx = 0.003  # synthesised at 25 mm with an 8192-tap kernel, interpolated
     runs = list(range(6))
     one = f.sample_runs(30.0, dx, 5, runs, threads=1)
     np.testing.assert_array_equal(f.sample_runs(30.0, dx, 5, runs, threads=2), one)
     np.testing.assert_array_equal(f.sample_runs(30.0, dx, 5, runs[::-1])[::-1], one)
     np.testing.assert_array_equal(f.sample(30.0, dx, 5, run=3), one[3])
     # a longer profile extends the same one: to rounding across coarse layouts, bit for
-    # bit when both are longer than m*K = 65536 samples (the same layout)
+    # bit when both reach past K*d_c = 205 m (the same layout)
     longer = f.sample(120.0, dx, 5, run=3)
     np.testing.assert_allclose(
         longer[: one.shape[1]], one[3], rtol=0, atol=1e-13 * np.abs(one[3]).max()

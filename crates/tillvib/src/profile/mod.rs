@@ -9,8 +9,9 @@
 //!
 //! - [`spectrum`]: the ISO 8608 classes, the power law, its integrals, Φ(Ω) conversion.
 //! - [`rng`]: per-(seed, run, block) white noise, the root of reproducibility.
-//! - [`synth`]: the synthesis filter, its streamed overlap-save evaluation, and the
-//!   interpolation that makes fine spacings from a coarse synthesis.
+//! - [`synth`]: the synthesis filter on a coarse grid set by the band, its streamed
+//!   overlap-save evaluation, the interpolation to any position, and the exact PSD of
+//!   what a sampling reads ([`SampledPsd`]).
 //! - [`measured`]: surveyed profiles and their resampling.
 //! - [`envelope`](mod@envelope): the rigid-roller envelope.
 
@@ -25,7 +26,8 @@ pub use measured::Measured;
 pub use spectrum::{IsoClass, IsoSpectrum, N0, OMEGA0};
 
 use crate::error::{Error, Result, finite, positive};
-use synth::Synthesis;
+pub use synth::SampledPsd;
+use synth::Surface;
 
 /// Default band of [`Field::iso8608`], cycles/m: wavelengths from 20 m down to 0.1 m.
 ///
@@ -201,7 +203,7 @@ impl Field {
                         ),
                     ));
                 }
-                synth::synthesis_plan(spectrum, dx)?;
+                synth::synthesis_plan(spectrum)?;
                 Ok(())
             }
             Source::Measured(m) => {
@@ -225,11 +227,13 @@ impl Field {
     }
 
     /// Heights at x = i·dx covering [0, length] ([`sample_count`] samples) for run `run`
-    /// of campaign `seed`: the same numbers whatever else is computed, by whom, in which
-    /// order. A longer length extends the same profile (to rounding; bit for bit when
-    /// both are longer than the synthesis kernel, which at a fine dx runs at m·dx:
-    /// then both longer than about m·K samples, see [`Synthesizer::upsampling_factor`]).
-    /// A measured field returns its survey resampled (seed and run do not change it).
+    /// of campaign `seed`: reads of the run's one continuous surface y(x), which depends
+    /// on (field, seed, run) alone — any dx (or speed and step of the engine) reads the
+    /// same surface (see [`synth`]). The same numbers whatever else is computed, by whom,
+    /// in which order; a longer length extends the same profile (to FFT rounding; bit for
+    /// bit when both reach past the coarse kernel's span, [`Synthesizer::kernel_len`]
+    /// coarse spacings). A measured field returns its survey resampled (seed and run do
+    /// not change it).
     pub fn sample(&self, length: f64, dx: f64, seed: u64, run: u64) -> Result<Vec<f64>> {
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
@@ -306,10 +310,36 @@ impl Field {
         Ok(data)
     }
 
+    /// The exact one-sided PSD, m³ (the convention of [`Field::psd_at`]), of the height
+    /// sequence y(i·dx) a synthesizer at `dx` gives, averaged over the interpolation
+    /// phase, at 0 ≤ n ≤ 1/(2 dx): the synthesis kernel's own spectrum (with its leakage
+    /// at the lower band edge), the interpolator's response and the aliasing of the
+    /// images by the sampling (see [`SampledPsd`]; build one with
+    /// [`Field::sampled_spectrum`] to evaluate many n). NaN for a measured field, for n
+    /// outside [0, 1/(2 dx)] and for a dx that does not resolve the band.
+    pub fn sampled_psd(&self, dx: f64, n: f64) -> f64 {
+        self.sampled_spectrum(dx).map_or(f64::NAN, |s| s.at(n))
+    }
+
+    /// The exact second-order statistics of the heights sampled at `dx` (autocovariance
+    /// at every lag, PSD, the variance's range over the phase); an error for a measured
+    /// field or a dx that does not resolve the band.
+    pub fn sampled_spectrum(&self, dx: f64) -> Result<SampledPsd> {
+        match &self.source {
+            Source::Spectral { spectrum, .. } => SampledPsd::new(spectrum, dx),
+            Source::Measured(_) => Err(Error::invalid(
+                "field",
+                "measured",
+                "a measured field has no synthesis spectrum: use its survey (psd_at is its Welch estimate)",
+            )),
+        }
+    }
+
     fn synthesizer_unchecked(&self, n_samples: usize, dx: f64) -> Result<Synthesizer> {
         let inner = match &self.source {
             Source::Spectral { spectrum, .. } => {
-                Inner::Spectral(Box::new(Synthesis::new(spectrum, dx, n_samples)?))
+                let reach = n_samples.saturating_sub(1) as f64 * dx;
+                Inner::Spectral(Box::new(Surface::new(spectrum, reach)?))
             }
             Source::Measured(m) => Inner::Measured(m.clone()),
         };
@@ -319,7 +349,7 @@ impl Field {
 
 #[derive(Debug, Clone)]
 enum Inner {
-    Spectral(Box<Synthesis>),
+    Spectral(Box<Surface>),
     Measured(Measured),
 }
 
@@ -343,11 +373,9 @@ impl Synthesizer {
         self.dx
     }
 
-    /// Length of the FIR synthesis kernel (None for a measured field), in samples of
-    /// the spacing it runs at: dx itself when [`Synthesizer::upsampling_factor`] is 1,
-    /// else the coarse spacing m·dx, the profile then being interpolated to dx (see
-    /// [`synth`]). It is the memory of the filter and sets the block size of streamed
-    /// generation at that spacing.
+    /// Length of the FIR synthesis kernel (None for a measured field), in coarse
+    /// samples ([`Synthesizer::coarse_spacing`] apart): the memory of the filter; it
+    /// sets the block size of streamed generation.
     pub fn kernel_len(&self) -> Option<usize> {
         match &self.inner {
             Inner::Spectral(s) => Some(s.kernel_taps()),
@@ -355,12 +383,11 @@ impl Synthesizer {
         }
     }
 
-    /// The factor m by which the profile is interpolated: it is synthesised at m·dx
-    /// and upsampled to dx when dx is fine enough that m = ⌊1/(4 n_max dx)⌋ ≥ 2, else
-    /// m = 1 (synthesised at dx). None for a measured field.
-    pub fn upsampling_factor(&self) -> Option<usize> {
+    /// The spacing the surface is synthesised at, d_c = 1/(4 n_max), m, whatever dx
+    /// (None for a measured field): the heights at dx are interpolated from it.
+    pub fn coarse_spacing(&self) -> Option<f64> {
         match &self.inner {
-            Inner::Spectral(s) => Some(s.factor()),
+            Inner::Spectral(s) => Some(s.coarse_spacing()),
             Inner::Measured(_) => None,
         }
     }
@@ -371,8 +398,26 @@ impl Synthesizer {
     /// one holds its last height beyond the survey.
     pub fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
         match &mut self.inner {
-            Inner::Spectral(s) => s.generate(seed, run, out),
+            Inner::Spectral(s) => s.generate(seed, run, 0.0, self.dx, out),
             Inner::Measured(m) => m.resample_into(self.dx, out),
+        }
+    }
+
+    /// The heights of the same surface at x = `start` + i·dx, i < `out.len()` (a
+    /// spectral field; `start` ≥ 0): for a reader sitting at its own offset. A measured
+    /// field is refused (its survey is resampled from x = 0 only).
+    pub fn generate_from(&mut self, seed: u64, run: u64, start: f64, out: &mut [f64]) -> Result<()> {
+        crate::error::non_negative("start", start)?;
+        match &mut self.inner {
+            Inner::Spectral(s) => {
+                s.generate(seed, run, start, self.dx, out);
+                Ok(())
+            }
+            Inner::Measured(_) => Err(Error::invalid(
+                "start",
+                start,
+                "a measured field is resampled from x = 0 only: use generate",
+            )),
         }
     }
 }
@@ -446,13 +491,13 @@ mod tests {
 
     #[test]
     fn fine_spacing_extends_the_same_profile_whatever_the_threads() {
-        // dx = 3 mm: synthesised at 24 mm (8192-tap kernel) and interpolated by 8
+        // dx = 3 mm reads the surface synthesised at d_c = 25 mm (8192-tap kernel)
         let f = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).unwrap();
         let dx = 0.003;
         let s = f.synthesizer(8000, dx).unwrap();
-        assert_eq!((s.upsampling_factor(), s.kernel_len()), (Some(8), Some(8192)));
-        // lengths on different coarse layouts agree to rounding; two runs longer than
-        // m·K fine samples share a layout and agree bit for bit
+        assert_eq!((s.coarse_spacing(), s.kernel_len()), (Some(0.025), Some(8192)));
+        // lengths on different coarse layouts agree to rounding; two reaching past the
+        // kernel's K·d_c = 205 m share a layout and agree bit for bit
         let short = f.sample(24.0, dx, 42, 7).unwrap();
         let mid = f.sample(100.0, dx, 42, 7).unwrap();
         let long = f.sample(250.0, dx, 42, 7).unwrap();
@@ -466,16 +511,33 @@ mod tests {
         let mut s = f.synthesizer(short.len(), dx).unwrap();
         let mut buf = vec![0.0; mid.len()];
         s.generate(42, 7, &mut buf);
-        assert_eq!(buf[..short.len()], short[..]);
         for (x, y) in buf.iter().zip(&mid) {
             assert!((x - y).abs() < 1e-13 * scale, "{x} vs {y}");
         }
+        // from an offset: the same surface, shifted
+        let mut off = vec![0.0; 1000];
+        s.generate_from(42, 7, 0.3, &mut off).unwrap();
+        for (i, y) in off.iter().enumerate().step_by(10) {
+            assert!((y - mid[100 + i]).abs() < 1e-12 * scale, "i {i}: {y} vs {}", mid[100 + i]);
+        }
+        assert!(s.generate_from(42, 7, -1.0, &mut off).is_err());
         // rows are the single runs, whatever the threads and the order
         let runs = [5, 0, 3, 9, 1];
         let serial: Vec<f64> = runs.iter().flat_map(|&r| f.sample(24.0, dx, 11, r).unwrap()).collect();
         for threads in [Some(1), Some(2), None] {
             assert_eq!(f.sample_runs(24.0, dx, 11, &runs, threads).unwrap(), serial, "{threads:?}");
         }
+    }
+
+    #[test]
+    fn sampled_psd_is_nan_where_it_has_no_meaning() {
+        let f = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).unwrap();
+        assert!(f.sampled_psd(0.003, 1.0) > 0.0);
+        assert!(f.sampled_psd(0.003, 200.0).is_nan()); // beyond 1/(2 dx)
+        assert!(f.sampled_psd(0.06, 1.0).is_nan()); // dx does not resolve n_max = 10
+        let m = Field::measured(&[0.0, 0.5, 2.0], &[0.0, 0.01, 0.04]).unwrap();
+        assert!(m.sampled_psd(0.1, 1.0).is_nan());
+        assert!(m.sampled_spectrum(0.1).unwrap_err().to_string().contains("measured"));
     }
 
     #[test]

@@ -1,83 +1,91 @@
-//! Spectral synthesis of random profiles (docs/model.md §3): filtered white noise, made at
-//! the requested spacing dx, or at a coarser one and interpolated when dx is fine.
+//! Spectral synthesis of random profiles (docs/model.md §3): one continuous surface y(x)
+//! per (field, seed, run), made by filtering white noise on a coarse grid set by the
+//! band alone and interpolating it to any position.
 //!
-//! # The FIR synthesis at a spacing d
+//! # The coarse synthesis
 //!
-//! A profile sampled at d is `ξ_j = Σ_{m<K} h_m ε_{j-m}`: a fixed FIR kernel `h`
-//! applied to an infinite sequence of independent standard normals `ε` (see
-//! [`super::rng`]). The result is a strictly stationary Gaussian process — every sample
-//! is the same linear combination of i.i.d. noise — so it has no ends, no period, and
-//! no seams: a longer request extends the same profile, and blocks are only a way to
-//! compute it.
+//! The surface is synthesised at the coarse spacing `d_c = 1/(4 n_max)` ([`coarse_spacing`]):
+//! four samples per shortest wave of the band, whatever spacing the caller asks for. A
+//! coarse sample is `c_k = Σ_{m<K} h_m ε_{k-m}`: a fixed FIR kernel `h` applied to an
+//! infinite sequence of independent standard normals `ε` (see [`super::rng`]; chunk c of
+//! K normals holds the noise indices [(c−1)K, cK) and is keyed on (seed, run, c)). The
+//! coarse profile is a strictly stationary Gaussian sequence — every sample is the same
+//! linear combination of i.i.d. noise — with no ends, no period and no seams.
 //!
-//! The kernel is designed in the frequency domain on the grid `n_k = k/(K d)`,
+//! The kernel is designed in the frequency domain on the grid `n_k = k/(K d_c)`,
 //! k = 0..K/2: each grid point gets the exact integral `P_k` of the target `G_d` over
 //! its cell `[n_k - Δn/2, n_k + Δn/2] ∩ band`, and `|H_k|² = K P_k / 2` (`K P_k` at
-//! k = 0 and K/2), zero phase, shifted by K/2 to be causal. By Parseval the expected
-//! variance is `Σ h_m² = Σ P_k = ∫ G_d dn over the band` exactly (the cells tile
-//! [0, 1/(2d)] ⊇ band), and the PSD equals the cell averages at every grid point.
-//! `K` is the power of two ≥ 8/(n_min d), so the grid puts ≥ 8 cells below 2 n_min
-//! and the sharp lower band edge leaks at most ~4 % of the lowest octave below n_min
-//! (the leak falls as 1/K; 4 % is the worst case over where n_min falls in its cell).
+//! k = 0 and K/2), zero phase, shifted by K/2 to be causal. By Parseval the variance of
+//! a coarse sample is `Σ h_m² = Σ P_k = ∫ G_d dn over the band` exactly. `K` is the power
+//! of two ≥ 8/(n_min d_c) = 32 n_max/n_min, so the grid puts ≥ 8 cells below 2 n_min and
+//! the sharp lower band edge leaks at most ~4 % of the lowest octave below n_min.
 //!
-//! The convolution is evaluated by FFT overlap-save. The noise comes in chunks of K
-//! (chunk c holds noise indices [(c−1)K, cK), keyed on (seed, run, c)); outputs come in
-//! blocks of B samples with transforms of K + B: for a synthesizer made for n ≤ K
-//! samples, B is the smallest of K/8, K/4, K/2, 7K/8, K that holds n (5-smooth FFT
-//! sizes, so a short run does not pay for a 2K transform), else B = 3K (a third less
-//! FFT work per sample than B = K on long and streamed profiles). Output block b reads
-//! the noise [bB − K, (b+1)B). The layout depends only on (field, dx, n_samples), so
-//! the arithmetic for a sample never depends on who computes it or in which order:
-//! results are bit-identical across thread counts and batch sizes on one CPU type. The
-//! noise does not depend on the layout at all, so two lengths with different layouts
-//! give the same profile up to FFT rounding (~1e-16 relative). (The FFT library picks
+//! Why d_c = 1/(4 n_max) and not finer or coarser: the band then ends at a quarter of
+//! the coarse rate f_c = 1/d_c, where the interpolation kernel below is flat (its
+//! passband [0, f_c/4]), and the band's first images, about f_c, start at
+//! f_c − n_max = 3f_c/4, where its stopband starts. A finer grid would only cost more
+//! FFT work and a longer kernel (K ∝ 1/d_c); a coarser one would put the images into
+//! the transition band.
+//!
+//! The convolution is evaluated by FFT overlap-save in blocks of B coarse samples with
+//! transforms of K + B: for a profile made for at most K coarse samples, B is the
+//! smallest of K/8, K/4, K/2, 9K/16, 11K/16, 7K/8, K that holds them (5-smooth FFT
+//! sizes), else B = 3K (long and streamed profiles). Block b reads the noise
+//! [bB − K, (b+1)B). The noise does not depend on the layout, so two layouts give the
+//! same coarse profile up to FFT rounding (~1e-16 relative), and the same layout gives
+//! it bit for bit.
+//!
+//! # Interpolation to any position
+//!
+//! With u = x/d_c + T/2 − 1 (so that coarse sample T/2 − 1 sits at x = 0 and every
+//! x ≥ 0 reads coarse samples of index ≥ 0 only), q = ⌊u⌋ and the phase φ = u − q,
+//!
+//! `y(x) = Σ_{j<T} W(φ, j) c_{q−T/2+1+j}`, T = [`INTERP_TAPS`] = 12,
+//!
+//! where the weights are a Kaiser-windowed sinc g(s) = sinc(s)·I₀(β√(1 − (2s/T)²))/I₀(β),
+//! |s| < T/2 coarse spacings, β = [`INTERP_BETA`] = 9 (cutoff at f_c/2), evaluated at
+//! s = φ + T/2 − 1 − j. They are tabulated at P = [`INTERP_PHASES`] = 1024 phases
+//! φ = p/P (p = 0..P), each phase divided by its sum so that a constant stays constant,
+//! and linearly interpolated between two tabulated phases. The kernel actually used,
+//! w(s), is therefore the piecewise-linear function through the normalised table with
+//! knots at s = i/P: that function *is* the surface's definition, and everything exact
+//! below ([`SampledPsd`]) is computed from it, not from the ideal g. Phase 0 is the
+//! coarse sample itself (y(k d_c − (T/2−1) d_c) = c_k exactly).
+//!
+//! Measured (tests below): the table's linear interpolation departs from the exact
+//! normalised windowed sinc by at most 4.2e-7 (absolute, weights of order 1); the
+//! kernel's frequency response is flat to 5.9e-5 in amplitude over the passband
+//! [0, f_c/4] ⊇ [0, n_max] and at least 86.8 dB down over [3f_c/4, 8 f_c] ⊇ the
+//! images; the phase-averaged variance is the band variance to 5e-5 relative, and the
+//! variance of a single position departs from the phase average by at most 6.9e-5
+//! relative (the cyclostationary ripple; [`SampledPsd::phase_variance`] gives it
+//! exactly for a given field).
+//!
+//! Every reader of the surface — [`Surface::generate`] at x_i = x₀ + i·dx for any dx,
+//! speed or offset — reads this one function: a run's surface is a property of (field,
+//! seed, run) alone. Two grids agree at their common positions to rounding (the same
+//! arithmetic on the same coarse samples; bit for bit when the coarse layouts are the
+//! same, which they are for requests of similar length).
+//!
+//! # Exactness
+//!
+//! The surface is Gaussian and cyclostationary with period d_c (each phase is its own
+//! fixed combination of the same i.i.d. noise). [`SampledPsd`] gives the exact PSD of
+//! the sequence y(i·dx) averaged over the phase (what a run's time average sees when
+//! dx/d_c is irrational; for dx/d_c = a/b in lowest terms the run sees b phases only,
+//! and its statistics can differ from the phase average by at most the ripple below),
+//! and its exact autocovariance at every lag; [`SampledPsd::phase_variance`] the exact
+//! range of the variance over the phase (the cyclostationary ripple).
+//!
+//! # Streaming and bit-identity
+//!
+//! The coarse profile streams block by block through a window of T − 1 + B coarse
+//! samples, so a synthesizer fills any length without allocating. The layout depends
+//! only on (field, the reach of the request) and every height is summed in one fixed
+//! order (four partial sums, combined pairwise), so results are bit-identical across
+//! thread counts, batch sizes and instruction sets on one CPU. (The FFT library picks
 //! SIMD code paths by CPU at run time; across CPUs with different SIMD support results
 //! agree to rounding.)
-//!
-//! # Which spacing is synthesised
-//!
-//! The band ends at n_max, so a fine dx (the engine samples at V0·dt, ~3 mm) oversamples
-//! it many times over, and a kernel of 8/(n_min dx) taps at dx (65 536 at 3 mm) would
-//! cost most of a run. With m = ⌊1/(4 n_max dx)⌋ (capped at [`MAX_FACTOR`]):
-//!
-//! - m < 2: the profile is synthesised at d = dx as above — nothing else happens.
-//! - m ≥ 2: it is synthesised at the coarse spacing d = dx_c = m·dx (kernel designed
-//!   for dx_c; ≥ 4 coarse samples per shortest wave, so the band ends at ≤ f_c/4 of
-//!   the coarse rate f_c = 1/dx_c) and upsampled by m with a fixed polyphase filter:
-//!   fine sample j = q·m + r (0 ≤ r < m) is `ξ_j = Σ_{k<T} φ_r[k] c_{q+k}`, c the
-//!   coarse profile, T = [`INTERP_TAPS`] = 12. Fine sample j sits at coarse position
-//!   j/m + T/2 − 1, so coarse sample T/2 − 1 is at x = 0 and every fine sample reads
-//!   coarse samples with index ≥ 0 only.
-//!
-//! The phases are a Kaiser-windowed sinc: g(t) = sinc(t/m)·I₀(β√(1 − (2t/(Tm))²))/I₀(β),
-//! |t| < Tm/2 fine samples, β = [`INTERP_BETA`] = 9, cutoff at f_c/2, `φ_r[k] =
-//! g(r + m(T/2 − 1 − k))`, each phase then divided by its sum so that a constant stays
-//! constant (which also puts zeros of the filter at every multiple of f_c, under the
-//! images of the strongest, longest waves). Phase 0 is the coarse sample itself.
-//! Measured (`interpolator_passband_is_flat_and_images_are_suppressed`): the passband
-//! [0, f_c/4] ⊇ [0, n_max] is flat to 6.5e-5 in amplitude (5.9e-5 for m ≥ 4); the
-//! stopband [3f_c/4, 1/(2dx)] ⊇ [f_c − n_max, 1/(2dx)] is attenuated by ≥ 83.8 dB
-//! (m = 2; ≥ 86.8 dB for m ≥ 4).
-//!
-//! Exactness at m ≥ 2: the fine profile is Gaussian and cyclostationary with period m
-//! (each phase r is its own fixed combination of the same i.i.d. noise) rather than
-//! strictly stationary. The expected variance of phase r is `Σ_k Σ_l φ_r[k] φ_r[l]
-//! R(k − l)`, R the autocovariance of the coarse profile (R(0) = ∫ G_d dn exactly):
-//! it equals ∫ G_d dn to the passband ripple, within 1.1e-4 relative in every case
-//! tested (`multirate_variance_is_the_band_variance`, bound 1e-3). The PSD averaged
-//! over the phases is the coarse one times |Ĝ(n)/m|²: in the band the same as a direct
-//! synthesis to ~1e-4, and above f_c − n_max (the images) at least 67 dB below
-//! G_d(n_max) (77 dB for the default band at 3 mm).
-//!
-//! The coarse stage's short-run blocks also come in 9K/16 and 11K/16 (transforms of
-//! 25K/16 and 27K/16), to fill the wide gap between K/2 and 7K/8 (a 2^15-sample run at
-//! m = 8 needs 4107 coarse samples); the direct synthesis keeps its layouts, and so its
-//! numbers. The coarse profile streams block by block through a window of T − 1 + B
-//! coarse samples, so a synthesizer fills any length without allocating. The
-//! layout (m, the coarse kernel and blocks, made for ⌊(n − 1)/m⌋ + T coarse samples)
-//! depends only on (field, dx, n_samples) and every fine sample is summed in one fixed
-//! order, so results stay bit-identical across threads and batches; two lengths agree
-//! bit for bit when their coarse layouts are the same, else to FFT rounding.
 
 use std::sync::Arc;
 
@@ -114,13 +122,10 @@ pub fn kernel_len(n_min: f64, dx: f64) -> Result<usize> {
     Ok((taps as usize).max(MIN_KERNEL).next_power_of_two())
 }
 
-/// Output blocks for runs of at most K samples, in sixteenths of K: K/8, K/4, K/2,
-/// 7K/8, K (transforms of 9K/8, 5K/4, 3K/2, 15K/8, 2K: 5-smooth).
-const BLOCKS: [usize; 5] = [2, 4, 8, 14, 16];
-/// The same for the coarse stage of a multirate synthesis, with 9K/16 and 11K/16
-/// (transforms 25K/16 and 27K/16) in the wide gap after K/2: a fine run of 2^15
-/// samples at m = 8 needs 4107 coarse samples, just over K/2 = 4096.
-const COARSE_BLOCKS: [usize; 7] = [2, 4, 8, 9, 11, 14, 16];
+/// Output blocks for profiles of at most K coarse samples, in sixteenths of K: K/8,
+/// K/4, K/2, 9K/16, 11K/16, 7K/8, K (transforms of 9K/8, 5K/4, 3K/2, 25K/16, 27K/16,
+/// 15K/8, 2K: 5-smooth; 9K/16 and 11K/16 fill the wide gap after K/2).
+const BLOCKS: [usize; 7] = [2, 4, 8, 9, 11, 14, 16];
 
 /// Output block length for a K-tap kernel and runs of `n_samples` among `blocks` (see
 /// module docs).
@@ -177,11 +182,6 @@ impl Kernel {
     /// The kernel of `spec` at `dx`, laid out for runs of `n_samples`.
     pub(crate) fn new(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
         Kernel::with_blocks(&BLOCKS, spec, dx, n_samples)
-    }
-
-    /// The same for the coarse stage of a multirate synthesis (more block sizes).
-    pub(crate) fn coarse(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
-        Kernel::with_blocks(&COARSE_BLOCKS, spec, dx, n_samples)
     }
 
     fn with_blocks(blocks: &[usize], spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Kernel> {
@@ -277,7 +277,9 @@ impl Spectral {
         &self.fft_out[k..k + b]
     }
 
-    /// Fills `out` with the first `out.len()` samples of run `run` of `seed`.
+    /// Fills `out` with the first `out.len()` samples of run `run` of `seed` (the
+    /// coarse profile alone, for tests).
+    #[cfg(test)]
     pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
         let b = self.kernel.block;
         let blocks = out.len().div_ceil(b);
@@ -289,20 +291,21 @@ impl Spectral {
     }
 }
 
-/// Coarse taps per phase of the interpolation filter (even).
+/// Coarse samples each height reads (a multiple of four): the interpolation kernel spans
+/// ±T/2 coarse spacings.
 pub const INTERP_TAPS: usize = 12;
-/// Kaiser window parameter β of the interpolation filter.
+/// Kaiser window parameter β of the interpolation kernel.
 pub const INTERP_BETA: f64 = 9.0;
-/// Largest upsampling factor: a finer dx is synthesised at m = this, with more than
-/// four coarse samples per shortest wave.
-pub const MAX_FACTOR: usize = 1 << 16;
+/// Tabulated phases of the interpolation kernel per coarse spacing; the weights are
+/// linear between two of them.
+pub const INTERP_PHASES: usize = 1024;
 
-/// The upsampling factor for a band ending at `n_max` sampled at `dx`:
-/// m = ⌊1/(4 n_max dx)⌋ when that is ≥ 2 (the profile is synthesised at m·dx and
-/// interpolated), else 1 (synthesised at dx itself).
-pub fn upsampling_factor(n_max: f64, dx: f64) -> usize {
-    let m = (1.0 / (4.0 * n_max * dx) * (1.0 + 1e-9)).floor();
-    if m >= 2.0 { (m as usize).min(MAX_FACTOR) } else { 1 }
+/// Coarse samples before the one a height's phase counts from: u = x/d_c + LEAD.
+const LEAD: usize = INTERP_TAPS / 2 - 1;
+
+/// The coarse synthesis spacing of a band ending at `n_max`: d_c = 1/(4 n_max), m.
+pub fn coarse_spacing(n_max: f64) -> f64 {
+    0.25 / n_max
 }
 
 /// The modified Bessel function I₀ by its power series (x ≤ ~20: converges in < 60
@@ -318,313 +321,278 @@ fn bessel_i0(x: f64) -> f64 {
     sum
 }
 
-/// The Kaiser-windowed sinc prototype at fine offset `t` for factor `m`: cutoff at the
-/// coarse Nyquist frequency, window spanning T·m fine samples. Zero (exactly) at the
-/// other coarse samples and outside the window.
-fn windowed_sinc(t: i64, m: usize) -> f64 {
-    let half = (INTERP_TAPS * m) as f64 / 2.0;
-    let x = t as f64 / half;
-    if x.abs() >= 1.0 || (t != 0 && t % m as i64 == 0) {
+/// The Kaiser-windowed sinc prototype g(s) at `s` coarse spacings: cutoff at the coarse
+/// Nyquist frequency, window spanning T coarse spacings. Exactly zero at the other
+/// integers and outside the window.
+fn windowed_sinc(s: f64) -> f64 {
+    let half = INTERP_TAPS as f64 / 2.0;
+    let x = s / half;
+    if x.abs() >= 1.0 || (s != 0.0 && s.fract() == 0.0) {
         return 0.0;
     }
-    let sinc = if t == 0 {
+    let sinc = if s == 0.0 {
         1.0
     } else {
-        let a = std::f64::consts::PI * t as f64 / m as f64;
+        let a = std::f64::consts::PI * s;
         a.sin() / a
     };
     sinc * bessel_i0(INTERP_BETA * (1.0 - x * x).sqrt()) / bessel_i0(INTERP_BETA)
 }
 
-/// Half the taps of a phase: the folded sums and differences of a step's window.
-const HALF: usize = INTERP_TAPS / 2;
-
-/// Phase pairs evaluated together: their accumulators stay in registers and the loop
-/// over them vectorises.
-const LANES: usize = 4;
-
-/// The weights of `LANES` phase pairs (r, m − r), r = 1 + g·LANES + l, folded (see
-/// [`Interpolator`]): `even[k][l]` multiplies c_k + c_{T−1−k}, `odd[k][l]` multiplies
-/// c_k − c_{T−1−k}, k < T/2.
-#[derive(Debug, Clone, Copy)]
-struct PairGroup {
-    even: [[f64; LANES]; HALF],
-    odd: [[f64; LANES]; HALF],
+/// The normalised weights of tabulated phase p/P: W(p/P, j) = g(p/P + T/2 − 1 − j)
+/// divided by their sum.
+fn table_row(p: usize) -> [f64; INTERP_TAPS] {
+    let phi = p as f64 / INTERP_PHASES as f64;
+    let mut w = [0.0; INTERP_TAPS];
+    for (j, v) in w.iter_mut().enumerate() {
+        *v = windowed_sinc(phi + LEAD as f64 - j as f64);
+    }
+    // a constant stays constant: every phase sums to one
+    let sum: f64 = w.iter().sum();
+    w.iter_mut().for_each(|v| *v /= sum);
+    w
 }
 
-/// The polyphase interpolation filter by an integer factor m (see module docs): fine
-/// sample j = q·m + r is `Σ_k φ_r[k] c_{q+k}`, k < T, and sits at coarse position
-/// j/m + T/2 − 1.
-///
-/// The filter is symmetric, so phase m − r is phase r reversed: with s_k = c_k +
-/// c_{T−1−k} and d_k = c_k − c_{T−1−k} (k < T/2), `ξ_r = Σ e_k s_k + Σ o_k d_k` and
-/// `ξ_{m−r} = Σ e_k s_k − Σ o_k d_k`, e and o the even and odd halves of φ_r: T
-/// multiply-adds give two fine samples. Phase 0 is the coarse sample c_{T/2−1} itself.
+/// One tabulated phase p, in the order the height reads it: for each group g of four
+/// taps, the weights A_p[4g..4g+4] and then the steps D_p[4g..4g+4] = A_{p+1} − A_p.
+#[derive(Debug, Clone, Copy)]
+struct Phase {
+    groups: [f64; 2 * INTERP_TAPS],
+}
+
+impl Phase {
+    fn at(&self, j: usize) -> f64 {
+        self.groups[8 * (j / 4) + j % 4]
+    }
+    fn slope(&self, j: usize) -> f64 {
+        self.groups[8 * (j / 4) + 4 + j % 4]
+    }
+}
+
+/// log2 of [`INTERP_PHASES`].
+const PHASE_BITS: u32 = INTERP_PHASES.trailing_zeros();
+
+/// The interpolation kernel as a table of [`INTERP_PHASES`] phases (see module docs).
 #[derive(Debug, Clone)]
 pub(crate) struct Interpolator {
-    factor: usize,
-    /// The phases 1 ..= m/2 folded, in groups of `LANES` (zero past m/2); the phases
-    /// past m/2 are their mirror images and phase 0 is the identity.
-    groups: Arc<Vec<PairGroup>>,
+    phases: Arc<Vec<Phase>>,
+}
+
+impl Default for Interpolator {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Interpolator {
-    pub(crate) fn new(factor: usize) -> Interpolator {
-        let (m, taps) = (factor, INTERP_TAPS);
-        let phases: Vec<[f64; INTERP_TAPS]> = (0..=m / 2)
+    pub(crate) fn new() -> Interpolator {
+        let rows: Vec<[f64; INTERP_TAPS]> = (0..=INTERP_PHASES).map(table_row).collect();
+        let phases = rows
+            .windows(2)
             .map(|r| {
-                let mut phase = [0.0; INTERP_TAPS];
-                for (k, w) in phase.iter_mut().enumerate() {
-                    let t = r as i64 + (m * (taps / 2 - 1)) as i64 - (m * k) as i64;
-                    *w = windowed_sinc(t, m);
+                let mut groups = [0.0; 2 * INTERP_TAPS];
+                for j in 0..INTERP_TAPS {
+                    groups[8 * (j / 4) + j % 4] = r[0][j];
+                    groups[8 * (j / 4) + 4 + j % 4] = r[1][j] - r[0][j];
                 }
-                // a constant stays constant: every phase sums to one
-                let sum: f64 = phase.iter().sum();
-                phase.iter_mut().for_each(|w| *w /= sum);
-                phase
+                Phase { groups }
             })
             .collect();
-        let zero = PairGroup { even: [[0.0; LANES]; HALF], odd: [[0.0; LANES]; HALF] };
-        let mut groups = vec![zero; (m / 2).div_ceil(LANES)];
-        for (r, phase) in phases.iter().enumerate().skip(1) {
-            let (group, lane) = (&mut groups[(r - 1) / LANES], (r - 1) % LANES);
-            for k in 0..HALF {
-                let (a, b) = (phase[k], phase[taps - 1 - k]);
-                group.even[k][lane] = 0.5 * (a + b);
-                // the middle phase (m even) is its own mirror image
-                group.odd[k][lane] = if 2 * r == m { 0.0 } else { 0.5 * (a - b) };
-            }
-        }
-        Interpolator { factor, groups: Arc::new(groups) }
+        Interpolator { phases: Arc::new(phases) }
     }
 
-    /// φ_r[k], the weight of coarse sample q + k in fine sample q·m + r, as the folded
-    /// weights apply it (to rounding: e_k ± o_k). For tests.
-    #[cfg(test)]
-    pub(crate) fn weight(&self, r: usize, k: usize) -> f64 {
-        let m = self.factor;
-        if r == 0 {
-            return if k == HALF - 1 { 1.0 } else { 0.0 };
-        }
-        // phase m − r is phase r reversed
-        let (r, k) = if 2 * r > m { (m - r, INTERP_TAPS - 1 - k) } else { (r, k) };
-        let group = &self.groups[(r - 1) / LANES];
-        let lane = (r - 1) % LANES;
-        if k < HALF {
-            group.even[k][lane] + group.odd[k][lane]
-        } else {
-            let k = INTERP_TAPS - 1 - k;
-            group.even[k][lane] - group.odd[k][lane]
-        }
-    }
-
-    /// Coarse samples needed for `n` fine samples.
-    pub(crate) fn coarse_len(&self, n: usize) -> usize {
-        if n == 0 { 0 } else { (n - 1) / self.factor + INTERP_TAPS }
-    }
-
-    /// The filter as one fine-rate impulse response g(t), t = −T·m/2 … T·m/2 − 1 stored
-    /// at t + T·m/2: fine sample j = Σ_i g(j + (T/2 − 1)·m − i·m) c_i. For tests.
-    #[cfg(test)]
-    pub(crate) fn impulse_response(&self) -> Vec<f64> {
-        let (m, taps) = (self.factor, INTERP_TAPS);
-        let mut g = vec![0.0; taps * m];
-        for r in 0..m {
-            for k in 0..taps {
-                let t = r + m * (taps / 2 - 1) + m * taps / 2 - m * k;
-                g[t] = self.weight(r, k);
-            }
-        }
-        g
-    }
-
-    /// Consecutive whole steps: `fine` holds m samples per step, step i reading
-    /// `coarse[i..i + T]`. Runs on the instruction set of [`Simd::current`], with the
-    /// same bits on each.
-    fn steps(&self, coarse: &[f64], fine: &mut [f64]) {
-        self.steps_on(Simd::current(), coarse, fine)
-    }
-
-    /// [`Interpolator::steps`] on level `simd`.
-    fn steps_on(&self, simd: Simd, coarse: &[f64], fine: &mut [f64]) {
-        dispatch::run(simd, Steps { interp: self, coarse, fine })
-    }
-
+    /// The height at table position `v` = φ·P (0 ≤ v < P: phase p = ⌊v⌋, a = v − p) from
+    /// the T coarse samples it reads: Σ_j (A_p[j] + a D_p[j]) c_j, summed as Σ A c + a Σ D c
+    /// in four fixed partial sums each (the same bits on every instruction set).
     #[inline(always)]
-    fn steps_here(&self, coarse: &[f64], fine: &mut [f64]) {
-        for (window, step) in coarse.windows(INTERP_TAPS).zip(fine.chunks_exact_mut(self.factor)) {
-            if let Some(window) = window.first_chunk() {
-                self.step(window, step);
+    fn height_at(&self, p: usize, a: f64, c: &[f64; INTERP_TAPS]) -> f64 {
+        let Some(row) = self.phases.get(p) else { return 0.0 };
+        let r = &row.groups;
+        let mut s = [r[0] * c[0], r[1] * c[1], r[2] * c[2], r[3] * c[3]];
+        let mut d = [r[4] * c[0], r[5] * c[1], r[6] * c[2], r[7] * c[3]];
+        for g in 1..INTERP_TAPS / 4 {
+            for l in 0..4 {
+                s[l] += r[8 * g + l] * c[4 * g + l];
             }
+            for l in 0..4 {
+                d[l] += r[8 * g + 4 + l] * c[4 * g + l];
+            }
+        }
+        ((s[0] + s[1]) + (s[2] + s[3])) + a * ((d[0] + d[1]) + (d[2] + d[3]))
+    }
+
+    /// [`Self::height_at`] at phase `frac` ∈ [0, 1).
+    #[cfg(test)]
+    fn height(&self, frac: f64, c: &[f64; INTERP_TAPS]) -> f64 {
+        let t = frac * INTERP_PHASES as f64;
+        let p = (t as usize).min(INTERP_PHASES - 1);
+        self.height_at(p, t - p as f64, c)
+    }
+
+    /// The weights applied at phase `frac`, W(frac, j), j < T (as the height sums them,
+    /// to rounding). For tests.
+    #[cfg(test)]
+    pub(crate) fn weights(&self, frac: f64) -> [f64; INTERP_TAPS] {
+        let t = frac * INTERP_PHASES as f64;
+        let p = (t as usize).min(INTERP_PHASES - 1);
+        let a = t - p as f64;
+        match self.phases.get(p) {
+            Some(row) => std::array::from_fn(|j| row.at(j) + a * row.slope(j)),
+            None => [0.0; INTERP_TAPS],
         }
     }
 
-    /// The m fine samples of one coarse step from the T coarse samples they read.
-    #[inline(always)]
-    fn step(&self, coarse: &[f64; INTERP_TAPS], fine: &mut [f64]) {
-        let m = self.factor;
-        let half = m / 2;
-        let (mut sum, mut diff) = ([0.0; HALF], [0.0; HALF]);
-        for k in 0..HALF {
-            sum[k] = coarse[k] + coarse[INTERP_TAPS - 1 - k];
-            diff[k] = coarse[k] - coarse[INTERP_TAPS - 1 - k];
-        }
-        fine[0] = coarse[HALF - 1];
-        for (g, group) in self.groups.iter().enumerate() {
-            let (mut even, mut odd) = ([0.0; LANES], [0.0; LANES]);
-            for k in 0..HALF {
-                for l in 0..LANES {
-                    even[l] += group.even[k][l] * sum[k];
-                    odd[l] += group.odd[k][l] * diff[k];
-                }
-            }
-            // whole arrays first, then the stores, so the lanes stay one vector
-            let (mut plus, mut minus) = ([0.0; LANES], [0.0; LANES]);
-            for l in 0..LANES {
-                plus[l] = even[l] + odd[l];
-                minus[l] = even[l] - odd[l];
-            }
-            // phases 1 + first … forwards, m − 1 − first … backwards (at m/2, m even,
-            // both are the same number: its odd half is zero)
-            let first = g * LANES;
-            let valid = (half - first).min(LANES);
-            fine[1 + first..][..valid].copy_from_slice(&plus[..valid]);
-            for (y, &v) in fine[m - first - valid..m - first].iter_mut().rev().zip(&minus[..valid]) {
-                *y = v;
+    /// The kernel w(s) at its knots s = i/P, i = −(T/2)P ..= (T/2)P, stored at
+    /// i + (T/2)P: the weight of coarse sample k in y at u = k + s.
+    pub(crate) fn knots(&self) -> Vec<f64> {
+        let (p_count, half) = (INTERP_PHASES, INTERP_TAPS / 2);
+        let mut w = vec![0.0; INTERP_TAPS * p_count + 1];
+        for (p, row) in self.phases.iter().enumerate() {
+            for j in 0..INTERP_TAPS {
+                // s = p/P + LEAD − j, stored at s·P + half·P ≥ 0
+                w[p + (LEAD + half) * p_count - j * p_count] = row.at(j);
             }
         }
+        w
     }
 }
 
-/// [`Interpolator::steps`] as a [`SimdKernel`]: plain `f64` arrays, whose loops LLVM
-/// vectorises for the instruction set of each entry point (the lane type is unused).
-struct Steps<'a> {
+/// The heights at x₀ + i·dx, i = from.., that the held window of coarse samples covers,
+/// as a [`SimdKernel`]: plain `f64` arrays, whose loops LLVM vectorises for the
+/// instruction set of each entry point (the lane type is unused). Returns where it
+/// stopped.
+struct Heights<'a> {
     interp: &'a Interpolator,
-    coarse: &'a [f64],
-    fine: &'a mut [f64],
+    window: &'a [f64],
+    base: usize,
+    per_metre: f64,
+    start: f64,
+    dx: f64,
+    from: usize,
+    out: &'a mut [f64],
 }
 
-impl SimdKernel for Steps<'_> {
-    type Output = ();
+impl SimdKernel for Heights<'_> {
+    type Output = usize;
     #[inline(always)]
-    fn run<T: Real>(self) {
-        self.interp.steps_here(self.coarse, self.fine)
+    fn run<T: Real>(self) -> usize {
+        // v = u·P, exact (P is a power of two): ⌊v⌋ holds the coarse index q = ⌊u⌋ in its
+        // high bits and the phase p in its low ones, a = v − ⌊v⌋ — one conversion each way
+        let scale = self.per_metre * INTERP_PHASES as f64;
+        let lead = (LEAD * INTERP_PHASES) as f64;
+        let first = ((LEAD + self.base) << PHASE_BITS) as i64;
+        let mut i = self.from;
+        while i < self.out.len() {
+            let v = (self.start + i as f64 * self.dx) * scale + lead;
+            // `as` truncates (floors v ≥ 0) and saturates, without a libm call
+            let k = v as i64;
+            let a = v - k as f64;
+            let window = k
+                .checked_sub(first)
+                .and_then(|o| self.window.get((o >> PHASE_BITS) as usize..))
+                .and_then(|w| w.first_chunk::<INTERP_TAPS>());
+            let Some(c) = window else { break };
+            self.out[i] = self.interp.height_at((k as usize) & (INTERP_PHASES - 1), a, c);
+            i += 1;
+        }
+        i
     }
 }
 
-/// A synthesizer at a coarse spacing m·dx followed by the interpolation filter: the
-/// coarse profile streams through a window of T − 1 + B samples.
+/// A synthesizer of the surface: the coarse profile streamed through a window of
+/// T − 1 + B samples and interpolated to the positions asked for.
 #[derive(Debug, Clone)]
-pub(crate) struct Multirate {
+pub(crate) struct Surface {
     coarse: Spectral,
     interpolator: Interpolator,
+    /// 1/d_c = 4 n_max, coarse spacings per metre.
+    per_metre: f64,
+    n_max: f64,
     window: Vec<f64>,
-    /// One step's m fine samples, for a last step cut short.
-    last_step: Vec<f64>,
 }
 
-impl Multirate {
-    pub(crate) fn new(spec: &IsoSpectrum, dx: f64, factor: usize, n_samples: usize) -> Result<Multirate> {
-        let interpolator = Interpolator::new(factor);
-        let kernel = Kernel::coarse(spec, factor as f64 * dx, interpolator.coarse_len(n_samples))?;
+impl Surface {
+    /// The surface of `spec`, laid out for positions up to `reach` m.
+    pub(crate) fn new(spec: &IsoSpectrum, reach: f64) -> Result<Surface> {
+        let n_max = spec.band().1;
+        let per_metre = 4.0 * n_max;
+        let kernel = Kernel::new(spec, coarse_spacing(n_max), coarse_len(per_metre, reach))?;
         let window = vec![0.0; INTERP_TAPS - 1 + kernel.block];
-        Ok(Multirate { coarse: Spectral::new(kernel), interpolator, window, last_step: vec![0.0; factor] })
+        Ok(Surface {
+            coarse: Spectral::new(kernel),
+            interpolator: Interpolator::new(),
+            per_metre,
+            n_max,
+            window,
+        })
     }
 
-    /// Fills `out` with the first `out.len()` fine samples of run `run` of `seed`.
-    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
-        let m = self.interpolator.factor;
-        let steps = out.len().div_ceil(m); // coarse steps q with fine samples q·m .. (q+1)·m
+    pub(crate) fn kernel_taps(&self) -> usize {
+        self.coarse.kernel_taps()
+    }
+
+    /// d_c, m.
+    pub(crate) fn coarse_spacing(&self) -> f64 {
+        coarse_spacing(self.n_max)
+    }
+
+    /// Fills `out` with y(start + i·dx), i < `out.len()`, of run `run` of `seed`
+    /// (`start` ≥ 0 and `dx` > 0, finite: checked by the callers).
+    pub(crate) fn generate(&mut self, seed: u64, run: u64, start: f64, dx: f64, out: &mut [f64]) {
+        let Some(last) = out.len().checked_sub(1) else { return };
+        let reach = start + last as f64 * dx;
         let b = self.coarse.kernel.block;
-        let blocks = self.interpolator.coarse_len(out.len()).div_ceil(b);
+        let blocks = coarse_len(self.per_metre, reach).div_ceil(b);
         self.coarse.start(seed, run);
         // the window holds coarse samples [base, base + held)
-        let (mut base, mut held, mut q) = (0, 0, 0);
-        for block in 0..blocks {
+        let (mut base, mut held, mut block, mut i) = (0, 0, 0, 0);
+        let simd = Simd::current();
+        loop {
+            let heights = Heights {
+                interp: &self.interpolator,
+                window: &self.window[..held],
+                base,
+                per_metre: self.per_metre,
+                start,
+                dx,
+                from: i,
+                out,
+            };
+            i = dispatch::run(simd, heights);
+            if i >= out.len() || block >= blocks {
+                break;
+            }
+            // keep what sample i and its successors read, then the next block
+            let v = (start + i as f64 * dx) * (self.per_metre * INTERP_PHASES as f64)
+                + (LEAD * INTERP_PHASES) as f64;
+            let q = (v as usize) >> PHASE_BITS;
+            let drop = q.saturating_sub(LEAD + base).min(held);
+            self.window.copy_within(drop..held, 0);
+            held -= drop;
+            base += drop;
             let fresh = self.coarse.next_block(block, block + 1 < blocks);
             self.window[held..held + b].copy_from_slice(fresh);
             held += b;
-            // step q reads coarse q .. q + T
-            let ready = (base + held + 1).saturating_sub(INTERP_TAPS).min(steps);
-            if ready > q {
-                // whole steps in one call (the filter stays in cache and registers), then
-                // a last one cut short by the end of `out`
-                let end = (ready * m).min(out.len());
-                let fine = &mut out[q * m..end];
-                let whole = fine.len() / m;
-                let coarse = &self.window[q - base..];
-                self.interpolator.steps(coarse, &mut fine[..whole * m]);
-                if whole < ready - q {
-                    if let Some(last) = coarse[whole..].first_chunk() {
-                        self.interpolator.step(last, &mut self.last_step);
-                    }
-                    let rest = &mut fine[whole * m..];
-                    let n = rest.len();
-                    rest.copy_from_slice(&self.last_step[..n]);
-                }
-                q = ready;
-            }
-            // keep what the next steps read: fewer than T samples
-            self.window.copy_within(q - base..held, 0);
-            held -= q - base;
-            base = q;
+            block += 1;
         }
+        // not reached (the blocks cover the reach): zeros rather than stale heights
+        let n = out.len();
+        out[i.min(n)..].fill(0.0);
     }
 }
 
-/// How a synthetic profile is made at a given spacing: directly, or coarse and
-/// interpolated.
-#[derive(Debug, Clone)]
-pub(crate) enum Synthesis {
-    Direct(Spectral),
-    Multirate(Multirate),
+/// Coarse samples read by positions up to `reach` m (the last one's window end).
+fn coarse_len(per_metre: f64, reach: f64) -> usize {
+    let v = reach.max(0.0) * (per_metre * INTERP_PHASES as f64) + (LEAD * INTERP_PHASES) as f64;
+    ((v as usize) >> PHASE_BITS) + INTERP_TAPS - LEAD
 }
 
-impl Synthesis {
-    /// The synthesis of `spec` at `dx` laid out for runs of `n_samples`.
-    pub(crate) fn new(spec: &IsoSpectrum, dx: f64, n_samples: usize) -> Result<Synthesis> {
-        let factor = upsampling_factor(spec.band().1, dx);
-        if factor < 2 {
-            Ok(Synthesis::Direct(Spectral::new(Kernel::new(spec, dx, n_samples)?)))
-        } else {
-            Ok(Synthesis::Multirate(Multirate::new(spec, dx, factor, n_samples)?))
-        }
-    }
-
-    /// Length of the FIR kernel, in samples of the spacing it runs at.
-    pub(crate) fn kernel_taps(&self) -> usize {
-        match self {
-            Synthesis::Direct(s) => s.kernel_taps(),
-            Synthesis::Multirate(s) => s.coarse.kernel_taps(),
-        }
-    }
-
-    /// The upsampling factor m (1: synthesised at dx itself).
-    pub(crate) fn factor(&self) -> usize {
-        match self {
-            Synthesis::Direct(_) => 1,
-            Synthesis::Multirate(s) => s.interpolator.factor,
-        }
-    }
-
-    pub(crate) fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
-        match self {
-            Synthesis::Direct(s) => s.generate(seed, run, out),
-            Synthesis::Multirate(s) => s.generate(seed, run, out),
-        }
-    }
-}
-
-/// The kernel length and upsampling factor `spec` is synthesised with at `dx`, or the
-/// error that the kernel would be too long.
-pub(crate) fn synthesis_plan(spec: &IsoSpectrum, dx: f64) -> Result<(usize, usize)> {
+/// The kernel length `spec` is synthesised with (at its coarse spacing), or the error
+/// that it would be too long.
+pub(crate) fn synthesis_plan(spec: &IsoSpectrum) -> Result<usize> {
     let (n_min, n_max) = spec.band();
-    let factor = upsampling_factor(n_max, dx);
-    if factor < 2 {
-        return Ok((kernel_len(n_min, dx)?, 1));
-    }
-    let coarse_dx = factor as f64 * dx;
-    let taps = kernel_len(n_min, coarse_dx).map_err(|_| {
+    let coarse_dx = coarse_spacing(n_max);
+    kernel_len(n_min, coarse_dx).map_err(|_| {
         Error::invalid(
             "band",
             format!("({n_min}, {n_max})"),
@@ -634,8 +602,194 @@ pub(crate) fn synthesis_plan(spec: &IsoSpectrum, dx: f64) -> Result<(usize, usiz
                 KERNEL_WAVES / (MAX_KERNEL as f64 * coarse_dx)
             ),
         )
-    })?;
-    Ok((taps, factor))
+    })
+}
+
+/// The autocorrelation Σ_i a_i a_{i+d}, d = 0..a.len(), by FFT.
+fn autocorrelation(a: &[f64]) -> Vec<f64> {
+    let n = (2 * a.len()).next_power_of_two();
+    let mut planner = RealFftPlanner::<f64>::new();
+    let r2c = planner.plan_fft_forward(n);
+    let c2r = planner.plan_fft_inverse(n);
+    let mut padded = vec![0.0; n];
+    padded[..a.len()].copy_from_slice(a);
+    let mut spectrum = r2c.make_output_vec();
+    let _ = r2c.process(&mut padded, &mut spectrum);
+    spectrum.iter_mut().for_each(|c| *c = Complex::new(c.norm_sqr() / n as f64, 0.0));
+    let mut out = vec![0.0; n];
+    let _ = c2r.process(&mut spectrum, &mut out);
+    out.truncate(a.len());
+    out
+}
+
+/// The cubic B-spline B₃(t) (the autocorrelation of the unit hat function).
+fn cubic_bspline(t: f64) -> f64 {
+    let t = t.abs();
+    if t < 1.0 {
+        2.0 / 3.0 - t * t + 0.5 * t * t * t
+    } else if t < 2.0 {
+        (2.0 - t).powi(3) / 6.0
+    } else {
+        0.0
+    }
+}
+
+/// Σ_j a_j cos(2π f j), j < a.len(), with the phasor advanced by multiplication and
+/// re-anchored every 32 terms (error ~32 ulp of the terms' sum of magnitudes).
+fn cosine_sum(a: &[f64], f: f64) -> f64 {
+    let theta = 2.0 * std::f64::consts::PI * f;
+    let (s1, c1) = theta.sin_cos();
+    let mut total = 0.0;
+    for (g, chunk) in a.chunks(32).enumerate() {
+        let (mut s, mut c) = (theta * (32 * g) as f64).sin_cos();
+        for v in chunk {
+            total += v * c;
+            (c, s) = (c * c1 - s * s1, s * c1 + c * s1);
+        }
+    }
+    total
+}
+
+/// The exact second-order statistics of the heights y(i·dx) a synthesizer gives at
+/// spacing `dx`, averaged over the interpolation phase (see module docs): their
+/// autocovariance at every lag and their one-sided PSD. Built once per (field, dx);
+/// [`crate::profile::Field::sampled_psd`] is one evaluation of it.
+///
+/// Method. With R_c the coarse profile's autocovariance (R_c(j) = Σ_m h_m h_{m+j}, the
+/// kernel's own, not the target's: it includes the leakage at the lower band edge) and
+/// A(s) = ∫ w(v) w(v + s) dv the kernel's autocorrelation, the phase-averaged covariance
+/// of y(x) and y(x + τ) is C(τ) = Σ_j R_c(j) A(τ/d_c + j). The kernel w is piecewise
+/// linear on knots 1/P apart, so A(s) = (1/P) Σ_d r_w(d) B₃(sP − d), r_w the knots'
+/// discrete autocorrelation and B₃ the cubic B-spline: exact, four terms per lag. C
+/// vanishes beyond |τ| ≥ (K + T) d_c, so the sequence's PSD is the finite cosine sum
+/// G(n) = 2 dx (C(0) + 2 Σ_{i≥1} C(i·dx) cos(2π n i dx)), 0 ≤ n ≤ 1/(2 dx): the
+/// kernel's spectrum, the interpolator's response and the aliasing of every image by
+/// the sampling at dx, with no truncation. Its accuracy is that of the arithmetic
+/// (~1e-13 relative to G's scale, from the FFTs and the sums).
+#[derive(Debug, Clone)]
+pub struct SampledPsd {
+    dx: f64,
+    /// C(i·dx), i = 0.. up to the support.
+    autocov: Vec<f64>,
+    /// (mean, min, max) of the variance over the phase.
+    phase_variance: (f64, f64, f64),
+}
+
+impl SampledPsd {
+    /// The statistics of `spec`'s surface sampled at `dx` (0 < dx ≤ 1/(2 n_max)).
+    pub fn new(spec: &IsoSpectrum, dx: f64) -> Result<SampledPsd> {
+        crate::error::positive("dx", dx)?;
+        let (n_min, n_max) = spec.band();
+        if dx > 0.5 / n_max * (1.0 + 1e-12) {
+            return Err(Error::invalid(
+                "dx",
+                dx,
+                format!("must resolve the band: dx <= 1/(2 n_max) = {} m", 0.5 / n_max),
+            ));
+        }
+        let dc = coarse_spacing(n_max);
+        let taps = kernel_len(n_min, dc)?;
+        let h = kernel_taps(spec, taps, dc);
+        let rc = autocorrelation(&h);
+        let interp = Interpolator::new();
+        let knots = interp.knots();
+        let rw = autocorrelation(&knots);
+        let p = INTERP_PHASES as f64;
+        let span = (INTERP_TAPS * INTERP_PHASES) as i64; // |d| ≤ T·P
+        // A(s), s in coarse spacings
+        let kernel_autocorr = |s: f64| -> f64 {
+            let t = s.abs() * p;
+            let d0 = t.floor() as i64;
+            let mut a = 0.0;
+            for d in d0 - 1..=d0 + 2 {
+                if d.unsigned_abs() as i64 <= span {
+                    a += rw.get(d.unsigned_abs() as usize).copied().unwrap_or(0.0)
+                        * cubic_bspline(t - d as f64);
+                }
+            }
+            a / p
+        };
+        let support = (taps + INTERP_TAPS) as f64 * dc;
+        let lags = (support / dx).ceil() as usize + 1;
+        let half_span = INTERP_TAPS as f64;
+        let autocov: Vec<f64> = (0..lags)
+            .map(|i| {
+                let tau = i as f64 * dx / dc;
+                // j with |tau + j| < T
+                let lo = (-tau - half_span).floor() as i64;
+                let hi = (-tau + half_span).ceil() as i64;
+                (lo..=hi)
+                    .filter_map(|j| {
+                        rc.get(j.unsigned_abs() as usize).map(|r| r * kernel_autocorr(tau + j as f64))
+                    })
+                    .sum()
+            })
+            .collect();
+        // the variance over the phase: w(φ)ᵀ R w(φ), quadratic in the table's a
+        let r = |j: usize, l: usize| rc.get(j.abs_diff(l)).copied().unwrap_or(0.0);
+        let quad = |x: &[f64; INTERP_TAPS], y: &[f64; INTERP_TAPS]| -> f64 {
+            let mut v = 0.0;
+            for (j, xj) in x.iter().enumerate() {
+                for (l, yl) in y.iter().enumerate() {
+                    v += xj * r(j, l) * yl;
+                }
+            }
+            v
+        };
+        let (mut mean, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
+        for ph in interp.phases.iter() {
+            let at: [f64; INTERP_TAPS] = std::array::from_fn(|j| ph.at(j));
+            let slope: [f64; INTERP_TAPS] = std::array::from_fn(|j| ph.slope(j));
+            let (c0, c1, c2) = (quad(&at, &at), 2.0 * quad(&at, &slope), quad(&slope, &slope));
+            mean += (c0 + 0.5 * c1 + c2 / 3.0) / p;
+            let mut candidates = vec![c0, c0 + c1 + c2];
+            if c2 != 0.0 {
+                let a = -c1 / (2.0 * c2);
+                if (0.0..=1.0).contains(&a) {
+                    candidates.push(c0 + a * (c1 + a * c2));
+                }
+            }
+            for v in candidates {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        Ok(SampledPsd { dx, autocov, phase_variance: (mean, lo, hi) })
+    }
+
+    /// The spacing, m.
+    pub fn dx(&self) -> f64 {
+        self.dx
+    }
+
+    /// The phase-averaged autocovariance of the heights at lag `lag` samples, m² (0
+    /// beyond the support).
+    pub fn autocovariance(&self, lag: usize) -> f64 {
+        self.autocov.get(lag).copied().unwrap_or(0.0)
+    }
+
+    /// All the nonzero lags C(i·dx), i = 0.., m².
+    pub fn autocovariances(&self) -> &[f64] {
+        &self.autocov
+    }
+
+    /// The exact one-sided PSD at `n` cycles/m, m³ (the convention of
+    /// [`IsoSpectrum::psd_at`]), 0 ≤ n ≤ 1/(2 dx); NaN outside.
+    pub fn at(&self, n: f64) -> f64 {
+        if !(0.0..=0.5 / self.dx * (1.0 + 1e-12)).contains(&n) {
+            return f64::NAN;
+        }
+        let c0 = self.autocov.first().copied().unwrap_or(0.0);
+        // Σ_{i≥0} (2 − δ_i0) C_i cos(2π n i dx)
+        2.0 * self.dx * (2.0 * cosine_sum(&self.autocov, n * self.dx) - c0)
+    }
+
+    /// The variance of a single height over the interpolation phase: (phase average,
+    /// smallest, largest), m². The phase average is [`Self::autocovariance`]`(0)` to
+    /// rounding; (largest − smallest)/average bounds the cyclostationary ripple.
+    pub fn phase_variance(&self) -> (f64, f64, f64) {
+        self.phase_variance
+    }
 }
 
 #[cfg(test)]
@@ -728,296 +882,355 @@ mod tests {
         }
     }
 
-    /// Max |Ĝ(f)/m − 1| over [0, f_c/4] and max |Ĝ(f)/m| over [3 f_c/4, m f_c/2] of the
-    /// interpolation filter, f_c the coarse rate (a zero-padded FFT of its taps).
-    fn interpolator_response(m: usize) -> (f64, f64) {
-        let g = Interpolator::new(m).impulse_response();
-        let fine = 1 << 16;
-        let mut planner = RealFftPlanner::<f64>::new();
-        let r2c = planner.plan_fft_forward(fine);
-        let mut padded = vec![0.0; fine];
-        padded[..g.len()].copy_from_slice(&g);
-        let mut spectrum = r2c.make_output_vec();
-        r2c.process(&mut padded, &mut spectrum).unwrap();
-        let (mut ripple, mut leak) = (0.0f64, 0.0f64);
-        for (i, c) in spectrum.iter().enumerate() {
-            let f = i as f64 * m as f64 / fine as f64; // in units of the coarse rate
-            let gain = c.norm() / m as f64;
-            if f <= 0.25 {
-                ripple = ripple.max((gain - 1.0).abs());
-            } else if f >= 0.75 {
-                leak = leak.max(gain);
-            }
-        }
-        (ripple, leak)
-    }
-
-    #[test]
-    fn upsampling_factor_follows_the_band_end() {
-        assert_eq!(upsampling_factor(10.0, 0.05), 1);
-        assert_eq!(upsampling_factor(10.0, 0.025), 1);
-        assert_eq!(upsampling_factor(10.0, 0.0125), 2); // 1/(4·10·0.0125) = 2 to rounding
-        assert_eq!(upsampling_factor(10.0, 0.003), 8);
-        assert_eq!(upsampling_factor(10.0, 0.0025), 10);
-        assert_eq!(upsampling_factor(10.0, 1e-12), MAX_FACTOR);
-        // the coarse rate keeps >= 4 samples per shortest wave
-        for dx in [0.0125, 0.01, 0.003, 0.0025, 0.001] {
-            let m = upsampling_factor(10.0, dx) as f64;
-            assert!(4.0 * 10.0 * m * dx <= 1.0 + 1e-9, "dx {dx}");
-        }
-    }
-
-    /// The interpolation on level `simd` gives the bits of the one compiled without
-    /// dispatch.
-    fn interpolation_gives_the_baseline_bits(simd: Simd) {
-        for m in [2, 5, 8, 13] {
-            let ip = Interpolator::new(m);
-            let coarse: Vec<f64> = (0..200).map(|i| (0.37 * i as f64).sin() + 1e-3 * i as f64).collect();
-            let steps = coarse.len() - INTERP_TAPS + 1;
-            let (mut a, mut b) = (vec![0.0; steps * m], vec![0.0; steps * m]);
-            ip.steps_on(simd, &coarse, &mut a);
-            ip.steps_here(&coarse, &mut b);
-            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "m = {m} on {simd:?}");
-        }
-    }
-
-    #[test]
-    fn the_dispatched_interpolation_gives_the_baseline_bits() {
-        interpolation_gives_the_baseline_bits(Simd::Baseline);
-        interpolation_gives_the_baseline_bits(Simd::current());
-    }
-
-    #[test]
-    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
-    fn the_avx2_interpolation_gives_the_baseline_bits() {
-        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
-        interpolation_gives_the_baseline_bits(Simd::Avx2(token));
-    }
-
-    #[test]
-    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
-    fn the_avx512_interpolation_gives_the_baseline_bits() {
-        let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
-        interpolation_gives_the_baseline_bits(Simd::Avx512(token));
-    }
-
-    #[test]
-    fn interpolator_keeps_constants_and_phase_zero_is_the_coarse_sample() {
-        for m in [2, 3, 8, 17] {
-            let interp = Interpolator::new(m);
-            for r in 0..m {
-                let sum: f64 = (0..INTERP_TAPS).map(|k| interp.weight(r, k)).sum();
-                assert!((sum - 1.0).abs() < 1e-15, "m {m} phase {r}: {sum}");
-            }
-            // as evaluated (folded): a constant in, the same constant out
-            let mut fine = vec![0.0; m];
-            interp.step(&[0.7; INTERP_TAPS], &mut fine);
-            for (r, y) in fine.iter().enumerate() {
-                assert!((y - 0.7).abs() < 1e-15, "m {m} phase {r}: {y}");
-            }
-            // phase 0 sits on coarse sample T/2 − 1 of its window
-            for k in 0..INTERP_TAPS {
-                assert_eq!(interp.weight(0, k), if k == INTERP_TAPS / 2 - 1 { 1.0 } else { 0.0 });
-            }
-            // the filter is symmetric about t = 0 (index T·m/2); its first tap is zero
-            let g = interp.impulse_response();
-            let c = INTERP_TAPS * m / 2;
-            assert_eq!(g[0], 0.0);
-            for t in 1..c {
-                assert!((g[c + t] - g[c - t]).abs() < 1e-15, "m {m} t {t}");
-            }
-        }
-    }
-
-    #[test]
-    fn interpolator_passband_is_flat_and_images_are_suppressed() {
-        // passband [0, f_c/4] ⊇ [0, n_max], stopband [3 f_c/4, …] ⊆ [f_c − n_max, …]
-        for m in [2, 3, 4, 8, 10, 17, 64] {
-            let (ripple, leak) = interpolator_response(m);
-            assert!(ripple < 1e-4, "m {m}: passband ripple {ripple:.3e}");
-            assert!(leak < 10f64.powf(-80.0 / 20.0), "m {m}: stopband {:.1} dB", 20.0 * leak.log10());
-        }
-    }
-
-    /// The coarse profile, interpolated by the direct sum over the fine-rate filter.
-    fn direct_multirate(spec: &IsoSpectrum, dx: f64, m: usize, seed: u64, run: u64, n: usize) -> Vec<f64> {
-        let interp = Interpolator::new(m);
-        let nc = interp.coarse_len(n);
-        let mut coarse = Spectral::new(Kernel::new(spec, m as f64 * dx, nc).unwrap());
-        let mut c = vec![0.0; nc];
-        coarse.generate(seed, run, &mut c);
-        let g = interp.impulse_response();
-        let half = (INTERP_TAPS * m / 2) as i64;
-        let shift = ((INTERP_TAPS / 2 - 1) * m) as i64;
-        (0..n)
-            .map(|j| {
-                (0..nc)
-                    .filter_map(|i| {
-                        let t = j as i64 + shift - (i * m) as i64;
-                        (-half..half).contains(&t).then(|| g[(t + half) as usize] * c[i])
-                    })
-                    .sum()
-            })
-            .collect()
-    }
-
-    #[test]
-    fn multirate_equals_direct_interpolation_whatever_the_layout() {
-        // lengths that end mid-step and on a step, layouts made for shorter, equal and
-        // longer runs, several coarse blocks: the streamed window has no seam
-        let spec = IsoSpectrum::new(256e-6, 2.0, (0.5, 10.0)).unwrap();
-        let dx = 0.003;
-        let m = upsampling_factor(10.0, dx);
-        assert_eq!(m, 8);
-        let n = 9 * 1024 * m + 5;
-        let want = direct_multirate(&spec, dx, m, 4, 1, n);
-        let scale = want.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        for made_for in [1, 100, 5000, n, 10 * n] {
-            let Synthesis::Multirate(mut s) = Synthesis::new(&spec, dx, made_for).unwrap() else {
-                panic!("dx = 3 mm is synthesised coarse");
-            };
-            for len in [n, n - 5, 37] {
-                let mut got = vec![0.0; len];
-                s.generate(4, 1, &mut got);
-                for (j, (a, b)) in got.iter().zip(&want).enumerate() {
-                    assert!((a - b).abs() < 1e-13 * scale, "made for {made_for}, j {j}: {a} vs {b}");
-                }
-            }
-        }
-    }
-
-    /// The expected variance of each fine phase r, Σ_k Σ_k' φ_r[k] φ_r[k'] R(k − k'),
-    /// with R the autocovariance of the coarse kernel's output.
-    fn phase_variances(spec: &IsoSpectrum, dx: f64) -> Vec<f64> {
-        let m = upsampling_factor(spec.band().1, dx);
-        let coarse_dx = m as f64 * dx;
-        let h = kernel_taps(spec, kernel_len(spec.band().0, coarse_dx).unwrap(), coarse_dx);
-        let autocov: Vec<f64> =
-            (0..INTERP_TAPS).map(|d| h.iter().zip(&h[d..]).map(|(a, b)| a * b).sum()).collect();
-        let interp = Interpolator::new(m);
-        let phi = |k: usize, r: usize| interp.weight(r, k);
-        (0..m)
-            .map(|r| {
-                let mut v = 0.0;
-                for k in 0..INTERP_TAPS {
-                    for l in 0..INTERP_TAPS {
-                        v += phi(k, r) * phi(l, r) * autocov[k.abs_diff(l)];
-                    }
-                }
-                v
-            })
-            .collect()
-    }
-
-    #[test]
-    fn multirate_variance_is_the_band_variance() {
-        // exact, from the coarse taps and the filter: every phase of the cyclostationary
-        // fine profile has the band's variance to the filter's passband ripple
-        for (w, band, dx) in [
-            (2.0, (0.05, 10.0), 0.003),
-            (2.0, (0.05, 10.0), 0.0025),
-            (2.0, (0.5, 5.0), 0.02),
-            (3.0, (0.011, 2.83), 0.01),
-            (1.5, (0.2, 3.0), 0.004),
-            (0.0, (0.1, 10.0), 0.001),
-        ] {
-            let spec = IsoSpectrum::new(1e-4, w, band).unwrap();
-            let m = upsampling_factor(band.1, dx);
-            assert!(m >= 2);
-            let vars = phase_variances(&spec, dx);
-            assert_eq!(vars.len(), m);
-            for (r, v) in vars.iter().enumerate() {
-                let rel = v / spec.variance() - 1.0;
-                assert!(rel.abs() < 1e-3, "w {w}, band {band:?}, dx {dx}, phase {r}: {rel:.3e}");
-            }
-        }
-    }
-
-    /// The fine profile's exact one-sided PSD, 2 dx/m |F̂(n)|², F the combined filter
-    /// from the noise to the fine samples (coarse taps upsampled by m, then g), on a
-    /// grid of `fine` points.
-    fn multirate_psd(spec: &IsoSpectrum, dx: f64, fine: usize) -> (Vec<f64>, f64) {
-        let m = upsampling_factor(spec.band().1, dx);
-        let coarse_dx = m as f64 * dx;
-        let h = kernel_taps(spec, kernel_len(spec.band().0, coarse_dx).unwrap(), coarse_dx);
-        let g = Interpolator::new(m).impulse_response();
-        let mut combined = vec![0.0; fine];
-        for (i, hi) in h.iter().enumerate() {
-            for (t, gt) in g.iter().enumerate() {
-                combined[i * m + t] += hi * gt;
-            }
-        }
-        let mut planner = RealFftPlanner::<f64>::new();
-        let r2c = planner.plan_fft_forward(fine);
-        let mut spectrum = r2c.make_output_vec();
-        r2c.process(&mut combined, &mut spectrum).unwrap();
-        let psd = spectrum.iter().map(|c| 2.0 * dx / m as f64 * c.norm_sqr()).collect();
-        (psd, 1.0 / (fine as f64 * dx))
-    }
-
-    #[test]
-    fn multirate_psd_matches_target_per_octave_and_images_are_suppressed() {
-        for (w, band, dx) in
-            [(2.0, (0.05, 10.0), 0.003), (3.0, (0.2, 10.0), 0.0125), (1.5, (0.1, 4.0), 0.004)]
-        {
-            let spec = IsoSpectrum::new(256e-6, w, band).unwrap();
-            let m = upsampling_factor(band.1, dx);
-            let (psd, dn) = multirate_psd(&spec, dx, 1 << 20);
-            let mut lo = band.0;
-            while lo * 2.0 <= band.1 * (1.0 + 1e-12) {
-                let (mut sum, mut count) = (0.0, 0);
-                for (i, p) in psd.iter().enumerate() {
-                    let n = i as f64 * dn;
-                    if n >= lo && n < 2.0 * lo {
-                        sum += p;
-                        count += 1;
-                    }
-                }
-                let mean_psd = sum / count as f64;
-                let target = spec.integral(lo, 2.0 * lo) / lo;
-                assert!((mean_psd / target - 1.0).abs() < 0.05, "w {w}, octave {lo}: {mean_psd} vs {target}");
-                lo *= 2.0;
-            }
-            // the images of the band about multiples of the coarse rate: >= 60 dB below
-            // the smallest in-band level G_d(n_max)
-            let stop = 1.0 / (m as f64 * dx) - band.1;
-            let worst = psd
-                .iter()
-                .enumerate()
-                .filter(|&(i, _)| i as f64 * dn >= stop)
-                .map(|(_, p)| *p)
-                .fold(0.0, f64::max);
-            let floor = spec.psd_at(band.1);
-            assert!(worst < 1e-6 * floor, "w {w}: images at {:.1} dB", 10.0 * (worst / floor).log10());
-        }
-    }
-
-    #[test]
-    fn coarse_spacing_is_only_used_when_fine() {
-        // m < 2: the direct synthesis at dx, the same numbers as the kernel at dx itself
-        let spec = IsoSpectrum::new(256e-6, 2.0, (0.05, 10.0)).unwrap();
-        for (dx, n) in [(0.05, 401), (0.025, 5000)] {
-            let synth = Synthesis::new(&spec, dx, n).unwrap();
-            assert_eq!((synth.factor(), synth.kernel_taps()), (1, kernel_len(0.05, dx).unwrap()));
-            let Synthesis::Direct(mut s) = synth else { panic!("dx {dx} is synthesised directly") };
-            let mut reference = Spectral::new(Kernel::new(&spec, dx, n).unwrap());
-            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-            s.generate(3, 2, &mut a);
-            reference.generate(3, 2, &mut b);
-            assert_eq!(a, b);
-        }
-        let synth = Synthesis::new(&spec, 0.003, 1 << 15).unwrap();
-        // the engine's case: 8192 taps at 24 mm instead of 65536 at 3 mm; its 4107
-        // coarse samples fit a block of 9K/16 (a transform of 12800, not 15360)
-        assert_eq!((synth.factor(), synth.kernel_taps()), (8, 8192));
-        let Synthesis::Multirate(ref multirate) = synth else { panic!("dx = 3 mm is synthesised coarse") };
-        assert_eq!(multirate.coarse.kernel.block, 9 * 8192 / 16);
-        assert_eq!(synthesis_plan(&spec, 0.003).unwrap(), (8192, 8));
-    }
-
     #[test]
     fn kernel_length_limit_is_an_error() {
         let e = kernel_len(1e-9, 1e-3).unwrap_err().to_string();
         assert!(e.contains("dx") && e.contains("n_min"), "{e}");
+    }
+
+    /// The exact normalised windowed sinc at phase `phi` (what the table approximates).
+    fn exact_weights(phi: f64) -> [f64; INTERP_TAPS] {
+        let mut w: [f64; INTERP_TAPS] = std::array::from_fn(|j| windowed_sinc(phi + LEAD as f64 - j as f64));
+        let sum: f64 = w.iter().sum();
+        w.iter_mut().for_each(|v| *v /= sum);
+        w
+    }
+
+    #[test]
+    fn table_keeps_constants_is_symmetric_and_phase_zero_is_the_coarse_sample() {
+        let interp = Interpolator::new();
+        for k in 0..=4 * INTERP_PHASES {
+            let phi = k as f64 / (4 * INTERP_PHASES) as f64 * (1.0 - 1e-15);
+            let w = interp.weights(phi);
+            let sum: f64 = w.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-14, "phase {phi}: {sum}");
+            // as evaluated: a constant in, the same constant out
+            let y = interp.height(phi, &[0.7; INTERP_TAPS]);
+            assert!((y - 0.7).abs() < 1e-14, "phase {phi}: {y}");
+            // phase 1 − φ is phase φ reversed
+            let m = interp.weights(1.0 - phi);
+            if phi > 0.0 {
+                for j in 0..INTERP_TAPS {
+                    assert!((w[j] - m[INTERP_TAPS - 1 - j]).abs() < 1e-14, "phase {phi}, tap {j}");
+                }
+            }
+        }
+        let w0 = interp.weights(0.0);
+        for (j, v) in w0.iter().enumerate() {
+            assert_eq!(*v, if j == LEAD { 1.0 } else { 0.0 });
+        }
+        let c: [f64; INTERP_TAPS] = std::array::from_fn(|j| (j as f64).sin());
+        assert_eq!(interp.height(0.0, &c), c[LEAD]);
+    }
+
+    #[test]
+    fn table_interpolation_is_within_its_documented_accuracy() {
+        // between tabulated phases the weights are linear: the largest departure from the
+        // exact normalised windowed sinc, over many phases (midpoints included)
+        let interp = Interpolator::new();
+        let mut worst = 0.0f64;
+        for k in 0..16 * INTERP_PHASES {
+            let phi = (k as f64 + 0.5) / (16 * INTERP_PHASES) as f64;
+            let (a, b) = (interp.weights(phi), exact_weights(phi));
+            for j in 0..INTERP_TAPS {
+                worst = worst.max((a[j] - b[j]).abs());
+            }
+        }
+        eprintln!("table interpolation: max weight error {worst:.3e}");
+        assert!(worst < 5e-7, "{worst:e}");
+    }
+
+    /// |ŵ(F)| of the kernel actually used at F coarse cycles: ŵ = (1/P) sinc²(F/P)
+    /// Σ_i w_i e^{−2πi F s_i} (the piecewise-linear function through the knots).
+    fn kernel_response(knots: &[f64], f: f64) -> f64 {
+        let p = INTERP_PHASES as f64;
+        let centre = knots.len() / 2;
+        // symmetric knots: a cosine sum from the centre
+        let mut weights = knots[centre..].to_vec();
+        weights.iter_mut().skip(1).for_each(|v| *v *= 2.0);
+        let d = cosine_sum(&weights, f / p);
+        let x = std::f64::consts::PI * f / p;
+        let sinc = if x == 0.0 { 1.0 } else { x.sin() / x };
+        d / p * sinc * sinc
+    }
+
+    #[test]
+    fn kernel_passband_is_flat_and_images_are_suppressed() {
+        let knots = Interpolator::new().knots();
+        let centre = knots.len() / 2;
+        for i in 1..centre {
+            assert!((knots[centre + i] - knots[centre - i]).abs() < 1e-15, "knot {i}");
+        }
+        let (mut ripple, mut leak) = (0.0f64, 0.0f64);
+        for k in 0..=2000 {
+            let f = 0.25 * k as f64 / 2000.0;
+            ripple = ripple.max((kernel_response(&knots, f) - 1.0).abs());
+        }
+        for k in 0..=20000 {
+            let f = 0.75 + 7.25 * k as f64 / 20000.0;
+            leak = leak.max(kernel_response(&knots, f).abs());
+        }
+        eprintln!("kernel: passband ripple {ripple:.3e}, stopband {:.1} dB", 20.0 * leak.log10());
+        assert!(ripple < 1e-4, "passband ripple {ripple:.3e}");
+        assert!(leak < 10f64.powf(-85.0 / 20.0), "stopband {:.1} dB", 20.0 * leak.log10());
+    }
+
+    /// The surface by the definition: the coarse profile (a plain overlap-save run made
+    /// for its length) and, per height, the exact table weights summed directly.
+    fn direct_surface(spec: &IsoSpectrum, seed: u64, run: u64, start: f64, dx: f64, n: usize) -> Vec<f64> {
+        let n_max = spec.band().1;
+        let per_metre = 4.0 * n_max;
+        let nc = coarse_len(per_metre, start + (n - 1) as f64 * dx);
+        let mut coarse = Spectral::new(Kernel::new(spec, coarse_spacing(n_max), nc).unwrap());
+        let mut c = vec![0.0; nc];
+        coarse.generate(seed, run, &mut c);
+        let interp = Interpolator::new();
+        (0..n)
+            .map(|i| {
+                let u = (start + i as f64 * dx) * per_metre + LEAD as f64;
+                let q = u as usize;
+                let w = interp.weights(u - q as f64);
+                (0..INTERP_TAPS).map(|j| w[j] * c[q - LEAD + j]).sum()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn surface_equals_its_definition_whatever_the_layout_and_spacing() {
+        // spacings finer and coarser than d_c = 25 mm, lengths that need one and several
+        // coarse blocks, layouts made for shorter, equal and longer reaches: no seam
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.5, 10.0)).unwrap();
+        for (dx, n, start) in
+            [(0.003, 40_000, 0.0), (0.0071, 3000, 0.37), (0.05, 2500, 0.0), (0.025, 900, 1.0)]
+        {
+            let want = direct_surface(&spec, 4, 1, start, dx, n);
+            let scale = want.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            let reach = start + (n - 1) as f64 * dx;
+            for made_for in [0.1, 10.0, reach, 10.0 * reach] {
+                let mut s = Surface::new(&spec, made_for).unwrap();
+                for len in [n, n - 5, 37] {
+                    let mut got = vec![0.0; len];
+                    s.generate(4, 1, start, dx, &mut got);
+                    for (i, (a, b)) in got.iter().zip(&want).enumerate() {
+                        assert!(
+                            (a - b).abs() < 1e-13 * scale,
+                            "dx {dx}, made for {made_for}, i {i}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The heights on level `simd` are the bits of the baseline.
+    fn heights_give_the_baseline_bits(simd: Simd) {
+        let interp = Interpolator::new();
+        let window: Vec<f64> = (0..300).map(|i| (0.37 * i as f64).sin() + 1e-3 * i as f64).collect();
+        for dx in [0.003, 0.0071, 0.05] {
+            let (mut a, mut b) = (vec![0.0; 1000], vec![0.0; 1000]);
+            let run = |simd: Simd, out: &mut [f64]| {
+                let h = Heights {
+                    interp: &interp,
+                    window: &window,
+                    base: 0,
+                    per_metre: 40.0,
+                    start: 0.0,
+                    dx,
+                    from: 0,
+                    out,
+                };
+                dispatch::run(simd, h)
+            };
+            let (na, nb) = (run(simd, &mut a), run(Simd::Baseline, &mut b));
+            assert_eq!(na, nb);
+            assert!(na > 100);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "dx {dx} on {simd:?}");
+        }
+    }
+
+    #[test]
+    fn the_dispatched_heights_give_the_baseline_bits() {
+        heights_give_the_baseline_bits(Simd::current());
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
+    fn the_avx2_heights_give_the_baseline_bits() {
+        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
+        heights_give_the_baseline_bits(Simd::Avx2(token));
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
+    fn the_avx512_heights_give_the_baseline_bits() {
+        let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
+        heights_give_the_baseline_bits(Simd::Avx512(token));
+    }
+
+    #[test]
+    fn one_surface_at_every_spacing() {
+        // the engine's spacings V0·dt at 12 km/h for dt = 2, 1, 0.5, 0.25 ms and at
+        // 7.2 km/h for 2 ms: heights at the positions common to two grids are the same
+        // numbers (the same arithmetic on the same coarse samples), up to the rounding
+        // of the position i·dx itself
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.05, 10.0)).unwrap();
+        let v12 = 12.0 / 3.6;
+        let reach = 100.0;
+        let grid = |dx: f64| {
+            let n = (reach / dx) as usize + 1;
+            let mut s = Surface::new(&spec, reach).unwrap();
+            let mut out = vec![0.0; n];
+            s.generate(0, 3, 0.0, dx, &mut out);
+            out
+        };
+        let coarse = grid(v12 * 0.002);
+        let scale = coarse.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for halvings in 1..=3 {
+            let fine = grid(v12 * 0.002 / f64::from(1 << halvings));
+            for (i, a) in coarse.iter().enumerate() {
+                // dx/2^k is exact in binary: the common positions are bitwise the same
+                assert_eq!(a.to_bits(), fine[i << halvings].to_bits(), "dt = 2/2^{halvings} ms, i {i}");
+            }
+        }
+        // 7.2 km/h, dt = 2 ms: dx = 4 mm; 3 of its steps are 12 mm = 9/5 of 6.67 mm ...
+        // common positions x = 12k mm: every 3rd sample at 4 mm, every 9th at 4/3 mm
+        // (12 km/h at dt = 0.4 ms)
+        let slow = grid(2.0 * 0.002);
+        let fast = grid(v12 * 0.0004);
+        let mut compared = 0;
+        for k in 0..slow.len() / 3 {
+            let (a, b) = (slow[3 * k], fast[9 * k]);
+            assert!((a - b).abs() <= 1e-12 * scale, "x = {} m: {a} vs {b}", 0.012 * k as f64);
+            compared += 1;
+        }
+        assert!(compared > 8000);
+    }
+
+    /// The PSD by the other route: G(n) = 2 d_c Σ_p s_c(F_p) |ŵ(F_p)|², F_p = (n + p/dx)·d_c,
+    /// s_c(F) = |Σ h_m e^{−2πiFm}|² (the coarse kernel's spectrum) and ŵ the kernel's
+    /// response, aliases with |F_p| ≤ `cut`.
+    fn alias_sum_psd(spec: &IsoSpectrum, dx: f64, n: f64, cut: f64) -> f64 {
+        let (n_min, n_max) = spec.band();
+        let dc = coarse_spacing(n_max);
+        let h = kernel_taps(spec, kernel_len(n_min, dc).unwrap(), dc);
+        let rc = autocorrelation(&h);
+        let mut weights = rc.clone();
+        weights.iter_mut().skip(1).for_each(|v| *v *= 2.0);
+        let knots = Interpolator::new().knots();
+        let step = dc / dx;
+        let p_max = ((cut + n * dc) / step).ceil() as i64;
+        (-p_max..=p_max)
+            .map(|p| n * dc + p as f64 * step)
+            .filter(|f| f.abs() <= cut)
+            .map(|f| 2.0 * dc * cosine_sum(&weights, f) * kernel_response(&knots, f).powi(2))
+            .sum()
+    }
+
+    #[test]
+    fn sampled_psd_is_the_alias_sum_of_kernel_and_interpolator() {
+        // two independent derivations: the cosine series of the exact autocovariance
+        // (time domain, B-spline autocorrelation of the kernel) and the frequency-domain
+        // sum over the images, truncated at |F| <= 16 coarse cycles
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.5, 5.0)).unwrap();
+        for dx in [0.1, 0.0173, 0.0071] {
+            let sp = SampledPsd::new(&spec, dx).unwrap();
+            let top = spec.psd_at(0.5);
+            for n in [0.0, 0.3, 0.5, 0.77, 1.3, 2.9, 4.99, 5.2, 7.0, 0.5 / dx - 0.01, 0.5 / dx] {
+                if n > 0.5 / dx {
+                    continue;
+                }
+                let (a, b) = (sp.at(n), alias_sum_psd(&spec, dx, n, 16.0));
+                assert!((a - b).abs() < 1e-9 * top, "dx {dx}, n {n}: {a:e} vs {b:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn sampled_variance_and_its_phase_range() {
+        // the phase average from the table (a quadratic per tabulated segment) is the
+        // autocovariance at lag 0 (B-spline route); both are the band variance to the
+        // passband ripple, and the phase range bounds the cyclostationary ripple
+        for (w, band) in [(2.0, (0.05, 10.0)), (2.0, (0.5, 5.0)), (3.0, (0.011, 2.83)), (1.5, (0.2, 3.0))] {
+            let spec = IsoSpectrum::new(1e-4, w, band).unwrap();
+            let sp = SampledPsd::new(&spec, 0.5 / band.1).unwrap();
+            let (mean, lo, hi) = sp.phase_variance();
+            let var = spec.variance();
+            assert!(
+                (mean / sp.autocovariance(0) - 1.0).abs() < 1e-12,
+                "{band:?}: {mean} vs {}",
+                sp.autocovariance(0)
+            );
+            eprintln!(
+                "w {w} band {band:?}: mean/var - 1 = {:.2e}, ripple [{:.2e}, {:.2e}]",
+                mean / var - 1.0,
+                lo / mean - 1.0,
+                hi / mean - 1.0
+            );
+            assert!((mean / var - 1.0).abs() < 1e-4, "{band:?}");
+            assert!(lo / mean > 1.0 - 1e-4 && hi / mean < 1.0 + 1e-4, "{band:?}: [{lo}, {hi}] vs {mean}");
+        }
+    }
+
+    #[test]
+    fn sampled_psd_matches_target_per_octave_and_images_are_suppressed() {
+        for (w, band, dx) in
+            [(2.0, (0.05, 10.0), 0.0066), (3.0, (0.2, 10.0), 0.0125), (1.5, (0.1, 4.0), 0.11)]
+        {
+            let spec = IsoSpectrum::new(256e-6, w, band).unwrap();
+            let sp = SampledPsd::new(&spec, dx).unwrap();
+            let mut lo = band.0;
+            while lo * 2.0 <= band.1 * (1.0 + 1e-12) {
+                let points = 4000;
+                let mean: f64 =
+                    (0..points).map(|k| sp.at(lo * (1.0 + (k as f64 + 0.5) / points as f64))).sum::<f64>()
+                        / points as f64;
+                let target = spec.integral(lo, 2.0 * lo) / lo;
+                assert!((mean / target - 1.0).abs() < 0.05, "w {w}, octave {lo}: {mean} vs {target}");
+                lo *= 2.0;
+            }
+            // the images of the band about multiples of the coarse rate 1/d_c, from
+            // 1/d_c − n_max on (where the kernel's stopband starts): >= 60 dB below
+            // G_d(n_max); for dx > d_c/2 they fold back into the band itself
+            let floor = spec.psd_at(band.1);
+            let nyquist = 0.5 / dx;
+            let stop = 1.0 / coarse_spacing(band.1) - band.1;
+            if stop < nyquist {
+                for k in 0..=500 {
+                    let n = stop + (nyquist - stop) * k as f64 / 500.0;
+                    let g = sp.at(n);
+                    assert!(g < 1e-6 * floor, "w {w}, n {n}: {:.1} dB", 10.0 * (g / floor).log10());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn surface_autocovariance_matches_the_exact_one() {
+        // many runs, the mean over positions of y_i y_{i+j} per run: its mean over runs
+        // within 3 standard errors of the exact phase-averaged autocovariance
+        let spec = IsoSpectrum::new(1e-4, 2.0, (0.5, 5.0)).unwrap();
+        let dx = 0.0173; // dx/d_c irrational enough: the phases equidistribute
+        let sp = SampledPsd::new(&spec, dx).unwrap();
+        let n = 3000;
+        let lags = [0usize, 1, 3, 10, 40];
+        let runs = 300;
+        let mut s = Surface::new(&spec, n as f64 * dx).unwrap();
+        let mut y = vec![0.0; n + 40];
+        let mut per_run = vec![Vec::with_capacity(runs); lags.len()];
+        for run in 0..runs as u64 {
+            s.generate(7, run, 0.0, dx, &mut y);
+            for (k, &lag) in lags.iter().enumerate() {
+                let m: f64 = (0..n).map(|i| y[i] * y[i + lag]).sum::<f64>() / n as f64;
+                per_run[k].push(m);
+            }
+        }
+        for (k, &lag) in lags.iter().enumerate() {
+            let v = &per_run[k];
+            let mean = v.iter().sum::<f64>() / runs as f64;
+            let sd = (v.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (runs - 1) as f64).sqrt();
+            let se = sd / (runs as f64).sqrt();
+            let want = sp.autocovariance(lag);
+            assert!((mean - want).abs() < 3.0 * se, "lag {lag}: {mean:e} vs {want:e} (se {se:e})");
+        }
     }
 }
