@@ -13,12 +13,12 @@
 //! CPU-second; a run-parallel campaign on c free cores reaches about c times that.
 //!
 //! Cases: class C over the default band (0.05–10 cycles/m) at dx = 0.05 m (the
-//! coarsest spacing that resolves 10 cycles/m; 4096-tap kernel) and at dx = 2.5 mm
-//! (an engine step of 1 ms at 2.5 m/s; 65536-tap kernel, so 2^16 samples is one block).
-//! `2^15_dx0.003` is the batch engine's profile: dx = V0·dt at 3 m/s and dt = 1 ms,
-//! 2^15 samples (98 m), and 30 000 (a 30 s run).
-//! `streamed` generates 2^22 samples per run (342 overlap-save blocks of 3·4096 at
-//! dx = 0.05 m).
+//! coarsest spacing that resolves 10 cycles/m) and at dx = 2.5 mm (an engine step of
+//! 1 ms at 2.5 m/s); every case reads the surface synthesised at d_c = 25 mm with an
+//! 8192-tap kernel and interpolated to dx. `2^15_dx0.003` is the batch engine's
+//! profile: dx = V0·dt at 3 m/s and dt = 1 ms, 2^15 samples (98 m), and 30 000 (a 30 s
+//! run). `streamed` generates 2^22 samples per run at dx = 0.05 m (overlap-save blocks
+//! of 3·8192 coarse samples).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

@@ -44,7 +44,7 @@
 //!
 //! where the weights are a Kaiser-windowed sinc g(s) = sinc(s)·I₀(β√(1 − (2s/T)²))/I₀(β),
 //! |s| < T/2 coarse spacings, β = [`INTERP_BETA`] = 9 (cutoff at f_c/2), evaluated at
-//! s = φ + T/2 − 1 − j. They are tabulated at P = [`INTERP_PHASES`] = 1024 phases
+//! s = φ + T/2 − 1 − j. They are tabulated at P = [`INTERP_PHASES`] = 256 phases
 //! φ = p/P (p = 0..P), each phase divided by its sum so that a constant stays constant,
 //! and linearly interpolated between two tabulated phases. The kernel actually used,
 //! w(s), is therefore the piecewise-linear function through the normalised table with
@@ -53,8 +53,8 @@
 //! coarse sample itself (y(k d_c − (T/2−1) d_c) = c_k exactly).
 //!
 //! Measured (tests below): the table's linear interpolation departs from the exact
-//! normalised windowed sinc by at most 4.2e-7 (absolute, weights of order 1); the
-//! kernel's frequency response is flat to 5.9e-5 in amplitude over the passband
+//! normalised windowed sinc by at most 6.7e-6 (absolute, weights of order 1); the
+//! kernel's frequency response is flat to 6.1e-5 in amplitude over the passband
 //! [0, f_c/4] ⊇ [0, n_max] and at least 86.8 dB down over [3f_c/4, 8 f_c] ⊇ the
 //! images; the phase-averaged variance is the band variance to 5e-5 relative, and the
 //! variance of a single position departs from the phase average by at most 6.9e-5
@@ -298,7 +298,7 @@ pub const INTERP_TAPS: usize = 12;
 pub const INTERP_BETA: f64 = 9.0;
 /// Tabulated phases of the interpolation kernel per coarse spacing; the weights are
 /// linear between two of them.
-pub const INTERP_PHASES: usize = 1024;
+pub const INTERP_PHASES: usize = 256;
 
 /// Coarse samples before the one a height's phase counts from: u = x/d_c + LEAD.
 const LEAD: usize = INTERP_TAPS / 2 - 1;
@@ -353,8 +353,8 @@ fn table_row(p: usize) -> [f64; INTERP_TAPS] {
     w
 }
 
-/// One tabulated phase p, in the order the height reads it: for each group g of four
-/// taps, the weights A_p[4g..4g+4] and then the steps D_p[4g..4g+4] = A_{p+1} − A_p.
+/// One tabulated phase p: the weights A_p[j] (j < T), then the steps D_p[j] =
+/// A_{p+1}[j] − A_p[j].
 #[derive(Debug, Clone, Copy)]
 struct Phase {
     groups: [f64; 2 * INTERP_TAPS],
@@ -362,11 +362,17 @@ struct Phase {
 
 impl Phase {
     fn at(&self, j: usize) -> f64 {
-        self.groups[8 * (j / 4) + j % 4]
+        self.groups[j]
     }
     fn slope(&self, j: usize) -> f64 {
-        self.groups[8 * (j / 4) + 4 + j % 4]
+        self.groups[INTERP_TAPS + j]
     }
+}
+
+/// Four consecutive values from `o` as one pack of four lanes.
+#[inline(always)]
+fn four<Q: Real>(s: &[f64], o: usize) -> Q {
+    Q::load(s.get(o..o + 4).unwrap_or(&[]))
 }
 
 /// log2 of [`INTERP_PHASES`].
@@ -392,8 +398,8 @@ impl Interpolator {
             .map(|r| {
                 let mut groups = [0.0; 2 * INTERP_TAPS];
                 for j in 0..INTERP_TAPS {
-                    groups[8 * (j / 4) + j % 4] = r[0][j];
-                    groups[8 * (j / 4) + 4 + j % 4] = r[1][j] - r[0][j];
+                    groups[j] = r[0][j];
+                    groups[INTERP_TAPS + j] = r[1][j] - r[0][j];
                 }
                 Phase { groups }
             })
@@ -401,23 +407,18 @@ impl Interpolator {
         Interpolator { phases: Arc::new(phases) }
     }
 
-    /// The height at table position `v` = φ·P (0 ≤ v < P: phase p = ⌊v⌋, a = v − p) from
-    /// the T coarse samples it reads: Σ_j (A_p[j] + a D_p[j]) c_j, summed as Σ A c + a Σ D c
-    /// in four fixed partial sums each (the same bits on every instruction set).
+    /// The height at phase p + a (p < P, 0 ≤ a < 1, in table steps) from the T coarse
+    /// samples it reads: Σ_j (A_p[j] + a D_p[j]) c_j, summed as Σ A c + a Σ D c, each in
+    /// four lanes Q (of width four) over the three groups of four taps, then
+    /// (l0 + l1) + (l2 + l3): the same bits on every instruction set.
     #[inline(always)]
-    fn height_at(&self, p: usize, a: f64, c: &[f64; INTERP_TAPS]) -> f64 {
+    fn height_at<Q: Real>(&self, p: usize, a: f64, c: &[f64; INTERP_TAPS]) -> f64 {
         let Some(row) = self.phases.get(p) else { return 0.0 };
         let r = &row.groups;
-        let mut s = [r[0] * c[0], r[1] * c[1], r[2] * c[2], r[3] * c[3]];
-        let mut d = [r[4] * c[0], r[5] * c[1], r[6] * c[2], r[7] * c[3]];
-        for g in 1..INTERP_TAPS / 4 {
-            for l in 0..4 {
-                s[l] += r[8 * g + l] * c[4 * g + l];
-            }
-            for l in 0..4 {
-                d[l] += r[8 * g + 4 + l] * c[4 * g + l];
-            }
-        }
+        let (c0, c1, c2) = (four::<Q>(c, 0), four::<Q>(c, 4), four::<Q>(c, 8));
+        let s = (four::<Q>(r, 0) * c0 + four::<Q>(r, 4) * c1) + four::<Q>(r, 8) * c2;
+        let d = (four::<Q>(r, 12) * c0 + four::<Q>(r, 16) * c1) + four::<Q>(r, 20) * c2;
+        let (s, d) = (s.unpack(), d.unpack());
         ((s[0] + s[1]) + (s[2] + s[3])) + a * ((d[0] + d[1]) + (d[2] + d[3]))
     }
 
@@ -426,7 +427,7 @@ impl Interpolator {
     fn height(&self, frac: f64, c: &[f64; INTERP_TAPS]) -> f64 {
         let t = frac * INTERP_PHASES as f64;
         let p = (t as usize).min(INTERP_PHASES - 1);
-        self.height_at(p, t - p as f64, c)
+        self.height_at::<crate::lanes::Pack<4>>(p, t - p as f64, c)
     }
 
     /// The weights applied at phase `frac`, W(frac, j), j < T (as the height sums them,
@@ -476,23 +477,33 @@ impl SimdKernel for Heights<'_> {
     type Output = usize;
     #[inline(always)]
     fn run<T: Real>(self) -> usize {
+        // the sums are four lanes wide on every instruction set: this one's own lanes
+        // where they are four, else plain arrays of four (the same arithmetic)
+        if T::WIDTH == 4 { self.heights::<T>() } else { self.heights::<crate::lanes::Pack<4>>() }
+    }
+}
+
+impl Heights<'_> {
+    #[inline(always)]
+    fn heights<Q: Real>(self) -> usize {
         // v = u·P, exact (P is a power of two): ⌊v⌋ holds the coarse index q = ⌊u⌋ in its
         // high bits and the phase p in its low ones, a = v − ⌊v⌋ — one conversion each way
         let scale = self.per_metre * INTERP_PHASES as f64;
         let lead = (LEAD * INTERP_PHASES) as f64;
         let first = ((LEAD + self.base) << PHASE_BITS) as i64;
+        let (window, out) = (self.window, self.out);
         let mut i = self.from;
-        while i < self.out.len() {
+        while i < out.len() {
             let v = (self.start + i as f64 * self.dx) * scale + lead;
             // `as` truncates (floors v ≥ 0) and saturates, without a libm call
             let k = v as i64;
             let a = v - k as f64;
-            let window = k
+            let c = k
                 .checked_sub(first)
-                .and_then(|o| self.window.get((o >> PHASE_BITS) as usize..))
+                .and_then(|o| window.get((o >> PHASE_BITS) as usize..))
                 .and_then(|w| w.first_chunk::<INTERP_TAPS>());
-            let Some(c) = window else { break };
-            self.out[i] = self.interp.height_at((k as usize) & (INTERP_PHASES - 1), a, c);
+            let Some(c) = c else { break };
+            out[i] = self.interp.height_at::<Q>((k as usize) & (INTERP_PHASES - 1), a, c);
             i += 1;
         }
         i
@@ -937,7 +948,7 @@ mod tests {
             }
         }
         eprintln!("table interpolation: max weight error {worst:.3e}");
-        assert!(worst < 5e-7, "{worst:e}");
+        assert!(worst < 8e-6, "{worst:e}");
     }
 
     /// |ŵ(F)| of the kernel actually used at F coarse cycles: ŵ = (1/P) sinc²(F/P)
