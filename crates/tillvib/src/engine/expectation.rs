@@ -32,16 +32,17 @@
 //! # Accuracy
 //!
 //! Exact but for rounding (~1e-13 relative) and one approximation: R is the average over
-//! the interpolation phase of a sequence that is cyclostationary with period m (the
-//! synthesis's upsampling factor). A run's counted samples cover the phases equally up
-//! to one incomplete period, so the time average of the per-step variances equals the
-//! phase average to within (m/N_c)·max_n|ΔE_n|, ΔE_n the phase dependence of E[o_n²].
-//! That is bounded by 10·ε·E (ε the sequence's phase ripple of variance,
-//! [`crate::profile::Field::sampled_phase_ripple`], the factor 10 a margin for the outputs'
-//! filtering of it), giving `mean_square_bound`; the fractions, being functions of the
-//! per-step variance, add its second-order (Jensen) term (10 ε)², giving
-//! `fraction_bound`. For the default class C set-up at 12 km/h these are ~1e-8 of the
-//! mean square and ~1e-6 absolute (docs/model.md §4.9).
+//! the interpolation phase of a surface that is cyclostationary with the coarse
+//! synthesis spacing d_c ([`crate::profile::synth`]); the engine reads it at positions
+//! n·dx whose phases n·dx/d_c mod 1 cover [0, 1) with star discrepancy D*. By Koksma's
+//! inequality the time average of the per-step variances then differs from the phase
+//! average by at most V·D*, V the total variation over a period of E[o_n²]'s phase
+//! dependence, bounded here by 10·ε·E (ε the surface's phase ripple of variance,
+//! [`crate::profile::Field::sampled_phase_ripple`], ≤ 7e-5; the factor 10 a margin for a
+//! few oscillations and the outputs' filtering): that is `mean_square_bound`. The
+//! fractions, being functions of the per-step variance, add its second-order (Jensen)
+//! term (10 ε)²: `fraction_bound`. For the default class C set-up at 12 km/h these are
+//! ~1e-8 of the mean square and ~1e-9 absolute (docs/model.md §4.9).
 
 use realfft::RealFftPlanner;
 use realfft::num_complex::Complex;
@@ -284,13 +285,26 @@ pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Readi
     Ok(per_step)
 }
 
+/// The star discrepancy of the interpolation phases (n·dx/d_c mod 1) of the counted
+/// steps n = `first`..=`last`: how far their distribution over [0, 1) is from uniform.
+fn phase_discrepancy(dx: f64, coarse: f64, first: usize, last: usize) -> f64 {
+    let r = dx / coarse;
+    let mut u: Vec<f64> = (first..=last).map(|n| (n as f64 * r).fract()).collect();
+    u.sort_by(f64::total_cmp);
+    let n = u.len() as f64;
+    u.iter()
+        .enumerate()
+        .map(|(i, &x)| ((i + 1) as f64 / n - x).max(x - i as f64 / n))
+        .fold(0.0, f64::max)
+}
+
 /// The expectations for the linear model `lin` read as `reading` says over `field`;
-/// `period` is the synthesis's upsampling factor (the period of its phases).
+/// `coarse` is the synthesis's coarse spacing d_c, the period of its phases, m.
 pub(crate) fn control_expectations(
     lin: &LinearRun,
     field: &Field,
     reading: &Reading,
-    period: usize,
+    coarse: f64,
 ) -> Result<ControlExpectations> {
     let Reading { steps, warmup_steps, tolerance, dx, .. } = *reading;
     let per_step = per_step_variances(lin, field, reading)?;
@@ -327,8 +341,11 @@ pub(crate) fn control_expectations(
         })
     });
     let ripple = field.sampled_phase_ripple(dx)?;
-    let phase_share = (period as f64 / counted as f64).min(1.0);
-    let relative = 10.0 * ripple * phase_share + 1e-12;
+    // Koksma: |time average − phase average| ≤ V·D*, D* the phases' discrepancy and V the
+    // total variation over a period of the per-step variance's phase dependence, taken
+    // as 10 ripples (a few oscillations of amplitude ≤ ε)
+    let discrepancy = phase_discrepancy(dx, coarse, warmup_steps.min(steps), steps);
+    let relative = 10.0 * ripple * discrepancy + 1e-12;
     Ok(ControlExpectations {
         mean_square,
         exceedance_fraction,

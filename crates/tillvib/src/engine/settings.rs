@@ -6,6 +6,10 @@
 use crate::engine::importance::Importance;
 use crate::{Result, error};
 
+/// The fastest travel speed a simulation accepts, m/s (180 km/h): beyond it the numbers
+/// are not an implement's, and the step and profile sampling would be out of scale.
+pub const MAX_SPEED: f64 = 50.0;
+
 /// Which equations are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
@@ -94,6 +98,17 @@ impl Settings {
     /// `dt` positive if given. The error names the parameter, its value and the fix.
     pub fn validate(&self) -> Result<()> {
         error::positive("speed", self.speed)?;
+        if self.speed > MAX_SPEED {
+            return Err(error::Error::invalid(
+                "speed",
+                self.speed,
+                format!(
+                    "is beyond the model's range: at most {MAX_SPEED} m/s ({} km/h); field work is \
+                     2-5 m/s and transport at most about 15 m/s (speed is in m/s, not km/h)",
+                    MAX_SPEED * 3.6
+                ),
+            ));
+        }
         error::positive("duration", self.duration)?;
         error::positive("tolerance", self.tolerance)?;
         if let Some(w) = self.warmup {

@@ -288,8 +288,8 @@ impl Simulation {
         let (a, e, f) = exact::first_order(&lin.m, &lin.c, &lin.k, &lin.b, &lin.bd)?;
         let flat = self.implement.equilibrium()?;
         let run = LinearRun::new(&lin, &a, &e, &f, self.dt, flat.q)?;
-        let period = self.synth.upsampling_factor().unwrap_or(1);
-        expectation::control_expectations(&run, &self.field, &self.reading(), period)
+        let coarse = self.synth.coarse_spacing().unwrap_or(self.dx);
+        expectation::control_expectations(&run, &self.field, &self.reading(), coarse)
     }
 
     /// How a run reads its heights and is counted, for [`expectation`].
