@@ -281,6 +281,9 @@ def main() -> None:
             dt=DT,
             threads=args.threads,
             warmup=WARMUP,
+            # the raw engine against numba's: the control variates' linear model is off
+            # (numba runs none); its cost is in `cargo bench` (rk4+control)
+            control=False,
         )
         ref = tv.batch(imp, field, model="nonlinear", **kw)
 

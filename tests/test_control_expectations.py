@@ -68,8 +68,9 @@ def test_expectations_match_a_large_linear_campaign(preset, speed, band, dt, run
             continue
         mean, z = _z(lf[:, r], want)
         assert abs(z) < 3, f"roller {r} lift-off {mean:.6e} vs exact {want:.6e}: z = {z:.2f}"
-    # the bounds are far below what such a campaign can resolve
-    assert exp.mean_square_bound < 1e-3 * se_rel * exp.mean_square
+    # the bounds are far below what such a campaign can resolve: a hundredth of its
+    # standard error (the issue asks for a tenth of the smallest half-width)
+    assert exp.mean_square_bound < 1e-2 * se_rel * exp.mean_square
     assert exp.fraction_bound < 1e-4
 
 

@@ -16,13 +16,21 @@ use tillvib::profile::{DEFAULT_BAND, Field, IsoClass};
 const DURATION: f64 = 30.0;
 const RUNS: u64 = 16;
 
-fn simulation(preset: &str, model: Model) -> Simulation {
+fn simulation(preset: &str, model: Model, control: bool) -> Simulation {
     let imp = Implement::preset(preset).expect("preset");
     let field = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).expect("field");
     let mut s = Settings::new(3.0, DURATION);
     s.dt = Some(1e-3);
     s.model = model;
+    s.control = control;
     Simulation::new(&imp, &field, &s).expect("simulation")
+}
+
+/// Names the instruction set the figures are for (`TILLVIB_SIMD` caps it; run
+/// `benches/per-isa` for every level the CPU has).
+fn announce_isa() {
+    let isa = tillvib::dispatch::Isa::current();
+    eprintln!("tillvib engine benchmarks on {} ({} lanes)", isa.name(), isa.lanes());
 }
 
 /// Runs 0..RUNS of campaign 1, statistics only.
@@ -33,11 +41,18 @@ fn batch(sim: &Simulation, pool: &Pool) -> tillvib::engine::batch::Batch {
 
 fn campaign(c: &mut Criterion) {
     let pool = Pool::new(Some(2)).expect("pool");
+    announce_isa();
     let mut g = c.benchmark_group("engine/campaign");
     g.sample_size(10);
     for preset in ["row-unit", "cultivator"] {
-        for (label, model) in [("rk4", Model::Nonlinear), ("linear", Model::Linear)] {
-            let sim = simulation(preset, model);
+        // raw nonlinear throughput (control off, as before the control variates), with
+        // the linear control in the same lanes (the campaigns' default), and linear
+        for (label, model, control) in [
+            ("rk4", Model::Nonlinear, false),
+            ("rk4+control", Model::Nonlinear, true),
+            ("linear", Model::Linear, false),
+        ] {
+            let sim = simulation(preset, model, control);
             g.throughput(Throughput::Elements(RUNS * sim.steps() as u64));
             g.bench_function(BenchmarkId::new(label, preset), |b| b.iter(|| black_box(batch(&sim, &pool))));
         }
@@ -46,7 +61,7 @@ fn campaign(c: &mut Criterion) {
 }
 
 fn synthesis(c: &mut Criterion) {
-    let sim = simulation("row-unit", Model::Linear);
+    let sim = simulation("row-unit", Model::Linear, false);
     let (n, dx) = sim.profile_sampling();
     let field = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).expect("field");
     let mut synth = field.synthesizer(n, dx).expect("synthesizer");
@@ -80,6 +95,8 @@ fn integration(c: &mut Criterion) {
             let mut s = Settings::new(3.0, DURATION);
             s.dt = Some(1e-3);
             s.model = model;
+            // raw integration: the control variates' linear model is off here
+            s.control = false;
             let sim = Simulation::new(&imp, &survey, &s).expect("simulation");
             g.throughput(Throughput::Elements(RUNS * sim.steps() as u64));
             g.bench_function(BenchmarkId::new(label, preset), |b| b.iter(|| black_box(batch(&sim, &pool))));

@@ -42,7 +42,7 @@
 //! few oscillations and the outputs' filtering): that is `mean_square_bound`. The
 //! fractions, being functions of the per-step variance, add its second-order (Jensen)
 //! term (10 ε)²: `fraction_bound`. For the default class C set-up at 12 km/h these are
-//! ~1e-8 of the mean square and ~1e-9 absolute (docs/model.md §4.9).
+//! ~3e-6 of the mean square and ~1e-6 absolute (docs/model.md §4.9).
 
 use realfft::RealFftPlanner;
 use realfft::num_complex::Complex;

@@ -9,6 +9,9 @@ use crate::{Result, error};
 /// The fastest travel speed a simulation accepts, m/s (180 km/h): beyond it the numbers
 /// are not an implement's, and the step and profile sampling would be out of scale.
 pub const MAX_SPEED: f64 = 50.0;
+/// The slowest, m/s (3.6 m/h): slower runs cover no ground in any duration the engine
+/// accepts.
+pub const MIN_SPEED: f64 = 1e-3;
 
 /// Which equations are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,6 +101,17 @@ impl Settings {
     /// `dt` positive if given. The error names the parameter, its value and the fix.
     pub fn validate(&self) -> Result<()> {
         error::positive("speed", self.speed)?;
+        if self.speed < MIN_SPEED {
+            return Err(error::Error::invalid(
+                "speed",
+                self.speed,
+                format!(
+                    "is below the model's range: at least {MIN_SPEED} m/s ({} m/h), or the run covers \
+                     no ground (speed is in m/s)",
+                    MIN_SPEED * 3600.0
+                ),
+            ));
+        }
         if self.speed > MAX_SPEED {
             return Err(error::Error::invalid(
                 "speed",
