@@ -337,7 +337,13 @@ def cases() -> list[Case]:
     add(Case("Field.from_csv", "path", "path", lambda v: Field.from_csv(v)))
     add(Case("Field.from_dict", "d", "mapping", lambda v: Field.from_dict(v), names=("kind",)))
     add(Case("Field.sample", "length", "positive", lambda v: FIELD.sample(v, 0.02, 1), skip=HUGE))
-    add(Case("Field.sample", "dx", "positive", lambda v: FIELD.sample(10.0, v, 1)))
+    # a tiny dx asks for too many samples of the length: that error names the length
+    # ("shorten it, increase dx"); the two are one request
+    add(
+        Case(
+            "Field.sample", "dx", "positive", lambda v: FIELD.sample(25.0, v, 1), names=("length",)
+        )
+    )
     add(Case("Field.sample", "seed", "int", lambda v: FIELD.sample(25.0, 0.02, v)))
     add(Case("Field.sample", "run", "int", lambda v: FIELD.sample(25.0, 0.02, 1, v)))
     add(
@@ -349,7 +355,15 @@ def cases() -> list[Case]:
             skip=HUGE,
         )
     )
-    add(Case("Field.sample_runs", "dx", "positive", lambda v: FIELD.sample_runs(10.0, v, 1, [0])))
+    add(
+        Case(
+            "Field.sample_runs",
+            "dx",
+            "positive",
+            lambda v: FIELD.sample_runs(25.0, v, 1, [0]),
+            names=("length",),
+        )
+    )
     add(Case("Field.sample_runs", "seed", "int", lambda v: FIELD.sample_runs(25.0, 0.02, v, [0])))
     add(Case("Field.sample_runs", "runs", "array", lambda v: FIELD.sample_runs(25.0, 0.02, 1, v)))
     add(

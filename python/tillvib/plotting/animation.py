@@ -159,6 +159,11 @@ class Animator:
         return float(lo), float(hi)
 
 
+#: The frame rates an animation accepts, frames per second (a GIF stores each frame's
+#: duration in hundredths of a second, up to 655 s).
+MIN_FPS, MAX_FPS = 0.01, 1000.0
+
+
 def frame_indices(
     trace: Trace,
     fps: float = DEFAULT_FPS,
@@ -174,6 +179,10 @@ def frame_indices(
     spacing = float(t[1] - t[0])
     if stride is None:
         fps = check.number("fps", fps, positive=True)
+        if not MIN_FPS <= fps <= MAX_FPS:
+            raise invalid(
+                "fps", fps, f"give a frame rate from {MIN_FPS:g} to {MAX_FPS:g} frames per second"
+            )
         stride = max(1, round(1.0 / (fps * spacing)))
     else:
         stride = check.integer("stride", stride, 1)
