@@ -14,8 +14,14 @@ from hypothesis import HealthCheck, settings
 
 matplotlib.use("Agg")
 
+# "fast" (the default, CI's) draws the same examples on every run, so that CI's verdict
+# is the code's, not the draw's; "thorough" explores (HYPOTHESIS_PROFILE=thorough)
 settings.register_profile(
-    "fast", max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+    "fast",
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile(
     "thorough", max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
