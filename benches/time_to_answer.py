@@ -47,6 +47,8 @@ CASES = [
 #: Linear Gaussian probabilities at which the tail thresholds are set.
 TAIL_PROBABILITIES = (1e-2, 1e-4, 1e-6)
 Z = 1.959964
+#: The fewest runs a control-variate estimate is given (docs/montecarlo.md).
+CV_MIN_RUNS = 100
 
 
 def runs_for(s: float, half: float) -> float:
@@ -73,9 +75,10 @@ def measure(pilot: int, threads: int) -> dict:
         imp = tv.Implement.preset(preset)
         field = tv.Field.iso8608(cls)
         speed = kmh / 3.6
-        kw = dict(duration=30.0, runs=pilot, seed=1, progress=False, threads=threads)
+        probe = tv._core.Simulation(imp, field, speed, 30.0)
+        kw = dict(duration=30.0, runs=pilot, seed=1, progress=False)
         t0 = time.perf_counter()
-        plain = tv.monte_carlo(imp, field, speed, control=False, **kw)
+        tv.monte_carlo(imp, field, speed, control=False, **kw)
         t_plain = (time.perf_counter() - t0) / pilot
         t0 = time.perf_counter()
         res = tv.monte_carlo(imp, field, speed, control=True, **kw)
@@ -86,37 +89,45 @@ def measure(pilot: int, threads: int) -> dict:
         y = np.square(np.asarray(res["rms_depth_deviation"]))
         x = np.asarray(res["control_mean_square"])
         est = cv.estimate(y, x, e.mean_square, e.mean_square_bound)
-        half = 0.01 * float(np.mean(y))  # ±1 % on the mean square: ±0.5 % on the RMS
         s_plain = float(np.std(y, ddof=1))
         s_cv = est.stderr * np.sqrt(pilot)
         case = {
             "preset": preset,
             "field": cls,
             "speed_kmh": kmh,
-            "dt": res.campaign.get("dt"),
+            "dt": probe.dt,
             "rms_mm": float(np.sqrt(np.mean(y))) * 1e3,
-            "rms": {
+            "variance_reduction": est.variance_reduction,
+            "per_run_s": {"plain": t_plain, "cv": t_cv, "expectation": fixed_cv},
+        }
+        # ±0.5 % and ±0.1 % on the RMS are ±1 % and ±0.2 % on the mean square; a
+        # control-variate interval needs about 100 runs to be honest (its small-sample
+        # bias, docs/montecarlo.md), so it never takes fewer
+        for key, rel in (("rms", 0.01), ("rms_0.1", 0.002)):
+            half = rel * float(np.mean(y))
+            n_cv = max(CV_MIN_RUNS, runs_for(s_cv, half))
+            case[key] = {
                 "plain_runs": runs_for(s_plain, half),
                 "plain_s": runs_for(s_plain, half) * t_plain,
-                "cv_runs": runs_for(s_cv, half),
-                "cv_s": runs_for(s_cv, half) * t_cv + fixed_cv,
-                "variance_reduction": est.variance_reduction,
-                "per_run_s": {"plain": t_plain, "cv": t_cv},
-            },
-        }
+                "cv_runs": n_cv,
+                "cv_s": n_cv * t_cv + fixed_cv,
+            }
         if numba_model is not None and compare is not None:
-            s = numba_model.setup(imp, field, speed, 30.0, res.campaign.get("dt"), res.campaign.get("warmup"))
+            s = numba_model.setup(imp, field, speed, 30.0, probe.dt, probe.warmup)
             compare.SEED = 1
             n = min(pilot, 128)
             compare.numba_end_to_end(numba_model, imp, field, s, 8, threads)  # compile
             t0 = time.perf_counter()
             compare.numba_end_to_end(numba_model, imp, field, s, n, threads)
             t_nb = (time.perf_counter() - t0) / n
-            case["rms"]["numba_s"] = runs_for(s_plain, half) * t_nb
-            case["rms"]["per_run_s"]["numba"] = t_nb
+            for key in ("rms", "rms_0.1"):
+                case[key]["numba_s"] = case[key]["plain_runs"] * t_nb
+            case["per_run_s"]["numba"] = t_nb
         # tails: one importance-sampled campaign, thresholds at the linear 1e-2, 1e-4, 1e-6
         t0 = time.perf_counter()
-        tails = tail_campaign(imp, field, speed, runs=pilot, seed=1, probabilities=TAIL_PROBABILITIES)
+        tails = tail_campaign(
+            imp, field, speed, runs=pilot, seed=1, probabilities=TAIL_PROBABILITIES
+        )
         t_tail = (time.perf_counter() - t0) / pilot
         w = np.exp(tails.log_weights)
         case["tails"] = []
@@ -125,7 +136,9 @@ def measure(pilot: int, threads: int) -> dict:
             # from the estimate's standard error: s(w·f) = stderr·√n
             s_is = p.exceedance.stderr * np.sqrt(pilot)
             half_p = 0.1 * p.exceedance.estimate
-            second = float(np.mean(w * np.square(tails.extra["fractions"][:, tails.points.index(p)])))
+            second = float(
+                np.mean(w * np.square(tails.extra["fractions"][:, tails.points.index(p)]))
+            )
             var_plain = max(0.0, second - p.exceedance.estimate**2)
             case["tails"].append(
                 {
@@ -153,7 +166,9 @@ def cpu_name() -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--pilot", type=int, default=400)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -169,24 +184,38 @@ def main() -> None:
     results = []
     for isa in isas:
         env = dict(os.environ, TILLVIB_SIMD=isa)
-        cmd = [sys.executable, __file__, "--child", "--pilot", str(args.pilot), "--threads", str(args.threads)]
+        cmd = [
+            sys.executable,
+            __file__,
+            "--child",
+            "--pilot",
+            str(args.pilot),
+            "--threads",
+            str(args.threads),
+        ]
         done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
         results.append(json.loads(done.stdout.strip().splitlines()[-1]))
     for r in results:
         print(f"\n== {r['isa']['isa']} ({r['isa']['lanes']} lanes)")
-        print(
-            f"{'case':28s} {'RMS mm':>7} {'plain s':>9} {'CV s':>8} {'VR':>7} "
-            f"{'plain/CV':>9} {'numba s':>9} {'numba/CV':>9}"
-        )
-        for c in r["cases"]:
-            m = c["rms"]
-            nb = m.get("numba_s", float("nan"))
+        for key, label in (("rms", "±0.5 %"), ("rms_0.1", "±0.1 %")):
+            print(f"\nRMS depth deviation to {label} (95 %)")
             print(
-                f"{c['preset'] + ' ' + c['field'] + ' ' + str(c['speed_kmh']) + ' km/h':28s} "
-                f"{c['rms_mm']:7.3f} {m['plain_s']:9.2f} {m['cv_s']:8.3f} {m['variance_reduction']:7.1f} "
-                f"{m['plain_s'] / m['cv_s']:9.1f} {nb:9.2f} {nb / m['cv_s']:9.1f}"
+                f"{'case':28s} {'RMS mm':>7} {'plain runs':>10} {'plain s':>8} {'CV runs':>8} "
+                f"{'CV s':>7} {'VR':>6} {'plain/CV':>8} {'numba s':>8} {'numba/CV':>8}"
             )
-        print(f"\n{'case':28s} {'a mm':>6} {'linear':>8} {'P est':>9} {'plain s':>10} {'IS s':>8} {'plain/IS':>9}")
+            for c in r["cases"]:
+                m = c[key]
+                nb = m.get("numba_s", float("nan"))
+                print(
+                    f"{c['preset'] + ' ' + c['field'] + ' ' + str(c['speed_kmh']) + ' km/h':28s} "
+                    f"{c['rms_mm']:7.3f} {m['plain_runs']:10.0f} {m['plain_s']:8.3f} "
+                    f"{m['cv_runs']:8.0f} {m['cv_s']:7.3f} {c['variance_reduction']:6.1f} "
+                    f"{m['plain_s'] / m['cv_s']:8.1f} {nb:8.3f} {nb / m['cv_s']:8.1f}"
+                )
+        print(
+            f"\nP(|Δh| > a) to ±10 % (95 %)\n{'case':28s} {'a mm':>6} {'linear':>8} "
+            f"{'P est':>9} {'plain s':>10} {'IS s':>8} {'plain/IS':>9}"
+        )
         for c in r["cases"]:
             for t in c["tails"]:
                 print(

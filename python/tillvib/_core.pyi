@@ -465,6 +465,7 @@ class Evaluation:
 @final
 class Equilibrium:
     """A static equilibrium (docs/model.md §2.4)."""
+
     UNITS: ClassVar[tuple[tuple[str, str], ...]]
     def _repr_html_(self) -> str: ...
     @property
@@ -492,6 +493,7 @@ class Equilibrium:
 @final
 class Mode:
     """One mode of the linear model (docs/model.md §2.4)."""
+
     UNITS: ClassVar[tuple[tuple[str, str], ...]]
     def _repr_html_(self) -> str: ...
     @property

@@ -4,7 +4,7 @@
 //! at t = 0), and hands its samples to the control statistics
 //! ([`crate::engine::stats::ControlStats`]) after the same warm-up.
 //!
-//! The linear model is advanced by [`LinearLanes::sample_and_step`], the very step a
+//! The linear model is advanced by `LinearLanes::sample_and_step`, the very step a
 //! linear run takes, so a run's control statistics are bit for bit the statistics of
 //! the linear run of the same (seed, run) at the same dt. The time loop carries its state
 //! beside the nonlinear one, as it carries every integrator's state (so that LLVM can

@@ -1,5 +1,5 @@
 //! The exact expectations of a run's linear statistics under tillvib's own profile
-//! process (docs/model.md §4.9): what a linear run of a [`Simulation`] — the exact
+//! process (docs/model.md §4.9): what a linear run of a [`crate::engine::Simulation`] — the exact
 //! discretisation at the run's step, started at rest on the soil under the points at
 //! t = 0, counted from the warm-up on — gives on average over the random surface. They
 //! are the known means of the control variates of a nonlinear campaign.
@@ -11,32 +11,37 @@
 //! f_p y_{m+i_p+1}, i_p + f_p the point's offset in samples. y is a zero-mean Gaussian
 //! sequence with the exact (phase-averaged) autocovariance R of
 //! [`crate::profile::covariance`], so the inputs have the exact cross-covariance
-//! C(j) = E[u_{m+j} u_mᵀ], C_pq(j) = Σ_ab w_p(a) w_q(b) R(j + i_p + a − i_q − b).
+//! C(j) = E\[u_{m+j} u_mᵀ\], C_pq(j) = Σ_ab w_p(a) w_q(b) R(j + i_p + a − i_q − b).
 //!
 //! Each output o of a run — Δh, the front and the rear roller force — is linear in the
 //! run's inputs: with x_{m+1} = Φ x_m + P₀ u_m + P₁ u_{m+1} and x_0 = G u_0 (rest on
 //! the soil at t = 0), o_n = c x_n + D₀ u_n + D₁ u_{n+1}, so
 //!
+//! ```text
 //! o_n = Σ_{k=−1}^{n} t_k u_{n−k} + δ_n u_0,
-//! t_{−1} = D₁, t_0 = D₀ + c P₁, t_k = c Φ^{k−1} P₀ + c Φ^k P₁ (k ≥ 1), δ_n = c Φⁿ (G − P₁):
-//! the stationary impulse response t and the start's correction δ. Then, exactly,
+//! t_{−1} = D₁, t_0 = D₀ + c P₁, t_k = c Φ^{k−1} P₀ + c Φ^k P₁ (k ≥ 1), δ_n = c Φⁿ (G − P₁)
+//! ```
 //!
+//! (the stationary impulse response t and the start's correction δ). Then, exactly,
+//!
+//! ```text
 //! E[o_n²] = A(n) + 2 δ_n (C(0) t_nᵀ + g(n)) + δ_n C(0) δ_nᵀ,
 //! A(n) = A(n−1) + 2 t_n g(n) + t_n C(0) t_nᵀ, g(n) = Σ_{j=1}^{n+1} C(−j) t_{n−j}ᵀ,
+//! ```
 //!
 //! with g from FFT convolutions. t and δ decay as Φⁿ: past L steps, where c Φ^L has
-//! fallen below 1e-18 of c, every E[o_n²] is the stationary A(L). The outputs are zero-mean
+//! fallen below 1e-18 of c, every E\[o_n²\] is the stationary A(L). The outputs are zero-mean
 //! Gaussian (linear in the Gaussian heights), so the expected time fractions are the
-//! averages over the counted steps of erfc(tol/√(2E[Δh_n²])) and ½ erfc(F₀/√(2E[ΔF_n²])).
+//! averages over the counted steps of erfc(tol/√(2 E\[Δh_n²\])) and ½ erfc(F₀/√(2 E\[ΔF_n²\])).
 //!
 //! # Accuracy
 //!
 //! Exact but for rounding (~1e-13 relative) and one approximation: R is the average over
 //! the interpolation phase of a surface that is cyclostationary with the coarse
 //! synthesis spacing d_c ([`crate::profile::synth`]); the engine reads it at positions
-//! n·dx whose phases n·dx/d_c mod 1 cover [0, 1) with star discrepancy D*. By Koksma's
+//! n·dx whose phases n·dx/d_c mod 1 cover \[0, 1) with star discrepancy D*. By Koksma's
 //! inequality the time average of the per-step variances then differs from the phase
-//! average by at most V·D*, V the total variation over a period of E[o_n²]'s phase
+//! average by at most V·D*, V the total variation over a period of E\[o_n²\]'s phase
 //! dependence, bounded here by 10·ε·E (ε the surface's phase ripple of variance,
 //! [`crate::profile::Field::sampled_phase_ripple`], ≤ 7e-5; the factor 10 a margin for a
 //! few oscillations and the outputs' filtering): that is `mean_square_bound`. The
@@ -292,10 +297,7 @@ fn phase_discrepancy(dx: f64, coarse: f64, first: usize, last: usize) -> f64 {
     let mut u: Vec<f64> = (first..=last).map(|n| (n as f64 * r).fract()).collect();
     u.sort_by(f64::total_cmp);
     let n = u.len() as f64;
-    u.iter()
-        .enumerate()
-        .map(|(i, &x)| ((i + 1) as f64 / n - x).max(x - i as f64 / n))
-        .fold(0.0, f64::max)
+    u.iter().enumerate().map(|(i, &x)| ((i + 1) as f64 / n - x).max(x - i as f64 / n)).fold(0.0, f64::max)
 }
 
 /// The expectations for the linear model `lin` read as `reading` says over `field`;

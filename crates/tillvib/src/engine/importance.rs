@@ -23,10 +23,12 @@
 //! exp(±(β_j/σ) W_kᵀ y − β_j²/2), and W_kᵀ y is the linear model's Δh_k over the run's
 //! own (shifted) heights. So the run's weight is
 //!
+//! ```text
 //! w = 1 / [ π₀ + Σ_j π_j (1/N_k) Σ_k cosh(β_j h_k/σ) e^{−β_j²/2} ],
+//! ```
 //!
 //! h_k the linear response computed over the run's heights by the exact discretisation
-//! (one scalar pass, about a tenth of an RK4 run), and E_q[w f] = E_p[f] for any run
+//! (one scalar pass, about a tenth of an RK4 run), and E_q\[w f\] = E_p\[f\] for any run
 //! figure f. The run's linear response equals the stationary W_kᵀ y up to the start's
 //! transient c Φ^k, so the counted steps must begin where that has decayed: the warm-up
 //! of an importance-sampled simulation defaults to [`WARMUP_TIME_CONSTANTS`] time

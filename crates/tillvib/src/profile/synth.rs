@@ -61,7 +61,7 @@
 //! relative (the cyclostationary ripple; [`SampledPsd::phase_variance`] gives it
 //! exactly for a given field).
 //!
-//! Every reader of the surface — [`Surface::generate`] at x_i = x₀ + i·dx for any dx,
+//! Every reader of the surface — `Surface::generate` at x_i = x₀ + i·dx for any dx,
 //! speed or offset — reads this one function: a run's surface is a property of (field,
 //! seed, run) alone. Two grids agree at their common positions to rounding (the same
 //! arithmetic on the same coarse samples; bit for bit when the coarse layouts are the
