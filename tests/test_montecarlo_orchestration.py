@@ -291,3 +291,31 @@ def test_unwritable_out_fails_before_the_campaign(setup, tmp_path, capsys, monke
     assert main(["run", "--out", str(blocker / "out"), "--no-progress"]) == 1
     assert "--out" in capsys.readouterr().err
     assert not ran
+
+
+def test_a_shard_lost_in_the_executor_is_run_again(setup):
+    """A future that fails in the executor's machinery (as distributed's does for a
+    killed worker) is submitted again; the campaign gives the same bits. A model error
+    is not retried."""
+    import concurrent.futures as cf
+
+    class Flaky(cf.ThreadPoolExecutor):
+        def __init__(self, fail: int) -> None:
+            super().__init__(max_workers=2)
+            self.fail, self.submitted = fail, 0
+
+        def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
+            self.submitted += 1
+            if self.submitted <= self.fail:
+                broken: cf.Future = cf.Future()
+                broken.set_exception(ValueError("too many values to unpack (expected 3)"))
+                return broken
+            return super().submit(fn, *args, **kwargs)
+
+    plain = campaign(setup)
+    with Flaky(fail=2) as ex:
+        again = campaign(setup, executor=ex, shard_size=5)
+        assert ex.submitted > 2
+    assert_identical(plain, again)
+    with Flaky(fail=10**6) as ex, pytest.raises(ValueError, match="unpack"):
+        campaign(setup, executor=ex)

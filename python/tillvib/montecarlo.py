@@ -53,6 +53,8 @@ from tillvib.simulate import (
 ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
 SPECTRUM_RUNS = 256
+#: How often a shard whose future fails in the executor (not in the model) is run again.
+SHARD_RETRIES = 3
 MODELS = ("nonlinear", "linear")
 METHOD = "rk4"
 FORMAT = "tillvib.MonteCarloResult/1"
@@ -324,14 +326,31 @@ def monte_carlo(
                 for start, stop in todo:
                     finish(start, stop, _run_shard(task, start, stop, bar.update))
             else:
-                futures = {executor.submit(_run_shard, task, a, b): (a, b) for a, b in todo}
+                # a shard whose future fails in the executor's machinery (a lost worker,
+                # a broken connection) is run again, up to SHARD_RETRIES times: it gives
+                # the same bits wherever it runs. A model error (TillvibError) is raised.
+                pending = {executor.submit(_run_shard, task, a, b): (a, b, 0) for a, b in todo}
                 try:
-                    for future in concurrent.futures.as_completed(futures):
-                        start, stop = futures[future]
-                        finish(start, stop, future.result())
-                        bar.update(stop - start)
+                    while pending:
+                        done, _ = concurrent.futures.wait(
+                            pending, return_when=concurrent.futures.FIRST_COMPLETED
+                        )
+                        for future in done:
+                            start, stop, tries = pending.pop(future)
+                            try:
+                                shard = future.result()
+                            except TillvibError:
+                                raise
+                            except Exception:
+                                if tries >= SHARD_RETRIES:
+                                    raise
+                                again = executor.submit(_run_shard, task, start, stop)
+                                pending[again] = (start, stop, tries + 1)
+                                continue
+                            finish(start, stop, shard)
+                            bar.update(stop - start)
                 finally:
-                    for future in futures:
+                    for future in pending:
                         future.cancel()
         wall_time = time.perf_counter() - began
     finally:
