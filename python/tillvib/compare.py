@@ -75,26 +75,16 @@ _BY_NAME = {f.name: f for f in _FIGURE_LIST}
 
 
 @dataclass(frozen=True)
-class Difference:
-    """One figure of a :class:`Comparison`: each side's estimate with its 95 % interval
-    (as :meth:`MonteCarloResult.summary` reports it), the difference ``b − a`` with its
-    paired interval, the interval it would have without pairing, and their widths' ratio."""
+class Difference(cs.PairedDifference):
+    """One figure of a :class:`Comparison`: the :class:`~tillvib.campaign_stats.PairedDifference`
+    of its two sides — each side's estimate with its 95 % interval (as
+    :meth:`MonteCarloResult.summary` reports it), the difference ``b − a`` with its
+    paired interval, the interval it would have without pairing, their correlation and
+    widths' ratio — with the figure's name, unit and estimator."""
 
     figure: str
     unit: str
     estimator: str
-    a: cs.Interval
-    b: cs.Interval
-    difference: cs.Interval
-    unpaired: cs.Interval
-    correlation: float
-
-    @property
-    def width_ratio(self) -> float:
-        """Paired interval width / unpaired interval width (< 1: the pairing narrowed it)."""
-        return cs.PairedDifference(
-            self.a, self.b, self.difference, self.unpaired, self.correlation
-        ).width_ratio
 
     @property
     def significant(self) -> bool:
@@ -106,12 +96,7 @@ class Difference:
             "figure": self.figure,
             "unit": self.unit,
             "estimator": self.estimator,
-            "a": self.a.to_dict(),
-            "b": self.b.to_dict(),
-            "difference": self.difference.to_dict(),
-            "unpaired": self.unpaired.to_dict(),
-            "correlation": self.correlation,
-            "width_ratio": self.width_ratio,
+            **super().to_dict(),
         }
 
 
@@ -158,7 +143,7 @@ def table_difference(
     else:
         p = cs.paired_mean_difference(x, y)
     return Difference(
-        name, fig.unit, fig.estimator, p.a, p.b, p.difference, p.unpaired, p.correlation
+        p.a, p.b, p.difference, p.unpaired, p.correlation, name, fig.unit, fig.estimator
     )
 
 
