@@ -43,7 +43,7 @@
 //! inequality the time average of the per-step variances then differs from the phase
 //! average by at most V·D*, V the total variation over a period of E\[o_n²\]'s phase
 //! dependence, bounded here by 10·ε·E (ε the surface's phase ripple of variance,
-//! [`crate::profile::Field::sampled_phase_ripple`], ≤ 7e-5; the factor 10 a margin for a
+//! [`SampledPsd::phase_variance`], ≤ 7e-5; the factor 10 a margin for a
 //! few oscillations and the outputs' filtering): that is `mean_square_bound`. The
 //! fractions, being functions of the per-step variance, add its second-order (Jensen)
 //! term (10 ε)²: `fraction_bound`. For the default class C set-up at 12 km/h these are
@@ -54,6 +54,7 @@ use realfft::num_complex::Complex;
 
 use crate::engine::exact::LinearRun;
 use crate::profile::Field;
+use crate::profile::synth::SampledPsd;
 use crate::{Error, Result};
 
 /// The expectations of a run's control statistics (the statistics of the linear model
@@ -95,6 +96,62 @@ pub(crate) struct Reading {
     pub dt: f64,
     /// Height spacing, m.
     pub dx: f64,
+}
+
+/// Real FFTs of one size, for linear convolutions of sequences whose lengths add up to at
+/// most `len` (the size is the next power of two): `inverse(forward(a) · forward(b))` is
+/// a ∗ b.
+pub(crate) struct Fft {
+    r2c: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+    c2r: std::sync::Arc<dyn realfft::ComplexToReal<f64>>,
+    size: usize,
+}
+
+impl Fft {
+    pub(crate) fn new(len: usize) -> Fft {
+        let size = len.max(2).next_power_of_two();
+        let mut planner = RealFftPlanner::<f64>::new();
+        Fft { r2c: planner.plan_fft_forward(size), c2r: planner.plan_fft_inverse(size), size }
+    }
+
+    /// Number of spectrum bins.
+    pub(crate) fn bins(&self) -> usize {
+        self.size / 2 + 1
+    }
+
+    /// The spectrum of `x` zero-padded to the size (`x` no longer than it).
+    pub(crate) fn forward(&self, x: &[f64]) -> Vec<Complex<f64>> {
+        let mut buf = vec![0.0; self.size];
+        buf[..x.len()].copy_from_slice(x);
+        let mut out = self.r2c.make_output_vec();
+        // lengths are those of the plans: the transforms cannot fail
+        let _ = self.r2c.process(&mut buf, &mut out);
+        out
+    }
+
+    /// The sequence of spectrum `spectrum`, normalised (the inverse of [`Self::forward`]).
+    pub(crate) fn inverse(&self, mut spectrum: Vec<Complex<f64>>) -> Vec<f64> {
+        // a real sequence's spectrum: its DC and Nyquist bins are real
+        spectrum[0].im = 0.0;
+        if let Some(last) = spectrum.last_mut() {
+            last.im = 0.0;
+        }
+        let mut out = self.c2r.make_output_vec();
+        let _ = self.c2r.process(&mut spectrum, &mut out);
+        let norm = 1.0 / self.size as f64;
+        out.iter_mut().for_each(|v| *v *= norm);
+        out
+    }
+
+    /// The linear convolution a ∗ b (length a.len() + b.len() − 1).
+    pub(crate) fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
+        let len = a.len() + b.len() - 1;
+        let fft = Fft::new(len);
+        let (fa, fb) = (fft.forward(a), fft.forward(b));
+        let mut out = fft.inverse(fa.iter().zip(&fb).map(|(x, y)| x * y).collect());
+        out.truncate(len);
+        out
+    }
 }
 
 fn dot(a: &Row, b: &Row) -> f64 {
@@ -191,16 +248,17 @@ pub(crate) fn responses(lin: &LinearRun, dt: f64, steps: usize) -> Result<Respon
 }
 
 #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
-pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Reading) -> Result<[Vec<f64>; 3]> {
-    let Reading { offsets, steps, dt, dx, .. } = *reading;
+pub(crate) fn per_step_variances(
+    lin: &LinearRun,
+    surface: &SampledPsd,
+    reading: &Reading,
+) -> Result<[Vec<f64>; 3]> {
+    let Reading { offsets, steps, dt, .. } = *reading;
     let Responses { t, delta, len } = responses(lin, dt, steps)?;
     // input cross-covariance C(j), j = 0..=L+1 (C(−j) = C(j)ᵀ)
     let first: [i64; INPUTS] = offsets.map(|o| o.floor() as i64);
     let frac: [f64; INPUTS] = std::array::from_fn(|p| offsets[p] - first[p] as f64);
-    let spread = first.iter().max().copied().unwrap_or(0) - first.iter().min().copied().unwrap_or(0);
-    let max_lag = len + 4 + spread as usize;
-    let r = field.sampled_autocovariance(dx, max_lag)?;
-    let r_at = |l: i64| r.get(l.unsigned_abs() as usize).copied().unwrap_or(0.0);
+    let r_at = |l: i64| surface.autocovariance(l.unsigned_abs() as usize);
     let weights = |p: usize| [1.0 - frac[p], frac[p]];
     let cov: Vec<Mat> = (0..=len as i64 + 1)
         .map(|j| {
@@ -221,36 +279,21 @@ pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Readi
 
     // g_o(n)_p = Σ_q Σ_{j≥1} C_qp(j) t_oq(n − j) = Σ_q (a_qp ∗ t'_oq)(n + 1), t' = t shifted
     let terms = len + 2; // t_{−1} ..= t_L
-    let size = (2 * terms + 2).next_power_of_two();
-    let mut planner = RealFftPlanner::<f64>::new();
-    let r2c = planner.plan_fft_forward(size);
-    let c2r = planner.plan_fft_inverse(size);
-    let transform = |series: &mut Vec<f64>| {
-        series.resize(size, 0.0);
-        let mut out = r2c.make_output_vec();
-        // lengths are those of the plans: the transforms cannot fail
-        let _ = r2c.process(series, &mut out);
-        out
-    };
+    let fft = Fft::new(2 * terms);
     let cov_spectra: Vec<Vec<Complex<f64>>> = (0..INPUTS * INPUTS)
         .map(|pq| {
             let (q, p) = (pq / INPUTS, pq % INPUTS);
-            let mut a: Vec<f64> = (0..terms).map(|j| if j == 0 { 0.0 } else { cov[j][q][p] }).collect();
-            transform(&mut a)
+            let a: Vec<f64> = (0..terms).map(|j| if j == 0 { 0.0 } else { cov[j][q][p] }).collect();
+            fft.forward(&a)
         })
         .collect();
-    let norm = 1.0 / size as f64;
     let mut per_step: [Vec<f64>; OUTPUTS] = Default::default();
     for o in 0..OUTPUTS {
-        let t_spectra: Vec<Vec<Complex<f64>>> = (0..INPUTS)
-            .map(|q| {
-                let mut s: Vec<f64> = t[o].iter().map(|row| row[q]).collect();
-                transform(&mut s)
-            })
-            .collect();
+        let t_spectra: Vec<Vec<Complex<f64>>> =
+            (0..INPUTS).map(|q| fft.forward(&t[o].iter().map(|row| row[q]).collect::<Vec<f64>>())).collect();
         let g: Vec<Vec<f64>> = (0..INPUTS)
             .map(|p| {
-                let mut acc = vec![Complex::new(0.0, 0.0); size / 2 + 1];
+                let mut acc = vec![Complex::new(0.0, 0.0); fft.bins()];
                 for q in 0..INPUTS {
                     for (a, (x, y)) in
                         acc.iter_mut().zip(cov_spectra[q * INPUTS + p].iter().zip(&t_spectra[q]))
@@ -258,14 +301,7 @@ pub(crate) fn per_step_variances(lin: &LinearRun, field: &Field, reading: &Readi
                         *a += x * y;
                     }
                 }
-                // a real signal's transform: the DC and Nyquist bins are real
-                acc[0].im = 0.0;
-                if let Some(last) = acc.last_mut() {
-                    last.im = 0.0;
-                }
-                let mut out = c2r.make_output_vec();
-                let _ = c2r.process(&mut acc, &mut out);
-                out.iter().map(|v| v * norm).collect()
+                fft.inverse(acc)
             })
             .collect();
         // g(n) at index n + 1 of the convolution; g(−1) = 0
@@ -309,7 +345,9 @@ pub(crate) fn control_expectations(
     coarse: f64,
 ) -> Result<ControlExpectations> {
     let Reading { steps, warmup_steps, tolerance, dx, .. } = *reading;
-    let per_step = per_step_variances(lin, field, reading)?;
+    // the surface's exact statistics at dx, built once
+    let surface = field.sampled_spectrum(dx)?;
+    let per_step = per_step_variances(lin, &surface, reading)?;
 
     // averages over the counted samples n = warmup_steps..=steps; past L, E[o_n²] = A(L)
     let counted = steps + 1 - warmup_steps.min(steps + 1);
@@ -342,7 +380,8 @@ pub(crate) fn control_expectations(
             }
         })
     });
-    let ripple = field.sampled_phase_ripple(dx)?;
+    let (mean, lo, hi) = surface.phase_variance();
+    let ripple = (hi - mean).abs().max((mean - lo).abs()) / mean;
     // Koksma: |time average − phase average| ≤ V·D*, D* the phases' discrepancy and V the
     // total variation over a period of the per-step variance's phase dependence, taken
     // as 10 ripples (a few oscillations of amplitude ≤ ε)

@@ -34,15 +34,15 @@
 //! of an importance-sampled simulation defaults to [`WARMUP_TIME_CONSTANTS`] time
 //! constants (e^-20 ≈ 2e-9), and a shorter one is refused.
 
+use crate::engine::exact::LinearLanes;
 use crate::engine::exact::LinearRun;
-use crate::engine::expectation::{Responses, Row, responses};
-use crate::engine::track::StepReader;
+use crate::engine::expectation::{Fft, Responses, Row, responses};
+use crate::engine::integrate::Integrator;
+use crate::engine::track::{LaneHeights, StepReader};
 use crate::profile::Field;
 use crate::profile::rng::block_rng;
 use crate::{Error, Result};
 use rand::RngExt;
-use realfft::RealFftPlanner;
-use realfft::num_complex::Complex;
 
 /// Warm-up of an importance-sampled simulation, in time constants of the slowest mode.
 pub const WARMUP_TIME_CONSTANTS: f64 = 20.0;
@@ -113,34 +113,8 @@ pub(crate) struct Proposal {
     k_lo: usize,
     k_hi: usize,
     lin: LinearRun,
-}
-
-/// Linear convolution of `a` and `b` by FFT.
-fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let len = a.len() + b.len() - 1;
-    let size = len.next_power_of_two();
-    let mut planner = RealFftPlanner::<f64>::new();
-    let (r2c, c2r) = (planner.plan_fft_forward(size), planner.plan_fft_inverse(size));
-    let spectrum = |x: &[f64]| {
-        let mut buf = vec![0.0; size];
-        buf[..x.len()].copy_from_slice(x);
-        let mut out = r2c.make_output_vec();
-        // lengths are those of the plans: the transforms cannot fail
-        let _ = r2c.process(&mut buf, &mut out);
-        out
-    };
-    let (fa, fb) = (spectrum(a), spectrum(b));
-    let mut prod: Vec<Complex<f64>> = fa.iter().zip(&fb).map(|(x, y)| x * y).collect();
-    prod[0].im = 0.0;
-    if let Some(last) = prod.last_mut() {
-        last.im = 0.0;
-    }
-    let mut out = c2r.make_output_vec();
-    let _ = c2r.process(&mut prod, &mut out);
-    let norm = 1.0 / size as f64;
-    out.truncate(len);
-    out.iter_mut().for_each(|v| *v *= norm);
-    out
+    /// The step, s.
+    dt: f64,
 }
 
 impl Proposal {
@@ -199,7 +173,7 @@ impl Proposal {
         let r = field.sampled_autocovariance(dx, m)?;
         let r_full: Vec<f64> = (-(m as i64)..=m as i64).map(|l| r[l.unsigned_abs() as usize]).collect();
         let tau_rev: Vec<f64> = tau.iter().rev().copied().collect();
-        let conv = convolve(&tau_rev, &r_full);
+        let conv = Fft::convolve(&tau_rev, &r_full);
         // ψ(l) = conv[l + d_max + m]
         let psi: Vec<f64> = (l_min..=l_max).map(|l| conv[(l + d_max + m as i64) as usize]).collect();
         // σ² = Σ_d τ(d) ψ(−d)
@@ -216,6 +190,7 @@ impl Proposal {
             k_lo: warmup_steps,
             k_hi: steps,
             lin,
+            dt,
         })
     }
 
@@ -255,31 +230,19 @@ impl Proposal {
     }
 
     /// The run's log likelihood ratio log w over its (shifted) heights, read by
-    /// `readers` (O, O₁, W) as the engine reads them.
-    #[allow(clippy::needless_range_loop)]
+    /// `readers` (O, O₁, W) as the engine reads them; h_k is the linear run's own Δh
+    /// over them ([`LinearLanes::sample_and_step`], the step of every linear run).
     pub(crate) fn log_weight(&self, readers: &[StepReader<'_>; 3]) -> f64 {
-        let lin = &self.lin;
-        let disc = &lin.disc;
-        let (n, dof) = (disc.n, lin.dof);
-        let u_at = |k: usize| -> [f64; 3] { std::array::from_fn(|p| readers[p].at(k)) };
-        let mut u0 = u_at(0);
-        let mut x = [0.0; 4];
-        for i in 0..dof {
-            for j in 0..3 {
-                x[i] += lin.static_gain[i][j] * u0[j];
-            }
-        }
+        let heights = LaneHeights::<f64>::new(std::slice::from_ref(readers), self.k_hi + 1);
+        let mut run = LinearLanes::new(&self.lin, &heights, self.dt);
+        let mut x = run.initial();
         let levels = &self.importance.levels;
         // running log-sum-exp of log cosh(β_j h_k/σ) per level
         let mut lse = vec![f64::NEG_INFINITY; levels.len()];
         for k in 0..=self.k_hi {
-            let u1 = u_at(k + 1);
+            let (sample, next) = run.sample_and_step(&x, k);
             if k >= self.k_lo {
-                let mut dz = 0.0;
-                for i in 0..dof {
-                    dz += lin.depth_q[i] * x[i];
-                }
-                let z = (u0[2] - dz) / self.sigma;
+                let z = sample.depth_deviation / self.sigma;
                 for (acc, b) in lse.iter_mut().zip(levels) {
                     let a = (b * z).abs();
                     let lc = a + (-2.0 * a).exp().ln_1p() - std::f64::consts::LN_2;
@@ -290,19 +253,7 @@ impl Proposal {
                     };
                 }
             }
-            let mut next = [0.0; 4];
-            for i in 0..n {
-                let mut s = 0.0;
-                for j in 0..n {
-                    s += disc.phi[i][j] * x[j];
-                }
-                for j in 0..3 {
-                    s += disc.p0[i][j] * u0[j] + disc.p1[i][j] * u1[j];
-                }
-                next[i] = s;
-            }
             x = next;
-            u0 = u1;
         }
         let counted = (self.k_hi + 1 - self.k_lo) as f64;
         let share = (1.0 - self.importance.defensive) / levels.len() as f64;

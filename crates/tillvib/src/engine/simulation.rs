@@ -751,7 +751,8 @@ mod tests {
                 }
             }
             let r = field.sampled_autocovariance(dx, n).unwrap();
-            let per_step = expectation::per_step_variances(lin, &field, &sim.reading()).unwrap();
+            let surface = field.sampled_spectrum(dx).unwrap();
+            let per_step = expectation::per_step_variances(lin, &surface, &sim.reading()).unwrap();
             for nn in [0, 1, 2, 3, 10, 50, 151, steps / 2, steps - 1, steps] {
                 for o in 0..3 {
                     let w: Vec<f64> = (0..n).map(|i| weights[i][o][nn]).collect();

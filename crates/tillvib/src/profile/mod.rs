@@ -15,7 +15,6 @@
 //! - [`measured`]: surveyed profiles and their resampling.
 //! - [`envelope`](mod@envelope): the rigid-roller envelope.
 
-pub mod covariance;
 pub mod envelope;
 pub mod measured;
 pub mod rng;
@@ -264,28 +263,11 @@ impl Field {
 
     /// The exact autocovariance R(l), l = 0..=`max_lag`, of the heights this field is
     /// sampled as at spacing `dx` (averaged over the interpolation phase; see
-    /// [`covariance`]), m². Only a synthetic field has one: a measured field is an
+    /// [`SampledPsd`]), m². Only a synthetic field has one: a measured field is an
     /// error naming the field.
     pub fn sampled_autocovariance(&self, dx: f64, max_lag: usize) -> Result<Vec<f64>> {
-        positive("dx", dx)?;
-        match &self.source {
-            Source::Spectral { spectrum, .. } => covariance::sampled_autocovariance(spectrum, dx, max_lag),
-            Source::Measured(_) => Err(Error::invalid(
-                "field",
-                "a measured profile",
-                "has no random-process statistics; expectations need a synthetic (ISO 8608 or PSD) field",
-            )),
-        }
-    }
-
-    /// The cyclostationary ripple of the heights sampled at `dx`: the largest relative
-    /// departure of one interpolation phase's variance from the average (0 when the
-    /// profile is synthesised at `dx` itself; NaN for a measured field).
-    pub fn sampled_phase_ripple(&self, dx: f64) -> Result<f64> {
-        match &self.source {
-            Source::Spectral { spectrum, .. } => covariance::phase_ripple(spectrum, dx),
-            Source::Measured(_) => Ok(f64::NAN),
-        }
+        let surface = self.sampled_spectrum(dx)?;
+        Ok((0..=max_lag).map(|l| surface.autocovariance(l)).collect())
     }
 
     /// A reusable, allocation-free generator of `n_samples` heights at `dx` (one per
