@@ -102,13 +102,18 @@ def test_tail_campaign_reports_the_curve():
     res = tail_campaign(ROW, "C", SPEED, duration=8.0, runs=120, seed=3, model="linear")
     assert [p.threshold for p in res.points] == sorted(p.threshold for p in res.points)
     for p in res.points:
-        assert p.exceedance.low <= p.linear_exact <= p.exceedance.high or p.exceedance.stderr > 0
-        assert 0.0 <= p.max_exceedance.estimate <= 1.0
+        # the linear model: each estimate within 4 of its standard errors of the exact
+        # probability (five thresholds; the coverage test above checks the intervals)
+        assert abs(p.exceedance.estimate - p.linear_exact) < 4 * p.exceedance.stderr
+        # a run's time fraction above a is at most 1{its max exceeds a}, run by run, so
+        # the weighted means keep the order
+        assert p.max_exceedance.estimate >= p.exceedance.estimate
     text = res.summary()
     assert "importance" in text and "linear exact" in text
     d = res.to_dict()
     assert d["runs"] == 120 and len(d["points"]) == 5
-    assert 1.0 <= res.effective_sample_size <= 120
+    # the weights are not degenerate: more than a tenth of the runs count
+    assert res.effective_sample_size > 12
 
 
 def test_bad_importance_settings_name_the_parameter():
