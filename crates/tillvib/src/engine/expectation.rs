@@ -10,7 +10,7 @@
 //! (one sample per step, [`crate::engine::track`]): u_p(m) = (1 − f_p) y_{m+i_p} +
 //! f_p y_{m+i_p+1}, i_p + f_p the point's offset in samples. y is a zero-mean Gaussian
 //! sequence with the exact (phase-averaged) autocovariance R of
-//! [`crate::profile::covariance`], so the inputs have the exact cross-covariance
+//! [`crate::profile::SampledPsd::autocovariance`], so the inputs have the exact cross-covariance
 //! C(j) = E\[u_{m+j} u_mᵀ\], C_pq(j) = Σ_ab w_p(a) w_q(b) R(j + i_p + a − i_q − b).
 //!
 //! Each output o of a run — Δh, the front and the rear roller force — is linear in the
