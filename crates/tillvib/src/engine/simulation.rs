@@ -105,6 +105,14 @@ impl Simulation {
     pub fn new(implement: &Implement, field: &Field, settings: &Settings) -> Result<Simulation> {
         let s = settings.clone();
         s.validate()?;
+        if implement.carrier().is_some() {
+            return Err(Error::invalid(
+                "carrier",
+                "a carrying vehicle",
+                "the engine does not integrate a carrier yet (docs/model.md §2.11): use the linear model \
+                 (Implement.variance, depth_frf, depth_spectrum), or remove the carrier to simulate",
+            ));
+        }
         let speed = s.speed;
         let lin = implement.linearize()?;
         let (a, e, f) = exact::first_order(&lin.m, &lin.c, &lin.k, &lin.b, &lin.bd)?;

@@ -89,7 +89,10 @@ impl SpectralVariance {
 impl LinearModel {
     /// Delays τ_P = (X_front − X_P,ref)/V₀ of O, O₁, W at travel speed `speed`, s.
     pub fn track_delays(&self, speed: f64) -> Result<[f64; 3]> {
-        delays(self.track_offsets, speed)
+        match &self.carrier {
+            Some(c) => delays_behind(self.track_offsets, c.params.tyre_offsets()[0], speed),
+            None => delays(self.track_offsets, speed),
+        }
     }
 
     /// Δq and the inputs U per unit front-track amplitude at angular frequency `omega`.
@@ -126,7 +129,13 @@ impl LinearModel {
     }
 
     /// Depth deviation and roller forces per unit front-track amplitude at `omega`.
+    ///
+    /// With a carrier (docs/model.md §2.11) the vehicle's motion of A enters, and
+    /// `delays` must be those of [`Self::track_delays`], referred to the front tyre.
     pub fn response_at(&self, omega: f64, delays: [f64; 3]) -> Response {
+        if let Some(carrier) = &self.carrier {
+            return carrier.response(self, omega, delays, self.tyre_delays(delays));
+        }
         let (dq, u) = self.coordinates_at(omega, delays);
         let along = |row: &nalgebra::DVector<f64>| -> C64 {
             dq.iter().take(self.dof).enumerate().map(|(i, dqi)| dqi * row[i]).sum()
@@ -243,7 +252,9 @@ impl LinearModel {
     fn pieces(&self, speed: f64, band: (f64, f64), delays: [f64; 3]) -> Vec<f64> {
         let (lo, hi) = (band.0.ln(), band.1.ln());
         let mut points = vec![lo, hi];
-        for mode in self.modes() {
+        let mut modes = self.modes();
+        modes.extend(self.carrier_modes());
+        for mode in modes {
             if mode.natural_frequency > 0.0 {
                 let n_mode = mode.natural_frequency / speed;
                 let width = mode.damping_ratio.max(1e-3);
@@ -255,7 +266,9 @@ impl LinearModel {
             }
         }
         let tau_max = delays.iter().copied().fold(f64::MIN, f64::max);
-        let tau_min = delays.iter().copied().fold(f64::MAX, f64::min);
+        // With a carrier the front tyre, at delay 0, is the front-most point.
+        let first = if self.carrier.is_some() { 0.0 } else { f64::MAX };
+        let tau_min = delays.iter().copied().fold(first, f64::min);
         let span = (tau_max - tau_min) * speed;
         if span > 0.0 {
             let step = 0.5 / span;
@@ -278,10 +291,20 @@ fn delays(x: [f64; 3], speed: f64) -> Result<[f64; 3]> {
     Ok([(front - x[0]) / speed, (front - x[1]) / speed, (front - x[2]) / speed])
 }
 
+/// τ_P = (X_front − X_P)/V₀ of O, O₁, W behind the front tyre at X `front`, s.
+fn delays_behind(x: [f64; 3], front: f64, speed: f64) -> Result<[f64; 3]> {
+    positive("speed", speed)?;
+    Ok([(front - x[0]) / speed, (front - x[1]) / speed, (front - x[2]) / speed])
+}
+
 impl Implement {
-    /// Delays τ_P = (X_front − X_P,ref)/V₀ of O, O₁, W at travel speed `speed`, s.
+    /// Delays τ_P = (X_front − X_P,ref)/V₀ of O, O₁, W at travel speed `speed`, s; with
+    /// a carrier, X_front is its front tyre's (docs/model.md §2.11).
     pub fn track_delays(&self, speed: f64) -> Result<[f64; 3]> {
-        delays(self.track_offsets(), speed)
+        match &self.carrier {
+            Some(c) => delays_behind(self.track_offsets(), c.tyre_offsets()[0], speed),
+            None => delays(self.track_offsets(), speed),
+        }
     }
 
     /// Complex transfer from the soil track to the depth deviation at each frequency

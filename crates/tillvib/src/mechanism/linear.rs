@@ -38,6 +38,8 @@ pub struct LinearModel {
     /// X of O, O₁, W relative to A in the reference posture, m: with the travel speed
     /// they give the track delays of the frequency responses.
     pub track_offsets: [f64; 3],
+    /// The carrying vehicle's linear terms (docs/model.md §2.11); `None` without one.
+    pub carrier: Option<super::carrier::CarrierLinear>,
 }
 
 /// One mode of the linear model (docs/model.md §2.4).
@@ -230,7 +232,7 @@ impl Implement {
         let inputs = |a: &[[f64; 2]; 3]| DMatrix::from_fn(n, 3, |i, j| a[j][i]);
         let vector = |v: &[f64; 2]| DVector::from_fn(n, |i, _| v[i]);
         let p = &self.params;
-        LinearModel {
+        let mut lin = LinearModel {
             dof: n,
             m: self.mass_matrix(equilibrium.q),
             c: square(&st.damping),
@@ -246,7 +248,12 @@ impl Implement {
             ],
             equilibrium,
             track_offsets: self.track_offsets(),
+            carrier: None,
+        };
+        if let Some(carrier) = self.carrier {
+            lin.carrier = Some(self.carrier_linear(&lin, carrier));
         }
+        lin
     }
 }
 

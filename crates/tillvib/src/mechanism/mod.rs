@@ -13,6 +13,7 @@
 //!   spectral variances ([`LinearModel::response`], [`LinearModel::variance`]);
 //! - [`presets`]: the documented example implements.
 
+pub mod carrier;
 mod domain;
 mod dynamics;
 mod equilibrium;
@@ -25,6 +26,10 @@ pub mod presets;
 #[cfg(test)]
 mod tests;
 
+pub use carrier::{
+    BaseMotion, CARRIER_PARAMETER_NAMES, CARRIER_PARAMETER_UNITS, CARRIER_PRESETS, CarrierLinear,
+    CarrierParams,
+};
 pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT};
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
@@ -45,6 +50,8 @@ use params::Derived;
 pub struct Implement {
     params: ImplementParams,
     derived: Derived,
+    /// The carrying vehicle (docs/model.md §2.11); `None`: A moves uniformly.
+    carrier: Option<CarrierParams>,
 }
 
 impl Implement {
@@ -52,7 +59,7 @@ impl Implement {
     pub fn new(params: ImplementParams) -> Result<Implement> {
         params.validate()?;
         let derived = Derived::new(&params);
-        Ok(Implement { params, derived })
+        Ok(Implement { params, derived, carrier: None })
     }
 
     /// A documented example implement: `"row-unit"` or `"cultivator"` (see [`presets`]).
