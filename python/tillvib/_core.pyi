@@ -440,6 +440,9 @@ def paper_study(inputs: dict[str, float]) -> list[PaperStudyRow]:
 # ---- mechanism (docs/model.md §2) ----
 
 IMPLEMENT_PRESETS: list[str]
+CARRIER_PRESETS: list[str]
+CARRIER_PARAMETERS: list[str]
+CARRIER_PARAMETER_UNITS: dict[str, str]
 IMPLEMENT_PARAMETERS: list[str]
 IMPLEMENT_PARAMETER_ALIASES: list[str]
 ROLLER_PARAMETERS: list[str]
@@ -647,11 +650,34 @@ class Implement:
     def from_dict(cls, params: dict[str, Any]) -> Self:
         """Builds an implement from a parameter dict (docs/model.md §2.6 names)."""
     @classmethod
-    def preset(cls, name: str) -> Self:
-        """A documented example implement: `"row-unit"` or `"cultivator"`."""
+    def preset(cls, name: str, carrier: Any = None) -> Self:
+        """A documented example implement: `"row-unit"` or `"cultivator"`, optionally on a
+        carrier (a preset name such as `"row-crop-tractor"` or a table).
+        """
     def to_dict(self) -> dict[str, Any]:
-        """The parameters as a dict with the docs/model.md §2.6 names (angles in rad)."""
+        """The parameters as a dict with the docs/model.md §2.6 names (angles in rad), and a
+        `carrier` table (docs/model.md §2.11) when the implement has one.
+        """
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+    @property
+    def carrier(self) -> dict[str, float] | None:
+        """The carrying vehicle's parameters (docs/model.md §2.11), or `None`."""
+    def carrier_modes(self) -> list[Mode]:
+        """The carrying vehicle's own modes (heave and pitch on its tyres), slowest first;
+        empty without a carrier.
+        """
+    def tyre_offsets(self) -> tuple[float, float]:
+        """X of the carrier's front and rear tyre contact points relative to A, m."""
+    def carrier_accelerations(
+        self,
+        y: Sequence[float],
+        yd: Sequence[float],
+        heights: Sequence[float],
+        rates: Sequence[float],
+    ) -> tuple[float, float]:
+        """The carrier's accelerations (z̈_c, θ̈_c) at state y = (z_c, θ_c), ẏ over the tyre
+        heights and rates (front, rear): docs/model.md §2.11.
+        """
     @property
     def hitch(self) -> str:
         """`"pin"` or `"parallelogram"`."""
@@ -672,6 +698,7 @@ class Implement:
         heights: Sequence[float] = ...,
         rates: Sequence[float] = ...,
         bilateral: bool = False,
+        base: Sequence[float] | None = None,
     ) -> Evaluation:
         """The nonlinear model at one state (docs/model.md §2.3)."""
     def equilibrium(self, heights: Sequence[float] = ...) -> Equilibrium:

@@ -16,6 +16,9 @@ phi0_deg = 8.0         # phi0 in degrees instead of rad
 [[implement.rollers]]  # front roller: these keys change the preset's (x, z, r, k, c, p, f)
 c = 900.0
 [[implement.rollers]]  # rear roller
+[carrier]              # optional: the carrying vehicle (docs/model.md §2.11), a preset
+preset = "row-crop-tractor"  # and/or its parameters m, i_p, wheelbase, l_cg, k_f, c_f,
+k_r = 8e5              # k_r, c_r, l_ra (or [implement.carrier], as Implement.to_toml writes)
 [field]                # ISO 8608 class (or gd0 = G_d(n0) in m^3, or measured = "file.csv")
 class = "C"
 w = 2.0
@@ -75,6 +78,7 @@ else:  # Python 3.10: tomli is the same parser (a dependency of tillvib there)
 __all__ = [
     "Campaign",
     "Document",
+    "carrier_from_table",
     "default_campaign",
     "field_from_table",
     "implement_from_table",
@@ -98,6 +102,11 @@ IMPLEMENT_PARAMETERS: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETERS)
 IMPLEMENT_ALIASES: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETER_ALIASES)
 #: A roller's parameter names (``tillvib::mechanism::ROLLER_PARAMETER_NAMES``).
 ROLLER_PARAMETERS: tuple[str, ...] = tuple(_core.ROLLER_PARAMETERS)
+#: The carrying vehicle's parameter names and presets (docs/model.md §2.11,
+#: ``tillvib::mechanism::CARRIER_PARAMETER_NAMES``).
+CARRIER_PARAMETERS: tuple[str, ...] = tuple(_core.CARRIER_PARAMETERS)
+CARRIER_PRESETS: tuple[str, ...] = tuple(_core.CARRIER_PRESETS)
+_CARRIER_KEYS = ("preset", *CARRIER_PARAMETERS)
 #: How the core names the components of the pairs ``e`` and ``w``: ``e.x``, ``e.z``.
 PAIR_COMPONENTS: tuple[str, ...] = tuple(_core.PAIR_COMPONENTS)
 
@@ -115,7 +124,7 @@ _CAMPAIGN_KEYS = (
     "shard_size",
     "checkpoint",
 )
-_CAMPAIGN_SECTIONS = ("implement", "field", "campaign")
+_CAMPAIGN_SECTIONS = ("implement", "carrier", "field", "campaign")
 
 
 # ---------------------------------------------------------------- reading a file
@@ -275,16 +284,67 @@ def _parent(key: str) -> str:
 # ---------------------------------------------------------------- the implement
 
 
-def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -> Any:
+def carrier_from_table(doc: Document, table: Any, *, key: str = "carrier") -> dict[str, Any] | None:
+    """The carrying vehicle a ``[carrier]`` table describes (docs/model.md §2.11): a
+    ``preset`` (``"row-crop-tractor"``) and/or its parameters, as the dict
+    :class:`tillvib.Implement` takes for ``carrier``; ``None`` without one. A bare
+    string is a preset name."""
+    if table is None:
+        return None
+    if isinstance(table, str):
+        table = {"preset": table}
+    if not isinstance(table, Mapping):
+        raise doc.invalid(
+            key,
+            table,
+            "must be a table [carrier]: a preset and/or the docs/model.md §2.11 parameters",
+        )
+    out: dict[str, Any] = {}
+    for name, value in table.items():
+        if name not in _CARRIER_KEYS:
+            raise doc.unknown(f"{key}.{name}", _CARRIER_KEYS)
+        if name == "preset":
+            out[name] = string(doc, f"{key}.preset", value, CARRIER_PRESETS)
+        else:
+            out[name] = number(doc, f"{key}.{name}", value)
+    return out
+
+
+def implement_from_table(
+    doc: Document, table: Any, *, key: str = "implement", carrier: Any = None
+) -> Any:
     """The :class:`tillvib.Implement` an ``[implement]`` table describes (``None``: the
     default preset). Parameters replace the preset's; ``[[implement.rollers]]`` tables
     change the preset's rollers entry by entry; dotted paths (``"rollers.0.k"``,
-    ``"e.0"``) are applied last. The model validates the result; its error comes back
-    located at the key it names."""
+    ``"e.0"``) are applied last. The carrier is the table's own ``carrier`` sub-table or
+    the document's ``[carrier]`` (``carrier``; not both, :func:`carrier_from_table`).
+    The model validates the result; its error comes back located at the key it names."""
     import tillvib
 
     def at(name: str) -> str:
         return f"{key}.{name}" if key else name
+
+    if isinstance(table, Mapping) and "carrier" in table:
+        if carrier is not None:
+            raise doc.invalid(
+                at("carrier"),
+                table["carrier"],
+                "give the carrier once: [carrier] or [implement.carrier]",
+            )
+        vehicle = carrier_from_table(doc, table["carrier"], key=at("carrier"))
+        carrier_key = at("carrier")
+        table = {k: v for k, v in table.items() if k != "carrier"}
+    else:
+        vehicle = carrier_from_table(doc, carrier)
+        carrier_key = "carrier"
+    if vehicle is not None:
+        bare = implement_from_table(doc, table, key=key)
+        try:
+            return tillvib.Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
+        except TillvibError as err:
+            named = str(getattr(err, "parameter", None) or "carrier")
+            where = carrier_key + named[len("carrier") :] if named.startswith("carrier") else key
+            raise doc.error(err, where) from None
 
     if table is None:
         return tillvib.Implement.preset(DEFAULT_PRESET)
@@ -547,7 +607,9 @@ def campaign_from_document(doc: Document) -> Campaign:
     try:
         check_sections(doc, _CAMPAIGN_SECTIONS, "campaign file")
         out = Campaign(
-            implement=implement_from_table(doc, doc.data.get("implement")),
+            implement=implement_from_table(
+                doc, doc.data.get("implement"), carrier=doc.data.get("carrier")
+            ),
             field=field_from_table(doc, doc.data.get("field")),
             source=doc.path,
         )

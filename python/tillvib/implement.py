@@ -65,19 +65,34 @@ class Implement(_core.Implement):
 
     Build it from the docs/model.md §2.6 parameters (``Implement(**params)``,
     :meth:`from_dict`, :meth:`from_toml`) or take a documented :meth:`preset`
-    (``"row-unit"``, ``"cultivator"``). Invalid input raises
+    (``"row-unit"``, ``"cultivator"``). ``carrier=`` puts it on a carrying vehicle
+    (docs/model.md §2.11): a preset name (``"row-crop-tractor"``) or a table of the
+    vehicle's parameters (with an optional ``preset`` they change). Invalid input raises
     :class:`tillvib.ParameterError` naming the parameter.
     """
 
     PRESETS: tuple[str, ...] = tuple(_core.IMPLEMENT_PRESETS)
     """The names of the documented example implements."""
 
+    CARRIER_PRESETS: tuple[str, ...] = tuple(_core.CARRIER_PRESETS)
+    """The names of the documented carrying vehicles (docs/model.md §2.11)."""
+
     @classmethod
-    def preset(cls, name: str) -> Implement:
-        """A documented example implement: ``"row-unit"`` or ``"cultivator"``."""
+    def preset(cls, name: str, carrier: str | Mapping[str, Any] | None = None) -> Implement:
+        """A documented example implement: ``"row-unit"`` or ``"cultivator"``, on the
+        carrying vehicle ``carrier`` if given (``"row-crop-tractor"`` or a table)."""
         if not isinstance(name, str):
             check.choice("preset", name, cls.PRESETS)
-        return super().preset(name)
+        if carrier is not None and not isinstance(carrier, str):
+            check.mapping("carrier", carrier)
+            carrier = dict(carrier)
+        return super().preset(name, carrier)
+
+    def carrier_modes(self) -> Modes:
+        """The carrying vehicle's own modes, heave and pitch on its tyres (docs/model.md
+        §2.11), slowest first; empty without a carrier. With the one-way coupling the
+        whole system's modes are :meth:`modes` and these."""
+        return Modes(super().carrier_modes())
 
     @classmethod
     def from_dict(cls, params: Mapping[str, Any]) -> Implement:
@@ -109,15 +124,35 @@ class Implement(_core.Implement):
         heights: Sequence[float] = (0.0, 0.0, 0.0),
         rates: Sequence[float] = (0.0, 0.0, 0.0),
         bilateral: bool = False,
+        base: Sequence[float] | None = None,
     ) -> Any:
         """The nonlinear model at one state (docs/model.md §2.3): q, qd one entry per
-        coordinate, heights and rates of the soil under O, O1, W."""
+        coordinate, heights and rates of the soil under O, O1, W. ``base`` = (z_A, ż_A,
+        z̈_A, θ_c, θ̇_c, θ̈_c) prescribes the motion of the hitch point A and of the hitch
+        frame's pitch (docs/model.md §2.11)."""
         return super().accelerations(
             check.numbers("q", q).ravel().tolist(),
             check.numbers("qd", qd).ravel().tolist(),
             check.numbers("heights", heights, length=3).tolist(),
             check.numbers("rates", rates, length=3).tolist(),
             check.flag("bilateral", bilateral),
+            None if base is None else check.numbers("base", base, length=6).tolist(),
+        )
+
+    def carrier_accelerations(
+        self,
+        y: Sequence[float],
+        yd: Sequence[float],
+        heights: Sequence[float] = (0.0, 0.0),
+        rates: Sequence[float] = (0.0, 0.0),
+    ) -> tuple[float, float]:
+        """The carrying vehicle's (z̈_c, θ̈_c) at y = (z_c, θ_c), ẏ over the soil heights
+        and rates under its front and rear tyres (docs/model.md §2.11)."""
+        return super().carrier_accelerations(
+            check.numbers("y", y, length=2).tolist(),
+            check.numbers("yd", yd, length=2).tolist(),
+            check.numbers("heights", heights, length=2).tolist(),
+            check.numbers("rates", rates, length=2).tolist(),
         )
 
     def pose(self, q: Sequence[float], heights: Sequence[float] = (0.0, 0.0, 0.0)) -> Pose:

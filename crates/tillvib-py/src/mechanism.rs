@@ -8,7 +8,10 @@ use std::sync::OnceLock;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyType};
 use tillvib::Error;
-use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Pose, Roller, SoilInput};
+use tillvib::mechanism::{
+    BaseMotion, CARRIER_PARAMETER_NAMES, CarrierParams, Hitch, Implement, ImplementParams, LinearModel, Pose,
+    Roller, SoilInput,
+};
 
 use crate::errors::{IntoPyResult, to_py};
 use crate::linear::{PyEquilibrium, PyEvaluation, PyLinearModel, PyMode};
@@ -193,6 +196,93 @@ fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
     Ok(params)
 }
 
+/// A carrier given as a preset name (`"row-crop-tractor"`) or a table of the
+/// docs/model.md §2.11 names; `None` for no carrier.
+fn parse_carrier(value: &Bound<'_, PyAny>) -> PyResult<Option<CarrierParams>> {
+    if value.is_none() {
+        return Ok(None);
+    }
+    if let Ok(name) = value.extract::<String>() {
+        return CarrierParams::preset(&name).py().map(Some);
+    }
+    let dict = value.cast::<PyDict>().map_err(|_| {
+        to_py(Error::invalid(
+            "carrier",
+            value.repr().map(|r| r.to_string()).unwrap_or_default(),
+            "must be a preset name (\"row-crop-tractor\") or a table with keys m, i_p, wheelbase, l_cg, k_f, \
+             c_f, k_r, c_r, l_ra",
+        ))
+    })?;
+    let mut base = None;
+    for key in dict.keys() {
+        let key: String = key.extract()?;
+        if key == "preset" {
+            let name: String = dict.get_item("preset")?.map(|v| v.extract()).transpose()?.unwrap_or_default();
+            base = Some(CarrierParams::preset(&name).py()?);
+        } else if !CARRIER_PARAMETER_NAMES.contains(&key.as_str()) {
+            return Err(unknown(format!("carrier.{key}"), &CARRIER_PARAMETER_NAMES));
+        }
+    }
+    let get = |key: &str, default: Option<f64>| -> PyResult<f64> {
+        match dict.get_item(key)? {
+            Some(v) => number(&format!("carrier.{key}"), &v),
+            None => default.ok_or_else(|| {
+                to_py(Error::MissingParameter {
+                    name: format!("carrier.{key}"),
+                    hint: "see the docs/model.md §2.11 table, or give preset = \"row-crop-tractor\"".into(),
+                })
+            }),
+        }
+    };
+    let b = base.as_ref();
+    Ok(Some(CarrierParams {
+        m: get("m", b.map(|c| c.m))?,
+        i_p: get("i_p", b.map(|c| c.i_p))?,
+        wheelbase: get("wheelbase", b.map(|c| c.wheelbase))?,
+        l_cg: get("l_cg", b.map(|c| c.l_cg))?,
+        k_f: get("k_f", b.map(|c| c.k_f))?,
+        c_f: get("c_f", Some(b.map_or(0.0, |c| c.c_f)))?,
+        k_r: get("k_r", b.map(|c| c.k_r))?,
+        c_r: get("c_r", Some(b.map_or(0.0, |c| c.c_r)))?,
+        l_ra: get("l_ra", b.map(|c| c.l_ra))?,
+    }))
+}
+
+fn carrier_values(c: &CarrierParams) -> [f64; 9] {
+    [c.m, c.i_p, c.wheelbase, c.l_cg, c.k_f, c.c_f, c.k_r, c.c_r, c.l_ra]
+}
+
+fn carrier_dict<'py>(py: Python<'py>, c: &CarrierParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (key, value) in CARRIER_PARAMETER_NAMES.iter().zip(carrier_values(c)) {
+        d.set_item(*key, value)?;
+    }
+    Ok(d)
+}
+
+/// The parameter dict of an implement, with a `carrier` table only when it has one.
+fn implement_dict<'py>(py: Python<'py>, imp: &Implement) -> PyResult<Bound<'py, PyDict>> {
+    let d = params_dict(py, imp.params())?;
+    if let Some(c) = imp.carrier() {
+        d.set_item("carrier", carrier_dict(py, c)?)?;
+    }
+    Ok(d)
+}
+
+fn base_motion(values: &[f64]) -> PyResult<BaseMotion<f64>> {
+    if values.len() != 6 {
+        return Err(to_py(Error::invalid(
+            "base",
+            format!("{values:?}"),
+            "must have six entries: z_A, dz_A/dt, d2z_A/dt2 (m, m/s, m/s2), pitch, its rate and acceleration \
+             (rad, rad/s, rad/s2)",
+        )));
+    }
+    let v: Vec<f64> =
+        values.iter().map(|x| tillvib::error::finite("base", *x)).collect::<tillvib::Result<_>>().py()?;
+    Ok(BaseMotion { z: v[0], z_rate: v[1], z_acc: v[2], pitch: v[3], pitch_rate: v[4], pitch_acc: v[5] })
+}
+
 fn params_dict<'py>(py: Python<'py>, p: &ImplementParams) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("hitch", p.hitch.name())?;
@@ -267,6 +357,14 @@ impl PyImplement {
         PyImplement { inner, linear: OnceLock::new() }
     }
 
+    fn build(params: ImplementParams, carrier: Option<CarrierParams>) -> PyResult<PyImplement> {
+        let mut inner = Implement::new(params).py()?;
+        if let Some(c) = carrier {
+            inner = inner.with_carrier(c).py()?;
+        }
+        Ok(PyImplement::wrap(inner))
+    }
+
     /// The linear model about the flat-soil equilibrium, computed once.
     fn linear(&self) -> PyResult<&LinearModel> {
         self.linear.get_or_init(|| self.inner.linearize()).as_ref().map_err(|e| to_py(e.clone()))
@@ -278,11 +376,17 @@ impl PyImplement {
     #[new]
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let params = match params {
-            Some(p) => parse(p)?,
-            None => return Err(missing("hitch")),
+        let Some(params) = params else { return Err(missing("hitch")) };
+        let carrier = match params.get_item("carrier")? {
+            Some(value) => {
+                let carrier = parse_carrier(&value)?;
+                let rest = params.copy()?;
+                rest.del_item("carrier")?;
+                return PyImplement::build(parse(&rest)?, carrier);
+            }
+            None => None,
         };
-        Ok(PyImplement::wrap(Implement::new(params).py()?))
+        PyImplement::build(parse(params)?, carrier)
     }
 
     /// Builds an implement from a parameter dict (docs/model.md §2.6 names).
@@ -291,21 +395,73 @@ impl PyImplement {
         cls.call((), Some(params))
     }
 
-    /// A documented example implement: `"row-unit"` or `"cultivator"`.
+    /// A documented example implement: `"row-unit"` or `"cultivator"`, optionally on a
+    /// carrier (a preset name such as `"row-crop-tractor"` or a table).
     #[classmethod]
-    fn preset<'py>(cls: &Bound<'py, PyType>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    #[pyo3(signature = (name, carrier = None))]
+    fn preset<'py>(
+        cls: &Bound<'py, PyType>,
+        name: &str,
+        carrier: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let params = tillvib::mechanism::presets::params(name).py()?;
-        cls.call((), Some(&params_dict(cls.py(), &params)?))
+        let d = params_dict(cls.py(), &params)?;
+        if let Some(c) = carrier
+            && !c.is_none()
+        {
+            d.set_item("carrier", c)?;
+        }
+        cls.call((), Some(&d))
     }
 
-    /// The parameters as a dict with the docs/model.md §2.6 names (angles in rad).
+    /// The parameters as a dict with the docs/model.md §2.6 names (angles in rad), and a
+    /// `carrier` table (docs/model.md §2.11) when the implement has one.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        params_dict(py, self.inner.params())
+        implement_dict(py, &self.inner)
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
         let from_dict = slf.get_type().getattr("from_dict")?;
-        Ok((from_dict, (params_dict(slf.py(), slf.get().inner.params())?,)))
+        Ok((from_dict, (implement_dict(slf.py(), &slf.get().inner)?,)))
+    }
+
+    /// The carrying vehicle's parameters (docs/model.md §2.11), or `None`.
+    #[getter]
+    fn carrier<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.inner.carrier().map(|c| carrier_dict(py, c)).transpose()
+    }
+
+    /// The carrying vehicle's own modes (heave and pitch on its tyres), slowest first;
+    /// empty without a carrier.
+    fn carrier_modes(&self) -> PyResult<Vec<PyMode>> {
+        Ok(self.linear()?.carrier_modes().into_iter().map(|inner| PyMode { inner }).collect())
+    }
+
+    /// X of the carrier's front and rear tyre contact points relative to A, m.
+    fn tyre_offsets(&self) -> PyResult<(f64, f64)> {
+        let c = self.inner.carrier().ok_or_else(|| {
+            to_py(Error::invalid("carrier", "None", "the implement has no carrier: give carrier=... first"))
+        })?;
+        let x = c.tyre_offsets();
+        Ok((x[0], x[1]))
+    }
+
+    /// The carrier's accelerations (z̈_c, θ̈_c) at state y = (z_c, θ_c), ẏ over the tyre
+    /// heights and rates (front, rear): docs/model.md §2.11.
+    fn carrier_accelerations(
+        &self,
+        y: Vec<f64>,
+        yd: Vec<f64>,
+        heights: Vec<f64>,
+        rates: Vec<f64>,
+    ) -> PyResult<(f64, f64)> {
+        let c = self.inner.carrier().ok_or_else(|| {
+            to_py(Error::invalid("carrier", "None", "the implement has no carrier: give carrier=... first"))
+        })?;
+        let two = |name: &str, v: &[f64]| -> PyResult<[f64; 2]> { state(name, v, 2) };
+        let a =
+            c.accelerations(two("y", &y)?, two("yd", &yd)?, two("heights", &heights)?, two("rates", &rates)?);
+        Ok((a[0], a[1]))
     }
 
     fn __repr__(&self) -> String {
@@ -338,7 +494,7 @@ impl PyImplement {
     }
 
     /// The nonlinear model at one state (docs/model.md §2.3).
-    #[pyo3(signature = (q, qd, heights = vec![0.0; 3], rates = vec![0.0; 3], bilateral = false))]
+    #[pyo3(signature = (q, qd, heights = vec![0.0; 3], rates = vec![0.0; 3], bilateral = false, base = None))]
     fn accelerations(
         &self,
         q: Vec<f64>,
@@ -346,10 +502,22 @@ impl PyImplement {
         heights: Vec<f64>,
         rates: Vec<f64>,
         bilateral: bool,
+        base: Option<Vec<f64>>,
     ) -> PyResult<PyEvaluation> {
         let dof = self.inner.dof();
         let soil = SoilInput { height: triple("heights", &heights)?, rate: triple("rates", &rates)? };
         let (q, qd) = (state("q", &q, dof)?, state("qd", &qd, dof)?);
+        if let Some(base) = base {
+            if bilateral {
+                return Err(to_py(Error::invalid(
+                    "bilateral",
+                    "True",
+                    "the moving-hitch equations have unilateral contact only: give base or bilateral, not both",
+                )));
+            }
+            let e = self.inner.evaluate_moving(q, qd, &soil, &base_motion(&base)?);
+            return Ok(PyEvaluation { qdd: e.qdd, roller_force: e.roller_force, depth: e.depth, dof });
+        }
         let e = if bilateral {
             self.inner.evaluate_bilateral(q, qd, &soil)
         } else {
@@ -478,6 +646,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyImplement>()?;
     m.add_class::<PyPose>()?;
     m.add("IMPLEMENT_PRESETS", tillvib::mechanism::presets::NAMES.to_vec())?;
+    m.add("CARRIER_PRESETS", tillvib::mechanism::CARRIER_PRESETS.to_vec())?;
+    m.add("CARRIER_PARAMETERS", CARRIER_PARAMETER_NAMES.to_vec())?;
     // The parameter names, once, for the configuration files (`tillvib.config`).
     m.add("IMPLEMENT_PARAMETERS", tillvib::mechanism::PARAMETER_NAMES.to_vec())?;
     m.add("IMPLEMENT_PARAMETER_ALIASES", tillvib::mechanism::PARAMETER_ALIASES.to_vec())?;
@@ -494,5 +664,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use tillvib::mechanism::{PARAMETER_NAMES, PARAMETER_UNITS, ROLLER_PARAMETER_UNITS};
     m.add("IMPLEMENT_PARAMETER_UNITS", units(&PARAMETER_NAMES, &PARAMETER_UNITS)?)?;
     m.add("ROLLER_PARAMETER_UNITS", units(&ROLLER_KEYS, &ROLLER_PARAMETER_UNITS)?)?;
+    m.add(
+        "CARRIER_PARAMETER_UNITS",
+        units(&CARRIER_PARAMETER_NAMES, &tillvib::mechanism::CARRIER_PARAMETER_UNITS)?,
+    )?;
     Ok(())
 }

@@ -115,10 +115,12 @@ def load_study(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
 
 
 def _study(doc: Document, kind: str) -> dict[str, Any]:
-    check_sections(doc, ("implement", "field", kind), f"{kind} file")
+    check_sections(doc, ("implement", "carrier", "field", kind), f"{kind} file")
     if kind not in doc.data:
         raise doc.missing(kind, f"a {kind} file needs a [{kind}] table")
-    implement = implement_from_table(doc, doc.data.get("implement"))
+    implement = implement_from_table(
+        doc, doc.data.get("implement"), carrier=doc.data.get("carrier")
+    )
     out: dict[str, Any] = {
         "implement": implement,
         "field": field_from_table(doc, doc.data.get("field")),

@@ -120,6 +120,8 @@ def parameter_unit(path: str) -> str:
     parts = str(path).split(".")
     if parts[0] == "rollers":
         return str(_core.ROLLER_PARAMETER_UNITS.get(parts[2], "")) if len(parts) == 3 else ""
+    if parts[0] == "carrier":  # docs/model.md §2.11
+        return str(_core.CARRIER_PARAMETER_UNITS.get(parts[1], "")) if len(parts) == 2 else ""
     if len(parts) > 2 or (len(parts) == 2 and parts[0] not in ("e", "w")):
         return ""
     return str(_core.IMPLEMENT_PARAMETER_UNITS.get(parts[0], ""))

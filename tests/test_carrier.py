@@ -1,0 +1,373 @@
+"""The carrying vehicle (docs/model.md §2.11).
+
+- The implement's equations with a prescribed moving hitch against an independent sympy
+  derivation: Lagrange's equations in the ground frame with A(t) = (·, h_a + z_A(t)),
+  the hitch spring on φ − θ_c, a parallelogram body's pitch γ = θ_c(t) (rheonomic) and
+  a pin body's free γ, written here from the model's text at hypothesis-drawn states,
+  soil inputs and base motions (z_A, ż_A, z̈_A, θ_c, θ̇_c, θ̈_c), 1e-9 relative.
+- The vehicle's equations against a sympy Lagrangian (kinetic energy, tyre potential
+  and Rayleigh dissipation).
+- The low-frequency limit (a long wave moves tool and soil together), a quasi-static
+  case by hand (A lowered: the tool goes deeper by k_eff/c of the drop), the vehicle's
+  static geometry by hand, the analytic σ against a plain numerical integral of the
+  spectrum, the user's view (presets, dicts, TOML, errors) and the engine's refusal.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+import tillvib
+
+G = 9.81
+TRACTOR = "row-crop-tractor"
+
+
+@functools.cache
+def moving_hitch_model(pin: bool):
+    """Lambdified mass matrix, remaining terms of Lagrange's equations, and a body
+    point's height, Jacobian and total vertical rate, with the base motion as symbols."""
+    t = sp.symbols("t")
+    h_a, l_ab, phi0, m, i_e, e_x, e_z, k_h, tau_h = sp.symbols(
+        "h_a l_ab phi0 m i_e e_x e_z k_h tau_h"
+    )
+    z_a = sp.Function("z_A")(t)
+    theta = sp.Function("theta")(t)
+    phi = sp.Function("phi")(t)
+    gamma = sp.Function("gamma")(t) if pin else theta
+    coords = [phi, gamma] if pin else [phi]
+
+    def position(px, pz):
+        alpha = phi0 + phi
+        a = sp.Matrix([0, h_a + z_a])  # A's X (uniform travel) does no work and is dropped
+        link = sp.Matrix([-l_ab * sp.cos(alpha), -l_ab * sp.sin(alpha)])
+        rot = sp.Matrix([[sp.cos(gamma), -sp.sin(gamma)], [sp.sin(gamma), sp.cos(gamma)]])
+        return a + link + rot * sp.Matrix([px, pz])
+
+    r_e = position(e_x, e_z)
+    v_e = r_e.diff(t)
+    kinetic = (
+        sp.Rational(1, 2) * m * (v_e.T * v_e)[0] + sp.Rational(1, 2) * i_e * gamma.diff(t) ** 2
+    )
+    relative = phi - theta  # the link's angle relative to the hitch frame
+    potential = m * G * r_e[1] + sp.Rational(1, 2) * k_h * relative**2 - tau_h * relative
+    lag = kinetic - potential
+    eqs = [sp.diff(lag.diff(qi.diff(t)), t) - lag.diff(qi) for qi in coords]
+
+    n = len(coords)
+    q = sp.symbols(f"q0:{n}")
+    qd = sp.symbols(f"qd0:{n}")
+    qdd = sp.symbols(f"qdd0:{n}")
+    base = sp.symbols("zA zAd zAdd th thd thdd")
+    subs = {}
+    for i, qi in enumerate(coords):
+        subs[qi.diff(t, 2)] = qdd[i]
+        subs[qi.diff(t)] = qd[i]
+    for fn, (_, vd, vdd) in ((z_a, base[:3]), (theta, base[3:])):
+        subs[fn.diff(t, 2)] = vdd
+        subs[fn.diff(t)] = vd
+    late = {qi: q[i] for i, qi in enumerate(coords)} | {z_a: base[0], theta: base[3]}
+    eqs = [sp.expand(e.subs(subs).subs(late)) for e in eqs]
+    mass = sp.Matrix([[e.coeff(a) for a in qdd] for e in eqs])
+    rest = sp.Matrix([e.subs({a: 0 for a in qdd}) for e in eqs])
+    par = (h_a, l_ab, phi0, m, i_e, e_x, e_z, k_h, tau_h)
+    args = (q, qd, base, par)
+    f_mass = sp.lambdify(args, mass, "numpy")
+    f_rest = sp.lambdify(args, rest, "numpy")
+
+    px, pz = sp.symbols("p_x p_z")
+    r_p = position(px, pz)
+    rate_p = r_p.diff(t).subs(subs).subs(late)
+    r_p = r_p.subs(late)
+    jac = r_p.jacobian(q)
+    f_point = sp.lambdify((q, qd, base, par, (px, pz)), [r_p, jac, rate_p[1]], "numpy")
+    return f_mass, f_rest, f_point
+
+
+def sympy_moving(p: dict, q, qd, heights, rates, base):
+    """q̈, roller forces and depth from the sympy model with the external forces of
+    docs/model.md §2.2, every height absolute (A at h_a + z_A)."""
+    pin = p["hitch"] == "pin"
+    n = 2 if pin else 1
+    f_mass, f_rest, f_point = moving_hitch_model(pin)
+    q, qd = list(q[:n]), list(qd[:n])
+    par = (p["h_a"], p["l_ab"], p["phi0"], p["m"], p["i_e"], *p["e"], p["k_h"], p["tau_h"])
+    mass = np.asarray(f_mass(q, qd, base, par), dtype=float)
+    rest = np.asarray(f_rest(q, qd, base, par), dtype=float).ravel()
+    force = np.zeros(n)
+    force[0] -= p["c_h"] * (qd[0] - base[4])  # the hitch damper on the relative rate
+    forces = []
+    for i, roller in enumerate(p["rollers"]):
+        r, jac, z_rate = f_point(q, qd, base, par, (roller["x"], roller["z"]))
+        jac = np.asarray(jac, dtype=float)
+        delta = heights[i] - (float(np.asarray(r).ravel()[1]) - roller["r"])
+        delta_rate = rates[i] - float(z_rate)
+        f = (
+            max(0.0, roller["k"] * delta ** roller["p"] + roller["c"] * delta_rate)
+            if delta > 0
+            else 0.0
+        )
+        forces.append(f)
+        force += jac.T @ np.array([-roller["f"] * f, f])
+    r, jac, z_rate = f_point(q, qd, base, par, tuple(p["w"]))
+    jac = np.asarray(jac, dtype=float)
+    flat = tillvib.Implement.from_dict({k: v for k, v in p.items() if k != "carrier"})
+    depth = heights[2] - float(np.asarray(r).ravel()[1])
+    depth_rate = rates[2] - float(z_rate)
+    f_w = p["p_z"] + p["c3"] * (depth - flat.set_depth) + p["k3"] * depth_rate
+    force += jac.T @ np.array([-p["p_x"], f_w])
+    return np.linalg.solve(mass, force - rest), np.array(forces), depth
+
+
+small = st.floats(-0.06, 0.06)
+rate = st.floats(-1.0, 1.0)
+factor = st.floats(0.6, 1.6)
+base_motion = st.tuples(
+    st.floats(-0.05, 0.05),  # z_A, m
+    st.floats(-0.5, 0.5),  # ż_A, m/s
+    st.floats(-20.0, 20.0),  # z̈_A, m/s²
+    st.floats(-0.05, 0.05),  # θ_c, rad
+    st.floats(-0.5, 0.5),  # θ̇_c
+    st.floats(-20.0, 20.0),  # θ̈_c
+)
+
+
+@pytest.mark.parametrize("name", ["row-unit", "cultivator"])
+@settings(deadline=None, max_examples=60)
+@given(
+    scale=st.fixed_dictionaries(
+        {k: factor for k in ("m", "i_e", "k_h", "c_h", "tau_h", "c3", "k3", "p_x")}
+    ),
+    exponent=st.sampled_from([1.0, 1.5]),
+    q=st.tuples(small, small),
+    qd=st.tuples(rate, rate),
+    heights=st.tuples(small, small, small),
+    soil_rates=st.tuples(rate, rate, rate),
+    base=base_motion,
+)
+def test_moving_hitch_matches_an_independent_lagrangian(
+    name, scale, exponent, q, qd, heights, soil_rates, base
+):
+    p = tillvib.Implement.preset(name).to_dict()
+    for key, s in scale.items():
+        p[key] *= s
+    for roller in p["rollers"]:
+        roller["p"] = exponent
+    imp = tillvib.Implement.from_dict({**p, "carrier": TRACTOR})
+    got = imp.accelerations(list(q), list(qd), list(heights), list(soil_rates), base=list(base))
+    want, want_force, want_depth = sympy_moving(p, q, qd, heights, soil_rates, base)
+    # as in test_mechanism: round-off of a handful of terms and a 2x2 solve, with a floor
+    # for a component that cancels (3e-10 of g/l_ab); the base's accelerations add
+    # terms of the same size as the drawn contact forces
+    floor = 3e-10 * G / p["l_ab"]
+    np.testing.assert_allclose(got.qdd, want, rtol=1e-9, atol=floor)
+    np.testing.assert_allclose(got.roller_force, want_force, rtol=1e-9, atol=1e-9)
+    assert got.depth == pytest.approx(want_depth, rel=1e-12, abs=1e-14)
+
+
+def test_the_moving_hitch_is_not_the_still_one():
+    """The comparison above can fail: the base motion changes every output."""
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    still = imp.accelerations([0.01], [0.1])
+    moved = imp.accelerations([0.01], [0.1], base=[0.01, 0.1, 2.0, 0.01, 0.1, 2.0])
+    assert abs(moved.qdd[0] - still.qdd[0]) > 1.0
+    assert moved.depth == pytest.approx(still.depth - 0.01 - 0.01 * imp.to_dict()["w"][0], abs=1e-3)
+
+
+@functools.cache
+def vehicle_model():
+    t = sp.symbols("t")
+    m, i_p, a, b, k_f, c_f, k_r, c_r = sp.symbols("m i_p a b k_f c_f k_r c_r")
+    xi_f, xi_r, xid_f, xid_r = sp.symbols("xi_f xi_r xid_f xid_r")
+    z = sp.Function("z")(t)
+    th = sp.Function("theta")(t)
+    front = z + a * th  # axle heights, nose up = θ > 0 (small-angle ride kinematics)
+    rear = z - b * th
+    kinetic = sp.Rational(1, 2) * m * z.diff(t) ** 2 + sp.Rational(1, 2) * i_p * th.diff(t) ** 2
+    potential = (
+        sp.Rational(1, 2) * k_f * (front - xi_f) ** 2 + sp.Rational(1, 2) * k_r * (rear - xi_r) ** 2
+    )
+    dissipation = (
+        sp.Rational(1, 2) * c_f * (front.diff(t) - xid_f) ** 2
+        + sp.Rational(1, 2) * c_r * (rear.diff(t) - xid_r) ** 2
+    )
+    lag = kinetic - potential
+    y, yd, ydd = sp.symbols("y0:2"), sp.symbols("yd0:2"), sp.symbols("ydd0:2")
+    eqs = [
+        sp.diff(lag.diff(c.diff(t)), t) - lag.diff(c) + dissipation.diff(c.diff(t)) for c in (z, th)
+    ]
+    subs = {z.diff(t, 2): ydd[0], th.diff(t, 2): ydd[1], z.diff(t): yd[0], th.diff(t): yd[1]}
+    eqs = [e.subs(subs).subs({z: y[0], th: y[1]}) for e in eqs]
+    sol = sp.solve(eqs, ydd, dict=True)[0]
+    return sp.lambdify(
+        (y, yd, (xi_f, xi_r), (xid_f, xid_r), (m, i_p, a, b, k_f, c_f, k_r, c_r)),
+        [sol[ydd[0]], sol[ydd[1]]],
+        "numpy",
+    )
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    scale=st.fixed_dictionaries(
+        {k: factor for k in ("m", "i_p", "k_f", "c_f", "k_r", "c_r", "l_cg")}
+    ),
+    y=st.tuples(small, small),
+    yd=st.tuples(rate, rate),
+    heights=st.tuples(small, small),
+    rates=st.tuples(rate, rate),
+)
+def test_vehicle_matches_an_independent_lagrangian(scale, y, yd, heights, rates):
+    c = tillvib.Implement.preset("row-unit", carrier=TRACTOR).carrier
+    c = {k: v * scale.get(k, 1.0) for k, v in c.items()}
+    imp = tillvib.Implement.preset("row-unit", carrier=c)
+    got = imp.carrier_accelerations(list(y), list(yd), list(heights), list(rates))
+    a, b = c["l_cg"], c["wheelbase"] - c["l_cg"]
+    par = (c["m"], c["i_p"], a, b, c["k_f"], c["c_f"], c["k_r"], c["c_r"])
+    want = vehicle_model()(y, yd, heights, rates, par)
+    np.testing.assert_allclose(got, np.asarray(want, dtype=float), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["row-unit", "cultivator"])
+def test_long_waves_move_tool_and_soil_together(name):
+    """With a carrier a very long wave lifts tyres, A, rollers and W alike: H → 0 (to
+    first order in f), while without one the hitch spring and preload keep a residual."""
+    on = tillvib.Implement.preset(name, carrier=TRACTOR)
+    off = tillvib.Implement.preset(name)
+    f = np.array([1e-5, 1e-4])
+    h_on = np.abs(on.depth_frf(f, 3.0))
+    h_off = np.abs(off.depth_frf(f, 3.0))
+    assert h_on[1] < 1e-5 and h_on[1] / h_on[0] == pytest.approx(10.0, rel=1e-3)
+    assert np.all(h_off > 100 * h_on)
+    # the rollers' forces vanish at zero frequency as well
+    assert np.all(np.abs(on.roller_force_frf([1e-8], 3.0)) < 1e-3)
+
+
+def test_lowering_a_pushes_the_tool_deeper_by_hand():
+    """Quasi-static: A held 1 mm lower (no pitch) on flat soil. For a parallelogram row
+    unit without horizontal forces (f = 0, p_x = 0), the moment balance of the link
+    about A gives Δh = d·k_eff/c with c = l² cos²α* Σk + k_eff, Σk = k_O + k_O1 + c3 and
+    k_eff = k_h − tan α*(τ_h − k_h φ*) (docs/model.md §2.4's c): the tool goes deeper.
+    The equilibrium here is solved on the nonlinear moving-hitch equations."""
+    p = tillvib.Implement.preset("row-unit").to_dict()
+    for roller in p["rollers"]:
+        roller["f"] = 0.0
+    p["p_x"] = 0.0
+    imp = tillvib.Implement.from_dict({**p, "carrier": TRACTOR})
+    phi_star = imp.equilibrium().q[0]
+    depth_star = imp.equilibrium().working_depth
+    d = 1e-4
+
+    def accel(phi):
+        return imp.accelerations([phi], [0.0], base=[-d, 0, 0, 0, 0, 0]).qdd[0]
+
+    phi = brentq(accel, phi_star - 0.05, phi_star + 0.05, xtol=1e-15)
+    got = imp.accelerations([phi], [0.0], base=[-d, 0, 0, 0, 0, 0]).depth - depth_star
+    alpha = p["phi0"] + phi_star
+    k_sum = p["rollers"][0]["k"] + p["rollers"][1]["k"] + p["c3"]
+    k_eff = p["k_h"] - math.tan(alpha) * (p["tau_h"] - p["k_h"] * phi_star)
+    c = p["l_ab"] ** 2 * math.cos(alpha) ** 2 * k_sum + k_eff
+    assert got > 0
+    assert got == pytest.approx(d * k_eff / c, rel=1e-3)
+
+
+def test_variance_is_the_integral_of_the_spectrum_with_a_carrier():
+    """The analytic σ² with a carrier (one quadrature) against a plain trapezoid sum of
+    |H|² G_d over the band on a fine log grid."""
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    field = tillvib.Field.iso8608("C", band=(0.011, 10.0))
+    speed = 2.0
+    n = np.geomspace(0.011, 10.0, 200_001)
+    s = imp.depth_spectrum(n * speed, speed, field) * speed  # per cycles/m
+    want = np.trapezoid(s * n, np.log(n))
+    got = imp.variance(speed, field)
+    assert got.depth == pytest.approx(want, rel=1e-6)
+    assert got.depth != pytest.approx(
+        tillvib.Implement.preset("row-unit").variance(speed, field).depth, rel=1e-2
+    )
+
+
+def test_carrier_modes_are_listed_apart():
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    vehicle = imp.carrier_modes()
+    assert len(vehicle) == 2 and all(2.0 < m.natural_frequency < 5.0 for m in vehicle)
+    # the implement's own modes are those without a carrier, bit for bit
+    bare = tillvib.Implement.preset("row-unit").modes()
+    assert [m.natural_frequency for m in imp.modes()] == [m.natural_frequency for m in bare]
+    assert tillvib.Implement.preset("row-unit").carrier_modes() == []
+
+
+def test_dict_round_trip_and_presets():
+    imp = tillvib.Implement.preset("cultivator", carrier=TRACTOR)
+    d = imp.to_dict()
+    assert set(d["carrier"]) == set(tillvib._core.CARRIER_PARAMETERS)
+    again = tillvib.Implement.from_dict(d)
+    assert again.to_dict() == d
+    import pickle
+
+    assert pickle.loads(pickle.dumps(imp)).to_dict() == d
+    assert "carrier" not in tillvib.Implement.preset("cultivator").to_dict()
+    changed = tillvib.Implement.preset("row-unit", carrier={"preset": TRACTOR, "k_r": 5e5})
+    assert changed.carrier["k_r"] == 5e5 and changed.carrier["k_f"] == d["carrier"]["k_f"]
+    assert tillvib.Implement.preset("row-unit", carrier=None).carrier is None
+
+
+@pytest.mark.parametrize(
+    ("carrier", "parameter"),
+    [
+        ({"preset": TRACTOR, "k_f": -1.0}, "carrier.k_f"),
+        ({"preset": TRACTOR, "l_cg": 9.0}, "carrier.l_cg"),
+        ({"preset": TRACTOR, "mass": 1.0}, "carrier.mass"),
+        ({"m": 1.0}, "carrier.i_p"),
+        ("combine", "carrier"),
+        (3.0, "carrier"),
+    ],
+)
+def test_carrier_errors_name_the_parameter(carrier, parameter):
+    with pytest.raises(tillvib.ParameterError) as info:
+        tillvib.Implement.preset("row-unit", carrier=carrier)
+    assert info.value.parameter == parameter
+    assert info.value.fix
+
+
+def test_toml_carrier_table(tmp_path):
+    from tillvib.config import parse_campaign
+
+    camp = parse_campaign(
+        '[implement]\npreset = "row-unit"\n[carrier]\npreset = "row-crop-tractor"\nk_r = 8e5\n'
+        '[campaign]\nmodel = "linear"\n'
+    )
+    assert camp.implement.carrier["k_r"] == 8e5
+    with pytest.raises(tillvib.ParameterError) as info:
+        parse_campaign('[carrier]\npreset = "row-crop-tractor"\nk_r = -1\n')
+    assert info.value.parameter == "carrier.k_r" and info.value.line == 3
+    with pytest.raises(tillvib.ParameterError) as info:
+        parse_campaign("[carrier]\nwheel_base = 2.0\n")
+    assert info.value.parameter == "carrier.wheel_base"
+    # an implement file keeps its carrier: to_toml, from_toml
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    imp.to_toml(tmp_path / "unit.toml")
+    assert tillvib.Implement.from_toml(tmp_path / "unit.toml").to_dict() == imp.to_dict()
+
+
+def test_the_engine_refuses_a_carrier():
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    with pytest.raises(tillvib.ParameterError) as info:
+        tillvib.simulate(imp, "C", speed=2.0, duration=5.0)
+    assert info.value.parameter == "carrier" and "linear model" in info.value.fix
+
+
+def test_design_paths_reach_the_carrier():
+    from tillvib.design.paths import numeric_paths, parameter_unit, with_params
+
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    assert "carrier.k_f" in numeric_paths(imp)
+    assert parameter_unit("carrier.k_f") == "N/m"
+    assert with_params(imp, {"carrier.l_ra": 1.5}).carrier["l_ra"] == 1.5
