@@ -371,3 +371,81 @@ def test_design_paths_reach_the_carrier():
     assert "carrier.k_f" in numeric_paths(imp)
     assert parameter_unit("carrier.k_f") == "N/m"
     assert with_params(imp, {"carrier.l_ra": 1.5}).carrier["l_ra"] == 1.5
+
+
+def _jacobian(fn, x0, h):
+    """Central differences of a vector function."""
+    x0 = np.asarray(x0, dtype=float)
+    cols = []
+    for j in range(x0.size):
+        step = np.zeros_like(x0)
+        step[j] = h
+        cols.append((np.asarray(fn(x0 + step)) - np.asarray(fn(x0 - step))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+@pytest.mark.parametrize("name", ["row-unit", "cultivator"])
+def test_depth_frf_with_a_carrier_from_finite_differences(name):
+    """H(ω) assembled here from central differences of the nonlinear moving-hitch and
+    vehicle equations (not the core's linear matrices), the geometry of docs/model.md
+    §2.11 (lever b + l_ra, tyres at l_ra and l_ra + wheelbase) and the delays behind
+    the front tyre, against Implement.depth_frf."""
+    imp = tillvib.Implement.preset(name, carrier=TRACTOR)
+    c = imp.carrier
+    n = imp.dof
+    q0 = np.asarray(imp.equilibrium().q[:n], dtype=float)
+    zero3 = [0.0] * 3
+
+    def implement(x):  # x = (q, qd, heights, rates, base)
+        q, qd = x[:n], x[n : 2 * n]
+        h, r, b = x[2 * n : 2 * n + 3], x[2 * n + 3 : 2 * n + 6], x[2 * n + 6 :]
+        e = imp.accelerations(list(q), list(qd), list(h), list(r), base=list(b))
+        return [*e.qdd[:n], e.depth]
+
+    x0 = np.concatenate([q0, np.zeros(n), zero3, zero3, np.zeros(6)])
+    jac = _jacobian(implement, x0, 1e-7)
+    acc, depth = jac[:n], jac[n]
+    a_q, a_qd = acc[:, :n], acc[:, n : 2 * n]
+    a_h, a_r, a_b = acc[:, 2 * n : 2 * n + 3], acc[:, 2 * n + 3 : 2 * n + 6], acc[:, 2 * n + 6 :]
+    d_q, d_h, d_b = depth[:n], depth[2 * n : 2 * n + 3], depth[2 * n + 6 :]
+
+    def vehicle(x):
+        return imp.carrier_accelerations(list(x[:2]), list(x[2:4]), list(x[4:6]), list(x[6:]))
+
+    vj = _jacobian(vehicle, np.zeros(8), 1e-6)
+    lever = c["wheelbase"] - c["l_cg"] + c["l_ra"]
+    x_front = c["l_ra"] + c["wheelbase"]
+    x_points = np.array([*imp.track_offsets(), x_front, c["l_ra"]])
+    speed = 2.5
+    tau = (x_front - x_points) / speed
+    np.testing.assert_allclose(imp.track_delays(speed), tau[:3], rtol=1e-12)
+    freqs = np.array([0.3, 1.0, 2.4, 3.3, 6.0, 11.0])
+    got = imp.depth_frf(freqs, speed)
+    for f, h in zip(freqs, got, strict=True):
+        w = 2 * np.pi * f
+        u = np.exp(-1j * w * tau)
+        y = np.linalg.solve(
+            -(w**2) * np.eye(2) - 1j * w * vj[:, 2:4] - vj[:, :2],
+            (vj[:, 4:6] + 1j * w * vj[:, 6:]) @ u[3:],
+        )
+        base = np.array([y[0] - lever * y[1], y[1]])
+        drive = np.concatenate([base, 1j * w * base, -(w**2) * base])  # z, ż, z̈, θ, θ̇, θ̈
+        drive = drive[[0, 2, 4, 1, 3, 5]]
+        dq = np.linalg.solve(
+            -(w**2) * np.eye(n) - 1j * w * a_qd - a_q,
+            (a_h + 1j * w * a_r) @ u[:3] + a_b @ drive,
+        )
+        want = d_h @ u[:3] + d_q @ dq + d_b[[0, 3]] @ base
+        assert abs(h - want) <= 1e-6 * abs(want), (f, h, want)
+
+
+def test_variance_split_sums_to_the_total():
+    field = tillvib.Field.iso8608("C", band=(0.011, 10.0))
+    on = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    split = on.variance_split(12 / 3.6, field)
+    assert split.total == on.variance(12 / 3.6, field).depth
+    assert split.surface == tillvib.Implement.preset("row-unit").variance(12 / 3.6, field).depth
+    assert split.surface + split.vehicle == pytest.approx(split.total, rel=1e-15)
+    assert split.vehicle != 0.0
+    bare = tillvib.Implement.preset("row-unit").variance_split(12 / 3.6, field)
+    assert bare.vehicle == 0.0 and bare.vehicle_share == 0.0

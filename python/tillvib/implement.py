@@ -14,6 +14,7 @@ implement. A field is given in any form :func:`tillvib.field.as_field` takes.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ __all__ = [
     "Modes",
     "Pose",
     "SpectralVariance",
+    "VarianceSplit",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,6 +60,24 @@ class Modes(list[Mode]):
         from tillvib.display import modes_html
 
         return modes_html(self)
+
+
+@dataclass(frozen=True)
+class VarianceSplit:
+    """The depth variance of an implement on a carrier split by source (docs/model.md
+    §2.11), m². The surface under the implement and the vehicle's motion of A come from
+    the same track and are correlated: ``surface`` is σ² with A held fixed (the
+    implement alone over the track), ``vehicle`` = ``total`` − ``surface`` the
+    vehicle's contribution with its cross term (it may be negative)."""
+
+    total: float
+    surface: float
+    vehicle: float
+
+    @property
+    def vehicle_share(self) -> float:
+        """``vehicle`` / ``total`` (0 when the total is 0)."""
+        return self.vehicle / self.total if self.total > 0 else 0.0
 
 
 class Implement(_core.Implement):
@@ -217,6 +237,17 @@ class Implement(_core.Implement):
         return self.linearize().variance(
             _speed(speed), as_field(field), check.number("rtol", rtol, positive=True)
         )
+
+    def variance_split(self, speed: float, field: FieldLike) -> VarianceSplit:
+        """The depth variance over ``field`` at ``speed`` split into the surface's share
+        (A held fixed) and the carrier's (the rest, with the cross term): docs/model.md
+        §2.11. Without a carrier the vehicle's share is 0."""
+        total = self.variance(speed, field).depth
+        if self.carrier is None:
+            return VarianceSplit(total=total, surface=total, vehicle=0.0)
+        params = {k: v for k, v in self.to_dict().items() if k != "carrier"}
+        surface = Implement.from_dict(params).variance(speed, field).depth
+        return VarianceSplit(total=total, surface=surface, vehicle=total - surface)
 
     def depth_variance(self, speed: float, field: FieldLike) -> float:
         """Variance of the depth deviation, m²: σ² = ∫ S(f) df over the field's band."""
