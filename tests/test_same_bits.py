@@ -62,17 +62,29 @@ def _campaign(name: str, model: str, method: str | None) -> dict[str, str]:
         kwargs["method"] = method
     if method == "dopri5":
         res = tillvib.simulate(imp, "C", SPEED, 3.0, model=model, seed=5, run=2, **kwargs)
-        return {"trace." + k: _digest(getattr(res, k)) for k in ("t", "q", "depth_deviation", "roller_force")}
+        return {
+            "trace." + k: _digest(getattr(res, k))
+            for k in ("t", "q", "depth_deviation", "roller_force")
+        }
     mc = tillvib.monte_carlo(imp, "C", SPEED, 4.0, runs=6, seed=3, model=model, progress=False)
     out = {"table." + k: _digest(v) for k, v in sorted(mc.table.items())}
     out["histogram"] = _digest(mc.histogram_counts)
     out["spectra"] = _digest(mc.spectra)
     trace = tillvib.simulate(imp, "C", SPEED, 3.0, model=model, seed=5, run=2)
-    out.update({"trace." + k: _digest(getattr(trace, k)) for k in ("t", "q", "depth_deviation", "roller_force")})
+    out.update(
+        {
+            "trace." + k: _digest(getattr(trace, k))
+            for k in ("t", "q", "depth_deviation", "roller_force")
+        }
+    )
     return out
 
 
-CASES = [(n, m, meth) for n in PRESETS for (m, meth) in (("nonlinear", None), ("nonlinear", "dopri5"), ("linear", None))]
+CASES = [
+    (n, m, meth)
+    for n in PRESETS
+    for (m, meth) in (("nonlinear", None), ("nonlinear", "dopri5"), ("linear", None))
+]
 
 
 def _current() -> dict[str, Any]:
