@@ -449,3 +449,31 @@ def test_variance_split_sums_to_the_total():
     assert split.vehicle != 0.0
     bare = tillvib.Implement.preset("row-unit").variance_split(12 / 3.6, field)
     assert bare.vehicle == 0.0 and bare.vehicle_share == 0.0
+
+
+def test_cli_sweeps_a_carrier_and_refuses_to_run_it(tmp_path, capsys):
+    from tillvib.cli import main
+
+    study = tmp_path / "sweep.toml"
+    study.write_text(
+        '[implement]\npreset = "row-unit"\n[carrier]\npreset = "row-crop-tractor"\n'
+        '[sweep]\nspeed_kmh = 12\n[sweep.params]\n"carrier.l_ra" = [0.8, 1.5]\n'
+    )
+    assert main(["sweep", str(study)]) == 0
+    out = capsys.readouterr().out
+    assert "carrier.l_ra" in out and "2 valid" in out
+    campaign = tmp_path / "run.toml"
+    campaign.write_text(
+        '[carrier]\npreset = "row-crop-tractor"\n[campaign]\nruns = 2\nduration = 5.0\n'
+    )
+    assert main(["run", str(campaign)]) == 1
+    assert "carrier" in capsys.readouterr().err
+
+
+def test_sensitivity_ranks_the_carrier_parameters():
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    result = tillvib.sensitivity(imp, "C", 12 / 3.6)
+    carrier = [p for p in result.params if p.startswith("carrier.")]
+    assert set(carrier) == {f"carrier.{k}" for k in tillvib._core.CARRIER_PARAMETERS}
+    values = dict(zip(result.params, result.sensitivity, strict=True))
+    assert values["carrier.k_f"] != 0.0
