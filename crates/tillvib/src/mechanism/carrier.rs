@@ -500,6 +500,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // i indexes the bases and the lanes
     fn lanes_equal_scalar_moving_evaluations() {
         let imp = on_tractor("cultivator");
         let bases = [[0.01, 0.1, 2.0, 0.01, -0.1, 3.0], [-0.02, 0.0, -1.0, -0.02, 0.2, 0.0]];
@@ -525,6 +526,7 @@ mod tests {
     /// The linear carrier terms are the derivatives of the nonlinear model with moving
     /// base at the equilibrium (central differences).
     #[test]
+    #[allow(clippy::needless_range_loop)] // i indexes the accelerations and the expectation
     fn carrier_linear_terms_match_central_differences() {
         for name in ["row-unit", "cultivator"] {
             let imp = on_tractor(name);
@@ -647,7 +649,9 @@ mod tests {
             crate::profile::Field::iso8608(crate::profile::IsoClass::C, 2.0, crate::profile::DEFAULT_BAND)
                 .unwrap();
         let settings = crate::engine::Settings::new(2.0, 10.0);
-        let err = crate::engine::Simulation::new(&imp, &field, &settings).err().expect("refused");
+        let Err(err) = crate::engine::Simulation::new(&imp, &field, &settings) else {
+            panic!("an implement with a carrier was simulated");
+        };
         assert!(matches!(&err, Error::InvalidParameter { name, .. } if name == "carrier"), "{err}");
     }
 }
