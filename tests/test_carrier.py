@@ -477,3 +477,9 @@ def test_sensitivity_ranks_the_carrier_parameters():
     assert set(carrier) == {f"carrier.{k}" for k in tillvib._core.CARRIER_PARAMETERS}
     values = dict(zip(result.params, result.sensitivity, strict=True))
     assert values["carrier.k_f"] != 0.0
+
+
+def test_the_notebook_view_shows_the_carrier_and_its_modes():
+    html = tillvib.Implement.preset("row-unit", carrier=TRACTOR)._repr_html_()
+    assert "Carrier modes" in html and ">wheelbase<" in html and "N/m" in html
+    assert "Carrier modes" not in tillvib.Implement.preset("row-unit")._repr_html_()

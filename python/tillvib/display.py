@@ -139,7 +139,7 @@ def implement_html(implement: Any) -> str:
     units = _core.IMPLEMENT_PARAMETER_UNITS
     rows: list[list[Any]] = []
     for name, value in params.items():
-        if name == "rollers":
+        if name in ("rollers", "carrier"):
             continue
         if isinstance(value, (list, tuple)):
             for component, v in zip(_core.PAIR_COMPONENTS, value, strict=False):
@@ -155,9 +155,16 @@ def implement_html(implement: Any) -> str:
         _table(f"Implement ({params.get('hitch')} hitch)", ["parameter", "value", "unit"], rows),
         _table("rollers", ["parameter", *_ROLLERS[: len(rollers)], "unit"], roller_rows),
     ]
+    carrier = params.get("carrier")
+    if carrier:  # docs/model.md §2.11
+        carrier_units = _core.CARRIER_PARAMETER_UNITS
+        carrier_rows = [[k, v, carrier_units.get(k, "")] for k, v in carrier.items()]
+        parts.append(_table("carrier", ["parameter", "value", "unit"], carrier_rows))
     try:
         parts.append(equilibrium_html(implement.equilibrium()))
         parts.append(modes_html(implement.modes()))
+        if carrier:
+            parts.append(modes_html(implement.carrier_modes(), "Carrier modes"))
     except TillvibError as err:  # a display never fails on an implement without equilibrium
         parts.append(_note(f"no equilibrium: {type(err).__name__}: {err}"))
     return _block(*parts)
@@ -193,7 +200,7 @@ def mode_html(mode: Any) -> str:
     return _table("Mode", ["figure", "value", "unit"], rows)
 
 
-def modes_html(modes: Sequence[Any]) -> str:
+def modes_html(modes: Sequence[Any], caption: str = "Modes") -> str:
     """The modes of a linear model, slowest first: one row each."""
     units = _units(type(modes[0])) if len(modes) else {}
     header = ["mode", *(_heading(n, units.get(n, "")) for n in _MODE_FIGURES), "overdamped"]
@@ -201,7 +208,7 @@ def modes_html(modes: Sequence[Any]) -> str:
         [i + 1, *(getattr(m, n) for n in _MODE_FIGURES), bool(m.overdamped)]
         for i, m in enumerate(modes)
     ]
-    return _table("Modes", header, rows)
+    return _table(caption, header, rows)
 
 
 # ---------------------------------------------------------------- the paper
