@@ -483,3 +483,16 @@ def test_the_notebook_view_shows_the_carrier_and_its_modes():
     html = tillvib.Implement.preset("row-unit", carrier=TRACTOR)._repr_html_()
     assert "Carrier modes" in html and ">wheelbase<" in html and "N/m" in html
     assert "Carrier modes" not in tillvib.Implement.preset("row-unit")._repr_html_()
+
+
+def test_identification_refuses_a_carrier():
+    """The filter forward model has no carrier: refused, not silently without it."""
+    from tillvib.design.identify import linear_depth_response
+
+    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    t = np.arange(0.0, 1.0, 0.01)
+    x = np.linspace(-3.0, 20.0, 1000)
+    m = dict(t=t, depth_deviation=0 * t, speed=2.0, x=x, z=0 * x)
+    with pytest.raises(tillvib.ParameterError) as info:
+        linear_depth_response(imp, m)
+    assert info.value.parameter == "carrier"

@@ -227,6 +227,13 @@ def linear_depth_response(
 
     m = Measurement.coerce(measurement)
     m.validate()
+    if implement.carrier is not None:
+        raise invalid(
+            "carrier",
+            "a carrying vehicle",
+            "the filter forward model does not include a carrier yet (docs/model.md §2.11): "
+            "identify the implement with A held fixed (remove the carrier)",
+        )
     lin = implement.linearize()
     if not all(lin.equilibrium.in_contact):
         raise ParameterError(
