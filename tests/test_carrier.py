@@ -357,11 +357,54 @@ def test_toml_carrier_table(tmp_path):
     assert tillvib.Implement.from_toml(tmp_path / "unit.toml").to_dict() == imp.to_dict()
 
 
-def test_the_engine_refuses_a_carrier():
+def test_the_nonlinear_engine_refuses_a_carrier():
     imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
     with pytest.raises(tillvib.ParameterError) as info:
         tillvib.simulate(imp, "C", speed=2.0, duration=5.0)
     assert info.value.parameter == "carrier" and "linear model" in info.value.fix
+    with pytest.raises(tillvib.ParameterError) as info:
+        tillvib.simulate(imp, "C", speed=2.0, duration=5.0, method="dopri5")
+    assert info.value.parameter == "carrier"
+
+
+@pytest.mark.parametrize("preset", ["row-unit", "cultivator"])
+@pytest.mark.parametrize("speed", [2.0, 12 / 3.6])
+def test_linear_campaign_on_a_carrier_matches_the_analytic_sigma(preset, speed):
+    """The engine's exact linear discretisation of implement and vehicle together
+    against the analytic σ of the linear model on its carrier (one quadrature), within
+    three standard errors of the campaign's RMS (runs as the independent units)."""
+    from tillvib import campaign_stats
+    from tillvib.montecarlo import monte_carlo
+
+    implement = tillvib.Implement.preset(preset, carrier=TRACTOR)
+    field = tillvib.Field.iso8608("C")
+    r = monte_carlo(implement, field, speed, 20.0, 48, seed=11, model="linear", progress=False)
+    rms = campaign_stats.rms_interval(r.table["rms_depth_deviation"])
+    sigma = r.analytic_sigma()
+    assert abs(rms.estimate - sigma) <= 3 * rms.stderr, (rms, sigma)
+    # and the carrier's σ is not the implement's alone by more than this campaign's error
+    bare = tillvib.Implement.preset(preset).depth_rms(speed, field)
+    assert sigma != bare
+    # the warm-up covers the vehicle's slowly decaying modes (5 time constants)
+    slowest = min(-m.eigenvalue.real for m in implement.carrier_modes())
+    assert r.warmup >= 5 / slowest - r.dt
+
+
+def test_linear_runs_on_a_carrier_are_reproducible_in_any_grouping():
+    from campaign_checks import assert_identical
+    from tillvib.montecarlo import monte_carlo
+
+    implement = tillvib.Implement.preset("cultivator", carrier=TRACTOR)
+    args = (implement, "C", 3.0, 10.0, 10)
+    a = monte_carlo(*args, seed=4, model="linear", progress=False, shard_size=3)
+    b = monte_carlo(*args, seed=4, model="linear", progress=False, shard_size=10)
+    assert_identical(a, b)
+    one = tillvib.simulate(implement, "C", 3.0, 10.0, seed=4, run=7, model="linear")
+    assert one.stats()["rms_depth_deviation"] == a.table["rms_depth_deviation"][7]
+    # the tyres read the track ahead: another carrier gives another run
+    other = tillvib.Implement.preset("cultivator", carrier={"preset": TRACTOR, "k_r": 4e5})
+    two = tillvib.simulate(other, "C", 3.0, 10.0, seed=4, run=7, model="linear")
+    assert two.stats()["rms_depth_deviation"] != one.stats()["rms_depth_deviation"]
 
 
 def test_design_paths_reach_the_carrier():

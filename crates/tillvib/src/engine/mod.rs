@@ -18,6 +18,7 @@
 //! - [`run`]: the names of one run under the path the bindings import them from.
 
 pub mod batch;
+pub(crate) mod carrier;
 pub mod control;
 pub mod dopri5;
 pub mod exact;

@@ -13,6 +13,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
+use crate::engine::carrier;
 use crate::engine::control::Controlled;
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun};
@@ -98,6 +99,9 @@ pub struct Simulation {
     /// The importance-sampling mixture, if asked.
     proposal: Option<Proposal>,
     spare: ScratchPool,
+    /// The linear model on its carrier and where the tyres read the profile
+    /// (docs/model.md §2.11), if the implement has one.
+    carrier: Option<(carrier::Run, Layout)>,
 }
 
 impl Simulation {
@@ -106,17 +110,37 @@ impl Simulation {
         let s = settings.clone();
         s.validate()?;
         if implement.carrier().is_some() {
-            return Err(Error::invalid(
-                "carrier",
-                "a carrying vehicle",
-                "the engine does not integrate a carrier yet (docs/model.md §2.11): use the linear model \
-                 (Implement.variance, depth_frf, depth_spectrum), or remove the carrier to simulate",
-            ));
+            let refused = if s.model == Model::Nonlinear {
+                Some("the nonlinear integrators (RK4, Dormand–Prince) do not take a carrier yet")
+            } else if s.importance.is_some() {
+                Some("importance sampling does not take a carrier yet")
+            } else {
+                None
+            };
+            if let Some(why) = refused {
+                return Err(Error::invalid(
+                    "carrier",
+                    "a carrying vehicle",
+                    format!(
+                        "{why} (docs/model.md §2.11): use the linear model (model = \"linear\", \
+                         Implement.variance, depth_frf), or remove the carrier"
+                    ),
+                ));
+            }
         }
         let speed = s.speed;
         let lin = implement.linearize()?;
         let (a, e, f) = exact::first_order(&lin.m, &lin.c, &lin.k, &lin.b, &lin.bd)?;
         let rates = ModeRates::of(&a)?;
+        // with a carrier (docs/model.md §2.11) its modes set the step and warm-up too
+        let carrier_system = match implement.carrier() {
+            Some(_) => Some(carrier::System::new(&lin)?),
+            None => None,
+        };
+        let rates = match &carrier_system {
+            Some(system) => ModeRates::of(&system.a)?,
+            None => rates,
+        };
         let n_max = field.band().1;
         let dt = match s.dt {
             Some(dt) => {
@@ -158,7 +182,13 @@ impl Simulation {
         let dx = speed * dt;
         let layout = Layout::new(implement.track_offsets());
         let n_min = field.band().0;
-        let needed = layout.samples_needed(steps, speed, dt, dx);
+        let tyre_layout = carrier_system.as_ref().map(|_| carrier::System::tyre_layout(&lin));
+        let needed = match &tyre_layout {
+            Some(tyres) => {
+                layout.samples_needed(steps, speed, dt, dx).max(tyres.samples_needed(steps, speed, dt, dx))
+            }
+            None => layout.samples_needed(steps, speed, dt, dx),
+        };
         // a synthetic profile holds at least its longest wave; a measured one is read as is
         let shortest = match field.spectrum() {
             Some(_) if n_min > 0.0 => (1.0 / (n_min * dx)).ceil() as usize + 1,
@@ -216,6 +246,10 @@ impl Simulation {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,
         };
+        let carrier = match (&carrier_system, tyre_layout) {
+            (Some(system), Some(tyres)) => Some((carrier::Run::new(system, &lin, dt, flat.q)?, tyres)),
+            _ => None,
+        };
         let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
         Ok(Simulation {
             implement: implement.clone(),
@@ -235,6 +269,7 @@ impl Simulation {
             field: field.clone(),
             proposal,
             spare: ScratchPool::default(),
+            carrier,
         })
     }
 
@@ -284,6 +319,14 @@ impl Simulation {
     /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
     /// synthetic field and rollers reading the surface itself (no envelope).
     pub fn control_expectations(&self) -> Result<ControlExpectations> {
+        if self.carrier.is_some() {
+            return Err(Error::invalid(
+                "carrier",
+                "a carrying vehicle",
+                "the exact expectations do not take a carrier yet (docs/model.md §2.11); compare with \
+                 the analytic Implement.variance instead",
+            ));
+        }
         if self.settings.roller_envelope {
             return Err(Error::invalid(
                 "roller_envelope",
@@ -463,6 +506,20 @@ impl Simulation {
             }
             outs
         };
+        if let Some((run, tyre_layout)) = &self.carrier {
+            // the tyres read the surface itself, ahead of the implement (docs/model.md §2.11)
+            let speed = self.settings.speed;
+            let tyre_tracks: Vec<Track<'_>> = tracks
+                .iter()
+                .map(|tr| Track::new([tr.heights[2]; 3], tyre_layout, speed, dt, self.dx))
+                .collect();
+            let tyre_readers = self.readers(&tyre_tracks)?;
+            let heights = LaneHeights::<T>::new(&readers, steps + 1);
+            let tyres = LaneHeights::<T>::new(&tyre_readers, steps + 1);
+            let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
+            integrate(carrier::Lanes::<T>::new(run, &heights, &tyres, dt), steps, dt, runs, &mut out)?;
+            return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
+        }
         if self.settings.is_dopri5() {
             return self.dopri5_runs(&tracks, runs, keep, cancel).map(weigh);
         }

@@ -1,0 +1,308 @@
+//! The linear model on a carrying vehicle (docs/model.md §2.11, §4.3), stepped exactly.
+//!
+//! The implement's linear model with the base motion w = L y of the vehicle's
+//! coordinates y = (z_c, θ_c), L = [[1, −lever], [0, 1]], and the vehicle's own linear
+//! equations form one second-order system in s = (Δq, y) with the five inputs
+//! u = (ξ_O, ξ_O₁, ξ_W, ξ_f, ξ_r):
+//!
+//! ```text
+//! [M₀  −B_ẅ L] s̈ + [C  −B_ẇ L] ṡ + [K  −B_w L] s = [B  0  ] u + [B_d  0   ] u̇
+//! [0    M_c  ]     [0    C_c ]     [0    K_c ]     [0  B_c]     [0    B_cd]
+//! ```
+//!
+//! discretised exactly for the first-order hold of [`crate::engine::exact`] (the same
+//! Van Loan exponential, larger). The nonlinear integrators do not take a carrier yet.
+//! The path without a carrier does not come here.
+
+use nalgebra::DMatrix;
+
+use crate::engine::exact::{first_order, van_loan};
+use crate::engine::integrate::{Integrator, LoopState, Sample};
+use crate::engine::outputs::Outputs;
+use crate::engine::track::{LaneHeights, Layout};
+use crate::lanes::Real;
+use crate::mechanism::LinearModel;
+use crate::{Error, Result};
+
+/// Largest state: 2 × (2 implement + 2 vehicle coordinates).
+pub const STATE: usize = 8;
+/// Inputs: O, O₁, W, front tyre, rear tyre.
+pub const INPUTS: usize = 5;
+const COORDS: usize = STATE / 2;
+
+/// The combined second-order system and its first-order form.
+#[derive(Debug, Clone)]
+pub(crate) struct System {
+    pub(crate) k: DMatrix<f64>,
+    pub(crate) b: DMatrix<f64>,
+    pub(crate) a: DMatrix<f64>,
+    pub(crate) e: DMatrix<f64>,
+    pub(crate) f: DMatrix<f64>,
+    /// Δh = u_W − depth · s, and each roller's height deviation roller[r] · s.
+    depth: [f64; COORDS],
+    roller: [[f64; COORDS]; 2],
+    dof: usize,
+}
+
+impl System {
+    /// The system of `lin`, which must have a carrier.
+    #[allow(clippy::needless_range_loop)] // block matrices by index
+    pub(crate) fn new(lin: &LinearModel) -> Result<System> {
+        let carrier = lin.carrier.as_ref().ok_or_else(|| {
+            Error::invalid("carrier", "None", "the carrier system needs an implement with a carrier")
+        })?;
+        let n = lin.dof;
+        let size = n + 2;
+        let lever = carrier.params.lever();
+        let l = [[1.0, -lever], [0.0, 1.0]];
+        let times_l = |a: &[[f64; 2]; 2], i: usize, k: usize| a[i][0] * l[0][k] + a[i][1] * l[1][k];
+        let [mc, cc, kc, bc, bcd] = carrier.params.matrices();
+        let mut m = DMatrix::zeros(size, size);
+        let mut c = DMatrix::zeros(size, size);
+        let mut k = DMatrix::zeros(size, size);
+        let mut b = DMatrix::zeros(size, INPUTS);
+        let mut bd = DMatrix::zeros(size, INPUTS);
+        for i in 0..n {
+            for j in 0..n {
+                m[(i, j)] = lin.m[(i, j)];
+                c[(i, j)] = lin.c[(i, j)];
+                k[(i, j)] = lin.k[(i, j)];
+            }
+            for y in 0..2 {
+                m[(i, n + y)] = -times_l(&carrier.base_bdd, i, y);
+                c[(i, n + y)] = -times_l(&carrier.base_bd, i, y);
+                k[(i, n + y)] = -times_l(&carrier.base_b, i, y);
+            }
+            for j in 0..3 {
+                b[(i, j)] = lin.b[(i, j)];
+                bd[(i, j)] = lin.bd[(i, j)];
+            }
+        }
+        for r in 0..2 {
+            for y in 0..2 {
+                m[(n + r, n + y)] = mc[r][y];
+                c[(n + r, n + y)] = cc[r][y];
+                k[(n + r, n + y)] = kc[r][y];
+            }
+            for t in 0..2 {
+                b[(n + r, 3 + t)] = bc[r][t];
+                bd[(n + r, 3 + t)] = bcd[r][t];
+            }
+        }
+        let (a, e, f) = first_order(&m, &c, &k, &b, &bd)?;
+        let mut depth = [0.0; COORDS];
+        let mut roller = [[0.0; COORDS]; 2];
+        for i in 0..n {
+            depth[i] = lin.depth_q[i];
+            roller[0][i] = lin.roller_q[0][i];
+            roller[1][i] = lin.roller_q[1][i];
+        }
+        let feed = |g: &[f64; 2], y: usize| g[0] * l[0][y] + g[1] * l[1][y];
+        for y in 0..2 {
+            depth[n + y] = feed(&carrier.depth_w, y);
+            roller[0][n + y] = feed(&carrier.roller_w[0], y);
+            roller[1][n + y] = feed(&carrier.roller_w[1], y);
+        }
+        Ok(System { k, b, a, e, f, depth, roller, dof: n })
+    }
+
+    /// Where the tyres read the profile that starts under the implement's rearmost point
+    /// (front, rear, rear again: [`LaneHeights`] reads three points).
+    pub(crate) fn tyre_layout(lin: &LinearModel) -> Layout {
+        let x = lin.carrier.as_ref().map_or([0.0; 2], |c| c.params.tyre_offsets());
+        let rear = lin.track_offsets.iter().copied().fold(f64::INFINITY, f64::min);
+        Layout { offset: [x[0] - rear, x[1] - rear, x[1] - rear], span: x[0] - rear }
+    }
+}
+
+/// The system discretised for one step and its outputs.
+#[derive(Debug, Clone)]
+pub(crate) struct Run {
+    phi: [[f64; STATE]; STATE],
+    p0: [[f64; INPUTS]; STATE],
+    p1: [[f64; INPUTS]; STATE],
+    /// Static deflection per unit input: s = K⁻¹ B u.
+    static_gain: [[f64; INPUTS]; COORDS],
+    depth: [f64; COORDS],
+    roller: [[f64; COORDS]; 2],
+    stiffness: [f64; 2],
+    damping: [f64; 2],
+    load: [f64; 2],
+    q_star: [f64; 2],
+    dof: usize,
+    coords: usize,
+}
+
+impl Run {
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn new(system: &System, lin: &LinearModel, dt: f64, q_star: [f64; 2]) -> Result<Run> {
+        let size = system.a.nrows();
+        let (phi, ga, gb) = van_loan(&system.a, dt);
+        let p1 = (&ga * &system.f + &gb * &system.e) / dt;
+        let p0 = &ga * &system.e - &p1;
+        let kinv = system.k.clone().try_inverse().ok_or_else(|| Error::StaticallyUnstable {
+            detail: "the linear model on its carrier has a singular stiffness matrix".into(),
+        })?;
+        let g = kinv * &system.b;
+        let mut run = Run {
+            phi: [[0.0; STATE]; STATE],
+            p0: [[0.0; INPUTS]; STATE],
+            p1: [[0.0; INPUTS]; STATE],
+            static_gain: [[0.0; INPUTS]; COORDS],
+            depth: system.depth,
+            roller: system.roller,
+            stiffness: lin.roller_stiffness,
+            damping: lin.roller_damping,
+            load: lin.equilibrium.roller_load,
+            q_star,
+            dof: system.dof,
+            coords: size / 2,
+        };
+        for i in 0..size {
+            for j in 0..size {
+                run.phi[i][j] = phi[(i, j)];
+            }
+            for j in 0..INPUTS {
+                run.p0[i][j] = p0[(i, j)];
+                run.p1[i][j] = p1[(i, j)];
+            }
+        }
+        for i in 0..size / 2 {
+            for j in 0..INPUTS {
+                run.static_gain[i][j] = g[(i, j)];
+            }
+        }
+        let finite = run.phi.iter().flatten().chain(run.p0.iter().flatten()).chain(run.p1.iter().flatten());
+        if finite.copied().any(|v: f64| !v.is_finite()) {
+            return Err(Error::invalid(
+                "dt",
+                dt,
+                "gives a non-finite matrix exponential; use a smaller step",
+            ));
+        }
+        Ok(run)
+    }
+}
+
+impl<T: Real> LoopState<T> for [T; STATE] {
+    #[inline(always)]
+    fn probe(&self) -> T {
+        let mut sum = self[0];
+        for v in &self[1..] {
+            sum += *v;
+        }
+        sum
+    }
+}
+
+/// The linear model on its carrier over up to `T::WIDTH` runs, each lane starting from
+/// the static deflection on its heights at t = 0.
+pub(crate) struct Lanes<'a, T> {
+    run: &'a Run,
+    heights: &'a LaneHeights<T>,
+    tyres: &'a LaneHeights<T>,
+    x: [T; STATE],
+    u0: [T; INPUTS],
+    inv_dt: T,
+}
+
+impl<'a, T: Real> Lanes<'a, T> {
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    pub(crate) fn new(run: &'a Run, heights: &'a LaneHeights<T>, tyres: &'a LaneHeights<T>, dt: f64) -> Self {
+        let u0 = Self::inputs(heights, tyres, 0);
+        let mut x = [T::zero(); STATE];
+        for i in 0..run.coords {
+            for j in 0..INPUTS {
+                x[i] += T::splat(run.static_gain[i][j]) * u0[j];
+            }
+        }
+        Lanes { run, heights, tyres, x, u0, inv_dt: T::splat(1.0 / dt) }
+    }
+
+    #[inline(always)]
+    fn inputs(heights: &LaneHeights<T>, tyres: &LaneHeights<T>, n: usize) -> [T; INPUTS] {
+        let (h, t) = (heights.at(n), tyres.at(n));
+        [h[0], h[1], h[2], t[0], t[1]]
+    }
+
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn sample(&self, x: &[T; STATE], u1: &[T; INPUTS]) -> Sample<T> {
+        let (run, u0) = (self.run, &self.u0);
+        let nc = run.coords;
+        let mut dz_w = T::zero();
+        let mut dz = [T::zero(); 2];
+        let mut dzd = [T::zero(); 2];
+        for i in 0..nc {
+            dz_w += T::splat(run.depth[i]) * x[i];
+            for r in 0..2 {
+                dz[r] += T::splat(run.roller[r][i]) * x[i];
+                dzd[r] += T::splat(run.roller[r][i]) * x[nc + i];
+            }
+        }
+        let force = [0, 1].map(|r| {
+            let rate = (u1[r] - u0[r]) * self.inv_dt;
+            T::splat(run.load[r])
+                + T::splat(run.stiffness[r]) * (u0[r] - dz[r])
+                + T::splat(run.damping[r]) * (rate - dzd[r])
+        });
+        // the implement's part of the state, in the layout of the linear model's runs
+        let state =
+            if run.dof == 2 { [x[0], x[1], x[nc], x[nc + 1]] } else { [x[0], x[nc], T::zero(), T::zero()] };
+        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, penetration: [T::zero(); 2], state }
+    }
+
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn step(&self, x: &[T; STATE], u1: &[T; INPUTS]) -> [T; STATE] {
+        let run = self.run;
+        let mut next = [T::zero(); STATE];
+        for i in 0..2 * run.coords {
+            let mut acc = T::zero();
+            for j in 0..2 * run.coords {
+                acc += T::splat(run.phi[i][j]) * x[j];
+            }
+            for j in 0..INPUTS {
+                acc += T::splat(run.p0[i][j]) * self.u0[j] + T::splat(run.p1[i][j]) * u1[j];
+            }
+            next[i] = acc;
+        }
+        next
+    }
+}
+
+impl<T: Real> Integrator<T> for Lanes<'_, T> {
+    type State = [T; STATE];
+
+    #[inline(always)]
+    fn initial(&self) -> [T; STATE] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
+        let u1 = Self::inputs(self.heights, self.tyres, n + 1);
+        let sample = self.sample(x, &u1);
+        let next = self.step(x, &u1);
+        self.u0 = u1;
+        out.push(n, &sample, self);
+        Ok(next)
+    }
+
+    #[inline(always)]
+    fn last(&mut self, x: &[T; STATE], steps: usize) -> Sample<T> {
+        let u1 = Self::inputs(self.heights, self.tyres, steps + 1);
+        self.sample(x, &u1)
+    }
+
+    #[inline(always)]
+    fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        let q_star = self.run.q_star.map(T::splat);
+        if self.run.dof == 2 {
+            ([q_star[0] + x[0], q_star[1] + x[1]], [x[2], x[3]])
+        } else {
+            ([q_star[0] + x[0], T::zero()], [x[1], T::zero()])
+        }
+    }
+}
