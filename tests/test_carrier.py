@@ -357,14 +357,54 @@ def test_toml_carrier_table(tmp_path):
     assert tillvib.Implement.from_toml(tmp_path / "unit.toml").to_dict() == imp.to_dict()
 
 
-def test_the_nonlinear_engine_refuses_a_carrier():
+def test_dormand_prince_refuses_a_carrier():
     imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
     with pytest.raises(tillvib.ParameterError) as info:
-        tillvib.simulate(imp, "C", speed=2.0, duration=5.0)
-    assert info.value.parameter == "carrier" and "linear model" in info.value.fix
-    with pytest.raises(tillvib.ParameterError) as info:
         tillvib.simulate(imp, "C", speed=2.0, duration=5.0, method="dopri5")
-    assert info.value.parameter == "carrier"
+    assert info.value.parameter == "carrier" and "rk4" in info.value.fix
+
+
+@pytest.mark.parametrize("name", ["row-unit", "cultivator"])
+def test_small_amplitude_nonlinear_rms_on_a_carrier_equals_linear(name):
+    """RK4 on the moving-hitch equations and the exact linear discretisation of
+    implement and vehicle, over the same class-A run (no lift-off): the same RMS to 1 %
+    (as without a carrier, test_engine)."""
+    imp = tillvib.Implement.preset(name, carrier=TRACTOR)
+    kw = dict(speed=3.0, duration=20.0, dt=1e-3, seed=1, run=0)
+    lin = tillvib.simulate(imp, "A", model="linear", **kw).stats()
+    non = tillvib.simulate(imp, "A", model="nonlinear", **kw).stats()
+    assert non["liftoff_fraction"].max() == 0.0
+    ratio = non["rms_depth_deviation"] / lin["rms_depth_deviation"]
+    assert abs(ratio - 1.0) < 0.01, ratio
+    bare = tillvib.simulate(tillvib.Implement.preset(name), "A", model="nonlinear", **kw).stats()
+    assert bare["rms_depth_deviation"] != non["rms_depth_deviation"]
+
+
+@pytest.mark.parametrize(("name", "model"), [("row-unit", "nonlinear"), ("cultivator", "linear")])
+@pytest.mark.parametrize("wavelength", [0.7, 6.0])
+def test_sine_profile_on_a_carrier_matches_depth_frf(name, model, wavelength):
+    """A measured sine ξ(X) = A sin(2πX/λ) under implement and tyres: the steady-state
+    depth deviation is A |H| sin(ωt + φ0 + arg H) with H the depth_frf on the carrier and
+    φ0 the profile's phase under the front tyre at t = 0 (the profile starts under the
+    implement's rearmost point; the FRF is referred to the front tyre)."""
+    imp = tillvib.Implement.preset(name, carrier=TRACTOR)
+    speed, amp, spacing, duration, settle = 3.0, 1e-3, 0.002, 14.0, 8.0
+    x = np.arange(0.0, speed * duration + 10.0, spacing)
+    field = tillvib.Field.measured(x, amp * np.sin(2 * np.pi * x / wavelength))
+    dt = spacing / speed / 2
+    tr = tillvib.simulate(imp, field, speed, duration, dt=dt, model=model, warmup=settle)
+    steady = tr.t >= settle
+    omega = 2 * np.pi * speed / wavelength
+    t = tr.t[steady]
+    basis = np.stack([np.sin(omega * t), np.cos(omega * t), np.ones_like(t)], axis=1)
+    (s, c, _), *_ = np.linalg.lstsq(basis, tr.depth_deviation[steady], rcond=None)
+    measured = complex(s, c)
+    front = imp.tyre_offsets()[0]
+    phase0 = 2 * np.pi * (front - min(imp.track_offsets())) / wavelength
+    h = imp.depth_frf([speed / wavelength], speed)[0]
+    expected = amp * h * np.exp(1j * phase0)
+    assert abs(abs(measured) / abs(expected) - 1.0) < 0.01, (measured, expected)
+    assert abs(np.angle(measured / expected)) < 0.01
 
 
 @pytest.mark.parametrize("preset", ["row-unit", "cultivator"])
@@ -390,15 +430,20 @@ def test_linear_campaign_on_a_carrier_matches_the_analytic_sigma(preset, speed):
     assert r.warmup >= 5 / slowest - r.dt
 
 
-def test_linear_runs_on_a_carrier_are_reproducible_in_any_grouping():
+@pytest.mark.parametrize("model", ["linear", "nonlinear"])
+def test_runs_on_a_carrier_are_reproducible_in_any_grouping(model):
     from campaign_checks import assert_identical
     from tillvib.montecarlo import monte_carlo
 
     implement = tillvib.Implement.preset("cultivator", carrier=TRACTOR)
     args = (implement, "C", 3.0, 10.0, 10)
-    a = monte_carlo(*args, seed=4, model="linear", progress=False, shard_size=3)
-    b = monte_carlo(*args, seed=4, model="linear", progress=False, shard_size=10)
+    a = monte_carlo(*args, seed=4, model=model, progress=False, shard_size=3)
+    b = monte_carlo(*args, seed=4, model=model, progress=False, shard_size=10)
     assert_identical(a, b)
+    if model == "nonlinear":  # no control statistics on a carrier, and it says why
+        cv = a.summary()["control_variates"]
+        assert cv["enabled"] is False and "carrier" in cv["reason"]
+        return
     one = tillvib.simulate(implement, "C", 3.0, 10.0, seed=4, run=7, model="linear")
     assert one.stats()["rms_depth_deviation"] == a.table["rms_depth_deviation"][7]
     # the tyres read the track ahead: another carrier gives another run
@@ -494,7 +539,7 @@ def test_variance_split_sums_to_the_total():
     assert bare.vehicle == 0.0 and bare.vehicle_share == 0.0
 
 
-def test_cli_sweeps_a_carrier_and_refuses_to_run_it(tmp_path, capsys):
+def test_cli_sweeps_and_runs_a_carrier(tmp_path, capsys):
     from tillvib.cli import main
 
     study = tmp_path / "sweep.toml"
@@ -507,10 +552,16 @@ def test_cli_sweeps_a_carrier_and_refuses_to_run_it(tmp_path, capsys):
     assert "carrier.l_ra" in out and "2 valid" in out
     campaign = tmp_path / "run.toml"
     campaign.write_text(
-        '[carrier]\npreset = "row-crop-tractor"\n[campaign]\nruns = 2\nduration = 5.0\n'
+        '[carrier]\npreset = "row-crop-tractor"\n[campaign]\nruns = 4\nduration = 10.0\n'
     )
-    assert main(["run", str(campaign)]) == 1
-    assert "carrier" in capsys.readouterr().err
+    assert main(["run", str(campaign), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "Modes of the carrier" in out and "2.450 Hz" in out
+    import json
+
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["carrier"]["parameters"]["k_f"] == 650e3
+    assert len(report["carrier"]["modes"]) == 2
 
 
 def test_sensitivity_ranks_the_carrier_parameters():

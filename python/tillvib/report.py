@@ -55,10 +55,11 @@ def equilibrium_section(implement: Any) -> dict[str, Any]:
     }
 
 
-def modes_section(implement: Any) -> list[dict[str, Any]] | dict[str, str]:
-    """Natural frequency, damping ratio and damped frequency of each mode."""
+def modes_section(implement: Any, carrier: bool = False) -> list[dict[str, Any]] | dict[str, str]:
+    """Natural frequency, damping ratio and damped frequency of each mode (of the carrying
+    vehicle with ``carrier``, docs/model.md §2.11)."""
     try:
-        modes = implement.modes()
+        modes = implement.carrier_modes() if carrier else implement.modes()
     except TillvibError as err:
         return {"error": str(err)}
     rows: list[dict[str, Any]] = []
@@ -103,6 +104,13 @@ def build_report(result: Any, source: str = "") -> dict[str, Any]:
             "statistics": summary,
         }
     )
+    if getattr(result.implement, "carrier", None) is not None:
+        report["carrier"] = _plain(
+            {
+                "parameters": result.implement.carrier,
+                "modes": modes_section(result.implement, carrier=True),
+            }
+        )
     return report
 
 
@@ -206,6 +214,14 @@ def format_report(report: Mapping[str, Any]) -> str:
                 add(f"  mode {i}: f_n = {fn:.3f} Hz, damping ratio {zeta:.3f}")
             else:
                 add(f"  mode {i}: {m}")
+    carrier = report.get("carrier")
+    if carrier:
+        add("")
+        add("Modes of the carrier (docs/model.md §2.11)")
+        for i, m in enumerate(carrier.get("modes") or [], start=1):
+            fn, zeta = m.get("natural_frequency"), m.get("damping_ratio")
+            if fn is not None and zeta is not None:
+                add(f"  mode {i}: f_n = {fn:.3f} Hz, damping ratio {zeta:.3f}")
     add("")
     add(f"Statistics over runs (mean and {s['interval']})")
     d = s["depth_deviation"]

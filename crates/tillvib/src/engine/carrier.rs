@@ -11,17 +11,19 @@
 //! ```
 //!
 //! discretised exactly for the first-order hold of [`crate::engine::exact`] (the same
-//! Van Loan exponential, larger). The nonlinear integrators do not take a carrier yet.
-//! The path without a carrier does not come here.
+//! Van Loan exponential, larger). The nonlinear model on a carrier is stepped by RK4
+//! (`MovingLanes`); Dormand–Prince does not take a carrier yet. The path without a
+//! carrier does not come here.
 
 use nalgebra::DMatrix;
 
 use crate::engine::exact::{first_order, van_loan};
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
-use crate::engine::track::{LaneHeights, Layout};
-use crate::lanes::Real;
-use crate::mechanism::LinearModel;
+use crate::engine::rk4::{Rhs, Stage, step};
+use crate::engine::track::{LaneHeights, Layout, StepReader};
+use crate::lanes::{MAX_LANES, Real, each};
+use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
 use crate::{Error, Result};
 
 /// Largest state: 2 × (2 implement + 2 vehicle coordinates).
@@ -304,5 +306,165 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
         } else {
             ([q_star[0] + x[0], T::zero()], [x[1], T::zero()])
         }
+    }
+}
+
+/// The nonlinear implement on its carrier as RK4's right-hand side over one step
+/// (docs/model.md §2.11): x = (φ, γ, φ̇, γ̇, z_c, θ_c, ż_c, θ̇_c); the vehicle's
+/// accelerations from its tyres' soil, the implement's from [`Implement::evaluate_moving`]
+/// with the base motion they give; the evaluation at the step's start kept for the
+/// output sample.
+struct MovingRhs<'a, T> {
+    imp: &'a Implement,
+    carrier: &'a CarrierParams,
+    soil: [SoilInput<T>; 3],
+    tyres: [([T; 2], [T; 2]); 3],
+    start: Evaluation<T>,
+}
+
+impl<T: Real> Rhs<T, STATE> for &mut MovingRhs<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, x: &[T; STATE]) -> [T; STATE] {
+        let i = match stage {
+            Stage::Start => 0,
+            Stage::Mid => 1,
+            Stage::End => 2,
+        };
+        let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
+        let ydd = self.carrier.accelerations(y, yd, self.tyres[i].0, self.tyres[i].1);
+        let base = self.carrier.base_motion(y, yd, ydd);
+        let ev = self.imp.evaluate_moving([x[0], x[1]], [x[2], x[3]], &self.soil[i], &base);
+        if i == 0 {
+            self.start = ev;
+        }
+        [x[2], x[3], ev.qdd[0], ev.qdd[1], yd[0], yd[1], ydd[0], ydd[1]]
+    }
+}
+
+/// The nonlinear implement on its carrier stepped by RK4 over up to `T::WIDTH` runs,
+/// the soil under the implement and under the tyres held linearly over each step
+/// (first-order hold), as for [`crate::engine::rk4::NonlinearLanes`].
+pub(crate) struct MovingLanes<'a, T> {
+    imp: &'a Implement,
+    carrier: &'a CarrierParams,
+    heights: &'a LaneHeights<T>,
+    tyres: &'a LaneHeights<T>,
+    x: [T; STATE],
+    u0: [T; 3],
+    t0: [T; 3],
+    dt: f64,
+    inv_dt: T,
+    depth_star: T,
+}
+
+impl<'a, T: Real> MovingLanes<'a, T> {
+    /// Each lane's start: the vehicle at rest on undeflected tyres over its heights at
+    /// t = 0 (axles at ξ_f, ξ_r), the implement at rest in its equilibrium on its heights
+    /// less A's static rise z_A(0) (exact for the heave; the static share of the frame's
+    /// pitch is left to the warm-up, which spans five time constants of the slowest
+    /// mode of implement and vehicle).
+    pub(crate) fn start(
+        imp: &'a Implement,
+        heights: &'a LaneHeights<T>,
+        tyres: &'a LaneHeights<T>,
+        readers: &[[StepReader<'_>; 3]],
+        tyre_readers: &[[StepReader<'_>; 3]],
+        dt: f64,
+        depth_star: f64,
+    ) -> Result<Self> {
+        let carrier = imp.carrier().ok_or_else(|| {
+            Error::invalid("carrier", "None", "the moving-hitch lanes need an implement with a carrier")
+        })?;
+        let wheelbase = carrier.wheelbase;
+        let b = carrier.wheelbase - carrier.l_cg;
+        let mut start = [[0.0; MAX_LANES]; STATE];
+        for l in 0..T::WIDTH {
+            let (r, t) = (&readers[l.min(readers.len() - 1)], &tyre_readers[l.min(tyre_readers.len() - 1)]);
+            let (front, rear) = (t[0].at(0), t[1].at(0));
+            let pitch = (front - rear) / wheelbase;
+            let heave = rear + b * pitch;
+            let rise = heave - carrier.lever() * pitch;
+            let eq = imp.equilibrium_on([r[0].at(0) - rise, r[1].at(0) - rise, r[2].at(0) - rise])?;
+            start[0][l] = eq.q[0];
+            start[1][l] = eq.q[1];
+            start[4][l] = heave;
+            start[5][l] = pitch;
+        }
+        Ok(MovingLanes {
+            imp,
+            carrier,
+            heights,
+            tyres,
+            x: start.map(T::pack),
+            u0: heights.at(0),
+            t0: tyres.at(0),
+            dt,
+            inv_dt: T::splat(1.0 / dt),
+            depth_star: T::splat(depth_star),
+        })
+    }
+
+    #[inline(always)]
+    fn sample(&self, ev: &Evaluation<T>, x: &[T; STATE]) -> Sample<T> {
+        Sample {
+            depth_deviation: ev.depth - self.depth_star,
+            roller_force: ev.roller_force,
+            penetration: ev.penetration,
+            state: [x[0], x[1], x[2], x[3]],
+        }
+    }
+}
+
+impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
+    type State = [T; STATE];
+
+    #[inline(always)]
+    fn initial(&self) -> [T; STATE] {
+        self.x
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
+        let half = T::splat(0.5);
+        let (u0, t0) = (self.u0, self.t0);
+        let (u1, t1): ([T; 3], [T; 3]) = (self.heights.at(n + 1), self.tyres.at(n + 1));
+        let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
+        let soil = [
+            SoilInput { height: u0, rate },
+            SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
+            SoilInput { height: u1, rate },
+        ];
+        let tyre_rate = [(t1[0] - t0[0]) * self.inv_dt, (t1[1] - t0[1]) * self.inv_dt];
+        let tyre_mid = [half * (t0[0] + t1[0]), half * (t0[1] + t1[1])];
+        let tyres = [([t0[0], t0[1]], tyre_rate), (tyre_mid, tyre_rate), ([t1[0], t1[1]], tyre_rate)];
+        let zero = T::zero();
+        let blank =
+            Evaluation { qdd: [zero; 2], roller_force: [zero; 2], penetration: [zero; 2], depth: zero };
+        let mut rhs = MovingRhs { imp: self.imp, carrier: self.carrier, soil, tyres, start: blank };
+        let next = step(x, self.dt, &mut rhs);
+        let sample = self.sample(&rhs.start, x);
+        out.push(n, &sample, self);
+        self.u0 = u1;
+        self.t0 = t1;
+        Ok(next)
+    }
+
+    #[inline(always)]
+    fn last(&mut self, x: &[T; STATE], steps: usize) -> Sample<T> {
+        let (before, at) = (self.heights.at(steps - 1), self.u0);
+        let (tyre_before, tyre_at) = (self.tyres.at(steps - 1), self.t0);
+        let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
+        let tyre_rate =
+            [(tyre_at[0] - tyre_before[0]) * self.inv_dt, (tyre_at[1] - tyre_before[1]) * self.inv_dt];
+        let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
+        let ydd = self.carrier.accelerations(y, yd, [tyre_at[0], tyre_at[1]], tyre_rate);
+        let base = self.carrier.base_motion(y, yd, ydd);
+        let ev = self.imp.evaluate_moving([x[0], x[1]], [x[2], x[3]], &soil, &base);
+        self.sample(&ev, x)
+    }
+
+    #[inline(always)]
+    fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        ([x[0], x[1]], [x[2], x[3]])
     }
 }

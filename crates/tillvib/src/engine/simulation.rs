@@ -110,8 +110,8 @@ impl Simulation {
         let s = settings.clone();
         s.validate()?;
         if implement.carrier().is_some() {
-            let refused = if s.model == Model::Nonlinear {
-                Some("the nonlinear integrators (RK4, Dormand–Prince) do not take a carrier yet")
+            let refused = if s.is_dopri5() {
+                Some("Dormand–Prince does not take a carrier yet (RK4 and the linear model do)")
             } else if s.importance.is_some() {
                 Some("importance sampling does not take a carrier yet")
             } else {
@@ -122,8 +122,8 @@ impl Simulation {
                     "carrier",
                     "a carrying vehicle",
                     format!(
-                        "{why} (docs/model.md §2.11): use the linear model (model = \"linear\", \
-                         Implement.variance, depth_frf), or remove the carrier"
+                        "{why} (docs/model.md §2.11): use method = \"rk4\" or model = \"linear\", \
+                         or remove the carrier"
                     ),
                 ));
             }
@@ -242,7 +242,9 @@ impl Simulation {
             }
             None => None,
         };
-        let control = match s.has_control() {
+        // the control statistics need the linear model's exact expectations, which do not
+        // take a carrier yet: a run on a carrier keeps none (docs/model.md §2.11)
+        let control = match s.has_control() && implement.carrier().is_none() {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,
         };
@@ -517,7 +519,22 @@ impl Simulation {
             let heights = LaneHeights::<T>::new(&readers, steps + 1);
             let tyres = LaneHeights::<T>::new(&tyre_readers, steps + 1);
             let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
-            integrate(carrier::Lanes::<T>::new(run, &heights, &tyres, dt), steps, dt, runs, &mut out)?;
+            if self.linear.is_some() {
+                integrate(carrier::Lanes::<T>::new(run, &heights, &tyres, dt), steps, dt, runs, &mut out)?;
+            } else {
+                let it = carrier::MovingLanes::<T>::start(
+                    &self.implement,
+                    &heights,
+                    &tyres,
+                    &readers,
+                    &tyre_readers,
+                    dt,
+                    self.depth_star,
+                )?;
+                let result = integrate(it, steps, dt, runs, &mut out);
+                self.check_rk4_step(runs, out.max_penetration())?;
+                result?;
+            }
             return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
         }
         if self.settings.is_dopri5() {

@@ -643,12 +643,13 @@ mod tests {
     }
 
     #[test]
-    fn the_engine_refuses_a_carrier() {
+    fn dormand_prince_refuses_a_carrier() {
         let imp = on_tractor("row-unit");
         let field =
             crate::profile::Field::iso8608(crate::profile::IsoClass::C, 2.0, crate::profile::DEFAULT_BAND)
                 .unwrap();
-        let settings = crate::engine::Settings::new(2.0, 10.0);
+        let mut settings = crate::engine::Settings::new(2.0, 10.0);
+        settings.method = crate::engine::Method::Dopri5;
         let Err(err) = crate::engine::Simulation::new(&imp, &field, &settings) else {
             panic!("an implement with a carrier was simulated");
         };
