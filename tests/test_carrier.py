@@ -357,11 +357,27 @@ def test_toml_carrier_table(tmp_path):
     assert tillvib.Implement.from_toml(tmp_path / "unit.toml").to_dict() == imp.to_dict()
 
 
-def test_dormand_prince_refuses_a_carrier():
+def test_importance_sampling_refuses_a_carrier():
+    from tillvib.tails import tail_campaign
+
     imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
     with pytest.raises(tillvib.ParameterError) as info:
-        tillvib.simulate(imp, "C", speed=2.0, duration=5.0, method="dopri5")
-    assert info.value.parameter == "carrier" and "rk4" in info.value.fix
+        tail_campaign(imp, "C", 3.0, duration=10.0, runs=4)
+    assert info.value.parameter == "carrier" and "tails" in info.value.fix
+
+
+@pytest.mark.parametrize("name", ["row-unit", "cultivator"])
+def test_rk4_fine_agrees_with_dopri5_tight_on_a_carrier(name):
+    """The two nonlinear integrators of the moving-hitch system, as without a carrier
+    (test_engine): on class A (smooth, the rollers in contact) RK4 at 0.25 ms within
+    1e-8 of the amplitude of Dormand–Prince at rtol 1e-10."""
+    imp = tillvib.Implement.preset(name, carrier=TRACTOR)
+    kw = dict(speed=3.0, duration=1.5, dt=2.5e-4, seed=3, run=1, warmup=0.5)
+    rk = tillvib.simulate(imp, "A", method="rk4", **kw)
+    dp = tillvib.simulate(imp, "A", method="dopri5", rtol=1e-10, **kw)
+    assert rk.in_contact.all()
+    scale = np.max(np.abs(dp.depth_deviation))
+    assert np.max(np.abs(rk.depth_deviation - dp.depth_deviation)) < 1e-8 * scale
 
 
 @pytest.mark.parametrize("name", ["row-unit", "cultivator"])

@@ -12,16 +12,17 @@
 //!
 //! discretised exactly for the first-order hold of [`crate::engine::exact`] (the same
 //! Van Loan exponential, larger). The nonlinear model on a carrier is stepped by RK4
-//! (`MovingLanes`); Dormand–Prince does not take a carrier yet. The path without a
-//! carrier does not come here.
+//! (`MovingLanes`) and by Dormand–Prince (`MovingRun`). The path without a carrier does
+//! not come here.
 
 use nalgebra::DMatrix;
 
+use crate::engine::dopri5::Dopri5;
 use crate::engine::exact::{first_order, van_loan};
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::rk4::{Rhs, Stage, step};
-use crate::engine::track::{LaneHeights, Layout, StepReader};
+use crate::engine::track::{LaneHeights, Layout, Soil, StepReader, Track};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
 use crate::{Error, Result};
@@ -375,20 +376,15 @@ impl<'a, T: Real> MovingLanes<'a, T> {
         let carrier = imp.carrier().ok_or_else(|| {
             Error::invalid("carrier", "None", "the moving-hitch lanes need an implement with a carrier")
         })?;
-        let wheelbase = carrier.wheelbase;
-        let b = carrier.wheelbase - carrier.l_cg;
         let mut start = [[0.0; MAX_LANES]; STATE];
         for l in 0..T::WIDTH {
             let (r, t) = (&readers[l.min(readers.len() - 1)], &tyre_readers[l.min(tyre_readers.len() - 1)]);
-            let (front, rear) = (t[0].at(0), t[1].at(0));
-            let pitch = (front - rear) / wheelbase;
-            let heave = rear + b * pitch;
-            let rise = heave - carrier.lever() * pitch;
+            let (y, rise) = static_vehicle(carrier, t[0].at(0), t[1].at(0));
             let eq = imp.equilibrium_on([r[0].at(0) - rise, r[1].at(0) - rise, r[2].at(0) - rise])?;
             start[0][l] = eq.q[0];
             start[1][l] = eq.q[1];
-            start[4][l] = heave;
-            start[5][l] = pitch;
+            start[4][l] = y[0];
+            start[5][l] = y[1];
         }
         Ok(MovingLanes {
             imp,
@@ -465,6 +461,114 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
 
     #[inline(always)]
     fn coordinates(&self, x: &[T; 4]) -> ([T; 2], [T; 2]) {
+        ([x[0], x[1]], [x[2], x[3]])
+    }
+}
+
+/// The vehicle's static start on tyre heights (front, rear) and A's rise z_A then:
+/// undeflected tyres, axles at the heights.
+fn static_vehicle(carrier: &CarrierParams, front: f64, rear: f64) -> ([f64; 2], f64) {
+    let pitch = (front - rear) / carrier.wheelbase;
+    let heave = rear + (carrier.wheelbase - carrier.l_cg) * pitch;
+    ([heave, pitch], heave - carrier.lever() * pitch)
+}
+
+/// The nonlinear implement on its carrier integrated by Dormand–Prince over one run
+/// (docs/model.md §2.11), with the start of [`MovingLanes::start`].
+pub(crate) struct MovingRun<'a, 't> {
+    imp: &'a Implement,
+    carrier: &'a CarrierParams,
+    track: &'a Track<'t>,
+    tyres: &'a Track<'t>,
+    solver: Dopri5<STATE>,
+    dt: f64,
+    depth_star: f64,
+    run: u64,
+}
+
+impl<'a, 't> MovingRun<'a, 't> {
+    pub(crate) fn new(
+        imp: &'a Implement,
+        track: &'a Track<'t>,
+        tyres: &'a Track<'t>,
+        dt: f64,
+        rtol: f64,
+        depth_star: f64,
+        run: u64,
+    ) -> Result<Self> {
+        let carrier = imp.carrier().ok_or_else(|| {
+            Error::invalid("carrier", "None", "the moving-hitch run needs an implement with a carrier")
+        })?;
+        let t0 = tyres.heights_at_step(0);
+        let (y, rise) = static_vehicle(carrier, t0[0], t0[1]);
+        let h = track.heights_at_step(0);
+        let eq = imp.equilibrium_on([h[0] - rise, h[1] - rise, h[2] - rise])?;
+        let x0 = [eq.q[0], eq.q[1], 0.0, 0.0, y[0], y[1], 0.0, 0.0];
+        let solver = Dopri5::new(0.0, x0, rtol, 1e-3 * rtol, dt, dt);
+        Ok(MovingRun { imp, carrier, track, tyres, solver, dt, depth_star, run })
+    }
+
+    fn rhs(
+        imp: &Implement,
+        carrier: &CarrierParams,
+        s: &Soil,
+        t: &Soil,
+        y: &[f64; STATE],
+    ) -> ([f64; STATE], Evaluation<f64>) {
+        let (yc, ycd) = ([y[4], y[5]], [y[6], y[7]]);
+        let ydd = carrier.accelerations(yc, ycd, [t.height[0], t.height[1]], [t.rate[0], t.rate[1]]);
+        let base = carrier.base_motion(yc, ycd, ydd);
+        let ev = imp.evaluate_moving(
+            [y[0], y[1]],
+            [y[2], y[3]],
+            &SoilInput { height: s.height, rate: s.rate },
+            &base,
+        );
+        ([y[2], y[3], ev.qdd[0], ev.qdd[1], ycd[0], ycd[1], ydd[0], ydd[1]], ev)
+    }
+
+    fn sample(&self, soil: Soil, tyres: Soil) -> Sample<f64> {
+        let x = self.solver.x;
+        let (_, ev) = Self::rhs(self.imp, self.carrier, &soil, &tyres, &x);
+        Sample {
+            depth_deviation: ev.depth - self.depth_star,
+            roller_force: ev.roller_force,
+            penetration: ev.penetration,
+            state: [x[0], x[1], x[2], x[3]],
+        }
+    }
+}
+
+impl Integrator<f64> for MovingRun<'_, '_> {
+    type State = [f64; STATE];
+
+    fn initial(&self) -> [f64; STATE] {
+        self.solver.x
+    }
+
+    fn advance(&mut self, _x: &[f64; STATE], n: usize, out: &mut Outputs<f64>) -> Result<[f64; STATE]> {
+        out.push(n, &self.sample(self.track.at(n, 0.0), self.tyres.at(n, 0.0)), self);
+        let (imp, carrier, track, tyres, dt, run) =
+            (self.imp, self.carrier, self.track, self.tyres, self.dt, self.run);
+        self.solver.input_changed();
+        let t0 = n as f64 * dt;
+        self.solver
+            .advance((n + 1) as f64 * dt, |t, y| {
+                let frac = (t - t0) / dt;
+                Self::rhs(imp, carrier, &track.at(n, frac), &tyres.at(n, frac), y).0
+            })
+            .map_err(|e| match e {
+                Error::Diverged { time, detail, .. } => Error::Diverged { run, time, detail },
+                other => other,
+            })?;
+        Ok(self.solver.x)
+    }
+
+    fn last(&mut self, _x: &[f64; STATE], steps: usize) -> Sample<f64> {
+        self.sample(self.track.at(steps - 1, 1.0), self.tyres.at(steps - 1, 1.0))
+    }
+
+    fn coordinates(&self, x: &[f64; 4]) -> ([f64; 2], [f64; 2]) {
         ([x[0], x[1]], [x[2], x[3]])
     }
 }

@@ -109,24 +109,13 @@ impl Simulation {
     pub fn new(implement: &Implement, field: &Field, settings: &Settings) -> Result<Simulation> {
         let s = settings.clone();
         s.validate()?;
-        if implement.carrier().is_some() {
-            let refused = if s.is_dopri5() {
-                Some("Dormand–Prince does not take a carrier yet (RK4 and the linear model do)")
-            } else if s.importance.is_some() {
-                Some("importance sampling does not take a carrier yet")
-            } else {
-                None
-            };
-            if let Some(why) = refused {
-                return Err(Error::invalid(
-                    "carrier",
-                    "a carrying vehicle",
-                    format!(
-                        "{why} (docs/model.md §2.11): use method = \"rk4\" or model = \"linear\", \
-                         or remove the carrier"
-                    ),
-                ));
-            }
+        if implement.carrier().is_some() && s.importance.is_some() {
+            return Err(Error::invalid(
+                "carrier",
+                "a carrying vehicle",
+                "importance sampling does not take a carrier yet (docs/model.md §2.11): leave out \
+                 the tails, or remove the carrier",
+            ));
         }
         let speed = s.speed;
         let lin = implement.linearize()?;
@@ -515,6 +504,26 @@ impl Simulation {
                 .iter()
                 .map(|tr| Track::new([tr.heights[2]; 3], tyre_layout, speed, dt, self.dx))
                 .collect();
+            if self.settings.is_dopri5() {
+                let mut all = Vec::with_capacity(tracks.len());
+                for (l, (track, tyres)) in tracks.iter().zip(&tyre_tracks).enumerate() {
+                    let (run, keep) = (&runs[l..=l], &keep[l..=l]);
+                    let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
+                    let rtol = self.settings.rtol;
+                    let it = carrier::MovingRun::new(
+                        &self.implement,
+                        track,
+                        tyres,
+                        dt,
+                        rtol,
+                        self.depth_star,
+                        run[0],
+                    )?;
+                    integrate(it, steps, dt, run, &mut out)?;
+                    all.extend(self.with_soil(out.finish(run), std::slice::from_ref(track)));
+                }
+                return Ok(weigh(all));
+            }
             let tyre_readers = self.readers(&tyre_tracks)?;
             let heights = LaneHeights::<T>::new(&readers, steps + 1);
             let tyres = LaneHeights::<T>::new(&tyre_readers, steps + 1);

@@ -643,15 +643,16 @@ mod tests {
     }
 
     #[test]
-    fn dormand_prince_refuses_a_carrier() {
+    fn the_control_expectations_refuse_a_carrier() {
         let imp = on_tractor("row-unit");
         let field =
             crate::profile::Field::iso8608(crate::profile::IsoClass::C, 2.0, crate::profile::DEFAULT_BAND)
                 .unwrap();
         let mut settings = crate::engine::Settings::new(2.0, 10.0);
-        settings.method = crate::engine::Method::Dopri5;
-        let Err(err) = crate::engine::Simulation::new(&imp, &field, &settings) else {
-            panic!("an implement with a carrier was simulated");
+        settings.model = crate::engine::Model::Linear;
+        let sim = crate::engine::Simulation::new(&imp, &field, &settings).expect("a linear run on a carrier");
+        let Err(err) = sim.control_expectations() else {
+            panic!("expectations that leave out the carrier");
         };
         assert!(matches!(&err, Error::InvalidParameter { name, .. } if name == "carrier"), "{err}");
     }
