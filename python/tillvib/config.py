@@ -342,8 +342,8 @@ def implement_from_table(
         try:
             return tillvib.Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
         except TillvibError as err:
-            named = str(getattr(err, "parameter", None) or "carrier")
-            where = carrier_key + named[len("carrier") :] if named.startswith("carrier") else key
+            said = str(getattr(err, "parameter", None) or "carrier")
+            where = carrier_key + said[len("carrier") :] if said.startswith("carrier") else key
             raise doc.error(err, where) from None
 
     if table is None:
