@@ -49,7 +49,10 @@ def row_unit():
 def test_the_parameter_names_are_the_cores():
     for name in tillvib.Implement.PRESETS:
         d = tillvib.Implement.preset(name).to_dict()
-        assert list(d) == list(_core.IMPLEMENT_PARAMETERS)
+        # the core's names in the core's order; an optional table (soil_force) only
+        # when it is set
+        assert list(d) == [n for n in _core.IMPLEMENT_PARAMETERS if n in d]
+        assert set(_core.IMPLEMENT_PARAMETERS) - set(d) == {"soil_force"}
         for roller in d["rollers"]:
             assert list(roller) == list(_core.ROLLER_PARAMETERS)
     assert list(_core.IMPLEMENT_PARAMETER_ALIASES) == ["phi0_deg"]

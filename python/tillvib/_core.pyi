@@ -446,6 +446,9 @@ ROLLER_PARAMETERS: list[str]
 PAIR_COMPONENTS: list[str]
 IMPLEMENT_PARAMETER_UNITS: dict[str, str]
 ROLLER_PARAMETER_UNITS: dict[str, str]
+SOIL_FORCE_PARAMETERS: list[str]
+SOIL_FORCE_PARAMETER_UNITS: dict[str, str]
+SOIL_FORCE_D497: dict[str, dict[str, Any]]
 VARIANCE_RTOL: float
 _C128 = npt.NDArray[np.complex128]
 
@@ -652,6 +655,20 @@ class Implement:
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a dict with the docs/model.md §2.6 names (angles in rad)."""
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+    def at_speed(self, speed: float) -> Self:
+        """This implement at travel speed `speed` (m/s), an implement of the same class: its
+        working body's soil force (`soil_force`, docs/model.md §2.11) is evaluated there,
+        so its equilibrium, modes and linear model follow it. Without a `soil_force` the
+        speed changes no result.
+        """
+    @property
+    def speed(self) -> float | None:
+        """The travel speed bound by `at_speed`, m/s (`None` if not bound)."""
+    @property
+    def soil_force(self) -> dict[str, Any] | None:
+        """The working body's speed- and depth-dependent soil force as its parameter table
+        (`None`: p_x and p_z alone, constant).
+        """
     @property
     def hitch(self) -> str:
         """`"pin"` or `"parallelogram"`."""

@@ -292,6 +292,18 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
         raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
     plain: dict[str, Any] = {}
     dotted: dict[str, Any] = {}
+    table = dict(table)
+    if "soil_force" in table:  # one parameter that is a table (docs/model.md §2.11)
+        soil_force = table.pop("soil_force")
+        if not isinstance(soil_force, Mapping):
+            raise doc.invalid(
+                at("soil_force"),
+                soil_force,
+                'must be a table [implement.soil_force]: implement = "chisel-plow", '
+                'texture = "medium", width, vertical_ratio (or a, b, c, texture_factor, '
+                "width, per_depth, vertical_ratio)",
+            )
+        plain["soil_force"] = dict(soil_force)
     for name, value in _flatten(table):
         head = name.split(".", 1)[0]
         if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
@@ -352,7 +364,7 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
 def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
     """The table's entries, with sub-tables as dotted paths: TOML reads an unquoted
     ``rollers.0.k = 7e4`` as nested tables, and means the same as ``"rollers.0.k"``
-    (no implement parameter is a table)."""
+    (no implement parameter but ``soil_force`` is a table, and it is taken whole)."""
     out: list[tuple[str, Any]] = []
     for name, value in table.items():
         if isinstance(value, Mapping):

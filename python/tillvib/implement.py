@@ -151,6 +151,14 @@ class Implement(_core.Implement):
 
         Path(path).write_bytes(tomli_w.dumps(self.to_dict()).encode())
 
+    def _linear_at(self, speed: float) -> LinearModel:
+        """The linear model at travel speed ``speed``: this implement's own (linearised
+        once) unless its soil force follows the speed (``soil_force``), then that of
+        :meth:`at_speed`."""
+        if self.soil_force is None or self.speed == speed:
+            return self.linearize()
+        return self.at_speed(speed).linearize()
+
     def coefficients(self) -> Coefficients:
         """a, b, c, d of a φ̈ + b φ̇ + c φ = d + inputs (parallelogram hitch only)."""
         return self.linearize().coefficients()
@@ -159,19 +167,20 @@ class Implement(_core.Implement):
         """Complex transfer H from the soil track to the depth deviation (docs/model.md
         §2.4), with the delays of O, O₁ and W at travel speed ``speed`` (m/s); same
         shape as ``freq_hz`` (Hz)."""
-        return self.linearize().depth_frf(_frequencies(freq_hz), _speed(speed))
+        speed = _speed(speed)
+        return self._linear_at(speed).depth_frf(_frequencies(freq_hz), speed)
 
     def roller_force_frf(self, freq_hz: npt.ArrayLike, speed: float) -> ComplexArray:
         """Complex transfers from the soil track to each roller's linear force, N/m
         (docs/model.md §2.8): shape ``freq_hz.shape + (2,)``, front then rear."""
-        return self.linearize().roller_force_frf(_frequencies(freq_hz), _speed(speed))
+        speed = _speed(speed)
+        return self._linear_at(speed).roller_force_frf(_frequencies(freq_hz), speed)
 
     def depth_spectrum(self, freq_hz: npt.ArrayLike, speed: float, field: FieldLike) -> FloatArray:
         """One-sided PSD of the depth deviation, m²/Hz: S(f) = |H(2πf)|² G_d(f/V₀)/V₀,
         over ``field`` (a :class:`tillvib.Field`, a class letter or a table)."""
-        return self.linearize().depth_spectrum(
-            _frequencies(freq_hz), _speed(speed), as_field(field)
-        )
+        speed = _speed(speed)
+        return self._linear_at(speed).depth_spectrum(_frequencies(freq_hz), speed, as_field(field))
 
     def variance(
         self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
@@ -179,8 +188,9 @@ class Implement(_core.Implement):
         """Variances of the depth deviation and of both roller forces over ``field`` at
         ``speed`` (m/s), from one quadrature (docs/model.md §2.4), with the Gaussian
         exceedance and lift-off probabilities that follow from them."""
-        return self.linearize().variance(
-            _speed(speed), as_field(field), check.number("rtol", rtol, positive=True)
+        speed = _speed(speed)
+        return self._linear_at(speed).variance(
+            speed, as_field(field), check.number("rtol", rtol, positive=True)
         )
 
     def depth_variance(self, speed: float, field: FieldLike) -> float:
@@ -198,3 +208,12 @@ def _frequencies(freq_hz: npt.ArrayLike) -> FloatArray:
 
 def _speed(speed: float) -> float:
     return check.number("speed", speed, positive=True)
+
+
+def at_speed(implement: Any, speed: float) -> Any:
+    """``implement`` at travel speed ``speed`` (m/s) if its working body's soil force
+    follows the speed (``soil_force``, docs/model.md §2.11), else ``implement`` itself:
+    what every analysis and campaign at one speed uses."""
+    if getattr(implement, "soil_force", None) is None or implement.speed == speed:
+        return implement
+    return implement.at_speed(speed)

@@ -39,6 +39,7 @@ from tillvib.checkpoint import (
 from tillvib.errors import invalid, located, warn_equilibrium
 from tillvib.export import require
 from tillvib.field import as_field
+from tillvib.implement import at_speed
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
     CONTROL_KEYS,
@@ -270,10 +271,11 @@ def monte_carlo(
             implement,
             "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
-    warn_equilibrium(implement.equilibrium().warnings)
     runs = check.integer("runs", runs, 1, check.MAX_INDEX)
     seed = check.seed("seed", seed)
     speed = check.number("speed", speed, positive=True)
+    implement = at_speed(implement, speed)
+    warn_equilibrium(implement.equilibrium().warnings)
     duration = check.number("duration", duration, positive=True)
     tolerance = check.number("tolerance", tolerance, positive=True)
     dt = None if dt is None else check.number("dt", dt, positive=True)
@@ -850,7 +852,10 @@ class MonteCarloResult:
         if arrays["histogram_counts"].size != arrays["histogram_edges"].size - 1:
             raise bad("its histogram counts do not match its bin edges")
         try:
-            implement = tillvib.Implement.from_dict(params["implement"])
+            implement = at_speed(
+                tillvib.Implement.from_dict(params["implement"]),
+                float(params["campaign"]["speed"]),
+            )
             field = tillvib.Field.from_dict(params["field"])
         except TillvibError as err:
             raise located(err, path, None) from None

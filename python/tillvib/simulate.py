@@ -28,6 +28,7 @@ from tillvib import _core
 from tillvib import validate as check
 from tillvib.errors import invalid, warn_equilibrium
 from tillvib.field import FieldLike, as_field
+from tillvib.implement import at_speed
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -250,6 +251,7 @@ def _prepare(
             implement,
             "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
+    implement = at_speed(implement, check.number("speed", speed, positive=True))
     warn_equilibrium(implement.equilibrium().warnings, stacklevel=4)
     return _core.Simulation(
         implement,

@@ -8,16 +8,19 @@ use std::sync::OnceLock;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyType};
 use tillvib::Error;
-use tillvib::mechanism::{Hitch, Implement, ImplementParams, LinearModel, Pose, Roller, SoilInput};
+use tillvib::mechanism::{
+    Hitch, Implement, ImplementParams, LinearModel, Pose, Roller, SoilForce, SoilInput, Texture,
+    soil_force::SOIL_FORCE_PARAMETER_NAMES,
+};
 
 use crate::errors::{IntoPyResult, to_py};
 use crate::linear::{PyEquilibrium, PyEvaluation, PyLinearModel, PyMode};
 
 /// Every top-level name a parameter dict may hold: the core's names
 /// (`tillvib::mechanism::PARAMETER_NAMES`), then the aliases (`phi0_deg`).
-const TOP_KEYS: [&str; 17] = {
+const TOP_KEYS: [&str; 18] = {
     use tillvib::mechanism::{PARAMETER_ALIASES, PARAMETER_NAMES};
-    let mut keys = [""; 17];
+    let mut keys = [""; 18];
     let mut i = 0;
     while i < PARAMETER_NAMES.len() {
         keys[i] = PARAMETER_NAMES[i];
@@ -106,6 +109,91 @@ fn roller(index: usize, value: &Bound<'_, PyAny>) -> PyResult<Roller> {
     })
 }
 
+/// The keys a `soil_force` table may hold: a D497 row by name, or the law's numbers.
+const SOIL_FORCE_ROW_KEYS: [&str; 4] = ["implement", "texture", "width", "vertical_ratio"];
+
+/// Parses a `soil_force` table: `{implement = "chisel-plow", texture = "medium", width,
+/// vertical_ratio}` (a row of ASAE D497) or the law's own numbers `{a, b, c,
+/// texture_factor, width, per_depth, vertical_ratio}` (what `to_dict` writes).
+fn soil_force(value: &Bound<'_, PyAny>) -> PyResult<SoilForce> {
+    let dict = value.cast::<PyDict>().map_err(|_| {
+        to_py(Error::invalid(
+            "soil_force",
+            value.repr().map(|r| r.to_string()).unwrap_or_default(),
+            "must be a table: {implement = \"chisel-plow\", texture = \"medium\", width = 1, vertical_ratio = 0} \
+             or {a, b, c, texture_factor, width, per_depth, vertical_ratio}",
+        ))
+    })?;
+    let by_row = dict.get_item("implement")?.is_some();
+    let known: Vec<&str> =
+        if by_row { SOIL_FORCE_ROW_KEYS.to_vec() } else { SOIL_FORCE_PARAMETER_NAMES.to_vec() };
+    for key in dict.keys() {
+        let key: String = key.extract()?;
+        if !known.contains(&key.as_str()) {
+            return Err(unknown(format!("soil_force.{key}"), &known));
+        }
+    }
+    let num = |key: &str, default: Option<f64>| -> PyResult<f64> {
+        match dict.get_item(key)? {
+            Some(v) => number(&format!("soil_force.{key}"), &v),
+            None => default.ok_or_else(|| missing(&format!("soil_force.{key}"))),
+        }
+    };
+    let text = |key: &str, default: &str| -> PyResult<String> {
+        match dict.get_item(key)? {
+            Some(v) => v.extract::<String>().map_err(|_| {
+                to_py(Error::invalid(
+                    format!("soil_force.{key}"),
+                    v.repr().map(|r| r.to_string()).unwrap_or_default(),
+                    "must be a string",
+                ))
+            }),
+            None => Ok(default.to_string()),
+        }
+    };
+    let force = if by_row {
+        let name = text("implement", "")?;
+        let texture = Texture::parse(&text("texture", "medium")?).py()?;
+        SoilForce::d497(&name, texture, num("width", Some(1.0))?, num("vertical_ratio", Some(0.0))?).py()?
+    } else {
+        let per_depth = match dict.get_item("per_depth")? {
+            Some(v) if is_boolean(&v) => v.is_truthy()?,
+            Some(v) => {
+                return Err(to_py(Error::invalid(
+                    "soil_force.per_depth",
+                    v.repr().map(|r| r.to_string()).unwrap_or_default(),
+                    "must be true (tillage: draft per cm of depth) or false (seeding: per row)",
+                )));
+            }
+            None => return Err(missing("soil_force.per_depth")),
+        };
+        let force = SoilForce {
+            a: num("a", None)?,
+            b: num("b", Some(0.0))?,
+            c: num("c", Some(0.0))?,
+            texture_factor: num("texture_factor", Some(1.0))?,
+            width: num("width", Some(1.0))?,
+            per_depth,
+            vertical_ratio: num("vertical_ratio", Some(0.0))?,
+        };
+        force.validate().py()?;
+        force
+    };
+    Ok(force)
+}
+
+fn soil_force_dict<'py>(py: Python<'py>, f: &SoilForce) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("a", f.a)?;
+    d.set_item("b", f.b)?;
+    d.set_item("c", f.c)?;
+    d.set_item("texture_factor", f.texture_factor)?;
+    d.set_item("width", f.width)?;
+    d.set_item("per_depth", f.per_depth)?;
+    d.set_item("vertical_ratio", f.vertical_ratio)?;
+    Ok(d)
+}
+
 /// Parses a parameter dict (docs/model.md §2.6 names) into validated core parameters.
 fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
     for key in dict.keys() {
@@ -114,7 +202,7 @@ fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
             to_py(Error::invalid("params", shown, "parameter names must be strings"))
         })?;
         if !TOP_KEYS.contains(&key.as_str()) {
-            return Err(unknown(key, &TOP_KEYS[..16]));
+            return Err(unknown(key, &TOP_KEYS[..17]));
         }
     }
     let item = |key: &str| dict.get_item(key);
@@ -189,6 +277,10 @@ fn parse(dict: &Bound<'_, PyDict>) -> PyResult<ImplementParams> {
         k_h: num("k_h", Some(0.0))?,
         c_h: num("c_h", Some(0.0))?,
         tau_h: num("tau_h", Some(0.0))?,
+        soil_force: match item("soil_force")? {
+            Some(v) if !v.is_none() => Some(soil_force(&v)?),
+            _ => None,
+        },
     };
     Ok(params)
 }
@@ -222,6 +314,9 @@ fn params_dict<'py>(py: Python<'py>, p: &ImplementParams) -> PyResult<Bound<'py,
         ("tau_h", p.tau_h),
     ] {
         d.set_item(key, value)?;
+    }
+    if let Some(force) = &p.soil_force {
+        d.set_item("soil_force", soil_force_dict(py, force)?)?;
     }
     Ok(d)
 }
@@ -260,16 +355,23 @@ pub struct PyImplement {
     pub inner: Implement,
     /// The linear model, linearised once on first use (the implement is immutable).
     linear: OnceLock<tillvib::Result<LinearModel>>,
+    /// `inner` bound to a travel speed by `at_speed` (set once, right after creation).
+    bound: OnceLock<Implement>,
 }
 
 impl PyImplement {
     fn wrap(inner: Implement) -> PyImplement {
-        PyImplement { inner, linear: OnceLock::new() }
+        PyImplement { inner, linear: OnceLock::new(), bound: OnceLock::new() }
+    }
+
+    /// The implement, at its bound speed if it has one.
+    pub fn implement(&self) -> &Implement {
+        self.bound.get().unwrap_or(&self.inner)
     }
 
     /// The linear model about the flat-soil equilibrium, computed once.
     fn linear(&self) -> PyResult<&LinearModel> {
-        self.linear.get_or_init(|| self.inner.linearize()).as_ref().map_err(|e| to_py(e.clone()))
+        self.linear.get_or_init(|| self.implement().linearize()).as_ref().map_err(|e| to_py(e.clone()))
     }
 }
 
@@ -313,6 +415,31 @@ impl PyImplement {
         format!("Implement(hitch={:?}, m={}, l_ab={})", p.hitch.name(), p.m, p.l_ab)
     }
 
+    /// This implement at travel speed `speed` (m/s), an implement of the same class: its
+    /// working body's soil force (`soil_force`, docs/model.md §2.11) is evaluated there,
+    /// so its equilibrium, modes and linear model follow it. Without a `soil_force` the
+    /// speed changes no result.
+    fn at_speed<'py>(slf: &Bound<'py, Self>, speed: f64) -> PyResult<Bound<'py, PyAny>> {
+        let bound = slf.get().inner.at_speed(speed).py()?;
+        let obj = slf.get_type().call((), Some(&params_dict(slf.py(), slf.get().inner.params())?))?;
+        let cell = obj.cast::<PyImplement>()?;
+        let _ = cell.get().bound.set(bound);
+        Ok(obj)
+    }
+
+    /// The travel speed bound by `at_speed`, m/s (`None` if not bound).
+    #[getter]
+    fn speed(&self) -> Option<f64> {
+        self.implement().speed()
+    }
+
+    /// The working body's speed- and depth-dependent soil force as its parameter table
+    /// (`None`: p_x and p_z alone, constant).
+    #[getter]
+    fn soil_force<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.inner.params().soil_force.as_ref().map(|f| soil_force_dict(py, f)).transpose()
+    }
+
     /// `"pin"` or `"parallelogram"`.
     #[getter]
     fn hitch(&self) -> &'static str {
@@ -350,18 +477,16 @@ impl PyImplement {
         let dof = self.inner.dof();
         let soil = SoilInput { height: triple("heights", &heights)?, rate: triple("rates", &rates)? };
         let (q, qd) = (state("q", &q, dof)?, state("qd", &qd, dof)?);
-        let e = if bilateral {
-            self.inner.evaluate_bilateral(q, qd, &soil)
-        } else {
-            self.inner.evaluate(q, qd, &soil)
-        };
+        let imp = self.implement();
+        imp.check_speed_bound().py()?;
+        let e = if bilateral { imp.evaluate_bilateral(q, qd, &soil) } else { imp.evaluate(q, qd, &soil) };
         Ok(PyEvaluation { qdd: e.qdd, roller_force: e.roller_force, depth: e.depth, dof })
     }
 
     /// Static equilibrium for constant soil heights [O, O1, W] (flat soil by default).
     #[pyo3(signature = (heights = vec![0.0; 3]))]
     fn equilibrium(&self, heights: Vec<f64>) -> PyResult<PyEquilibrium> {
-        let inner = self.inner.equilibrium_on(triple("heights", &heights)?).py()?;
+        let inner = self.implement().equilibrium_on(triple("heights", &heights)?).py()?;
         Ok(PyEquilibrium { inner, dof: self.inner.dof() })
     }
 
@@ -494,5 +619,21 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use tillvib::mechanism::{PARAMETER_NAMES, PARAMETER_UNITS, ROLLER_PARAMETER_UNITS};
     m.add("IMPLEMENT_PARAMETER_UNITS", units(&PARAMETER_NAMES, &PARAMETER_UNITS)?)?;
     m.add("ROLLER_PARAMETER_UNITS", units(&ROLLER_KEYS, &ROLLER_PARAMETER_UNITS)?)?;
+    use tillvib::mechanism::soil_force::SOIL_FORCE_PARAMETER_UNITS;
+    m.add("SOIL_FORCE_PARAMETERS", SOIL_FORCE_PARAMETER_NAMES.to_vec())?;
+    m.add("SOIL_FORCE_PARAMETER_UNITS", units(&SOIL_FORCE_PARAMETER_NAMES, &SOIL_FORCE_PARAMETER_UNITS)?)?;
+    // ASAE D497's draft table, as the core holds it (docs/model.md §2.11).
+    let table = PyDict::new(m.py());
+    for row in tillvib::mechanism::D497 {
+        let d = PyDict::new(m.py());
+        d.set_item("width_unit", row.width_unit)?;
+        d.set_item("a", row.a)?;
+        d.set_item("b", row.b)?;
+        d.set_item("c", row.c)?;
+        d.set_item("texture", row.texture.to_vec())?;
+        d.set_item("per_depth", row.per_depth)?;
+        table.set_item(row.name, d)?;
+    }
+    m.add("SOIL_FORCE_D497", table)?;
     Ok(())
 }

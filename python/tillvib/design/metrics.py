@@ -30,7 +30,7 @@ from typing import Any
 from tillvib._core import ParameterError
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
-from tillvib.implement import Implement
+from tillvib.implement import Implement, at_speed
 
 __all__ = ["METRICS", "linear_metrics"]
 
@@ -72,7 +72,7 @@ def linear_metrics(
     lifted at equilibrium (the linear model would ignore it)."""
     if not (math.isfinite(tolerance) and tolerance > 0.0):
         raise invalid("tolerance", tolerance, "must be a finite depth tolerance > 0 m")
-    lin = implement.linearize()
+    lin = at_speed(implement, speed).linearize()
     eq = lin.equilibrium
     lifted = [name for name, c in zip(("front", "rear"), eq.in_contact, strict=True) if not c]
     if lifted:

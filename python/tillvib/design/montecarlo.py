@@ -33,7 +33,7 @@ import numpy as np
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.paths import with_params
 from tillvib.field import as_field
-from tillvib.implement import Implement
+from tillvib.implement import Implement, at_speed
 
 __all__ = ["MONTECARLO_METRICS", "PAIRED_METRICS", "montecarlo_point", "paired_columns"]
 
@@ -84,7 +84,7 @@ def montecarlo_point(
     values = dict(values)
     speed = values.pop("speed", speed)
     try:
-        imp = with_params(implement, values)
+        imp = at_speed(with_params(implement, values), speed)
         eq = imp.equilibrium()
         if not all(eq.in_contact):
             raise ParameterError("roller lifted at equilibrium: " + "; ".join(eq.warnings))

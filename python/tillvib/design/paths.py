@@ -118,6 +118,8 @@ def parameter_unit(path: str) -> str:
     (``_core.IMPLEMENT_PARAMETER_UNITS``, ``_core.ROLLER_PARAMETER_UNITS``); ``""`` for a
     path that names no number with a unit."""
     parts = str(path).split(".")
+    if parts[0] == "soil_force":
+        return str(_core.SOIL_FORCE_PARAMETER_UNITS.get(parts[1], "")) if len(parts) == 2 else ""
     if parts[0] == "rollers":
         return str(_core.ROLLER_PARAMETER_UNITS.get(parts[2], "")) if len(parts) == 3 else ""
     if len(parts) > 2 or (len(parts) == 2 and parts[0] not in ("e", "w")):

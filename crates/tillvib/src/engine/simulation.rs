@@ -106,6 +106,9 @@ impl Simulation {
         let s = settings.clone();
         s.validate()?;
         let speed = s.speed;
+        // the soil force (if any) at the run's speed; nothing else depends on it
+        let bound = implement.at_speed(speed)?;
+        let implement = &bound;
         let lin = implement.linearize()?;
         let (a, e, f) = exact::first_order(&lin.m, &lin.c, &lin.k, &lin.b, &lin.bd)?;
         let rates = ModeRates::of(&a)?;

@@ -137,9 +137,20 @@ impl Implement {
         let tip = frame.point(p.w);
         let depth = soil.height[2] - tip.z;
         let depth_rate = soil.rate[2] - tip.z_rate(qd, pin);
-        let f_w =
+        let mut f_w =
             T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
-        let g = tip.generalized(T::splat(-p.p_x), f_w);
+        let mut draft = T::splat(-p.p_x);
+        if let Some(law) = &d.draft_law {
+            // the D497 law at the bound speed, at the depth of the moment (none out of the soil)
+            let soil = if law.per_depth {
+                T::splat(law.coefficient) * depth.max(zero)
+            } else {
+                T::splat(law.coefficient)
+            };
+            f_w += T::splat(law.vertical_ratio) * soil;
+            draft -= soil;
+        }
+        let g = tip.generalized(draft, f_w);
         gf[0] += g[0];
         gf[1] += g[1];
 

@@ -42,6 +42,7 @@ impl Implement {
     /// Static equilibrium with constant soil heights [ξ_O, ξ_O₁, ξ_W] (the start of a
     /// run, docs/model.md §2.5).
     pub fn equilibrium_on(&self, heights: [f64; 3]) -> Result<Equilibrium> {
+        self.check_speed_bound()?;
         for (h, name) in heights.iter().zip(["heights[0]", "heights[1]", "heights[2]"]) {
             crate::error::finite(name, *h)?;
         }

@@ -153,7 +153,17 @@ impl Implement {
         st.depth = heights[2] - tip.z;
         st.depth_q = tip.jz;
         let f_w = p.p_z + p.c3 * (st.depth - d.h_w_ref);
-        add_point(&mut st, &frame, &tip, [-p.p_x, f_w], [0.0, 1.0], p.c3, p.k3, 2);
+        match &d.draft_law {
+            None => add_point(&mut st, &frame, &tip, [-p.p_x, f_w], [0.0, 1.0], p.c3, p.k3, 2),
+            Some(law) => {
+                // draft p_x + D(h), vertical f_w + r D(h): dD/dZ = −dD/dh (h = ξ_W − Z_W)
+                let (soil, slope) = law.draft(st.depth);
+                let r = law.vertical_ratio;
+                let force = [-(p.p_x + soil), f_w + r * soil];
+                add_point(&mut st, &frame, &tip, force, [0.0, 1.0], p.c3 + r * slope, p.k3, 2);
+                add_point(&mut st, &frame, &tip, [0.0, 0.0], [-1.0, 0.0], slope, 0.0, 2);
+            }
+        }
 
         if !pin {
             // γ is not a coordinate: drop its row and column.

@@ -21,6 +21,7 @@ mod kinematics;
 mod linear;
 pub mod params;
 pub mod presets;
+pub mod soil_force;
 
 #[cfg(test)]
 mod tests;
@@ -35,6 +36,7 @@ pub use params::{
     Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, PARAMETER_UNITS,
     ROLLER_PARAMETER_NAMES, ROLLER_PARAMETER_UNITS, Roller,
 };
+pub use soil_force::{D497, DraftRow, SoilForce, Texture};
 
 use crate::Result;
 use params::Derived;
@@ -45,6 +47,9 @@ use params::Derived;
 pub struct Implement {
     params: ImplementParams,
     derived: Derived,
+    /// The travel speed the soil force is evaluated at (m/s), set by
+    /// [`Implement::at_speed`]; `None` until then.
+    speed: Option<f64>,
 }
 
 impl Implement {
@@ -52,7 +57,39 @@ impl Implement {
     pub fn new(params: ImplementParams) -> Result<Implement> {
         params.validate()?;
         let derived = Derived::new(&params);
-        Ok(Implement { params, derived })
+        Ok(Implement { params, derived, speed: None })
+    }
+
+    /// This implement at travel speed `speed` (m/s): the working body's soil force
+    /// (`soil_force`, docs/model.md §2.11) is evaluated there, so the equilibrium, the
+    /// linear model and the nonlinear forces follow it. Without a `soil_force` the speed
+    /// changes nothing (and is still recorded). The engine binds every run's implement
+    /// to the run's speed.
+    pub fn at_speed(&self, speed: f64) -> Result<Implement> {
+        crate::error::positive("speed", speed)?;
+        let mut out = self.clone();
+        out.speed = Some(speed);
+        out.derived.draft_law = self.params.soil_force.map(|f| f.law(speed));
+        Ok(out)
+    }
+
+    /// The travel speed bound by [`Implement::at_speed`], m/s.
+    pub fn speed(&self) -> Option<f64> {
+        self.speed
+    }
+
+    /// Refuses an analysis that needs the speed (an implement with a `soil_force` not yet
+    /// bound to one).
+    pub fn check_speed_bound(&self) -> Result<()> {
+        if self.params.soil_force.is_some() && self.speed.is_none() {
+            return Err(crate::Error::invalid(
+                "speed",
+                "not given",
+                "this implement's soil force follows the travel speed (soil_force): bind one first, \
+                 implement.at_speed(v) (m/s), or use an analysis that takes the speed",
+            ));
+        }
+        Ok(())
     }
 
     /// A documented example implement: `"row-unit"` or `"cultivator"` (see [`presets`]).

@@ -95,18 +95,38 @@ pub struct ImplementParams {
     pub c_h: f64,
     /// Hitch preload torque (> 0 presses the tool down), N·m.
     pub tau_h: f64,
+    /// A draft and vertical force on the working body that follow the speed and the
+    /// depth of the moment (the ASAE D497 law, docs/model.md §2.11), added to p_x and
+    /// p_z; `None` (the default): p_x and p_z alone, constant.
+    pub soil_force: Option<super::soil_force::SoilForce>,
 }
 
 /// The names of [`ImplementParams`]' fields, in the order of the parameter dictionary
 /// (docs/model.md §2.6): `e` and `w` are (x, z) pairs, `rollers` the two [`Roller`]s.
-pub const PARAMETER_NAMES: [&str; 16] = [
-    "hitch", "h_a", "l_ab", "phi0", "m", "i_e", "e", "w", "rollers", "c3", "k3", "p_z", "p_x", "k_h", "c_h",
+pub const PARAMETER_NAMES: [&str; 17] = [
+    "hitch",
+    "h_a",
+    "l_ab",
+    "phi0",
+    "m",
+    "i_e",
+    "e",
+    "w",
+    "rollers",
+    "c3",
+    "k3",
+    "p_z",
+    "p_x",
+    "k_h",
+    "c_h",
     "tau_h",
+    "soil_force",
 ];
 
 /// The SI unit of each of [`PARAMETER_NAMES`], in the same order (docs/model.md §2.6):
-/// "1" for a pure number, "" where the entry is not a number (`hitch`, `rollers`).
-pub const PARAMETER_UNITS: [&str; 16] = [
+/// "1" for a pure number, "" where the entry is not a number (`hitch`, `rollers`,
+/// `soil_force`).
+pub const PARAMETER_UNITS: [&str; 17] = [
     "",
     "m",
     "m",
@@ -123,6 +143,7 @@ pub const PARAMETER_UNITS: [&str; 16] = [
     "N·m/rad",
     "N·m·s/rad",
     "N·m",
+    "",
 ];
 
 /// Other names a parameter dictionary may use: `phi0_deg` is `phi0` in degrees.
@@ -203,6 +224,9 @@ impl ImplementParams {
         non_negative("k_h", self.k_h)?;
         non_negative("c_h", self.c_h)?;
         finite("tau_h", self.tau_h)?;
+        if let Some(force) = &self.soil_force {
+            force.validate()?;
+        }
         Ok(())
     }
 }
@@ -225,6 +249,9 @@ pub(crate) struct Derived {
     pub roller_offsets: [Offset; 2],
     /// Whether each roller's exponent is exactly one (the cheap, linear contact path).
     pub linear_contact: [bool; 2],
+    /// The soil-force law at the travel speed the implement is bound to
+    /// ([`super::Implement::at_speed`]); `None` without a `soil_force`.
+    pub draft_law: Option<super::soil_force::DraftLaw>,
 }
 
 impl Derived {
@@ -238,6 +265,7 @@ impl Derived {
             h_w_ref: -z_w0,
             roller_offsets: [[p.rollers[0].x, p.rollers[0].z], [p.rollers[1].x, p.rollers[1].z]],
             linear_contact: [p.rollers[0].p == 1.0, p.rollers[1].p == 1.0],
+            draft_law: None,
         }
     }
 }

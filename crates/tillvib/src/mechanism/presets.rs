@@ -44,6 +44,7 @@ fn row_unit() -> ImplementParams {
         k_h: 200.0,
         c_h: 5.0,
         tau_h: 240.0,
+        soil_force: None,
     }
 }
 
@@ -68,5 +69,6 @@ fn cultivator() -> ImplementParams {
         k_h: 300.0,
         c_h: 20.0,
         tau_h: 300.0,
+        soil_force: None,
     }
 }

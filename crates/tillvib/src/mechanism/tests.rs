@@ -11,6 +11,37 @@ fn presets() -> Vec<Implement> {
     presets::NAMES.iter().map(|n| Implement::preset(n).expect("preset is valid")).collect()
 }
 
+/// The presets with speed- and depth-dependent soil forces (docs/model.md §2.11), bound
+/// to travel speeds: the cultivator as 7 primary field-cultivator tines pulled down
+/// (vertical ratio −0.2) at 8 and 12 km/h, the row unit with an opener whose draft per
+/// cm rises with speed and lifts it (ratio 1.3).
+pub(super) fn with_soil_forces() -> Vec<Implement> {
+    let mut out = Vec::new();
+    let mut p = presets::params("cultivator").expect("preset");
+    p.soil_force =
+        Some(SoilForce::d497("field-cultivator-primary", Texture::Medium, 7.0, -0.2).expect("row"));
+    p.p_x = 0.0;
+    p.p_z = 0.0;
+    let cultivator = Implement::new(p).expect("valid");
+    for v in [8.0 / 3.6, 12.0 / 3.6] {
+        out.push(cultivator.at_speed(v).expect("speed"));
+    }
+    let mut p = presets::params("row-unit").expect("preset");
+    p.soil_force = Some(SoilForce {
+        a: 30.0,
+        b: 2.0,
+        c: 0.15,
+        texture_factor: 1.0,
+        width: 1.0,
+        per_depth: true,
+        vertical_ratio: 1.3,
+    });
+    p.p_x = 100.0;
+    p.p_z = 150.0;
+    out.push(Implement::new(p).expect("valid").at_speed(3.0).expect("speed"));
+    out
+}
+
 fn soil(h: [f64; 3], r: [f64; 3]) -> SoilInput<f64> {
     SoilInput { height: h, rate: r }
 }
@@ -102,7 +133,7 @@ fn parallelogram_mass_is_m_l_squared() {
 /// −K, −C, B and B_d (at equilibrium Q − h = 0, so dM⁻¹ drops out).
 #[test]
 fn linearisation_matches_central_differences() {
-    for imp in presets() {
+    for imp in presets().into_iter().chain(with_soil_forces()) {
         let lin = imp.linearize().expect("linear");
         let n = lin.dof;
         let q0 = lin.equilibrium.q;
