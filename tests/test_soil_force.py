@@ -200,3 +200,21 @@ def test_an_implement_toml_takes_a_soil_force_table(tmp_path) -> None:
     with pytest.raises(tillvib.ParameterError) as err:
         implement_from_table(doc, doc.data["implement"])
     assert err.value.parameter is not None and "soil_force.texture" in err.value.parameter
+
+
+def test_the_notebook_display_shows_the_law_and_says_why_there_is_no_equilibrium() -> None:
+    from html.parser import HTMLParser
+
+    cells: list[str] = []
+
+    class Cells(HTMLParser):
+        def handle_data(self, data: str) -> None:
+            cells.append(data.strip())
+
+    Cells().feed(opener()._repr_html_())
+    assert "soil_force.vertical_ratio" in cells and "1.4" in cells
+    assert any("at_speed" in c for c in cells)
+    cells.clear()
+    Cells().feed(opener().at_speed(3.0)._repr_html_())
+    assert not any("at_speed" in c for c in cells)
+    assert any("Hz" in c for c in cells)  # the modes at 3 m/s

@@ -18,7 +18,7 @@ into the HTML, a number or a name, passes through :func:`html.escape`.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from html import escape
 from typing import Any
 
@@ -141,7 +141,11 @@ def implement_html(implement: Any) -> str:
     for name, value in params.items():
         if name == "rollers":
             continue
-        if isinstance(value, (list, tuple)):
+        if isinstance(value, Mapping):  # an optional table such as soil_force
+            table_units = getattr(_core, f"{name.upper()}_PARAMETER_UNITS", {})
+            for key, v in value.items():
+                rows.append([f"{name}.{key}", v, table_units.get(key, "")])
+        elif isinstance(value, (list, tuple)):
             for component, v in zip(_core.PAIR_COMPONENTS, value, strict=False):
                 rows.append([f"{name}.{component}", v, units.get(name, "")])
         else:
@@ -155,6 +159,14 @@ def implement_html(implement: Any) -> str:
         _table(f"Implement ({params.get('hitch')} hitch)", ["parameter", "value", "unit"], rows),
         _table("rollers", ["parameter", *_ROLLERS[: len(rollers)], "unit"], roller_rows),
     ]
+    if getattr(implement, "soil_force", None) is not None and implement.speed is None:
+        parts.append(
+            _note(
+                "equilibrium and modes follow the travel speed (soil_force): "
+                "display implement.at_speed(v) to see them"
+            )
+        )
+        return _block(*parts)
     try:
         parts.append(equilibrium_html(implement.equilibrium()))
         parts.append(modes_html(implement.modes()))
