@@ -1,5 +1,5 @@
 """The working body's speed- and depth-dependent soil force (ASAE D497, docs/model.md
-§2.11) seen from Python: its parameter table, TOML and errors; the nonlinear forces at
+§2.12) seen from Python: its parameter table, TOML and errors; the nonlinear forces at
 the depth of the moment against the parallelogram balance written out by hand; the
 speed binding of every analysis; linear campaigns against the exact expectation of the
 linear model that includes the soil's stiffness.
@@ -111,7 +111,7 @@ def test_an_analysis_without_a_speed_is_refused_until_one_is_bound() -> None:
 
 def _qdd_by_hand(imp: tillvib.Implement, phi: float, phid: float, h: list, hd: list) -> float:
     """φ̈ of the parallelogram unit (a translating body: M = m l², h = 0) from the
-    forces written out from docs/model.md §2.2 and §2.11, with the draft law at the
+    forces written out from docs/model.md §2.2 and §2.12, with the draft law at the
     depth of the moment."""
     p = imp.to_dict()
     speed = imp.speed

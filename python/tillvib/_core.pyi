@@ -657,7 +657,7 @@ class Implement:
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
     def at_speed(self, speed: float) -> Self:
         """This implement at travel speed `speed` (m/s), an implement of the same class: its
-        working body's soil force (`soil_force`, docs/model.md §2.11) is evaluated there,
+        working body's soil force (`soil_force`, docs/model.md §2.12) is evaluated there,
         so its equilibrium, modes and linear model follow it. Without a `soil_force` the
         speed changes no result.
         """

@@ -293,7 +293,7 @@ def implement_from_table(doc: Document, table: Any, *, key: str = "implement") -
     plain: dict[str, Any] = {}
     dotted: dict[str, Any] = {}
     table = dict(table)
-    if "soil_force" in table:  # one parameter that is a table (docs/model.md §2.11)
+    if "soil_force" in table:  # one parameter that is a table (docs/model.md §2.12)
         soil_force = table.pop("soil_force")
         if not isinstance(soil_force, Mapping):
             raise doc.invalid(

@@ -212,7 +212,7 @@ def _speed(speed: float) -> float:
 
 def at_speed(implement: Any, speed: float) -> Any:
     """``implement`` at travel speed ``speed`` (m/s) if its working body's soil force
-    follows the speed (``soil_force``, docs/model.md §2.11), else ``implement`` itself:
+    follows the speed (``soil_force``, docs/model.md §2.12), else ``implement`` itself:
     what every analysis and campaign at one speed uses."""
     if getattr(implement, "soil_force", None) is None or implement.speed == speed:
         return implement

@@ -416,7 +416,7 @@ impl PyImplement {
     }
 
     /// This implement at travel speed `speed` (m/s), an implement of the same class: its
-    /// working body's soil force (`soil_force`, docs/model.md §2.11) is evaluated there,
+    /// working body's soil force (`soil_force`, docs/model.md §2.12) is evaluated there,
     /// so its equilibrium, modes and linear model follow it. Without a `soil_force` the
     /// speed changes no result.
     fn at_speed<'py>(slf: &Bound<'py, Self>, speed: f64) -> PyResult<Bound<'py, PyAny>> {
@@ -622,7 +622,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use tillvib::mechanism::soil_force::SOIL_FORCE_PARAMETER_UNITS;
     m.add("SOIL_FORCE_PARAMETERS", SOIL_FORCE_PARAMETER_NAMES.to_vec())?;
     m.add("SOIL_FORCE_PARAMETER_UNITS", units(&SOIL_FORCE_PARAMETER_NAMES, &SOIL_FORCE_PARAMETER_UNITS)?)?;
-    // ASAE D497's draft table, as the core holds it (docs/model.md §2.11).
+    // ASAE D497's draft table, as the core holds it (docs/model.md §2.12).
     let table = PyDict::new(m.py());
     for row in tillvib::mechanism::D497 {
         let d = PyDict::new(m.py());

@@ -61,7 +61,7 @@ impl Implement {
     }
 
     /// This implement at travel speed `speed` (m/s): the working body's soil force
-    /// (`soil_force`, docs/model.md §2.11) is evaluated there, so the equilibrium, the
+    /// (`soil_force`, docs/model.md §2.12) is evaluated there, so the equilibrium, the
     /// linear model and the nonlinear forces follow it. Without a `soil_force` the speed
     /// changes nothing (and is still recorded). The engine binds every run's implement
     /// to the run's speed.

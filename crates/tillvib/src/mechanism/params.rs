@@ -96,7 +96,7 @@ pub struct ImplementParams {
     /// Hitch preload torque (> 0 presses the tool down), N·m.
     pub tau_h: f64,
     /// A draft and vertical force on the working body that follow the speed and the
-    /// depth of the moment (the ASAE D497 law, docs/model.md §2.11), added to p_x and
+    /// depth of the moment (the ASAE D497 law, docs/model.md §2.12), added to p_x and
     /// p_z; `None` (the default): p_x and p_z alone, constant.
     pub soil_force: Option<super::soil_force::SoilForce>,
 }

@@ -1,5 +1,5 @@
 //! Soil forces on the working body that follow the travel speed and the depth of the
-//! moment (docs/model.md §2.11): the ASAE D497 draft equation
+//! moment (docs/model.md §2.12): the ASAE D497 draft equation
 //!
 //! ```text
 //! D = F_i · [A + B·S + C·S²] · W · T

@@ -11,7 +11,7 @@ fn presets() -> Vec<Implement> {
     presets::NAMES.iter().map(|n| Implement::preset(n).expect("preset is valid")).collect()
 }
 
-/// The presets with speed- and depth-dependent soil forces (docs/model.md §2.11), bound
+/// The presets with speed- and depth-dependent soil forces (docs/model.md §2.12), bound
 /// to travel speeds: the cultivator as 7 primary field-cultivator tines pulled down
 /// (vertical ratio −0.2) at 8 and 12 km/h, the row unit with an opener whose draft per
 /// cm rises with speed and lifts it (ratio 1.3).
