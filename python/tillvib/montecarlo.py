@@ -331,26 +331,36 @@ def monte_carlo(
                 # a shard whose future fails in the executor's machinery (a lost worker,
                 # a broken connection) is run again, up to SHARD_RETRIES times: it gives
                 # the same bits wherever it runs. A model error (TillvibError) is raised.
+                # Every shard that finished is kept (and checkpointed) before an error
+                # of another is raised, whatever order the futures completed in.
                 pending = {executor.submit(_run_shard, task, a, b): (a, b, 0) for a, b in todo}
                 try:
                     while pending:
                         done, _ = concurrent.futures.wait(
                             pending, return_when=concurrent.futures.FIRST_COMPLETED
                         )
-                        for future in done:
+                        failure: BaseException | None = None
+                        for future in sorted(done, key=lambda f: pending[f][0]):
                             start, stop, tries = pending.pop(future)
                             try:
                                 shard = future.result()
-                            except TillvibError:
-                                raise
-                            except Exception:
+                            except TillvibError as err:
+                                failure = failure or err
+                                continue
+                            except Exception as err:
                                 if tries >= SHARD_RETRIES:
-                                    raise
+                                    failure = failure or err
+                                    continue
                                 again = executor.submit(_run_shard, task, start, stop)
                                 pending[again] = (start, stop, tries + 1)
                                 continue
+                            except BaseException as err:  # KeyboardInterrupt in a worker
+                                failure = failure or err
+                                continue
                             finish(start, stop, shard)
                             bar.update(stop - start)
+                        if failure is not None:
+                            raise failure
                 finally:
                     for future in pending:
                         future.cancel()
