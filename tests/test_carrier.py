@@ -606,3 +606,34 @@ def test_identification_refuses_a_carrier():
     with pytest.raises(tillvib.ParameterError) as info:
         linear_depth_response(imp, m)
     assert info.value.parameter == "carrier"
+
+
+def test_the_moving_hitch_takes_the_speed_dependent_soil_force():
+    """With a soil_force (docs/model.md §2.12) the moving-hitch equations at a still base
+    are the implement's own, and the linear model on the carrier is still the long-wave
+    follower (its soil stiffness dD/dh moves with the base like every contact)."""
+    params = tillvib.Implement.preset("row-unit").to_dict()
+    params.update(
+        p_x=0.0,
+        p_z=0.0,
+        carrier=TRACTOR,
+        soil_force={
+            "a": 20.0,
+            "b": 3.0,
+            "c": 0.3,
+            "texture_factor": 1.0,
+            "width": 1.0,
+            "per_depth": True,
+            "vertical_ratio": 1.4,
+        },
+    )
+    imp = tillvib.Implement.from_dict(params).at_speed(12 / 3.6)
+    assert imp.carrier is not None
+    q = list(imp.equilibrium().q[:1])
+    a = imp.accelerations([q[0] + 0.01], [0.1], [0.01, 0.0, -0.01], [0.1, 0.0, 0.2])
+    b = imp.accelerations([q[0] + 0.01], [0.1], [0.01, 0.0, -0.01], [0.1, 0.0, 0.2], base=[0.0] * 6)
+    assert b.qdd[0] == pytest.approx(a.qdd[0], rel=1e-12)
+    assert b.depth == a.depth
+    assert abs(imp.depth_frf([1e-5], 12 / 3.6)[0]) < 1e-6
+    bare = tillvib.Implement.from_dict({k: v for k, v in params.items() if k != "carrier"})
+    assert imp.variance(12 / 3.6, "C").depth != bare.variance(12 / 3.6, "C").depth

@@ -39,6 +39,7 @@ from tillvib.checkpoint import (
 from tillvib.errors import invalid, located, warn_equilibrium
 from tillvib.export import require
 from tillvib.field import as_field
+from tillvib.implement import at_speed
 from tillvib.npzfile import NpzError, read_npz
 from tillvib.simulate import (
     CONTROL_KEYS,
@@ -270,10 +271,11 @@ def monte_carlo(
             implement,
             "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
-    warn_equilibrium(implement.equilibrium().warnings)
     runs = check.integer("runs", runs, 1, check.MAX_INDEX)
     seed = check.seed("seed", seed)
     speed = check.number("speed", speed, positive=True)
+    implement = at_speed(implement, speed)
+    warn_equilibrium(implement.equilibrium().warnings)
     duration = check.number("duration", duration, positive=True)
     tolerance = check.number("tolerance", tolerance, positive=True)
     dt = None if dt is None else check.number("dt", dt, positive=True)
@@ -329,26 +331,36 @@ def monte_carlo(
                 # a shard whose future fails in the executor's machinery (a lost worker,
                 # a broken connection) is run again, up to SHARD_RETRIES times: it gives
                 # the same bits wherever it runs. A model error (TillvibError) is raised.
+                # Every shard that finished is kept (and checkpointed) before an error
+                # of another is raised, whatever order the futures completed in.
                 pending = {executor.submit(_run_shard, task, a, b): (a, b, 0) for a, b in todo}
                 try:
                     while pending:
                         done, _ = concurrent.futures.wait(
                             pending, return_when=concurrent.futures.FIRST_COMPLETED
                         )
-                        for future in done:
+                        failure: BaseException | None = None
+                        for future in sorted(done, key=lambda f: pending[f][0]):
                             start, stop, tries = pending.pop(future)
                             try:
                                 shard = future.result()
-                            except TillvibError:
-                                raise
-                            except Exception:
+                            except TillvibError as err:
+                                failure = failure or err
+                                continue
+                            except Exception as err:
                                 if tries >= SHARD_RETRIES:
-                                    raise
+                                    failure = failure or err
+                                    continue
                                 again = executor.submit(_run_shard, task, start, stop)
                                 pending[again] = (start, stop, tries + 1)
                                 continue
+                            except BaseException as err:  # KeyboardInterrupt in a worker
+                                failure = failure or err
+                                continue
                             finish(start, stop, shard)
                             bar.update(stop - start)
+                        if failure is not None:
+                            raise failure
                 finally:
                     for future in pending:
                         future.cancel()
@@ -850,7 +862,10 @@ class MonteCarloResult:
         if arrays["histogram_counts"].size != arrays["histogram_edges"].size - 1:
             raise bad("its histogram counts do not match its bin edges")
         try:
-            implement = tillvib.Implement.from_dict(params["implement"])
+            implement = at_speed(
+                tillvib.Implement.from_dict(params["implement"]),
+                float(params["campaign"]["speed"]),
+            )
             field = tillvib.Field.from_dict(params["field"])
         except TillvibError as err:
             raise located(err, path, None) from None

@@ -23,7 +23,7 @@ use super::dynamics::{Evaluation, SoilInput};
 use super::frf::Response;
 use super::kinematics::{Frame, Posture};
 use super::linear::{LinearModel, Mode};
-use super::params::{Hitch, ImplementParams};
+use super::params::Hitch;
 use crate::error::{Error, Result, non_negative, positive};
 use crate::lanes::Real;
 
@@ -310,9 +310,20 @@ impl Implement {
         let tip = frame.point(p.w);
         let depth = soil.height[2] - (tip.z + base.z);
         let depth_rate = soil.rate[2] - (tip.z_rate(rate, true) + base.z_rate);
-        let f_w =
+        let mut f_w =
             T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
-        let g = tip.generalized(T::splat(-p.p_x), f_w);
+        let mut draft = T::splat(-p.p_x);
+        if let Some(law) = &d.draft_law {
+            // the D497 law at the bound speed, at the depth of the moment (docs/model.md §2.12)
+            let soil = if law.per_depth {
+                T::splat(law.coefficient) * depth.max(zero)
+            } else {
+                T::splat(law.coefficient)
+            };
+            f_w += T::splat(law.vertical_ratio) * soil;
+            draft -= soil;
+        }
+        let g = tip.generalized(draft, f_w);
         gf[0] += g[0];
         gf[1] += g[1];
 
@@ -344,8 +355,10 @@ impl Implement {
         let q_star = lin.equilibrium.q;
         // The implement's forces and heights as functions of (φ, γ) at the equilibrium:
         // the pin kinematics, whatever the hitch (a parallelogram's γ is θ_c).
-        let as_pin = Implement::new(ImplementParams { hitch: Hitch::Pin, ..p.clone() })
-            .expect("the parameters validated for this implement validate with a pin hitch");
+        // (the derived constants, the bound speed and its soil law do not depend on it)
+        let mut as_pin = self.clone();
+        as_pin.params.hitch = Hitch::Pin;
+        as_pin.carrier = None;
         let st = as_pin.statics([q_star[0], if n == 2 { q_star[1] } else { 0.0 }], [0.0; 3]);
         let mass = as_pin.mass_matrix([q_star[0], if n == 2 { q_star[1] } else { 0.0 }]);
         let e = Frame::new(p.h_a, p.l_ab, p.phi0, [q_star[0], if n == 2 { q_star[1] } else { 0.0 }], true)
