@@ -168,6 +168,8 @@ impl<const N: usize> Dopri5<N> {
 pub(crate) struct NonlinearRun<'a, 't> {
     imp: &'a Implement,
     track: &'a Track<'t>,
+    /// The soil factors at O, O₁, W (docs/model.md §3.6), read like the heights.
+    factors: Option<&'a Track<'t>>,
     solver: Dopri5<4>,
     dt: f64,
     depth_star: f64,
@@ -187,15 +189,27 @@ impl<'a, 't> NonlinearRun<'a, 't> {
     ) -> Result<Self> {
         let eq = imp.equilibrium_on(track.heights_at_step(0))?;
         let solver = Dopri5::new(0.0, [eq.q[0], eq.q[1], 0.0, 0.0], rtol, 1e-3 * rtol, dt, dt);
-        Ok(NonlinearRun { imp, track, solver, dt, depth_star, run })
+        Ok(NonlinearRun { imp, track, factors: None, solver, dt, depth_star, run })
     }
 
-    fn sample(&self, soil: Soil) -> Sample<f64> {
+    /// The same run with the soil factors of `factors` (None: uniform soil).
+    pub(crate) fn with_soil(mut self, factors: Option<&'a Track<'t>>) -> Self {
+        self.factors = factors;
+        self
+    }
+
+    /// The factors at t_n + frac·dt, held linearly over the step (1 without variability).
+    fn factor(factors: Option<&Track<'_>>, n: usize, frac: f64) -> [f64; 3] {
+        factors.map_or([1.0; 3], |f| f.at(n, frac).height)
+    }
+
+    fn sample(&self, soil: Soil, factor: [f64; 3]) -> Sample<f64> {
         let x = self.solver.x;
-        let ev = self.imp.evaluate(
+        let ev = self.imp.evaluate_scaled(
             [x[0], x[1]],
             [x[2], x[3]],
             &SoilInput { height: soil.height, rate: soil.rate },
+            factor,
         );
         Sample {
             depth_deviation: ev.depth - self.depth_star,
@@ -215,15 +229,22 @@ impl Integrator<f64> for NonlinearRun<'_, '_> {
 
     /// `x` is the solver's own state, which it keeps between steps.
     fn advance(&mut self, _x: &[f64; 4], n: usize, out: &mut Outputs<f64>) -> Result<[f64; 4]> {
-        out.push(n, &self.sample(self.track.at(n, 0.0)), self);
-        let (imp, track, dt, run) = (self.imp, self.track, self.dt, self.run);
+        let f = Self::factor(self.factors, n, 0.0);
+        out.push(n, &self.sample(self.track.at(n, 0.0), f), self);
+        let (imp, track, factors, dt, run) = (self.imp, self.track, self.factors, self.dt, self.run);
         self.solver.input_changed();
         let t0 = n as f64 * dt;
         self.solver
             .advance((n + 1) as f64 * dt, |t, y| {
-                let s = track.at(n, (t - t0) / dt);
-                let ev =
-                    imp.evaluate([y[0], y[1]], [y[2], y[3]], &SoilInput { height: s.height, rate: s.rate });
+                let frac = (t - t0) / dt;
+                let s = track.at(n, frac);
+                let f = Self::factor(factors, n, frac);
+                let ev = imp.evaluate_scaled(
+                    [y[0], y[1]],
+                    [y[2], y[3]],
+                    &SoilInput { height: s.height, rate: s.rate },
+                    f,
+                );
                 [y[2], y[3], ev.qdd[0], ev.qdd[1]]
             })
             .map_err(|e| match e {
@@ -235,7 +256,7 @@ impl Integrator<f64> for NonlinearRun<'_, '_> {
 
     fn last(&mut self, _x: &[f64; 4], steps: usize) -> Sample<f64> {
         // the last sample keeps the last step's rate, as the other integrators do
-        self.sample(self.track.at(steps - 1, 1.0))
+        self.sample(self.track.at(steps - 1, 1.0), Self::factor(self.factors, steps - 1, 1.0))
     }
 
     fn coordinates(&self, x: &[f64; 4]) -> ([f64; 2], [f64; 2]) {

@@ -206,6 +206,40 @@ impl LinearRun {
     }
 }
 
+/// The soil variability's input to the linear model (docs/model.md §3.6): g at O, O₁,
+/// W through the generalized forces Q_g ([`crate::mechanism::SoilGains`]), discretised
+/// like the heights (first-order hold, no rate term), and its direct part of each
+/// roller's force, F_i* g_i.
+#[derive(Debug, Clone)]
+pub(crate) struct SoilRun {
+    /// Coefficients of g at the start and the end of the step.
+    p0: [[f64; INPUTS]; MAX_STATE],
+    p1: [[f64; INPUTS]; MAX_STATE],
+    /// Static deflection per unit g: Δq = K⁻¹ Q_g g.
+    static_gain: [[f64; 3]; 2],
+    /// F_i* (0 where the variability does not reach the rollers), N.
+    load: [f64; 2],
+}
+
+impl SoilRun {
+    /// For the linear model `lin` and its soil gains `gains` (already restricted to the
+    /// points the variability reaches) at step `dt`.
+    pub(crate) fn new(lin: &LinearModel, gains: &crate::mechanism::SoilGains, dt: f64) -> Result<SoilRun> {
+        let dof = lin.dof;
+        let bg = DMatrix::from_fn(dof, 3, |i, p| gains.input[p][i]);
+        let zero = DMatrix::zeros(dof, 3);
+        let (a, e, f) = first_order(&lin.m, &lin.c, &lin.k, &bg, &zero)?;
+        let disc = Discretisation::new(&a, &e, &f, dt)?;
+        let kinv = lin.k.clone().try_inverse().ok_or_else(|| Error::StaticallyUnstable {
+            detail: "the linear model's stiffness matrix is singular".into(),
+        })?;
+        let g = kinv * &bg;
+        let static_gain =
+            std::array::from_fn(|i| std::array::from_fn(|p| if i < dof { g[(i, p)] } else { 0.0 }));
+        Ok(SoilRun { p0: disc.p0, p1: disc.p1, static_gain, load: gains.roller_load })
+    }
+}
+
 /// The linear model (docs/model.md §2.4) stepped exactly over up to `T::WIDTH` runs at
 /// once, each lane starting from the static deflection on its heights at t = 0.
 ///
@@ -214,6 +248,10 @@ impl LinearRun {
 pub(crate) struct LinearLanes<'a, T> {
     lin: &'a LinearRun,
     heights: &'a LaneHeights<T>,
+    /// The soil variability's input and its g at the step times, if the soil varies.
+    soil: Option<(&'a SoilRun, &'a LaneHeights<T>)>,
+    /// g at the current step.
+    g0: [T; 3],
     /// The state at t = 0.
     x: [T; 4],
     u0: [T; 3],
@@ -233,7 +271,24 @@ impl<'a, T: Real> LinearLanes<'a, T> {
                 x[i] += T::splat(lin.static_gain[i][j]) * u0[j];
             }
         }
-        LinearLanes { lin, heights, x, u0, inv_dt: T::splat(1.0 / dt) }
+        LinearLanes { lin, heights, soil: None, g0: [T::zero(); 3], x, u0, inv_dt: T::splat(1.0 / dt) }
+    }
+
+    /// The same lanes with the soil variability's input `soil` (docs/model.md §3.6):
+    /// its run and g at the step times; the start adds the static deflection on g(0).
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    pub(crate) fn with_soil(mut self, soil: Option<(&'a SoilRun, &'a LaneHeights<T>)>) -> Self {
+        if let Some((run, g)) = soil {
+            self.g0 = g.at(0);
+            for i in 0..self.lin.dof {
+                for j in 0..3 {
+                    self.x[i] += T::splat(run.static_gain[i][j]) * self.g0[j];
+                }
+            }
+        }
+        self.soil = soil;
+        self
     }
 
     /// The outputs at step n, whose input's linear piece ends at `u1`; the rates are
@@ -255,7 +310,13 @@ impl<'a, T: Real> LinearLanes<'a, T> {
         }
         // a method, not `each` with a closure: this runs from two places, and LLVM then
         // leaves the closure out of line, compiled without the kernel's instruction set
-        let force = [self.roller_force(0, u1, &dz, &dzd), self.roller_force(1, u1, &dz, &dzd)];
+        let mut force = [self.roller_force(0, u1, &dz, &dzd), self.roller_force(1, u1, &dz, &dzd)];
+        if let Some((run, _)) = self.soil {
+            // the static load scaled by the factor's linear part, F_i* g_i
+            for r in 0..2 {
+                force[r] += T::splat(run.load[r]) * self.g0[r];
+            }
+        }
         // the linear model has no domain to leave: its penetrations are not followed
         Sample { depth_deviation: u0[2] - dz_w, roller_force: force, penetration: [T::zero(); 2], state: *x }
     }
@@ -281,7 +342,16 @@ impl<T: Real> LinearLanes<'_, T> {
     pub(crate) fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
         let u1: [T; 3] = self.heights.at(n + 1);
         let sample = self.sample(x, &u1);
-        let next = self.lin.disc.step(x, &self.u0, &u1);
+        let mut next = self.lin.disc.step(x, &self.u0, &u1);
+        if let Some((run, g)) = self.soil {
+            let g1 = g.at(n + 1);
+            for (i, v) in next.iter_mut().enumerate() {
+                for j in 0..INPUTS {
+                    *v += T::splat(run.p0[i][j]) * self.g0[j] + T::splat(run.p1[i][j]) * g1[j];
+                }
+            }
+            self.g0 = g1;
+        }
         self.u0 = u1;
         (sample, next)
     }

@@ -41,4 +41,6 @@ pub use settings::{Method, Model, Settings};
 pub use simulation::Simulation;
 
 #[cfg(test)]
+mod soil_tests;
+#[cfg(test)]
 mod tests;

@@ -85,6 +85,9 @@ pub fn stable_step(lambda_max: f64) -> f64 {
 struct Nonlinear<'a, T> {
     imp: &'a Implement,
     soil: [SoilInput<T>; 3],
+    /// The soil factors at O, O₁, W at the three stage times (all 1 without soil
+    /// variability: x·1 = x, the bits of the unscaled forces).
+    factor: [[T; 3]; 3],
     start: Evaluation<T>,
     base: Posture<T>,
 }
@@ -92,18 +95,18 @@ struct Nonlinear<'a, T> {
 impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
     #[inline(always)]
     fn eval(&mut self, stage: Stage, y: &[T; 4]) -> [T; 4] {
-        let soil = match stage {
-            Stage::Start => &self.soil[0],
-            Stage::Mid => &self.soil[1],
-            Stage::End => &self.soil[2],
+        let (soil, factor) = match stage {
+            Stage::Start => (&self.soil[0], self.factor[0]),
+            Stage::Mid => (&self.soil[1], self.factor[1]),
+            Stage::End => (&self.soil[2], self.factor[2]),
         };
         let ev = if stage == Stage::Start {
             self.base = self.imp.posture([y[0], y[1]]);
             // evaluated once per step, at the state the step starts from
-            self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil);
+            self.start = self.imp.evaluate_at_scaled(&self.base, [y[2], y[3]], soil, factor);
             self.start
         } else {
-            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil)
+            self.imp.evaluate_near_scaled(&self.base, [y[0], y[1]], [y[2], y[3]], soil, factor)
         };
         [y[2], y[3], ev.qdd[0], ev.qdd[1]]
     }
@@ -120,6 +123,10 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
 pub(crate) struct NonlinearLanes<'a, T> {
     imp: &'a Implement,
     heights: &'a LaneHeights<T>,
+    /// The soil factors at the step times (docs/model.md §3.6), if the soil varies.
+    factors: Option<&'a LaneHeights<T>>,
+    /// The factors at the current step (1 without soil variability).
+    f0: [T; 3],
     /// The start posture, the right-hand side's initial `base` (overwritten by each
     /// step's first stage before it is read).
     base: Posture<T>,
@@ -166,6 +173,8 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         NonlinearLanes {
             imp,
             heights,
+            factors: None,
+            f0: [T::one(); 3],
             base,
             blank,
             x,
@@ -175,6 +184,17 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
             half: T::splat(0.5),
             depth_star: T::splat(depth_star),
         }
+    }
+
+    /// The same lanes with the soil factors `factors` at O, O₁, W held linearly over
+    /// each step like the heights (docs/model.md §3.6); None: uniform soil.
+    #[inline(always)]
+    pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
+        if let Some(f) = factors {
+            self.f0 = f.at(0);
+        }
+        self.factors = factors;
+        self
     }
 }
 
@@ -197,7 +217,12 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
             SoilInput { height: u1, rate },
         ];
-        let mut rhs = Nonlinear { imp: self.imp, soil, start: self.blank, base: self.base };
+        let (f0, f1) = match self.factors {
+            Some(f) => (self.f0, f.at(n + 1)),
+            None => (self.f0, self.f0),
+        };
+        let factor = [f0, each(|p| half * (f0[p] + f1[p])), f1];
+        let mut rhs = Nonlinear { imp: self.imp, soil, factor, start: self.blank, base: self.base };
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
         let ev = rhs.start;
@@ -209,6 +234,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         };
         out.push(n, &sample, self);
         self.u0 = u1;
+        self.f0 = f1;
         Ok(next)
     }
 
@@ -218,7 +244,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         let x = *x;
         let (before, at) = (self.heights.at(steps - 1), self.u0);
         let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
-        let ev = self.imp.evaluate([x[0], x[1]], [x[2], x[3]], &soil);
+        let ev = self.imp.evaluate_scaled([x[0], x[1]], [x[2], x[3]], &soil, self.f0);
         Sample {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,

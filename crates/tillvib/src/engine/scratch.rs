@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use crate::Result;
 use crate::engine::importance::Proposal;
 use crate::engine::track::{Layout, Track};
-use crate::profile::{Synthesizer, envelope};
+use crate::profile::{SoilVariability, Synthesizer, envelope};
 
 /// Per-thread buffers: the profile generator and one run's tracks per lane.
 #[derive(Debug)]
@@ -18,6 +18,10 @@ pub struct Scratch {
     synth: Synthesizer,
     profile: Vec<Vec<f64>>,
     roller_track: Vec<[Vec<f64>; 2]>,
+    /// Each lane's soil-variability track (docs/model.md §3.6), if the field has one.
+    factor: Vec<Vec<f64>>,
+    /// What a point the variability does not reach reads: 1 (a factor) or 0 (g).
+    neutral: Vec<f64>,
     /// The cancel flag of the batch this thread works for.
     pub(crate) cancel: Option<Arc<AtomicBool>>,
 }
@@ -39,23 +43,36 @@ pub(crate) struct ProfileShape<'a> {
     pub dt: f64,
     /// The importance-sampling mixture whose design-point shift each run's profile gets.
     pub proposal: Option<&'a Proposal>,
+    /// The soil variability along the row, and whether the runs read the factor f
+    /// (nonlinear) or its logarithm's deviation g (linear, docs/model.md §3.6).
+    pub soil: Option<(&'a SoilVariability, bool)>,
 }
 
 impl Scratch {
     /// Empty buffers around a copy of the generator `synth`.
     pub(crate) fn new(synth: &Synthesizer) -> Scratch {
-        Scratch { synth: synth.clone(), profile: Vec::new(), roller_track: Vec::new(), cancel: None }
+        Scratch {
+            synth: synth.clone(),
+            profile: Vec::new(),
+            roller_track: Vec::new(),
+            factor: Vec::new(),
+            neutral: Vec::new(),
+            cancel: None,
+        }
     }
 
     /// The tracks of runs `runs` of campaign `seed`, one per lane: their profiles
     /// generated (a lane repeating an earlier lane's run copies it) and, if asked, the
-    /// rollers' envelopes of them.
+    /// rollers' envelopes of them; with soil variability, each lane's soil track too
+    /// (read at O, O₁, W like the heights; the neutral 1 or 0 at the rollers if the
+    /// variability does not reach them), else no soil tracks.
+    #[allow(clippy::type_complexity)]
     pub(crate) fn tracks<'s>(
         &'s mut self,
         shape: &ProfileShape<'_>,
         seed: u64,
         runs: &[u64],
-    ) -> Result<Vec<Track<'s>>> {
+    ) -> Result<(Vec<Track<'s>>, Vec<Track<'s>>)> {
         let lanes = runs.len();
         let n = shape.samples;
         // buffers for the lanes of this width (the first group of a thread makes them)
@@ -82,8 +99,27 @@ impl Scratch {
                 }
             }
         }
+        if let Some((soil, factor)) = shape.soil {
+            self.factor.resize_with(self.factor.len().max(lanes), || vec![0.0; n]);
+            for l in 0..lanes {
+                self.factor[l].resize(n, 0.0);
+                soil.sample_into(seed, runs[l], shape.dx, factor, &mut self.factor[l])?;
+            }
+            self.neutral.clear();
+            self.neutral.resize(n, if factor { 1.0 } else { 0.0 });
+        }
+        let factors: Vec<Track<'s>> = match shape.soil {
+            Some((soil, _)) => (0..lanes)
+                .map(|l| {
+                    let f = self.factor[l].as_slice();
+                    let at_rollers = if soil.rollers { f } else { self.neutral.as_slice() };
+                    Track::new([at_rollers, at_rollers, f], shape.layout, shape.speed, shape.dt, shape.dx)
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         let (profile, roller_track) = (&self.profile, &self.roller_track);
-        Ok((0..lanes)
+        let heights = (0..lanes)
             .map(|l| {
                 let p = profile[l].as_slice();
                 let heights = match shape.envelope_radius {
@@ -92,7 +128,8 @@ impl Scratch {
                 };
                 Track::new(heights, shape.layout, shape.speed, shape.dt, shape.dx)
             })
-            .collect())
+            .collect();
+        Ok((heights, factors))
     }
 }
 

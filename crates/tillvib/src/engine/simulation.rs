@@ -15,7 +15,7 @@ use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
 use crate::engine::control::Controlled;
 use crate::engine::dopri5::NonlinearRun;
-use crate::engine::exact::{self, LinearLanes, LinearRun};
+use crate::engine::exact::{self, LinearLanes, LinearRun, SoilRun};
 use crate::engine::expectation::{self, ControlExpectations, Reading};
 use crate::engine::importance::{self as importance, Proposal};
 use crate::engine::integrate::integrate;
@@ -28,7 +28,7 @@ use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
 use crate::lanes::Real;
 use crate::mechanism::{Implement, LinearModel};
-use crate::profile::{Field, Synthesizer};
+use crate::profile::{Field, SoilVariability, Synthesizer};
 use crate::{Error, Result};
 
 /// Most time steps one run may take (2^24, 4.7 h of simulated time at dt = 1 ms).
@@ -97,6 +97,10 @@ pub struct Simulation {
     field: Field,
     /// The importance-sampling mixture, if asked.
     proposal: Option<Proposal>,
+    /// The field's soil variability along the row (docs/model.md §3.6), if any.
+    soil: Option<SoilVariability>,
+    /// Its input to a linear run.
+    soil_run: Option<SoilRun>,
     spare: ScratchPool,
 }
 
@@ -204,9 +208,30 @@ impl Simulation {
             }
             None => None,
         };
-        let control = match s.has_control() {
+        // with soil variability a run keeps no control statistics: their exact
+        // expectations cover the surface alone (docs/model.md §3.6)
+        let control = match s.has_control() && field.soil().is_none() {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,
+        };
+        let soil = field.soil().copied();
+        let soil_run = match (soil, &s.model) {
+            (Some(sv), _) if proposal.is_some() => {
+                return Err(Error::invalid(
+                    "importance",
+                    "importance sampling",
+                    format!(
+                        "is not available with soil variability (cv = {}): its design point and weights \
+                         cover the surface alone; leave `importance` out or the field's `soil` out",
+                        sv.cv
+                    ),
+                ));
+            }
+            (Some(sv), Model::Linear) => {
+                let gains = implement.soil_gains()?.reaching(sv.rollers);
+                Some(SoilRun::new(&lin, &gains, dt)?)
+            }
+            _ => None,
         };
         let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
         Ok(Simulation {
@@ -226,6 +251,8 @@ impl Simulation {
             synth,
             field: field.clone(),
             proposal,
+            soil,
+            soil_run,
             spare: ScratchPool::default(),
         })
     }
@@ -276,6 +303,13 @@ impl Simulation {
     /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
     /// synthetic field and rollers reading the surface itself (no envelope).
     pub fn control_expectations(&self) -> Result<ControlExpectations> {
+        if let Some(sv) = &self.soil {
+            return Err(Error::invalid(
+                "field.soil",
+                format!("cv = {}", sv.cv),
+                "the expectations cover the surface alone, not soil variability; leave the field's `soil` out",
+            ));
+        }
         if self.settings.roller_envelope {
             return Err(Error::invalid(
                 "roller_envelope",
@@ -434,10 +468,11 @@ impl Simulation {
             speed: self.settings.speed,
             dt: self.dt,
             proposal: self.proposal.as_ref(),
+            soil: self.soil.as_ref().map(|sv| (sv, self.linear.is_none())),
         };
         let (runs, keep) = (&runs[..lanes], &keep[..lanes]);
         let cancel = scratch.cancel.clone();
-        let tracks = scratch.tracks(&shape, seed, runs)?;
+        let (tracks, factor_tracks) = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
         let readers = self.readers(&tracks)?;
         // each run's likelihood ratio from its own heights (docs/model.md §4.10)
@@ -456,15 +491,30 @@ impl Simulation {
             outs
         };
         if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, runs, keep, cancel).map(weigh);
+            return self.dopri5_runs(&tracks, &factor_tracks, runs, keep, cancel).map(weigh);
         }
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
+        // the soil variability's tracks, read at the step times like the heights
+        let factors = match factor_tracks.is_empty() {
+            true => None,
+            false => Some(LaneHeights::<T>::new(&self.readers(&factor_tracks)?, steps + 1)),
+        };
         let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
         match &self.linear {
-            Some(lin) => integrate(LinearLanes::<T>::new(lin, &heights, dt), steps, dt, runs, &mut out)?,
+            Some(lin) => {
+                let soil = self.soil_run.as_ref().zip(factors.as_ref());
+                integrate(
+                    LinearLanes::<T>::new(lin, &heights, dt).with_soil(soil),
+                    steps,
+                    dt,
+                    runs,
+                    &mut out,
+                )?
+            }
             None => {
                 let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
-                let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star);
+                let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star)
+                    .with_soil(factors.as_ref());
                 let result = match &self.control {
                     Some(lin) => {
                         let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
@@ -510,6 +560,7 @@ impl Simulation {
     fn dopri5_runs(
         &self,
         tracks: &[Track<'_>],
+        factor_tracks: &[Track<'_>],
         runs: &[u64],
         keep: &[Keep],
         cancel: Option<Arc<AtomicBool>>,
@@ -520,7 +571,8 @@ impl Simulation {
             let (run, keep) = (&runs[l..=l], &keep[l..=l]);
             let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
             let it =
-                NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
+                NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?
+                    .with_soil(factor_tracks.get(l));
             match &self.control {
                 Some(lin) => {
                     // the heights at the step times, as the lane kernels read them: the

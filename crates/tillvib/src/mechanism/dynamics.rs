@@ -46,7 +46,7 @@ impl Implement {
     /// (q, q̇) over soil `soil`. For a parallelogram hitch `q[1]`, `qd[1]` are ignored.
     #[inline(always)]
     pub fn evaluate<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        self.evaluate_with(&self.posture(q), qd, soil, false)
+        self.evaluate_with(&self.posture(q), qd, soil, false, [T::one(); 3])
     }
 
     /// The trigonometry of posture q, for [`Implement::evaluate_at`] and
@@ -69,7 +69,7 @@ impl Implement {
         soil: &SoilInput<T>,
     ) -> Evaluation<T> {
         let posture = base.near(self.params.phi0, q, self.params.hitch == Hitch::Pin);
-        self.evaluate_with(&posture, qd, soil, false)
+        self.evaluate_with(&posture, qd, soil, false, [T::one(); 3])
     }
 
     /// [`Implement::evaluate`] at the state of a posture whose trigonometry is known.
@@ -80,14 +80,55 @@ impl Implement {
         qd: [T; 2],
         soil: &SoilInput<T>,
     ) -> Evaluation<T> {
-        self.evaluate_with(posture, qd, soil, false)
+        self.evaluate_with(posture, qd, soil, false, [T::one(); 3])
+    }
+
+    /// [`Implement::evaluate`] with the soil factors `factor` at O, O₁, W
+    /// (docs/model.md §3.6): roller i's contact stiffness k_i times factor\[i\], the
+    /// working body's soil reaction (vertical force and draft) times factor\[2\]. A
+    /// factor of 1 gives the bits of `evaluate` (x·1 = x exactly).
+    #[inline(always)]
+    pub fn evaluate_scaled<T: Real>(
+        &self,
+        q: [T; 2],
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+        factor: [T; 3],
+    ) -> Evaluation<T> {
+        self.evaluate_with(&self.posture(q), qd, soil, false, factor)
+    }
+
+    /// [`Implement::evaluate_at`] with soil factors ([`Implement::evaluate_scaled`]).
+    #[inline(always)]
+    pub fn evaluate_at_scaled<T: Real>(
+        &self,
+        posture: &Posture<T>,
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+        factor: [T; 3],
+    ) -> Evaluation<T> {
+        self.evaluate_with(posture, qd, soil, false, factor)
+    }
+
+    /// [`Implement::evaluate_near`] with soil factors ([`Implement::evaluate_scaled`]).
+    #[inline(always)]
+    pub fn evaluate_near_scaled<T: Real>(
+        &self,
+        base: &Posture<T>,
+        q: [T; 2],
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+        factor: [T; 3],
+    ) -> Evaluation<T> {
+        let posture = base.near(self.params.phi0, q, self.params.hitch == Hitch::Pin);
+        self.evaluate_with(&posture, qd, soil, false, factor)
     }
 
     /// As [`Implement::evaluate`] but with *bilateral* contact: F_i = k_i sgn(δ)|δ|^p_i +
     /// c_i δ̇_i, never clipped. A test and analysis switch (energy conservation,
     /// comparison with linear theory), not a physical soil.
     pub fn evaluate_bilateral<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        self.evaluate_with(&self.posture(q), qd, soil, true)
+        self.evaluate_with(&self.posture(q), qd, soil, true, [T::one(); 3])
     }
 
     #[inline(always)]
@@ -97,6 +138,7 @@ impl Implement {
         qd: [T; 2],
         soil: &SoilInput<T>,
         bilateral: bool,
+        factor: [T; 3],
     ) -> Evaluation<T> {
         let p = &self.params;
         let d = &self.derived;
@@ -116,7 +158,7 @@ impl Implement {
             let axle = frame.point(d.roller_offsets[i]);
             let delta = soil.height[i] - axle.z + T::splat(roller.r);
             let delta_rate = soil.rate[i] - axle.z_rate(qd, pin);
-            let k = T::splat(roller.k);
+            let k = T::splat(roller.k) * factor[i];
             let spring = if d.linear_contact[i] {
                 k * delta
             } else if bilateral {
@@ -138,8 +180,9 @@ impl Implement {
         let depth = soil.height[2] - tip.z;
         let depth_rate = soil.rate[2] - tip.z_rate(qd, pin);
         let f_w =
-            T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
-        let g = tip.generalized(T::splat(-p.p_x), f_w);
+            (T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate)
+                * factor[2];
+        let g = tip.generalized(T::splat(-p.p_x) * factor[2], f_w);
         gf[0] += g[0];
         gf[1] += g[1];
 

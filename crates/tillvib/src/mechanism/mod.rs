@@ -21,6 +21,7 @@ mod kinematics;
 mod linear;
 pub mod params;
 pub mod presets;
+pub mod soil;
 
 #[cfg(test)]
 mod tests;
@@ -35,6 +36,7 @@ pub use params::{
     Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, PARAMETER_UNITS,
     ROLLER_PARAMETER_NAMES, ROLLER_PARAMETER_UNITS, Roller,
 };
+pub use soil::SoilGains;
 
 use crate::Result;
 use params::Derived;

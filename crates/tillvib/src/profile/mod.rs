@@ -18,11 +18,13 @@
 pub mod envelope;
 pub mod measured;
 pub mod rng;
+pub mod soil;
 pub mod spectrum;
 pub mod synth;
 
 pub use envelope::envelope;
 pub use measured::Measured;
+pub use soil::SoilVariability;
 pub use spectrum::{IsoClass, IsoSpectrum, N0, OMEGA0};
 
 use crate::error::{Error, Result, finite, positive};
@@ -55,6 +57,8 @@ enum Source {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
     source: Source,
+    /// Soil that varies along the row (docs/model.md §3.6); None: uniform soil.
+    soil: Option<SoilVariability>,
 }
 
 /// Number of samples x = 0, dx, … covering [0, length] (length itself included when it
@@ -108,17 +112,32 @@ impl Field {
                 spectrum: IsoSpectrum::new(class.gd0(), w, band)?,
                 class: Some(class),
             },
+            soil: None,
         })
     }
 
     /// Any ISO-form spectrum: `G_d(n) = gd0 (n/n0)^(-w)` on `band`, n0 = 0.1 cycles/m.
     pub fn psd(gd0: f64, w: f64, band: (f64, f64)) -> Result<Field> {
-        Ok(Field { source: Source::Spectral { spectrum: IsoSpectrum::new(gd0, w, band)?, class: None } })
+        Ok(Field {
+            source: Source::Spectral { spectrum: IsoSpectrum::new(gd0, w, band)?, class: None },
+            soil: None,
+        })
     }
 
     /// A surveyed profile: heights `z` at strictly increasing positions `x` (m).
     pub fn measured(x: &[f64], z: &[f64]) -> Result<Field> {
-        Ok(Field { source: Source::Measured(Measured::new(x, z)?) })
+        Ok(Field { source: Source::Measured(Measured::new(x, z)?), soil: None })
+    }
+
+    /// This field with soil variability `soil` along the row (None: uniform soil).
+    pub fn with_soil(mut self, soil: Option<SoilVariability>) -> Field {
+        self.soil = soil;
+        self
+    }
+
+    /// The soil variability along the row, if any (docs/model.md §3.6).
+    pub fn soil(&self) -> Option<&SoilVariability> {
+        self.soil.as_ref()
     }
 
     /// The spectrum of a synthetic field (None for a measured one).

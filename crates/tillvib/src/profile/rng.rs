@@ -17,6 +17,11 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::StandardNormal;
 
+/// The block of a run's soil-variability normals ([`super::soil`]): one generator for
+/// the whole run, far from the surface's blocks (0 up) and the importance-sampling draw
+/// (`u64::MAX`), so neither of those draws changes.
+pub const SOIL_STREAM: u64 = u64::MAX - 1;
+
 /// SplitMix64's finaliser: a bijection of u64 with good avalanche.
 fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
