@@ -635,6 +635,18 @@ class LinearModel:
         """Variances of the depth deviation and of the roller forces over `field` at
         `speed` (m/s), one quadrature for all (docs/model.md §2.4): converged to `rtol`.
         """
+    def soil_variance(
+        self, speed: float, field: Field, rtol: float = ...
+    ) -> SpectralVariance | None:
+        """The part of `variance` that the field's soil variability adds (docs/model.md
+        §3.6; the surface and the soil are independent inputs, so the parts add), None
+        for a field without it.
+        """
+    @property
+    def soil_input(self) -> _F64:
+        """The soil variability's generalized force per unit g at O, O₁, W (rows; one
+        column per coordinate), N or N·m (docs/model.md §3.6).
+        """
     def coefficients(self) -> Coefficients:
         """a, b, c, d of a φ̈ + b φ̇ + c φ = d + inputs (a parallelogram hitch only)."""
 
@@ -749,7 +761,11 @@ class Field:
         band: tuple[float, float] | None = None,
         x: npt.NDArray[np.float64] | None = None,
         z: npt.NDArray[np.float64] | None = None,
+        soil: SoilVariability | None = None,
     ) -> Field: ...
+    @property
+    def soil(self) -> SoilVariability | None:
+        """The soil variability along the row (docs/model.md §3.6), None for uniform soil."""
     @property
     def kind(self) -> str:
         """ "iso8608", "psd" or "measured"."""
@@ -797,6 +813,47 @@ def roller_envelope(
     heights: npt.NDArray[np.float64], dx: float, radius: float
 ) -> npt.NDArray[np.float64]:
     """The rigid-roller envelope (docs/model.md §3) of `heights` sampled at `dx`, radius m."""
+
+# ---- soil variability (docs/model.md §3.6) ----
+
+SOIL_NODES_PER_LENGTH: float
+
+class SoilVariability:
+    """Soil that varies along the row: a unit-mean lognormal factor of coefficient of
+    variation `cv` and exponential correlation length `correlation_length` (m) on the
+    working body's soil reaction (vertical force and draft) and, with `rollers`, on each
+    roller's contact stiffness (docs/model.md §3.6).
+    """
+    def __new__(
+        cls, cv: float, correlation_length: float, rollers: bool = False
+    ) -> SoilVariability: ...
+    @property
+    def cv(self) -> float:
+        """Coefficient of variation of the factor."""
+    @property
+    def correlation_length(self) -> float:
+        """Correlation length L of g, m."""
+    @property
+    def rollers(self) -> bool:
+        """Whether the factor also multiplies the rollers' contact stiffness."""
+    @property
+    def log_variance(self) -> float:
+        """s² = ln(1 + CV²), the variance of g = ln f + s²/2."""
+    @property
+    def spacing(self) -> float:
+        """The grid spacing d = L/32 of the process, m."""
+    def psd(self, omega: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The exact two-sided spectrum of the interpolated g at angular wavenumbers
+        `omega` (rad/m), any shape.
+        """
+    def continuous_psd(self, omega: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The continuous exponential spectrum 2 s² L / (1 + (ωL)²) it tends to."""
+    def sample(
+        self, seed: int, run: int, dx: float, samples: int, factor: bool = True
+    ) -> npt.NDArray[np.float64]:
+        """The factor f (`factor` true) or g (false) of run `run` of `seed` at X = i·dx,
+        i < `samples`: the numbers a simulation's run reads.
+        """
 
 # ---- engine (docs/model.md §2.5, §2.7) ----
 

@@ -19,7 +19,7 @@ import numpy.typing as npt
 from tillvib import _core
 from tillvib import validate as check
 from tillvib._core import Field as _CoreField
-from tillvib._core import ParameterError, roller_envelope
+from tillvib._core import ParameterError, SoilVariability, roller_envelope
 from tillvib.errors import _facts, invalid, missing, unknown
 
 #: The one default band of every field, cycles/m: wavelengths 20 m down to 0.1 m
@@ -34,6 +34,55 @@ ISO_CLASSES: tuple[str, ...] = tuple(_core.ISO_CLASSES)
 
 #: The forms a field may be given in, wherever tillvib takes one (see :func:`as_field`).
 FieldLike = Union["Field", str, Mapping[str, Any]]
+
+
+def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
+    """The :class:`SoilVariability` a user means (docs/model.md §3.6): one (returned as
+    it is), ``None`` (uniform soil), or a mapping ``{"cv": 0.3, "correlation_length":
+    5.0, "rollers": false}`` as in a TOML ``soil = {...}`` key of a field (``rollers``
+    optional, default false). Anything else is a :class:`tillvib.ParameterError` naming
+    ``parameter``."""
+    if spec is None or isinstance(spec, SoilVariability):
+        return spec
+    if not isinstance(spec, Mapping):
+        raise invalid(
+            parameter,
+            spec,
+            "give a tillvib.SoilVariability or a table {cv = 0.3, correlation_length = 5.0, "
+            "rollers = false}",
+        )
+    allowed = ("correlation_length", "cv", "rollers")
+    extra = sorted(str(k) for k in spec if k not in allowed)
+    if extra:
+        raise unknown(f"{parameter}.{extra[0]}", allowed)
+    for key, hint in (
+        ("cv", "the factor's coefficient of variation, e.g. 0.3"),
+        ("correlation_length", "the exponential correlation length, m, e.g. 5.0"),
+    ):
+        if key not in spec:
+            raise missing(f"{parameter}.{key}", hint)
+    rollers = spec.get("rollers", False)
+    if not isinstance(rollers, bool):
+        raise invalid(f"{parameter}.rollers", rollers, "must be true or false")
+    try:
+        return SoilVariability(
+            check.number(f"{parameter}.cv", spec["cv"]),
+            check.number(f"{parameter}.correlation_length", spec["correlation_length"]),
+            rollers,
+        )
+    except ParameterError as err:
+        named = err.parameter or "soil"
+        full = parameter + named[len("soil") :] if named.startswith("soil") else named
+        raise invalid(full, err.value, err.fix or str(err)) from None
+
+
+def soil_to_dict(soil: SoilVariability) -> dict[str, Any]:
+    """The TOML/JSON-ready table of ``soil`` that :func:`as_soil` reads back."""
+    return {
+        "cv": float(soil.cv),
+        "correlation_length": float(soil.correlation_length),
+        "rollers": bool(soil.rollers),
+    }
 
 
 def iso_gd0(cls: str) -> float:
@@ -55,7 +104,8 @@ def as_field(
     - a mapping, as in a TOML ``[field]`` table: ``{"class": "C", "w": 2.0,
       "band": [n_min, n_max]}``, ``{"gd0": 256e-6, "w": 2.0, "band": ...}``,
       ``{"measured": "survey.csv"}`` (relative to ``base_dir``), or the
-      :meth:`Field.to_dict` form with ``"kind"``.
+      :meth:`Field.to_dict` form with ``"kind"``; any of them with a ``"soil"`` table,
+      the soil varying along the row (:func:`as_soil`).
 
     Anything else is a :class:`tillvib.ParameterError` naming ``parameter``.
     """
@@ -70,7 +120,11 @@ def as_field(
     if isinstance(spec, Mapping):
         if "kind" in spec:
             return Field.from_dict(spec)
-        allowed = ("band", "class", "gd0", "measured", "w")
+        if "soil" in spec:
+            soil = as_soil(spec["soil"], parameter=f"{parameter}.soil")
+            rest = {k: v for k, v in spec.items() if k != "soil"}
+            return as_field(rest, parameter=parameter, base_dir=base_dir).with_soil(soil)
+        allowed = ("band", "class", "gd0", "measured", "soil", "w")
         extra = sorted(str(k) for k in spec if k not in allowed)
         if extra:
             raise unknown(f"{parameter}.{extra[0]}", allowed)
@@ -131,35 +185,67 @@ class Field(_CoreField):
 
     Build one with :meth:`iso8608`, :meth:`psd`, :meth:`measured`, :meth:`from_csv` or
     :meth:`from_dict`. Every method is in SI units; spatial frequencies in cycles/m.
+    Each takes an optional ``soil``: a :class:`tillvib.SoilVariability` (or its table),
+    the soil's reaction varying along the row (docs/model.md §3.6); see
+    :meth:`with_soil`.
     """
 
     @classmethod
-    def iso8608(cls, iso_class: str, w: float = 2.0, band: Sequence[float] | None = None) -> Field:
+    def iso8608(
+        cls,
+        iso_class: str,
+        w: float = 2.0,
+        band: Sequence[float] | None = None,
+        soil: Any = None,
+    ) -> Field:
         """ISO 8608 class ``iso_class`` ("A".."H") at its geometric mean, waviness
         ``w``, over ``band`` = (n_min, n_max) cycles/m (default :data:`DEFAULT_BAND`)."""
         if not isinstance(iso_class, str):
             raise invalid("class", iso_class, "must be an ISO 8608 class letter A..H")
-        return cls("iso8608", iso_class=iso_class, w=check.number("w", w), band=_band(band))
+        return cls(
+            "iso8608",
+            iso_class=iso_class,
+            w=check.number("w", w),
+            band=_band(band),
+            soil=as_soil(soil),
+        )
 
     @classmethod
-    def psd(cls, gd0: float, w: float = 2.0, band: Sequence[float] | None = None) -> Field:
+    def psd(
+        cls,
+        gd0: float,
+        w: float = 2.0,
+        band: Sequence[float] | None = None,
+        soil: Any = None,
+    ) -> Field:
         """``G_d(n) = gd0 (n/n0)^(-w)`` on ``band``, n0 = 0.1 cycles/m, gd0 in m³."""
         return cls(
             "psd",
             gd0=check.number("gd0", gd0, positive=True),
             w=check.number("w", w),
             band=_band(band),
+            soil=as_soil(soil),
         )
 
     @classmethod
-    def measured(cls, x: npt.ArrayLike, z: npt.ArrayLike) -> Field:
+    def measured(cls, x: npt.ArrayLike, z: npt.ArrayLike, soil: Any = None) -> Field:
         """A surveyed profile: heights ``z`` (m) at strictly increasing positions
         ``x`` (m), evenly spaced or not (sampling interpolates linearly)."""
         if np.ndim(x) != 1 and not isinstance(x, (str, bytes)):
             raise invalid("x", x, "must be a sequence of positions, m")
         xa = np.ascontiguousarray(check.numbers("x", x, finite=False).ravel())
         za = np.ascontiguousarray(check.numbers("z", z, finite=False).ravel())
-        return cls("measured", x=xa, z=za)
+        return cls("measured", x=xa, z=za, soil=as_soil(soil))
+
+    def with_soil(self, soil: Any) -> Field:
+        """This surface with soil variability ``soil`` along the row (a
+        :class:`tillvib.SoilVariability`, its table, or ``None`` for uniform soil)."""
+        d = self.to_dict()
+        d.pop("soil", None)
+        s = as_soil(soil)
+        if s is not None:
+            d["soil"] = soil_to_dict(s)
+        return type(self).from_dict(d)
 
     @classmethod
     def from_csv(cls, path: str | PathLike[str]) -> Field:
@@ -211,39 +297,46 @@ class Field(_CoreField):
             raise missing("kind", "one of 'iso8608', 'psd', 'measured'")
         kind = d["kind"]
         known = {
-            "iso8608": {"kind", "class", "w", "band"},
-            "psd": {"kind", "gd0", "w", "band"},
-            "measured": {"kind", "x", "z"},
+            "iso8608": {"kind", "class", "w", "band", "soil"},
+            "psd": {"kind", "gd0", "w", "band", "soil"},
+            "measured": {"kind", "x", "z", "soil"},
         }
         if not isinstance(kind, str) or kind not in known:
             raise invalid("kind", kind, "must be 'iso8608', 'psd' or 'measured'")
         extra = set(d) - known[kind]
         if extra:
             raise unknown(sorted(str(k) for k in extra)[0], sorted(known[kind]))
+        soil = as_soil(d.get("soil"))
         if kind == "iso8608":
             if "class" not in d:
                 raise missing("class", "an ISO 8608 letter A..H")
-            return cls.iso8608(d["class"], d.get("w", 2.0), d.get("band"))
+            return cls.iso8608(d["class"], d.get("w", 2.0), d.get("band"), soil)
         if kind == "psd":
             if "gd0" not in d:
                 raise missing("gd0", "G_d(n0) in m^3")
-            return cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"))
-        return cls.measured(d.get("x", []), d.get("z", []))
+            return cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"), soil)
+        return cls.measured(d.get("x", []), d.get("z", []), soil)
 
     def to_dict(self) -> dict[str, Any]:
         """A plain, JSON/TOML-ready description that :meth:`from_dict` turns back into
-        an equal field."""
+        an equal field (a ``"soil"`` table only if the soil varies)."""
+        out: dict[str, Any]
         if self.kind == "measured":
             assert self.survey_x is not None and self.survey_z is not None
-            return {
+            out = {
                 "kind": "measured",
                 "x": self.survey_x.tolist(),
                 "z": self.survey_z.tolist(),
             }
-        band = [float(self.band[0]), float(self.band[1])]
-        if self.kind == "iso8608":
-            return {"kind": "iso8608", "class": self.iso_class, "w": self.w, "band": band}
-        return {"kind": "psd", "gd0": self.gd0, "w": self.w, "band": band}
+        else:
+            band = [float(self.band[0]), float(self.band[1])]
+            if self.kind == "iso8608":
+                out = {"kind": "iso8608", "class": self.iso_class, "w": self.w, "band": band}
+            else:
+                out = {"kind": "psd", "gd0": self.gd0, "w": self.w, "band": band}
+        if self.soil is not None:
+            out["soil"] = soil_to_dict(self.soil)
+        return out
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (_from_dict, (type(self), self.to_dict()))

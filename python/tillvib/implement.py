@@ -178,8 +178,20 @@ class Implement(_core.Implement):
     ) -> SpectralVariance:
         """Variances of the depth deviation and of both roller forces over ``field`` at
         ``speed`` (m/s), from one quadrature (docs/model.md §2.4), with the Gaussian
-        exceedance and lift-off probabilities that follow from them."""
+        exceedance and lift-off probabilities that follow from them. With soil
+        variability in the field (docs/model.md §3.6) they include its part
+        (:meth:`soil_variance`): the two inputs are independent, so the parts add."""
         return self.linearize().variance(
+            _speed(speed), as_field(field), check.number("rtol", rtol, positive=True)
+        )
+
+    def soil_variance(
+        self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
+    ) -> SpectralVariance | None:
+        """The part of :meth:`variance` that the field's soil variability adds
+        (docs/model.md §3.6), ``None`` for uniform soil; the surface's part is the
+        difference."""
+        return self.linearize().soil_variance(
             _speed(speed), as_field(field), check.number("rtol", rtol, positive=True)
         )
 

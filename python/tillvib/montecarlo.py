@@ -280,6 +280,10 @@ def monte_carlo(
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
     control = check.flag("control", control)
+    if field.soil is not None:
+        # the control statistics' exact expectations cover the surface alone
+        # (docs/model.md §3.6): the runs keep none
+        control = False
     # the shards' tables and their merged copy, before a single run is made
     _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
     shard_size = (
@@ -578,6 +582,19 @@ class MonteCarloResult:
         return mean
 
     # --- statistics
+    def depth_variance_split(self) -> dict[str, float]:
+        """The linear model's depth variance split by input (docs/model.md §3.6), m²:
+        ``surface`` and ``soil`` (0 for uniform soil) and the ``soil_share`` of the
+        total; the inputs are independent, so the parts add to the total."""
+        total = float(self.implement.depth_variance(self.speed, self.field))
+        soil = self.implement.soil_variance(self.speed, self.field)
+        part = 0.0 if soil is None else float(soil.depth)
+        return {
+            "surface_variance": total - part,
+            "soil_variance": part,
+            "soil_share": part / total if total > 0 else 0.0,
+        }
+
     def analytic_sigma(self) -> float:
         """σ of Δh of the linear model (docs/model.md §2.4), ``implement.depth_variance``."""
         return math.sqrt(float(self.implement.depth_variance(self.speed, self.field)))
@@ -622,6 +639,7 @@ class MonteCarloResult:
                 if rms.stderr > 0
                 else float("nan"),
                 "comparable": self.model == "linear",
+                **self.depth_variance_split(),
             }
         except TillvibError as err:  # the reference is an aside; never lose a campaign to it
             linear = {"error": str(err)}
@@ -687,6 +705,12 @@ class MonteCarloResult:
             return {
                 "enabled": False,
                 "reason": "a linear campaign has no control: its statistics are the controls'",
+            }
+        if self.field.soil is not None:
+            return {
+                "enabled": False,
+                "reason": "soil variability: the controls' exact expectations cover the "
+                "surface alone (docs/model.md §3.6)",
             }
         if not self.control:
             return {"enabled": False, "reason": "the campaign ran with control=False"}

@@ -238,6 +238,12 @@ def format_report(report: Mapping[str, Any]) -> str:
         note = "" if lin["comparable"] else " (linear model: a reference, not the same model)"
         apart = lin["standard_errors_apart"]
         add(f"Analytic linear σ of Δh (docs/model.md §2.4): {_mm(lin['analytic_sigma'])}{note}")
+        if lin.get("soil_variance", 0.0) > 0.0:
+            share = lin["soil_share"]
+            add(
+                f"  share of its variance: surface {100 * (1 - share):.1f} %, "
+                f"soil variability {100 * share:.1f} % (docs/model.md §3.6)"
+            )
         add(
             f"  Monte-Carlo RMS {_mm(lin['monte_carlo_rms'])}"
             + (f", {apart:+.2f} standard errors from it" if apart is not None else "")

@@ -11,6 +11,7 @@ mod linear;
 mod mechanism;
 mod paper;
 mod profile;
+mod soil;
 
 use pyo3::prelude::*;
 
@@ -27,6 +28,7 @@ mod _core {
         mechanism::register(m)?;
         linear::register(m)?;
         profile::register(m)?;
+        soil::register(m)?;
         engine::register(m)?;
         expectation::register(m)?;
         Ok(())

@@ -331,6 +331,8 @@ impl PyCoefficients {
 pub struct PyLinearModel {
     pub inner: LinearModel,
     pub hitch: Hitch,
+    /// The soil variability's input at the equilibrium (docs/model.md §3.6).
+    pub soil: tillvib::mechanism::SoilGains,
 }
 
 /// The frequencies of a call, any shape, and their shape.
@@ -477,8 +479,45 @@ impl PyLinearModel {
         rtol: f64,
     ) -> PyResult<PySpectralVariance> {
         let spec = spectrum(&field)?;
-        let inner = py.detach(|| self.inner.variance(speed, &spec, rtol)).py()?;
+        let (lin, gains, soil) = (&self.inner, &self.soil, field.inner.soil().copied());
+        let inner = py
+            .detach(|| {
+                let surface = lin.variance(speed, &spec, rtol)?;
+                match soil {
+                    Some(sv) => {
+                        Ok(crate::soil::combined(&surface, &lin.soil_variance(gains, speed, &sv, rtol)?))
+                    }
+                    None => Ok(surface),
+                }
+            })
+            .py()?;
         Ok(PySpectralVariance { inner })
+    }
+
+    /// The part of `variance` that the field's soil variability adds (docs/model.md
+    /// §3.6; the surface and the soil are independent inputs, so the parts add), None
+    /// for a field without it.
+    #[pyo3(signature = (speed, field, rtol = VARIANCE_RTOL))]
+    fn soil_variance(
+        &self,
+        py: Python<'_>,
+        speed: f64,
+        field: PyRef<'_, PyField>,
+        rtol: f64,
+    ) -> PyResult<Option<PySpectralVariance>> {
+        let Some(sv) = field.inner.soil().copied() else { return Ok(None) };
+        let (lin, gains) = (&self.inner, &self.soil);
+        let inner = py.detach(|| lin.soil_variance(gains, speed, &sv, rtol)).py()?;
+        Ok(Some(PySpectralVariance { inner }))
+    }
+
+    /// The soil variability's generalized force per unit g at O, O₁, W (rows; one
+    /// column per coordinate), N or N·m (docs/model.md §3.6).
+    #[getter]
+    fn soil_input<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self.soil.input.iter().map(|r| r[..self.inner.dof].to_vec()).collect();
+        numpy::PyArray2::from_vec2(py, &rows)
+            .map_err(|e| PyErr::new::<pyo3::exceptions::PyRuntimeError, _>(e.to_string()))
     }
     /// a, b, c, d of a φ̈ + b φ̇ + c φ = d + inputs (a parallelogram hitch only).
     fn coefficients(&self) -> PyResult<PyCoefficients> {

@@ -367,7 +367,11 @@ impl PyImplement {
 
     /// The exact linear model about the flat-soil equilibrium (linearised once).
     fn linearize(&self) -> PyResult<PyLinearModel> {
-        Ok(PyLinearModel { inner: self.linear()?.clone(), hitch: self.inner.hitch() })
+        Ok(PyLinearModel {
+            inner: self.linear()?.clone(),
+            hitch: self.inner.hitch(),
+            soil: self.inner.soil_gains().py()?,
+        })
     }
 
     /// Modes of the linear model, slowest first.

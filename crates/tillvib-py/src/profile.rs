@@ -11,6 +11,7 @@ use tillvib::profile::{self, DEFAULT_BAND, Field, IsoClass};
 
 use crate::engine::interruptible;
 use crate::errors::IntoPyResult;
+use crate::soil::PySoilVariability;
 
 fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
     a.as_slice().map_err(|_| {
@@ -33,7 +34,8 @@ pub struct PyField {
 #[pymethods]
 impl PyField {
     #[new]
-    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None))]
+    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None, soil=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         kind: &str,
         iso_class: Option<&str>,
@@ -42,6 +44,7 @@ impl PyField {
         band: Option<(f64, f64)>,
         x: Option<PyReadonlyArray1<'_, f64>>,
         z: Option<PyReadonlyArray1<'_, f64>>,
+        soil: Option<PyRef<'_, PySoilVariability>>,
     ) -> PyResult<Self> {
         let band = band.unwrap_or(DEFAULT_BAND);
         let missing = |name: &str, hint: &str| {
@@ -69,7 +72,13 @@ impl PyField {
                 )));
             }
         };
-        Ok(PyField { inner })
+        Ok(PyField { inner: inner.with_soil(soil.map(|s| s.inner)) })
+    }
+
+    /// The soil variability along the row (docs/model.md §3.6), None for uniform soil.
+    #[getter]
+    fn soil(&self) -> Option<PySoilVariability> {
+        self.inner.soil().map(|s| PySoilVariability { inner: *s })
     }
 
     /// "iso8608", "psd" or "measured".
@@ -189,6 +198,22 @@ impl PyField {
     }
 
     fn __repr__(&self) -> String {
+        let base = self.base_repr();
+        match self.inner.soil() {
+            Some(s) => format!(
+                "{}, soil=SoilVariability(cv={}, correlation_length={}, rollers={}))",
+                base.strip_suffix(')').unwrap_or(&base),
+                s.cv,
+                s.correlation_length,
+                if s.rollers { "True" } else { "False" }
+            ),
+            None => base,
+        }
+    }
+}
+
+impl PyField {
+    fn base_repr(&self) -> String {
         let (lo, hi) = self.inner.band();
         match (self.inner.survey(), self.inner.iso_class(), self.inner.spectrum()) {
             (Some(m), _, _) => format!("Field.measured({} points over {:.6} m)", m.x().len(), m.span()),

@@ -1,0 +1,117 @@
+//! Bindings of `tillvib::profile::soil` (docs/model.md §3.6): `_core.SoilVariability`,
+//! the soil that varies along the row, and the linear model's soil part of the
+//! analytic σ.
+
+use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+use tillvib::mechanism::SpectralVariance;
+use tillvib::profile::SoilVariability;
+use tillvib::profile::soil::NODES_PER_LENGTH;
+
+use crate::errors::IntoPyResult;
+
+/// Soil that varies along the row: a unit-mean lognormal factor of coefficient of
+/// variation `cv` and exponential correlation length `correlation_length` (m) on the
+/// working body's soil reaction (vertical force and draft) and, with `rollers`, on each
+/// roller's contact stiffness (docs/model.md §3.6).
+#[pyclass(frozen, eq, name = "SoilVariability", module = "tillvib._core")]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PySoilVariability {
+    pub inner: SoilVariability,
+}
+
+#[pymethods]
+impl PySoilVariability {
+    #[new]
+    #[pyo3(signature = (cv, correlation_length, rollers = false))]
+    fn new(cv: f64, correlation_length: f64, rollers: bool) -> PyResult<Self> {
+        Ok(PySoilVariability { inner: SoilVariability::new(cv, correlation_length, rollers).py()? })
+    }
+
+    /// Coefficient of variation of the factor.
+    #[getter]
+    fn cv(&self) -> f64 {
+        self.inner.cv
+    }
+
+    /// Correlation length L of g, m.
+    #[getter]
+    fn correlation_length(&self) -> f64 {
+        self.inner.correlation_length
+    }
+
+    /// Whether the factor also multiplies the rollers' contact stiffness.
+    #[getter]
+    fn rollers(&self) -> bool {
+        self.inner.rollers
+    }
+
+    /// s² = ln(1 + CV²), the variance of g = ln f + s²/2.
+    #[getter]
+    fn log_variance(&self) -> f64 {
+        self.inner.log_variance()
+    }
+
+    /// The grid spacing d = L/32 of the process, m.
+    #[getter]
+    fn spacing(&self) -> f64 {
+        self.inner.spacing()
+    }
+
+    /// The exact two-sided spectrum of the interpolated g at angular wavenumbers
+    /// `omega` (rad/m), any shape.
+    fn psd<'py>(&self, py: Python<'py>, omega: PyReadonlyArrayDyn<'py, f64>) -> Bound<'py, PyArrayDyn<f64>> {
+        omega.as_array().mapv(|w| self.inner.psd(w)).into_pyarray(py)
+    }
+
+    /// The continuous exponential spectrum 2 s² L / (1 + (ωL)²) it tends to.
+    fn continuous_psd<'py>(
+        &self,
+        py: Python<'py>,
+        omega: PyReadonlyArrayDyn<'py, f64>,
+    ) -> Bound<'py, PyArrayDyn<f64>> {
+        omega.as_array().mapv(|w| self.inner.continuous_psd(w)).into_pyarray(py)
+    }
+
+    /// The factor f (`factor` true) or g (false) of run `run` of `seed` at X = i·dx,
+    /// i < `samples`: the numbers a simulation's run reads.
+    #[pyo3(signature = (seed, run, dx, samples, factor = true))]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+        run: u64,
+        dx: f64,
+        samples: usize,
+        factor: bool,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = py.detach(|| self.inner.sample(seed, run, dx, samples, factor)).py()?;
+        Ok(v.into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.inner;
+        let rollers = if s.rollers { "True" } else { "False" };
+        format!(
+            "SoilVariability(cv={}, correlation_length={}, rollers={rollers})",
+            s.cv, s.correlation_length
+        )
+    }
+}
+
+/// The sum of two independent inputs' spectral variances (the surface's and the soil's).
+pub fn combined(a: &SpectralVariance, b: &SpectralVariance) -> SpectralVariance {
+    SpectralVariance {
+        depth: a.depth + b.depth,
+        roller_force: [a.roller_force[0] + b.roller_force[0], a.roller_force[1] + b.roller_force[1]],
+        roller_load: a.roller_load,
+        nodes: a.nodes.max(b.nodes),
+        pieces: a.pieces + b.pieces,
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PySoilVariability>()?;
+    m.add("SOIL_NODES_PER_LENGTH", NODES_PER_LENGTH)?;
+    Ok(())
+}
