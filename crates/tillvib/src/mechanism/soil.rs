@@ -38,7 +38,8 @@ pub struct SoilGains {
     pub roller_load: [f64; 2],
     /// The working body's static vertical soil force F_W*, N.
     pub body_force: f64,
-    /// The working body's draft p_x, N.
+    /// The working body's static draft (p_x, plus the D497 law's at the equilibrium
+    /// depth if it has one), N.
     pub draft: f64,
 }
 
@@ -74,14 +75,20 @@ impl Implement {
             input[i] = axle.generalized(-roller.f * load, load);
         }
         let tip = frame.point(p.w);
-        let body_force = p.p_z + p.c3 * (st.depth - d.h_w_ref);
-        input[2] = tip.generalized(-p.p_x, body_force);
+        let (mut draft, mut body_force) = (p.p_x, p.p_z + p.c3 * (st.depth - d.h_w_ref));
+        if let Some(law) = &d.draft_law {
+            // the D497 law's part at the equilibrium depth is scaled by the factor too
+            let (soil, _) = law.draft(st.depth);
+            draft += soil;
+            body_force += law.vertical_ratio * soil;
+        }
+        input[2] = tip.generalized(-draft, body_force);
         if !pin {
             for row in input.iter_mut() {
                 row[1] = 0.0;
             }
         }
-        Ok(SoilGains { input, roller_load: st.load, body_force, draft: p.p_x })
+        Ok(SoilGains { input, roller_load: st.load, body_force, draft })
     }
 }
 
