@@ -1,4 +1,4 @@
-"""Soil that varies along the row (issue 16, part 2; docs/model.md §3.6): the field's
+"""Soil that varies along the row (issue 16, part 2; docs/model.md §3.8): the field's
 ``soil`` description (constructors, dict/TOML round trip, errors naming the key), the
 factor as a simulation reads it, linear campaigns over surface and soil against the
 analytic σ with its split, the nonlinear engine's response, and what refuses it."""

@@ -642,13 +642,13 @@ class LinearModel:
         self, speed: float, field: Field, rtol: float = ...
     ) -> SpectralVariance | None:
         """The part of `variance` that the field's soil variability adds (docs/model.md
-        §3.6; the surface and the soil are independent inputs, so the parts add), None
+        §3.8; the surface and the soil are independent inputs, so the parts add), None
         for a field without it.
         """
     @property
     def soil_input(self) -> _F64:
         """The soil variability's generalized force per unit g at O, O₁, W (rows; one
-        column per coordinate), N or N·m (docs/model.md §3.6).
+        column per coordinate), N or N·m (docs/model.md §3.8).
         """
     def coefficients(self) -> Coefficients:
         """a, b, c, d of a φ̈ + b φ̇ + c φ = d + inputs (a parallelogram hitch only)."""
@@ -782,7 +782,7 @@ class Field:
     ) -> Field: ...
     @property
     def soil(self) -> SoilVariability | None:
-        """The soil variability along the row (docs/model.md §3.6), None for uniform soil."""
+        """The soil variability along the row (docs/model.md §3.8), None for uniform soil."""
     @property
     def kind(self) -> str:
         """ "iso8608", "psd" or "measured"."""
@@ -831,7 +831,7 @@ def roller_envelope(
 ) -> npt.NDArray[np.float64]:
     """The rigid-roller envelope (docs/model.md §3) of `heights` sampled at `dx`, radius m."""
 
-# ---- soil variability (docs/model.md §3.6) ----
+# ---- soil variability (docs/model.md §3.8) ----
 
 SOIL_NODES_PER_LENGTH: float
 
@@ -839,7 +839,7 @@ class SoilVariability:
     """Soil that varies along the row: a unit-mean lognormal factor of coefficient of
     variation `cv` and exponential correlation length `correlation_length` (m) on the
     working body's soil reaction (vertical force and draft) and, with `rollers`, on each
-    roller's contact stiffness (docs/model.md §3.6).
+    roller's contact stiffness (docs/model.md §3.8).
     """
     def __new__(
         cls, cv: float, correlation_length: float, rollers: bool = False

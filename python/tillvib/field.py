@@ -37,7 +37,7 @@ FieldLike = Union["Field", str, Mapping[str, Any]]
 
 
 def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
-    """The :class:`SoilVariability` a user means (docs/model.md §3.6): one (returned as
+    """The :class:`SoilVariability` a user means (docs/model.md §3.8): one (returned as
     it is), ``None`` (uniform soil), or a mapping ``{"cv": 0.3, "correlation_length":
     5.0, "rollers": false}`` as in a TOML ``soil = {...}`` key of a field (``rollers``
     optional, default false). Anything else is a :class:`tillvib.ParameterError` naming
@@ -186,7 +186,7 @@ class Field(_CoreField):
     Build one with :meth:`iso8608`, :meth:`psd`, :meth:`measured`, :meth:`from_csv` or
     :meth:`from_dict`. Every method is in SI units; spatial frequencies in cycles/m.
     Each takes an optional ``soil``: a :class:`tillvib.SoilVariability` (or its table),
-    the soil's reaction varying along the row (docs/model.md §3.6); see
+    the soil's reaction varying along the row (docs/model.md §3.8); see
     :meth:`with_soil`.
     """
 

@@ -188,7 +188,7 @@ class Implement(_core.Implement):
         """Variances of the depth deviation and of both roller forces over ``field`` at
         ``speed`` (m/s), from one quadrature (docs/model.md §2.4), with the Gaussian
         exceedance and lift-off probabilities that follow from them. With soil
-        variability in the field (docs/model.md §3.6) they include its part
+        variability in the field (docs/model.md §3.8) they include its part
         (:meth:`soil_variance`): the two inputs are independent, so the parts add."""
         speed = _speed(speed)
         return self._linear_at(speed).variance(
@@ -199,7 +199,7 @@ class Implement(_core.Implement):
         self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
     ) -> SpectralVariance | None:
         """The part of :meth:`variance` that the field's soil variability adds
-        (docs/model.md §3.6), ``None`` for uniform soil; the surface's part is the
+        (docs/model.md §3.8), ``None`` for uniform soil; the surface's part is the
         difference."""
         speed = _speed(speed)
         return self._linear_at(speed).soil_variance(

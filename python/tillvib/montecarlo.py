@@ -284,7 +284,7 @@ def monte_carlo(
     control = check.flag("control", control)
     if field.soil is not None:
         # the control statistics' exact expectations cover the surface alone
-        # (docs/model.md §3.6): the runs keep none
+        # (docs/model.md §3.8): the runs keep none
         control = False
     # the shards' tables and their merged copy, before a single run is made
     _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
@@ -585,7 +585,7 @@ class MonteCarloResult:
 
     # --- statistics
     def depth_variance_split(self) -> dict[str, float]:
-        """The linear model's depth variance split by input (docs/model.md §3.6), m²:
+        """The linear model's depth variance split by input (docs/model.md §3.8), m²:
         ``surface`` and ``soil`` (0 for uniform soil) and the ``soil_share`` of the
         total; the inputs are independent, so the parts add to the total."""
         total = float(self.implement.depth_variance(self.speed, self.field))
@@ -712,7 +712,7 @@ class MonteCarloResult:
             return {
                 "enabled": False,
                 "reason": "soil variability: the controls' exact expectations cover the "
-                "surface alone (docs/model.md §3.6)",
+                "surface alone (docs/model.md §3.8)",
             }
         if not self.control:
             return {"enabled": False, "reason": "the campaign ran with control=False"}

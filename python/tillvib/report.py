@@ -242,7 +242,7 @@ def format_report(report: Mapping[str, Any]) -> str:
             share = lin["soil_share"]
             add(
                 f"  share of its variance: surface {100 * (1 - share):.1f} %, "
-                f"soil variability {100 * share:.1f} % (docs/model.md §3.6)"
+                f"soil variability {100 * share:.1f} % (docs/model.md §3.8)"
             )
         add(
             f"  Monte-Carlo RMS {_mm(lin['monte_carlo_rms'])}"

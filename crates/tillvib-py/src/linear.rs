@@ -331,7 +331,7 @@ impl PyCoefficients {
 pub struct PyLinearModel {
     pub inner: LinearModel,
     pub hitch: Hitch,
-    /// The soil variability's input at the equilibrium (docs/model.md §3.6).
+    /// The soil variability's input at the equilibrium (docs/model.md §3.8).
     pub soil: tillvib::mechanism::SoilGains,
 }
 
@@ -495,7 +495,7 @@ impl PyLinearModel {
     }
 
     /// The part of `variance` that the field's soil variability adds (docs/model.md
-    /// §3.6; the surface and the soil are independent inputs, so the parts add), None
+    /// §3.8; the surface and the soil are independent inputs, so the parts add), None
     /// for a field without it.
     #[pyo3(signature = (speed, field, rtol = VARIANCE_RTOL))]
     fn soil_variance(
@@ -512,7 +512,7 @@ impl PyLinearModel {
     }
 
     /// The soil variability's generalized force per unit g at O, O₁, W (rows; one
-    /// column per coordinate), N or N·m (docs/model.md §3.6).
+    /// column per coordinate), N or N·m (docs/model.md §3.8).
     #[getter]
     fn soil_input<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         let rows: Vec<Vec<f64>> = self.soil.input.iter().map(|r| r[..self.inner.dof].to_vec()).collect();

@@ -75,7 +75,7 @@ impl PyField {
         Ok(PyField { inner: inner.with_soil(soil.map(|s| s.inner)) })
     }
 
-    /// The soil variability along the row (docs/model.md §3.6), None for uniform soil.
+    /// The soil variability along the row (docs/model.md §3.8), None for uniform soil.
     #[getter]
     fn soil(&self) -> Option<PySoilVariability> {
         self.inner.soil().map(|s| PySoilVariability { inner: *s })

@@ -1,4 +1,4 @@
-//! Bindings of `tillvib::profile::soil` (docs/model.md §3.6): `_core.SoilVariability`,
+//! Bindings of `tillvib::profile::soil` (docs/model.md §3.8): `_core.SoilVariability`,
 //! the soil that varies along the row, and the linear model's soil part of the
 //! analytic σ.
 
@@ -13,7 +13,7 @@ use crate::errors::IntoPyResult;
 /// Soil that varies along the row: a unit-mean lognormal factor of coefficient of
 /// variation `cv` and exponential correlation length `correlation_length` (m) on the
 /// working body's soil reaction (vertical force and draft) and, with `rollers`, on each
-/// roller's contact stiffness (docs/model.md §3.6).
+/// roller's contact stiffness (docs/model.md §3.8).
 #[pyclass(frozen, eq, name = "SoilVariability", module = "tillvib._core")]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PySoilVariability {

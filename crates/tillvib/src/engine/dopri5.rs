@@ -168,7 +168,7 @@ impl<const N: usize> Dopri5<N> {
 pub(crate) struct NonlinearRun<'a, 't> {
     imp: &'a Implement,
     track: &'a Track<'t>,
-    /// The soil factors at O, O₁, W (docs/model.md §3.6), read like the heights.
+    /// The soil factors at O, O₁, W (docs/model.md §3.8), read like the heights.
     factors: Option<&'a Track<'t>>,
     solver: Dopri5<4>,
     dt: f64,

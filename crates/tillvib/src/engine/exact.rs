@@ -206,7 +206,7 @@ impl LinearRun {
     }
 }
 
-/// The soil variability's input to the linear model (docs/model.md §3.6): g at O, O₁,
+/// The soil variability's input to the linear model (docs/model.md §3.8): g at O, O₁,
 /// W through the generalized forces Q_g ([`crate::mechanism::SoilGains`]), discretised
 /// like the heights (first-order hold, no rate term), and its direct part of each
 /// roller's force, F_i* g_i.
@@ -274,7 +274,7 @@ impl<'a, T: Real> LinearLanes<'a, T> {
         LinearLanes { lin, heights, soil: None, g0: [T::zero(); 3], x, u0, inv_dt: T::splat(1.0 / dt) }
     }
 
-    /// The same lanes with the soil variability's input `soil` (docs/model.md §3.6):
+    /// The same lanes with the soil variability's input `soil` (docs/model.md §3.8):
     /// its run and g at the step times; the start adds the static deflection on g(0).
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]

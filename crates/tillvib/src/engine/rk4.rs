@@ -123,7 +123,7 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
 pub(crate) struct NonlinearLanes<'a, T> {
     imp: &'a Implement,
     heights: &'a LaneHeights<T>,
-    /// The soil factors at the step times (docs/model.md §3.6), if the soil varies.
+    /// The soil factors at the step times (docs/model.md §3.8), if the soil varies.
     factors: Option<&'a LaneHeights<T>>,
     /// The factors at the current step (1 without soil variability).
     f0: [T; 3],
@@ -187,7 +187,7 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
     }
 
     /// The same lanes with the soil factors `factors` at O, O₁, W held linearly over
-    /// each step like the heights (docs/model.md §3.6); None: uniform soil.
+    /// each step like the heights (docs/model.md §3.8); None: uniform soil.
     #[inline(always)]
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {

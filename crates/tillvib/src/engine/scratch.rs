@@ -18,7 +18,7 @@ pub struct Scratch {
     synth: Synthesizer,
     profile: Vec<Vec<f64>>,
     roller_track: Vec<[Vec<f64>; 2]>,
-    /// Each lane's soil-variability track (docs/model.md §3.6), if the field has one.
+    /// Each lane's soil-variability track (docs/model.md §3.8), if the field has one.
     factor: Vec<Vec<f64>>,
     /// What a point the variability does not reach reads: 1 (a factor) or 0 (g).
     neutral: Vec<f64>,
@@ -44,7 +44,7 @@ pub(crate) struct ProfileShape<'a> {
     /// The importance-sampling mixture whose design-point shift each run's profile gets.
     pub proposal: Option<&'a Proposal>,
     /// The soil variability along the row, and whether the runs read the factor f
-    /// (nonlinear) or its logarithm's deviation g (linear, docs/model.md §3.6).
+    /// (nonlinear) or its logarithm's deviation g (linear, docs/model.md §3.8).
     pub soil: Option<(&'a SoilVariability, bool)>,
 }
 

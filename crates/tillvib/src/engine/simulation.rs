@@ -97,7 +97,7 @@ pub struct Simulation {
     field: Field,
     /// The importance-sampling mixture, if asked.
     proposal: Option<Proposal>,
-    /// The field's soil variability along the row (docs/model.md §3.6), if any.
+    /// The field's soil variability along the row (docs/model.md §3.8), if any.
     soil: Option<SoilVariability>,
     /// Its input to a linear run.
     soil_run: Option<SoilRun>,
@@ -212,7 +212,7 @@ impl Simulation {
             None => None,
         };
         // with soil variability a run keeps no control statistics: their exact
-        // expectations cover the surface alone (docs/model.md §3.6)
+        // expectations cover the surface alone (docs/model.md §3.8)
         let control = match s.has_control() && field.soil().is_none() {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,

@@ -1,4 +1,4 @@
-//! The engine over soil that varies along the row (docs/model.md §3.6): linear
+//! The engine over soil that varies along the row (docs/model.md §3.8): linear
 //! campaigns against the analytic σ, the nonlinear engine's response to the factor,
 //! the integrators and lanes against each other, and the refusals.
 

@@ -84,7 +84,7 @@ impl Implement {
     }
 
     /// [`Implement::evaluate`] with the soil factors `factor` at O, O₁, W
-    /// (docs/model.md §3.6): roller i's contact stiffness k_i times factor\[i\], the
+    /// (docs/model.md §3.8): roller i's contact stiffness k_i times factor\[i\], the
     /// working body's soil reaction (vertical force and draft) times factor\[2\]. A
     /// factor of 1 gives the bits of `evaluate` (x·1 = x exactly).
     #[inline(always)]
@@ -192,7 +192,7 @@ impl Implement {
             f_w += T::splat(law.vertical_ratio) * soil;
             draft -= soil;
         }
-        // the soil variability's factor on the whole reaction (docs/model.md §3.6)
+        // the soil variability's factor on the whole reaction (docs/model.md §3.8)
         let g = tip.generalized(draft * factor[2], f_w * factor[2]);
         gf[0] += g[0];
         gf[1] += g[1];

@@ -1,4 +1,4 @@
-//! Soil variability in the linear model (docs/model.md §3.6): the small-variation
+//! Soil variability in the linear model (docs/model.md §3.8): the small-variation
 //! linearisation of the soil factor f ≈ 1 + g, an input of its own beside the surface.
 //!
 //! The nonlinear model multiplies the working body's soil reaction (vertical force and

@@ -57,7 +57,7 @@ enum Source {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
     source: Source,
-    /// Soil that varies along the row (docs/model.md §3.6); None: uniform soil.
+    /// Soil that varies along the row (docs/model.md §3.8); None: uniform soil.
     soil: Option<SoilVariability>,
 }
 
@@ -135,7 +135,7 @@ impl Field {
         self
     }
 
-    /// The soil variability along the row, if any (docs/model.md §3.6).
+    /// The soil variability along the row, if any (docs/model.md §3.8).
     pub fn soil(&self) -> Option<&SoilVariability> {
         self.soil.as_ref()
     }

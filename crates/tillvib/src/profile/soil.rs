@@ -1,4 +1,4 @@
-//! Soil that varies along the row (docs/model.md §3.6): a unit-mean lognormal factor
+//! Soil that varies along the row (docs/model.md §3.8): a unit-mean lognormal factor
 //! f(X) on the working body's soil reaction and, optionally, on the rollers' contact
 //! stiffness.
 //!
@@ -30,7 +30,7 @@ use super::rng::{self, block_rng};
 use crate::error::{Error, Result, positive};
 
 /// Grid nodes per correlation length: d = L/32 (a = e^{−1/32}: the linear interpolation
-/// keeps 99 % of g's variance between nodes, docs/model.md §3.6).
+/// keeps 99 % of g's variance between nodes, docs/model.md §3.8).
 pub const NODES_PER_LENGTH: f64 = 32.0;
 
 /// Largest coefficient of variation accepted (the lognormal's s² = ln 2 at CV = 1).
