@@ -183,3 +183,27 @@ def test_importance_sampling_refuses_soil_variability():
         tails.tail_campaign(implement, field, 3.0, 10.0, 8)
     assert err.value.parameter == "importance"
     assert "soil" in err.value.fix
+
+
+# ---------------------------------------------------------------- design
+
+
+def test_sensitivity_ranks_the_soil_parameters_beside_the_implement_s():
+    implement = tillvib.Implement.preset("row-unit")
+    field = tillvib.Field.iso8608("C", soil=SoilVariability(0.3, 5.0))
+    r = tillvib.sensitivity(implement, field, 3.0)
+    assert "field.soil.cv" in r.params and "field.soil.correlation_length" in r.params
+    # σ_h² = surface + soil, the soil's part ∝ s² = ln(1 + CV²) for a fixed L, so
+    # ∂ln σ_h/∂ln CV = share · (CV² / ((1 + CV²) ln(1 + CV²))), by hand
+    total = implement.depth_variance(3.0, field)
+    soil = implement.soil_variance(3.0, field)
+    assert soil is not None
+    share = soil.depth / total
+    want = share * 0.09 / (1.09 * math.log1p(0.09))
+    assert r["field.soil.cv"] == pytest.approx(want, rel=1e-4)
+    # without soil variability the paths are not offered, and asking for them is an error
+    plain = tillvib.sensitivity(implement, "C", 3.0, params=["l_ab"])
+    assert plain.params == ["l_ab"]
+    with pytest.raises(ParameterError) as err:
+        tillvib.sensitivity(implement, "C", 3.0, params=["field.soil.cv"])
+    assert err.value.parameter == "params"

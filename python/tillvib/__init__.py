@@ -11,6 +11,7 @@ from tillvib._core import (
     ConvergenceError,
     IntegrationError,
     ParameterError,
+    SoilVariability,  # soil that varies along the row (docs/model.md §3.8)
     TillvibError,
     UnstableError,
     __version__,
@@ -18,7 +19,7 @@ from tillvib._core import (
 from tillvib.compare import Comparison, compare  # paired comparisons (common random numbers)
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
 from tillvib.errors import ModelWarning
-from tillvib.field import Field, SoilVariability  # profile (docs/model.md §3, §3.8)
+from tillvib.field import Field  # profile (docs/model.md §3)
 from tillvib.implement import Implement
 from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (docs/model.md §2.7)
 

@@ -23,10 +23,20 @@ from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRICS, linear_metrics
 from tillvib.design.paths import get_param, numeric_paths, with_params
 from tillvib.errors import invalid
-from tillvib.field import FieldLike, as_field
+from tillvib.field import Field, FieldLike, as_field, soil_to_dict
 from tillvib.implement import Implement
 
-__all__ = ["SensitivityResult", "sensitivity"]
+__all__ = ["SOIL_PATHS", "SensitivityResult", "sensitivity"]
+
+#: The field's soil-variability parameters (docs/model.md §3.8) that :func:`sensitivity`
+#: ranks beside the implement's when the field has soil variability.
+SOIL_PATHS: tuple[str, ...] = ("field.soil.cv", "field.soil.correlation_length")
+
+
+def _with_soil_value(field: Field, path: str, value: float) -> Field:
+    """``field`` with its soil variability's parameter ``path`` set to ``value``."""
+    assert field.soil is not None
+    return field.with_soil({**soil_to_dict(field.soil), path.split(".")[-1]: value})
 
 
 @dataclass(frozen=True)
@@ -83,7 +93,8 @@ def sensitivity(
 ) -> SensitivityResult:
     """Normalised sensitivities of ``metric`` (a column of
     :data:`tillvib.design.metrics.METRICS` or a callable ``(implement, field, speed) ->
-    float``) to ``params`` (default: every numeric parameter), ranked."""
+    float``) to ``params`` (default: every numeric parameter, and with soil variability
+    in the field its :data:`SOIL_PATHS`), ranked."""
     check.implement("implement", implement)
     step = check.number("step", step)
     if not 0.0 < step < 0.1:
@@ -93,31 +104,47 @@ def sensitivity(
     speed = check.number("speed", speed, positive=True)
     tolerance = check.number("tolerance", tolerance, positive=True)
     field = as_field(field)
-    paths = check.names("params", params) if params is not None else numeric_paths(implement)
+    if params is not None:
+        paths = check.names("params", params)
+    else:
+        paths = numeric_paths(implement) + (list(SOIL_PATHS) if field.soil is not None else [])
     for p in paths:
-        get_param(implement, p)
+        if p in SOIL_PATHS:
+            if field.soil is None:
+                raise invalid("params", p, "the field has no soil variability (docs/model.md §3.8)")
+        else:
+            get_param(implement, p)
 
-    def evaluate(imp: Implement) -> float:
+    def evaluate(imp: Implement, fld: Field = field) -> float:
         if callable(metric):
-            return float(metric(imp, field, speed))
-        return linear_metrics(imp, field, speed, tolerance)[metric]
+            return float(metric(imp, fld, speed))
+        return linear_metrics(imp, fld, speed, tolerance)[metric]
+
+    def perturbed(path: str, value: float) -> float:
+        if path in SOIL_PATHS:
+            return evaluate(implement, _with_soil_value(field, path, value))
+        return evaluate(with_params(implement, {path: value}))
 
     nominal = evaluate(implement)
     name = metric if isinstance(metric, str) else getattr(metric, "__name__", "metric")
     rows: list[tuple[str, float, float, str]] = []
     for path in paths:
-        p0 = float(get_param(implement, path))
+        p0 = (
+            float(getattr(field.soil, path.split(".")[-1]))
+            if path in SOIL_PATHS
+            else float(get_param(implement, path))
+        )
         if p0 == 0.0:
             rows.append((path, p0, math.nan, "nominal value 0: no logarithmic sensitivity"))
             continue
         note = ""
         try:
-            up = evaluate(with_params(implement, {path: p0 * (1 + step)}))
+            up = perturbed(path, p0 * (1 + step))
         except TillvibError as err:
             rows.append((path, p0, math.nan, f"perturbed implement invalid: {err}"))
             continue
         try:
-            down = evaluate(with_params(implement, {path: p0 * (1 - step)}))
+            down = perturbed(path, p0 * (1 - step))
             span = math.log1p(step) - math.log1p(-step)
         except TillvibError:
             # p sits at the edge of its valid range (e.g. a contact exponent of 1):
