@@ -339,6 +339,7 @@ impl<T: Real> LinearLanes<'_, T> {
     /// ([`crate::engine::control::Controlled`]) both take it, so their samples are
     /// the same bits.
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)]
     pub(crate) fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
         let u1: [T; 3] = self.heights.at(n + 1);
         let sample = self.sample(x, &u1);

@@ -101,9 +101,9 @@ impl Scratch {
         }
         if let Some((soil, factor)) = shape.soil {
             self.factor.resize_with(self.factor.len().max(lanes), || vec![0.0; n]);
-            for l in 0..lanes {
-                self.factor[l].resize(n, 0.0);
-                soil.sample_into(seed, runs[l], shape.dx, factor, &mut self.factor[l])?;
+            for (buf, &run) in self.factor.iter_mut().zip(runs) {
+                buf.resize(n, 0.0);
+                soil.sample_into(seed, run, shape.dx, factor, buf)?;
             }
             self.neutral.clear();
             self.neutral.resize(n, if factor { 1.0 } else { 0.0 });

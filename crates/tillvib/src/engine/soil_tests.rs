@@ -23,6 +23,7 @@ fn mean_se(v: &[f64]) -> (f64, f64) {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn linear_campaigns_agree_with_the_analytic_soil_sigma() {
     // per-run mean squares of Δh and of F_i − F_i* (the linear force's mean is F_i*),
     // averaged over runs, against σ² of LinearModel::soil_variance: within 3 standard

@@ -104,6 +104,7 @@ const MAX_NODES: usize = 256;
 impl LinearModel {
     /// The depth deviation and roller forces per unit g (at the front point) at angular
     /// frequency `omega`, for the delays τ = [τ_O, τ_O₁, τ_W] (s).
+    #[allow(clippy::needless_range_loop)] // i, j index three matrices at once
     pub fn soil_response_at(&self, gains: &SoilGains, omega: f64, delays: [f64; 3]) -> Response {
         let n = self.dof;
         let iw = C64::new(0.0, omega);

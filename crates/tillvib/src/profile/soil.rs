@@ -118,7 +118,7 @@ impl SoilVariability {
     fn nodes(&self, samples: usize, dx: f64) -> Result<usize> {
         let span = samples.saturating_sub(1) as f64 * dx;
         let nodes = (span / self.spacing()).floor() + 2.0;
-        if !(nodes <= super::MAX_SAMPLES as f64) {
+        if nodes.is_nan() || nodes > super::MAX_SAMPLES as f64 {
             return Err(Error::invalid(
                 "soil.correlation_length",
                 self.correlation_length,
