@@ -835,6 +835,7 @@ def roller_envelope(
 
 SOIL_NODES_PER_LENGTH: float
 
+@final
 class SoilVariability:
     """Soil that varies along the row: a unit-mean lognormal factor of coefficient of
     variation `cv` and exponential correlation length `correlation_length` (m) on the
