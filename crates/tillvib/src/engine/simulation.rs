@@ -718,6 +718,42 @@ mod tests {
         }
     }
 
+    /// Over soil that varies along the row (docs/model.md §3.8), level `simd` gives the
+    /// baseline level's bits, in both models and both integrators of the lanes.
+    fn gives_the_baseline_bits_over_varying_soil(simd: Simd, lanes: usize) {
+        use crate::profile::SoilVariability;
+        let imp = Implement::preset("row-unit").unwrap();
+        for rollers in [false, true] {
+            let soil = SoilVariability::new(0.3, 2.0, rollers).unwrap();
+            let field = class_c().with_soil(Some(soil));
+            for model in [Model::Nonlinear, Model::Linear] {
+                let mut set = Settings::new(3.0, 3.0);
+                set.model = model;
+                let sim = Simulation::new(&imp, &field, &set).unwrap();
+                let runs: Vec<u64> = (20..28).collect();
+                let keep = [Keep { decimate: 7, spectrum: true }; 8];
+                let mut sc = sim.scratch();
+                let reference = [
+                    sim.group(Simd::Baseline, &mut sc, 5, &runs[..4], &keep).unwrap(),
+                    sim.group(Simd::Baseline, &mut sc, 5, &runs[4..], &keep).unwrap(),
+                ]
+                .concat();
+                let got = sim.group(simd, &mut sc, 5, &runs[..lanes], &keep).unwrap();
+                for (a, b) in got.iter().zip(&reference) {
+                    assert_eq!(a.stats, b.stats, "{model:?} rollers {rollers} {simd:?}");
+                    assert_eq!(a.trace, b.trace);
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
+    fn avx2_gives_the_baseline_bits_over_varying_soil() {
+        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
+        gives_the_baseline_bits_over_varying_soil(Simd::Avx2(token), 4);
+    }
+
     #[test]
     #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
     fn avx2_gives_the_baseline_bits() {
