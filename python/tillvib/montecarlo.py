@@ -282,7 +282,7 @@ def monte_carlo(
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
     control = check.flag("control", control)
-    if field.soil is not None:
+    if getattr(field, "soil", None) is not None:
         # the control statistics' exact expectations cover the surface alone
         # (docs/model.md §3.8): the runs keep none
         control = False
@@ -589,7 +589,11 @@ class MonteCarloResult:
         ``surface`` and ``soil`` (0 for uniform soil) and the ``soil_share`` of the
         total; the inputs are independent, so the parts add to the total."""
         total = float(self.implement.depth_variance(self.speed, self.field))
-        soil = self.implement.soil_variance(self.speed, self.field)
+        soil = (
+            None
+            if getattr(self.field, "soil", None) is None
+            else self.implement.soil_variance(self.speed, self.field)
+        )
         part = 0.0 if soil is None else float(soil.depth)
         return {
             "surface_variance": total - part,
@@ -708,7 +712,7 @@ class MonteCarloResult:
                 "enabled": False,
                 "reason": "a linear campaign has no control: its statistics are the controls'",
             }
-        if self.field.soil is not None:
+        if getattr(self.field, "soil", None) is not None:
             return {
                 "enabled": False,
                 "reason": "soil variability: the controls' exact expectations cover the "
