@@ -495,7 +495,7 @@ impl PyImplement {
         Ok(PyLinearModel {
             inner: self.linear()?.clone(),
             hitch: self.inner.hitch(),
-            soil: self.inner.soil_gains().py()?,
+            soil: self.implement().soil_gains().py()?,
         })
     }
 

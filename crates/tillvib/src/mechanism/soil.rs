@@ -240,8 +240,15 @@ mod tests {
         // Q(q*, f) with the factor f on the working body (and rollers): the generalized
         // force at the equilibrium over flat soil, by central differences in f
         use crate::mechanism::SoilInput;
-        for name in ["row-unit", "cultivator"] {
-            let imp = Implement::preset(name).unwrap();
+        // the presets, and implements whose D497 soil force follows the speed (§2.11)
+        let mut implements: Vec<(String, Implement)> = ["row-unit", "cultivator"]
+            .iter()
+            .map(|n| (n.to_string(), Implement::preset(n).unwrap()))
+            .collect();
+        for (k, imp) in crate::mechanism::tests::with_soil_forces().into_iter().enumerate() {
+            implements.push((format!("D497 case {k}"), imp));
+        }
+        for (name, imp) in implements {
             let eq = imp.equilibrium().unwrap();
             let gains = imp.soil_gains().unwrap();
             let lin = imp.linearize().unwrap();
