@@ -1,5 +1,5 @@
 """The working body's speed- and depth-dependent soil force (ASAE D497, docs/model.md
-§2.11) seen from Python: its parameter table, TOML and errors; the nonlinear forces at
+§2.12) seen from Python: its parameter table, TOML and errors; the nonlinear forces at
 the depth of the moment against the parallelogram balance written out by hand; the
 speed binding of every analysis; linear campaigns against the exact expectation of the
 linear model that includes the soil's stiffness.
@@ -111,7 +111,7 @@ def test_an_analysis_without_a_speed_is_refused_until_one_is_bound() -> None:
 
 def _qdd_by_hand(imp: tillvib.Implement, phi: float, phid: float, h: list, hd: list) -> float:
     """φ̈ of the parallelogram unit (a translating body: M = m l², h = 0) from the
-    forces written out from docs/model.md §2.2 and §2.11, with the draft law at the
+    forces written out from docs/model.md §2.2 and §2.12, with the draft law at the
     depth of the moment."""
     p = imp.to_dict()
     speed = imp.speed
@@ -200,3 +200,21 @@ def test_an_implement_toml_takes_a_soil_force_table(tmp_path) -> None:
     with pytest.raises(tillvib.ParameterError) as err:
         implement_from_table(doc, doc.data["implement"])
     assert err.value.parameter is not None and "soil_force.texture" in err.value.parameter
+
+
+def test_the_notebook_display_shows_the_law_and_says_why_there_is_no_equilibrium() -> None:
+    from html.parser import HTMLParser
+
+    cells: list[str] = []
+
+    class Cells(HTMLParser):
+        def handle_data(self, data: str) -> None:
+            cells.append(data.strip())
+
+    Cells().feed(opener()._repr_html_())
+    assert "soil_force.vertical_ratio" in cells and "1.4" in cells
+    assert any("at_speed" in c for c in cells)
+    cells.clear()
+    Cells().feed(opener().at_speed(3.0)._repr_html_())
+    assert not any("at_speed" in c for c in cells)
+    assert any("Hz" in c for c in cells)  # the modes at 3 m/s
