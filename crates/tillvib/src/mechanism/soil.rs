@@ -240,7 +240,7 @@ mod tests {
         // Q(q*, f) with the factor f on the working body (and rollers): the generalized
         // force at the equilibrium over flat soil, by central differences in f
         use crate::mechanism::SoilInput;
-        // the presets, and implements whose D497 soil force follows the speed (§2.11)
+        // the presets, and implements whose D497 soil force follows the speed (docs/model.md §2.12)
         let mut implements: Vec<(String, Implement)> = ["row-unit", "cultivator"]
             .iter()
             .map(|n| (n.to_string(), Implement::preset(n).unwrap()))
