@@ -637,3 +637,28 @@ def test_the_moving_hitch_takes_the_speed_dependent_soil_force():
     assert abs(imp.depth_frf([1e-5], 12 / 3.6)[0]) < 1e-6
     bare = tillvib.Implement.from_dict({k: v for k, v in params.items() if k != "carrier"})
     assert imp.variance(12 / 3.6, "C").depth != bare.variance(12 / 3.6, "C").depth
+
+
+def test_the_three_way_split_with_a_carrier_and_soil_variability():
+    """Surface (A fixed), carrier and soil add to the total; the soil's part is the same
+    with and without the carrier (the vehicle does not feel the soil factor), and the
+    carrier's part is what it adds over uniform soil."""
+    soil = tillvib.SoilVariability(0.3, 5.0)
+    field = tillvib.Field.iso8608("C", soil=soil)
+    uniform = tillvib.Field.iso8608("C")
+    v = 12 / 3.6
+    on = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+    bare = tillvib.Implement.preset("row-unit")
+    split = on.variance_split(v, field)
+    assert split.total == on.variance(v, field).depth
+    assert split.surface + split.vehicle + split.soil == pytest.approx(split.total, rel=1e-12)
+    assert split.soil == pytest.approx(bare.soil_variance(v, field).depth, rel=1e-9)
+    assert split.soil == pytest.approx(on.soil_variance(v, field).depth, rel=1e-12)
+    assert split.surface == pytest.approx(bare.variance(v, uniform).depth, rel=1e-9)
+    want = on.variance(v, uniform).depth - bare.variance(v, uniform).depth
+    assert split.vehicle == pytest.approx(want, rel=1e-6)
+    assert 0 < split.soil_share < 1 and split.surface_share > 0.3
+    # a campaign on a carrier over varying soil is refused, naming the field's soil
+    with pytest.raises(tillvib.ParameterError) as err:
+        tillvib.monte_carlo(on, field, v, 20.0, runs=2, progress=False)
+    assert err.value.parameter == "field.soil"

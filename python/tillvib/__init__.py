@@ -11,6 +11,7 @@ from tillvib._core import (
     ConvergenceError,
     IntegrationError,
     ParameterError,
+    SoilVariability,  # soil that varies along the row (docs/model.md §3.8)
     TillvibError,
     UnstableError,
     __version__,
@@ -35,6 +36,7 @@ __all__ = [
     "ModelWarning",
     "MonteCarloResult",
     "ParameterError",
+    "SoilVariability",
     "TillvibError",
     "Trace",
     "UnstableError",

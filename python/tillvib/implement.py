@@ -64,20 +64,36 @@ class Modes(list[Mode]):
 
 @dataclass(frozen=True)
 class VarianceSplit:
-    """The depth variance of an implement on a carrier split by source (docs/model.md
-    §2.11), m². The surface under the implement and the vehicle's motion of A come from
-    the same track and are correlated: ``surface`` is σ² with A held fixed (the
-    implement alone over the track), ``vehicle`` = ``total`` − ``surface`` the
-    vehicle's contribution with its cross term (it may be negative)."""
+    """The linear model's depth variance split by source, m² (docs/model.md §2.11,
+    §3.8): ``surface + vehicle + soil == total``.
+
+    - ``soil``: the part of the field's soil variability (0 for uniform soil), an input
+      independent of the surface, so its part adds.
+    - ``surface``: the surface under the implement with A held fixed.
+    - ``vehicle``: the rest, what the carrier's motion of A adds (0 without a carrier).
+      The vehicle's tyres read the same track as the implement, so this part carries
+      the cross term of the two and may be negative.
+    """
 
     total: float
     surface: float
     vehicle: float
+    soil: float = 0.0
+
+    @property
+    def surface_share(self) -> float:
+        """``surface`` / ``total`` (0 when the total is 0)."""
+        return self.surface / self.total if self.total > 0 else 0.0
 
     @property
     def vehicle_share(self) -> float:
         """``vehicle`` / ``total`` (0 when the total is 0)."""
         return self.vehicle / self.total if self.total > 0 else 0.0
+
+    @property
+    def soil_share(self) -> float:
+        """``soil`` / ``total`` (0 when the total is 0)."""
+        return self.soil / self.total if self.total > 0 else 0.0
 
 
 class Implement(_core.Implement):
@@ -242,22 +258,42 @@ class Implement(_core.Implement):
     ) -> SpectralVariance:
         """Variances of the depth deviation and of both roller forces over ``field`` at
         ``speed`` (m/s), from one quadrature (docs/model.md §2.4), with the Gaussian
-        exceedance and lift-off probabilities that follow from them."""
+        exceedance and lift-off probabilities that follow from them. With soil
+        variability in the field (docs/model.md §3.8) they include its part
+        (:meth:`soil_variance`): the two inputs are independent, so the parts add."""
         speed = _speed(speed)
         return self._linear_at(speed).variance(
             speed, as_field(field), check.number("rtol", rtol, positive=True)
         )
 
     def variance_split(self, speed: float, field: FieldLike) -> VarianceSplit:
-        """The depth variance over ``field`` at ``speed`` split into the surface's share
-        (A held fixed) and the carrier's (the rest, with the cross term): docs/model.md
-        §2.11. Without a carrier the vehicle's share is 0."""
+        """The depth variance over ``field`` at ``speed`` split by source
+        (:class:`VarianceSplit`): the field's soil variability (docs/model.md §3.8), the
+        surface with A held fixed, and what the carrier adds (the rest, with the cross
+        term: §2.11). The vehicle does not feel the soil factor (one-way coupling), so
+        the soil's part is the same with A held fixed."""
+        field = as_field(field)
         total = self.variance(speed, field).depth
+        soil_part = self.soil_variance(speed, field) if field.soil is not None else None
+        soil = 0.0 if soil_part is None else float(soil_part.depth)
         if self.carrier is None:
-            return VarianceSplit(total=total, surface=total, vehicle=0.0)
+            return VarianceSplit(total=total, surface=total - soil, vehicle=0.0, soil=soil)
         params = {k: v for k, v in self.to_dict().items() if k != "carrier"}
-        surface = Implement.from_dict(params).variance(speed, field).depth
-        return VarianceSplit(total=total, surface=surface, vehicle=total - surface)
+        fixed = Implement.from_dict(params).variance(speed, field).depth
+        return VarianceSplit(
+            total=total, surface=fixed - soil, vehicle=total - fixed, soil=soil
+        )
+
+    def soil_variance(
+        self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
+    ) -> SpectralVariance | None:
+        """The part of :meth:`variance` that the field's soil variability adds
+        (docs/model.md §3.8), ``None`` for uniform soil; the surface's part is the
+        difference."""
+        speed = _speed(speed)
+        return self._linear_at(speed).soil_variance(
+            speed, as_field(field), check.number("rtol", rtol, positive=True)
+        )
 
     def depth_variance(self, speed: float, field: FieldLike) -> float:
         """Variance of the depth deviation, m²: σ² = ∫ S(f) df over the field's band."""

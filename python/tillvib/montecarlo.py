@@ -282,6 +282,10 @@ def monte_carlo(
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
     control = check.flag("control", control)
+    if getattr(field, "soil", None) is not None:
+        # the control statistics' exact expectations cover the surface alone
+        # (docs/model.md §3.8): the runs keep none
+        control = False
     # the shards' tables and their merged copy, before a single run is made
     _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
     shard_size = (
@@ -590,6 +594,21 @@ class MonteCarloResult:
         return mean
 
     # --- statistics
+    def depth_variance_split(self) -> dict[str, float]:
+        """The linear model's depth variance split by source, m²
+        (:meth:`tillvib.Implement.variance_split`, docs/model.md §2.11 and §3.8): the
+        surface with A held fixed, the carrier's addition (0 without a carrier) and the
+        soil variability's part (0 for uniform soil), with their shares of the total."""
+        split = self.implement.variance_split(self.speed, self.field)
+        return {
+            "surface_variance": split.surface,
+            "vehicle_variance": split.vehicle,
+            "soil_variance": split.soil,
+            "surface_share": split.surface_share,
+            "vehicle_share": split.vehicle_share,
+            "soil_share": split.soil_share,
+        }
+
     def analytic_sigma(self) -> float:
         """σ of Δh of the linear model (docs/model.md §2.4), ``implement.depth_variance``."""
         return math.sqrt(float(self.implement.depth_variance(self.speed, self.field)))
@@ -634,6 +653,7 @@ class MonteCarloResult:
                 if rms.stderr > 0
                 else float("nan"),
                 "comparable": self.model == "linear",
+                **self.depth_variance_split(),
             }
         except TillvibError as err:  # the reference is an aside; never lose a campaign to it
             linear = {"error": str(err)}
@@ -699,6 +719,12 @@ class MonteCarloResult:
             return {
                 "enabled": False,
                 "reason": "a linear campaign has no control: its statistics are the controls'",
+            }
+        if getattr(self.field, "soil", None) is not None:
+            return {
+                "enabled": False,
+                "reason": "soil variability: the controls' exact expectations cover the "
+                "surface alone (docs/model.md §3.8)",
             }
         if not self.control:
             return {"enabled": False, "reason": "the campaign ran with control=False"}

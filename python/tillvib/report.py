@@ -254,6 +254,12 @@ def format_report(report: Mapping[str, Any]) -> str:
         note = "" if lin["comparable"] else " (linear model: a reference, not the same model)"
         apart = lin["standard_errors_apart"]
         add(f"Analytic linear σ of Δh (docs/model.md §2.4): {_mm(lin['analytic_sigma'])}{note}")
+        if lin.get("soil_variance", 0.0) > 0.0 or lin.get("vehicle_variance", 0.0) != 0.0:
+            add(
+                f"  share of its variance: surface (A fixed) {100 * lin['surface_share']:.1f} %, "
+                f"carrier {100 * lin['vehicle_share']:.1f} %, "
+                f"soil variability {100 * lin['soil_share']:.1f} % (docs/model.md §2.11, §3.8)"
+            )
         add(
             f"  Monte-Carlo RMS {_mm(lin['monte_carlo_rms'])}"
             + (f", {apart:+.2f} standard errors from it" if apart is not None else "")

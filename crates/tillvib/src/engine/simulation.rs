@@ -16,7 +16,7 @@ use crate::engine::batch::Control;
 use crate::engine::carrier;
 use crate::engine::control::Controlled;
 use crate::engine::dopri5::NonlinearRun;
-use crate::engine::exact::{self, LinearLanes, LinearRun};
+use crate::engine::exact::{self, LinearLanes, LinearRun, SoilRun};
 use crate::engine::expectation::{self, ControlExpectations, Reading};
 use crate::engine::importance::{self as importance, Proposal};
 use crate::engine::integrate::integrate;
@@ -29,7 +29,7 @@ use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
 use crate::lanes::Real;
 use crate::mechanism::{Implement, LinearModel};
-use crate::profile::{Field, Synthesizer};
+use crate::profile::{Field, SoilVariability, Synthesizer};
 use crate::{Error, Result};
 
 /// Most time steps one run may take (2^24, 4.7 h of simulated time at dt = 1 ms).
@@ -98,6 +98,10 @@ pub struct Simulation {
     field: Field,
     /// The importance-sampling mixture, if asked.
     proposal: Option<Proposal>,
+    /// The field's soil variability along the row (docs/model.md §3.8), if any.
+    soil: Option<SoilVariability>,
+    /// Its input to a linear run.
+    soil_run: Option<SoilRun>,
     spare: ScratchPool,
     /// The linear model on its carrier and where the tyres read the profile
     /// (docs/model.md §2.11), if the implement has one.
@@ -234,14 +238,42 @@ impl Simulation {
             }
             None => None,
         };
-        // the control statistics need the linear model's exact expectations, which do not
-        // take a carrier yet: a run on a carrier keeps none (docs/model.md §2.11)
-        let control = match s.has_control() && implement.carrier().is_none() {
+        // the control statistics need the linear model's exact expectations, which cover
+        // neither a carrier (docs/model.md §2.11) nor soil variability (§3.8) yet: such a
+        // run keeps none
+        let control = match s.has_control() && implement.carrier().is_none() && field.soil().is_none() {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,
         };
         let carrier = match (&carrier_system, tyre_layout) {
             (Some(system), Some(tyres)) => Some((carrier::Run::new(system, &lin, dt, flat.q)?, tyres)),
+            _ => None,
+        };
+        let soil = field.soil().copied();
+        if let (Some(sv), Some(_)) = (soil, &carrier) {
+            return Err(Error::invalid(
+                "field.soil",
+                format!("cv = {}", sv.cv),
+                "soil variability is not simulated on a carrier yet (the analytic Implement.variance \
+                 and soil_variance take both): leave the field's `soil` or the implement's `carrier` out",
+            ));
+        }
+        let soil_run = match (soil, &s.model) {
+            (Some(sv), _) if proposal.is_some() => {
+                return Err(Error::invalid(
+                    "importance",
+                    "importance sampling",
+                    format!(
+                        "is not available with soil variability (cv = {}): its design point and weights \
+                         cover the surface alone; leave `importance` out or the field's `soil` out",
+                        sv.cv
+                    ),
+                ));
+            }
+            (Some(sv), Model::Linear) => {
+                let gains = implement.soil_gains()?.reaching(sv.rollers);
+                Some(SoilRun::new(&lin, &gains, dt)?)
+            }
             _ => None,
         };
         let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
@@ -262,6 +294,8 @@ impl Simulation {
             synth,
             field: field.clone(),
             proposal,
+            soil,
+            soil_run,
             spare: ScratchPool::default(),
             carrier,
         })
@@ -319,6 +353,13 @@ impl Simulation {
                 "a carrying vehicle",
                 "the exact expectations do not take a carrier yet (docs/model.md §2.11); compare with \
                  the analytic Implement.variance instead",
+            ));
+        }
+        if let Some(sv) = &self.soil {
+            return Err(Error::invalid(
+                "field.soil",
+                format!("cv = {}", sv.cv),
+                "the expectations cover the surface alone, not soil variability; leave the field's `soil` out",
             ));
         }
         if self.settings.roller_envelope {
@@ -479,10 +520,11 @@ impl Simulation {
             speed: self.settings.speed,
             dt: self.dt,
             proposal: self.proposal.as_ref(),
+            soil: self.soil.as_ref().map(|sv| (sv, self.linear.is_none())),
         };
         let (runs, keep) = (&runs[..lanes], &keep[..lanes]);
         let cancel = scratch.cancel.clone();
-        let tracks = scratch.tracks(&shape, seed, runs)?;
+        let (tracks, factor_tracks) = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
         let readers = self.readers(&tracks)?;
         // each run's likelihood ratio from its own heights (docs/model.md §4.10)
@@ -550,15 +592,30 @@ impl Simulation {
             return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
         }
         if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, runs, keep, cancel).map(weigh);
+            return self.dopri5_runs(&tracks, &factor_tracks, runs, keep, cancel).map(weigh);
         }
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
+        // the soil variability's tracks, read at the step times like the heights
+        let factors = match factor_tracks.is_empty() {
+            true => None,
+            false => Some(LaneHeights::<T>::new(&self.readers(&factor_tracks)?, steps + 1)),
+        };
         let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
         match &self.linear {
-            Some(lin) => integrate(LinearLanes::<T>::new(lin, &heights, dt), steps, dt, runs, &mut out)?,
+            Some(lin) => {
+                let soil = self.soil_run.as_ref().zip(factors.as_ref());
+                integrate(
+                    LinearLanes::<T>::new(lin, &heights, dt).with_soil(soil),
+                    steps,
+                    dt,
+                    runs,
+                    &mut out,
+                )?
+            }
             None => {
                 let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
-                let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star);
+                let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star)
+                    .with_soil(factors.as_ref());
                 let result = match &self.control {
                     Some(lin) => {
                         let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
@@ -604,6 +661,7 @@ impl Simulation {
     fn dopri5_runs(
         &self,
         tracks: &[Track<'_>],
+        factor_tracks: &[Track<'_>],
         runs: &[u64],
         keep: &[Keep],
         cancel: Option<Arc<AtomicBool>>,
@@ -614,7 +672,8 @@ impl Simulation {
             let (run, keep) = (&runs[l..=l], &keep[l..=l]);
             let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
             let it =
-                NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?;
+                NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?
+                    .with_soil(factor_tracks.get(l));
             match &self.control {
                 Some(lin) => {
                     // the heights at the step times, as the lane kernels read them: the
@@ -755,6 +814,42 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Over soil that varies along the row (docs/model.md §3.8), level `simd` gives the
+    /// baseline level's bits, in both models and both integrators of the lanes.
+    fn gives_the_baseline_bits_over_varying_soil(simd: Simd, lanes: usize) {
+        use crate::profile::SoilVariability;
+        let imp = Implement::preset("row-unit").unwrap();
+        for rollers in [false, true] {
+            let soil = SoilVariability::new(0.3, 2.0, rollers).unwrap();
+            let field = class_c().with_soil(Some(soil));
+            for model in [Model::Nonlinear, Model::Linear] {
+                let mut set = Settings::new(3.0, 3.0);
+                set.model = model;
+                let sim = Simulation::new(&imp, &field, &set).unwrap();
+                let runs: Vec<u64> = (20..28).collect();
+                let keep = [Keep { decimate: 7, spectrum: true }; 8];
+                let mut sc = sim.scratch();
+                let reference = [
+                    sim.group(Simd::Baseline, &mut sc, 5, &runs[..4], &keep).unwrap(),
+                    sim.group(Simd::Baseline, &mut sc, 5, &runs[4..], &keep).unwrap(),
+                ]
+                .concat();
+                let got = sim.group(simd, &mut sc, 5, &runs[..lanes], &keep).unwrap();
+                for (a, b) in got.iter().zip(&reference) {
+                    assert_eq!(a.stats, b.stats, "{model:?} rollers {rollers} {simd:?}");
+                    assert_eq!(a.trace, b.trace);
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
+    fn avx2_gives_the_baseline_bits_over_varying_soil() {
+        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
+        gives_the_baseline_bits_over_varying_soil(Simd::Avx2(token), 4);
     }
 
     #[test]

@@ -22,6 +22,7 @@ mod kinematics;
 mod linear;
 pub mod params;
 pub mod presets;
+pub mod soil;
 pub mod soil_force;
 
 #[cfg(test)]
@@ -41,6 +42,7 @@ pub use params::{
     Hitch, ImplementParams, PAIR_COMPONENTS, PARAMETER_ALIASES, PARAMETER_NAMES, PARAMETER_UNITS,
     ROLLER_PARAMETER_NAMES, ROLLER_PARAMETER_UNITS, Roller,
 };
+pub use soil::SoilGains;
 pub use soil_force::{D497, DraftRow, SoilForce, Texture};
 
 use crate::Result;
