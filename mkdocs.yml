@@ -38,6 +38,7 @@ nav:
       - Simulation: engine.md
       - Monte-Carlo campaigns: montecarlo.md
       - Design studies: design-study.md
+      - "Study: surface, tractor and soil": field-sources-study.md
       - Releasing: release.md
   - API reference:
       - reference/index.md
