@@ -280,9 +280,7 @@ class Implement(_core.Implement):
             return VarianceSplit(total=total, surface=total - soil, vehicle=0.0, soil=soil)
         params = {k: v for k, v in self.to_dict().items() if k != "carrier"}
         fixed = Implement.from_dict(params).variance(speed, field).depth
-        return VarianceSplit(
-            total=total, surface=fixed - soil, vehicle=total - fixed, soil=soil
-        )
+        return VarianceSplit(total=total, surface=fixed - soil, vehicle=total - fixed, soil=soil)
 
     def soil_variance(
         self, speed: float, field: FieldLike, rtol: float = VARIANCE_RTOL
