@@ -14,6 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 from scipy.signal import lfilter
 
+from tillvib.implement import VarianceSplit
+
 EDGES_PER_TOL = 10
 
 
@@ -65,6 +67,11 @@ class FakeImplement:
         # the AR(1) stationary variance of fake_depth_deviation
         a, s = _ar(self, speed, psd)
         return s * s / (1 - a * a)
+
+    def variance_split(self, speed, field):
+        # no carrier, uniform soil: the surface is all of it
+        total = self.depth_variance(speed, field)
+        return VarianceSplit(total=total, surface=total, vehicle=0.0, soil=0.0)
 
     def equilibrium(self):
         return SimpleNamespace(
