@@ -296,10 +296,7 @@ impl Implement {
             let axle = frame.point(d.roller_offsets[i]);
             let delta = soil.height[i] - (axle.z + base.z) + T::splat(roller.r);
             let delta_rate = soil.rate[i] - (axle.z_rate(rate, true) + base.z_rate);
-            let k = T::splat(roller.k);
-            let spring = if d.linear_contact[i] { k * delta } else { k * delta.max(zero).powf(roller.p) };
-            let raw = spring + T::splat(roller.c) * delta_rate;
-            let force = delta.select_gt(zero, raw.max(zero), zero);
+            let force = self.contact_force(i, delta, delta_rate, T::one(), false);
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
             gf[1] += g[1];
@@ -310,19 +307,7 @@ impl Implement {
         let tip = frame.point(p.w);
         let depth = soil.height[2] - (tip.z + base.z);
         let depth_rate = soil.rate[2] - (tip.z_rate(rate, true) + base.z_rate);
-        let mut f_w =
-            T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
-        let mut draft = T::splat(-p.p_x);
-        if let Some(law) = &d.draft_law {
-            // the D497 law at the bound speed, at the depth of the moment (docs/model.md §2.12)
-            let soil = if law.per_depth {
-                T::splat(law.coefficient) * depth.max(zero)
-            } else {
-                T::splat(law.coefficient)
-            };
-            f_w += T::splat(law.vertical_ratio) * soil;
-            draft -= soil;
-        }
+        let (draft, f_w) = self.working_body_force(depth, depth_rate);
         let g = tip.generalized(draft, f_w);
         gf[0] += g[0];
         gf[1] += g[1];

@@ -131,6 +131,55 @@ impl Implement {
         self.evaluate_with(&self.posture(q), qd, soil, true, [T::one(); 3])
     }
 
+    /// Roller `i`'s normal force at penetration δ and rate δ̇ (docs/model.md §2.2):
+    /// k δ^p + c δ̇, clipped at 0 and 0 clear of the soil (unless `bilateral`), with the
+    /// contact stiffness scaled by the soil factor `k_factor` (§3.8; 1 for uniform soil).
+    #[inline(always)]
+    pub(crate) fn contact_force<T: Real>(
+        &self,
+        i: usize,
+        delta: T,
+        delta_rate: T,
+        k_factor: T,
+        bilateral: bool,
+    ) -> T {
+        let roller = &self.params.rollers[i];
+        let zero = T::zero();
+        let k = T::splat(roller.k) * k_factor;
+        let spring = if self.derived.linear_contact[i] {
+            k * delta
+        } else if bilateral {
+            k * delta.abs().powf(roller.p).copysign(delta)
+        } else {
+            k * delta.max(zero).powf(roller.p)
+        };
+        let raw = spring + T::splat(roller.c) * delta_rate;
+        if bilateral { raw } else { delta.select_gt(zero, raw.max(zero), zero) }
+    }
+
+    /// The working body's soil force at depth h and rate ḣ (docs/model.md §2.2, §2.12):
+    /// along X −p_x − D(h, S), vertical p_z + c₃ (h − h_W,ref) + k₃ ḣ + r_v D(h, S), with
+    /// D the draft law at the bound speed (none without a `soil_force`, none out of the
+    /// soil).
+    #[inline(always)]
+    pub(crate) fn working_body_force<T: Real>(&self, depth: T, depth_rate: T) -> (T, T) {
+        let p = &self.params;
+        let d = &self.derived;
+        let mut f_w =
+            T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
+        let mut draft = T::splat(-p.p_x);
+        if let Some(law) = &d.draft_law {
+            let soil = if law.per_depth {
+                T::splat(law.coefficient) * depth.max(T::zero())
+            } else {
+                T::splat(law.coefficient)
+            };
+            f_w += T::splat(law.vertical_ratio) * soil;
+            draft -= soil;
+        }
+        (draft, f_w)
+    }
+
     #[inline(always)]
     fn evaluate_with<T: Real>(
         &self,
@@ -158,16 +207,7 @@ impl Implement {
             let axle = frame.point(d.roller_offsets[i]);
             let delta = soil.height[i] - axle.z + T::splat(roller.r);
             let delta_rate = soil.rate[i] - axle.z_rate(qd, pin);
-            let k = T::splat(roller.k) * factor[i];
-            let spring = if d.linear_contact[i] {
-                k * delta
-            } else if bilateral {
-                k * delta.abs().powf(roller.p).copysign(delta)
-            } else {
-                k * delta.max(zero).powf(roller.p)
-            };
-            let raw = spring + T::splat(roller.c) * delta_rate;
-            let force = if bilateral { raw } else { delta.select_gt(zero, raw.max(zero), zero) };
+            let force = self.contact_force(i, delta, delta_rate, factor[i], bilateral);
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
             gf[1] += g[1];
@@ -179,19 +219,7 @@ impl Implement {
         let tip = frame.point(p.w);
         let depth = soil.height[2] - tip.z;
         let depth_rate = soil.rate[2] - tip.z_rate(qd, pin);
-        let mut f_w =
-            T::splat(p.p_z) + T::splat(p.c3) * (depth - T::splat(d.h_w_ref)) + T::splat(p.k3) * depth_rate;
-        let mut draft = T::splat(-p.p_x);
-        if let Some(law) = &d.draft_law {
-            // the D497 law at the bound speed, at the depth of the moment (none out of the soil)
-            let soil = if law.per_depth {
-                T::splat(law.coefficient) * depth.max(zero)
-            } else {
-                T::splat(law.coefficient)
-            };
-            f_w += T::splat(law.vertical_ratio) * soil;
-            draft -= soil;
-        }
+        let (draft, f_w) = self.working_body_force(depth, depth_rate);
         // the soil variability's factor on the whole reaction (docs/model.md §3.8)
         let g = tip.generalized(draft * factor[2], f_w * factor[2]);
         gf[0] += g[0];

@@ -207,44 +207,24 @@ impl LinearModel {
         positive("rtol", rtol)?;
         let delays = self.track_delays(speed)?;
         let edges = self.pieces(speed, spectrum.band(), delays);
-        let mut previous: Option<[f64; 3]> = None;
-        let mut nodes = 8;
-        while nodes <= MAX_NODES {
-            let (x, w) = gauss_legendre(nodes);
-            let mut total = [0.0; 3];
-            for piece in edges.windows(2) {
-                let (a, b) = (piece[0], piece[1]);
-                let (half, mid) = (0.5 * (b - a), 0.5 * (a + b));
-                for (xi, wi) in x.iter().zip(&w) {
-                    let n = (half * xi + mid).exp();
-                    let weight = half * wi * n * spectrum.psd_at(n);
-                    let r = self.response_at(2.0 * std::f64::consts::PI * speed * n, delays);
-                    total[0] += weight * r.depth.norm_sqr();
-                    total[1] += weight * r.roller_force[0].norm_sqr();
-                    total[2] += weight * r.roller_force[1].norm_sqr();
-                }
-            }
-            if let Some(prev) = previous
-                && (0..3).all(|i| (total[i] - prev[i]).abs() <= rtol * total[i].abs())
-            {
-                return Ok(SpectralVariance {
-                    depth: total[0],
-                    roller_force: [total[1], total[2]],
-                    roller_load: self.equilibrium.roller_load,
-                    nodes,
-                    pieces: edges.len() - 1,
-                });
-            }
-            previous = Some(total);
-            nodes *= 2;
-        }
-        Err(Error::NotConverged {
-            what: "the spectral variance".into(),
-            detail: format!(
-                "estimates with {} and {MAX_NODES} nodes per piece still differ by more than rtol = {rtol}; \
-                 raise rtol or narrow the band",
-                MAX_NODES / 2
-            ),
+        // the pieces are in ln n: dn = n d(ln n)
+        let (total, nodes) =
+            spectral_sum(&edges, [0.0; 3], rtol, "the spectral variance", " or narrow the band", |x, hw| {
+                let n = x.exp();
+                let weight = hw * n * spectrum.psd_at(n);
+                let r = self.response_at(2.0 * std::f64::consts::PI * speed * n, delays);
+                [
+                    weight * r.depth.norm_sqr(),
+                    weight * r.roller_force[0].norm_sqr(),
+                    weight * r.roller_force[1].norm_sqr(),
+                ]
+            })?;
+        Ok(SpectralVariance {
+            depth: total[0],
+            roller_force: [total[1], total[2]],
+            roller_load: self.equilibrium.roller_load,
+            nodes,
+            pieces: edges.len() - 1,
         })
     }
 
@@ -312,4 +292,52 @@ impl Implement {
     pub fn depth_frf(&self, freq_hz: &[f64], speed: f64) -> Result<Vec<C64>> {
         Ok(self.linearize()?.response(freq_hz, speed)?.iter().map(|r| r.depth).collect())
     }
+}
+
+/// The one quadrature of the spectral variances (docs/model.md §2.4, §3.8): `base` plus
+/// the sum over the pieces of `edges` of ∫ f dx of the depth's and each roller force's
+/// spectral density, by composite Gauss–Legendre with the nodes per piece doubled from 8
+/// until every component changes by at most `rtol` of its value. `f(x, hw)` gets a node
+/// x and its weight hw = (half the piece's width) · w_i and returns the three terms of
+/// that node. Returns the totals and the nodes per piece used; `what` and `hint` word
+/// the error if it does not converge.
+pub(super) fn spectral_sum(
+    edges: &[f64],
+    base: [f64; 3],
+    rtol: f64,
+    what: &str,
+    hint: &str,
+    mut f: impl FnMut(f64, f64) -> [f64; 3],
+) -> Result<([f64; 3], usize)> {
+    let mut previous: Option<[f64; 3]> = None;
+    let mut nodes = 8;
+    while nodes <= MAX_NODES {
+        let (x, w) = gauss_legendre(nodes);
+        let mut total = base;
+        for piece in edges.windows(2) {
+            let (a, b) = (piece[0], piece[1]);
+            let (half, mid) = (0.5 * (b - a), 0.5 * (a + b));
+            for (xi, wi) in x.iter().zip(&w) {
+                let term = f(half * xi + mid, half * wi);
+                total[0] += term[0];
+                total[1] += term[1];
+                total[2] += term[2];
+            }
+        }
+        if let Some(prev) = previous
+            && (0..3).all(|i| (total[i] - prev[i]).abs() <= rtol * total[i].abs())
+        {
+            return Ok((total, nodes));
+        }
+        previous = Some(total);
+        nodes *= 2;
+    }
+    Err(Error::NotConverged {
+        what: what.into(),
+        detail: format!(
+            "estimates with {} and {MAX_NODES} nodes per piece still differ by more than rtol = {rtol}; \
+             raise rtol{hint}",
+            MAX_NODES / 2
+        ),
+    })
 }

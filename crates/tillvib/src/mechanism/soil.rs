@@ -17,13 +17,12 @@
 use nalgebra::Complex;
 
 use super::Implement;
-use super::frf::{Response, SpectralVariance};
+use super::frf::{Response, SpectralVariance, spectral_sum};
 use super::kinematics::Frame;
 use super::linear::LinearModel;
 use super::params::Hitch;
-use crate::error::{Error, Result, positive};
+use crate::error::{Result, positive};
 use crate::profile::SoilVariability;
-use crate::quadrature::gauss_legendre;
 
 type C64 = Complex<f64>;
 
@@ -98,8 +97,6 @@ const LOW_END: f64 = 1e-5;
 /// The quadrature stops at this many grid wavenumbers 1/d: the interpolated spectrum
 /// falls as n⁻⁴ beyond, leaving ~2 s²/(3π⁴·256³) ≈ 4e-10 s² out.
 const HIGH_END: f64 = 256.0;
-/// Most Gauss–Legendre nodes per piece.
-const MAX_NODES: usize = 256;
 
 impl LinearModel {
     /// The depth deviation and roller forces per unit g (at the front point) at angular
@@ -189,44 +186,22 @@ impl LinearModel {
             r0.roller_force[0].norm_sqr() * g0,
             r0.roller_force[1].norm_sqr() * g0,
         ];
-        let mut previous: Option<[f64; 3]> = None;
-        let mut nodes = 8;
-        while nodes <= MAX_NODES {
-            let (xs, ws) = gauss_legendre(nodes);
-            let mut total = base;
-            for piece in edges.windows(2) {
-                let (a, b) = (piece[0], piece[1]);
-                let (half, mid) = (0.5 * (b - a), 0.5 * (a + b));
-                for (xi, wi) in xs.iter().zip(&ws) {
-                    let n = half * xi + mid;
-                    let weight = half * wi * soil.one_sided_psd(n);
-                    let r = self.soil_response_at(&gains, 2.0 * std::f64::consts::PI * speed * n, delays);
-                    total[0] += weight * r.depth.norm_sqr();
-                    total[1] += weight * r.roller_force[0].norm_sqr();
-                    total[2] += weight * r.roller_force[1].norm_sqr();
-                }
-            }
-            if let Some(prev) = previous
-                && (0..3).all(|i| (total[i] - prev[i]).abs() <= rtol * total[i].abs())
-            {
-                return Ok(SpectralVariance {
-                    depth: total[0],
-                    roller_force: [total[1], total[2]],
-                    roller_load: self.equilibrium.roller_load,
-                    nodes,
-                    pieces: edges.len() - 1,
-                });
-            }
-            previous = Some(total);
-            nodes *= 2;
-        }
-        Err(Error::NotConverged {
-            what: "the soil variability's spectral variance".into(),
-            detail: format!(
-                "estimates with {} and {MAX_NODES} nodes per piece still differ by more than rtol = {rtol}; \
-                 raise rtol",
-                MAX_NODES / 2
-            ),
+        let (total, nodes) =
+            spectral_sum(&edges, base, rtol, "the soil variability's spectral variance", "", |n, hw| {
+                let weight = hw * soil.one_sided_psd(n);
+                let r = self.soil_response_at(&gains, 2.0 * std::f64::consts::PI * speed * n, delays);
+                [
+                    weight * r.depth.norm_sqr(),
+                    weight * r.roller_force[0].norm_sqr(),
+                    weight * r.roller_force[1].norm_sqr(),
+                ]
+            })?;
+        Ok(SpectralVariance {
+            depth: total[0],
+            roller_force: [total[1], total[2]],
+            roller_load: self.equilibrium.roller_load,
+            nodes,
+            pieces: edges.len() - 1,
         })
     }
 }
