@@ -225,10 +225,9 @@ class Implement(_core.Implement):
     def _linear_at(self, speed: float) -> LinearModel:
         """The linear model at travel speed ``speed``: this implement's own (linearised
         once) unless its soil force follows the speed (``soil_force``), then that of
-        :meth:`at_speed`."""
-        if self.soil_force is None or self.speed == speed:
-            return self.linearize()
-        return self.at_speed(speed).linearize()
+        :meth:`at_speed` (:func:`at_speed`)."""
+        bound: Implement = at_speed(self, speed)
+        return bound.linearize()
 
     def coefficients(self) -> Coefficients:
         """a, b, c, d of a φ̈ + b φ̇ + c φ = d + inputs (parallelogram hitch only)."""
