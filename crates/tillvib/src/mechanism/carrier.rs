@@ -427,7 +427,6 @@ impl CarrierLinear {
         let u: [C64; 3] = std::array::from_fn(|j| (-iw * delays[j]).exp());
         let w = self.base_at(omega, [(-iw * tyre_delays[0]).exp(), (-iw * tyre_delays[1]).exp()]);
         let mut rhs = [C64::new(0.0, 0.0); 2];
-        let mut dynamic = [[C64::new(0.0, 0.0); 2]; 2];
         for i in 0..n {
             for (j, uj) in u.iter().enumerate() {
                 rhs[i] += (C64::new(lin.b[(i, j)], 0.0) + iw * lin.bd[(i, j)]) * uj;
@@ -437,18 +436,8 @@ impl CarrierLinear {
                     + iw * self.base_bd[i][j])
                     * wj;
             }
-            for j in 0..n {
-                dynamic[i][j] =
-                    C64::new(lin.k[(i, j)] - omega * omega * lin.m[(i, j)], 0.0) + iw * lin.c[(i, j)];
-            }
         }
-        let dq = if n == 1 {
-            [rhs[0] / dynamic[0][0], C64::new(0.0, 0.0)]
-        } else {
-            let d = dynamic;
-            let det = d[0][0] * d[1][1] - d[0][1] * d[1][0];
-            [(d[1][1] * rhs[0] - d[0][1] * rhs[1]) / det, (d[0][0] * rhs[1] - d[1][0] * rhs[0]) / det]
-        };
+        let dq = lin.solve_dynamic(omega, rhs);
         let along = |row: &nalgebra::DVector<f64>, feed: &[f64; 2]| -> C64 {
             (0..n).map(|i| dq[i] * row[i]).sum::<C64>() + w[0] * feed[0] + w[1] * feed[1]
         };

@@ -102,24 +102,31 @@ impl LinearModel {
         let iw = C64::new(0.0, omega);
         let u: [C64; 3] = std::array::from_fn(|j| (-iw * delays[j]).exp());
         let mut rhs = [C64::new(0.0, 0.0); 2];
-        let mut dyn_matrix = [[C64::new(0.0, 0.0); 2]; 2];
         for i in 0..n {
             for (j, uj) in u.iter().enumerate() {
                 rhs[i] += (C64::new(self.b[(i, j)], 0.0) + iw * self.bd[(i, j)]) * uj;
             }
-            for j in 0..n {
-                dyn_matrix[i][j] =
-                    C64::new(self.k[(i, j)] - omega * omega * self.m[(i, j)], 0.0) + iw * self.c[(i, j)];
+        }
+        (self.solve_dynamic(omega, rhs), u)
+    }
+
+    /// Δq = (K − ω² M + iω C)⁻¹ rhs of the first `dof` entries (the rest 0): the one
+    /// solve of every frequency response: the surface's, the soil's and the carrier's.
+    pub(crate) fn solve_dynamic(&self, omega: f64, rhs: [C64; 2]) -> [C64; 2] {
+        let n = self.dof;
+        let iw = C64::new(0.0, omega);
+        let mut d = [[C64::new(0.0, 0.0); 2]; 2];
+        for (i, row) in d.iter_mut().enumerate().take(n) {
+            for (j, entry) in row.iter_mut().enumerate().take(n) {
+                *entry = C64::new(self.k[(i, j)] - omega * omega * self.m[(i, j)], 0.0) + iw * self.c[(i, j)];
             }
         }
-        let dq = if n == 1 {
-            [rhs[0] / dyn_matrix[0][0], C64::new(0.0, 0.0)]
+        if n == 1 {
+            [rhs[0] / d[0][0], C64::new(0.0, 0.0)]
         } else {
-            let d = dyn_matrix;
             let det = d[0][0] * d[1][1] - d[0][1] * d[1][0];
             [(d[1][1] * rhs[0] - d[0][1] * rhs[1]) / det, (d[0][0] * rhs[1] - d[1][0] * rhs[0]) / det]
-        };
-        (dq, u)
+        }
     }
 
     /// The depth deviation per unit front-track amplitude, H(ω), for the delays
@@ -208,8 +215,15 @@ impl LinearModel {
         let delays = self.track_delays(speed)?;
         let edges = self.pieces(speed, spectrum.band(), delays);
         // the pieces are in ln n: dn = n d(ln n)
-        let (total, nodes) =
-            spectral_sum(&edges, [0.0; 3], rtol, "the spectral variance", " or narrow the band", |x, hw| {
+        let roller_load = self.equilibrium.roller_load;
+        spectral_sum(
+            &edges,
+            [0.0; 3],
+            roller_load,
+            rtol,
+            "the spectral variance",
+            " or narrow the band",
+            |x, hw| {
                 let n = x.exp();
                 let weight = hw * n * spectrum.psd_at(n);
                 let r = self.response_at(2.0 * std::f64::consts::PI * speed * n, delays);
@@ -218,14 +232,8 @@ impl LinearModel {
                     weight * r.roller_force[0].norm_sqr(),
                     weight * r.roller_force[1].norm_sqr(),
                 ]
-            })?;
-        Ok(SpectralVariance {
-            depth: total[0],
-            roller_force: [total[1], total[2]],
-            roller_load: self.equilibrium.roller_load,
-            nodes,
-            pieces: edges.len() - 1,
-        })
+            },
+        )
     }
 
     /// Breakpoints in ln n of the composite rule (see [`Self::variance`]).
@@ -299,16 +307,18 @@ impl Implement {
 /// spectral density, by composite Gauss–Legendre with the nodes per piece doubled from 8
 /// until every component changes by at most `rtol` of its value. `f(x, hw)` gets a node
 /// x and its weight hw = (half the piece's width) · w_i and returns the three terms of
-/// that node. Returns the totals and the nodes per piece used; `what` and `hint` word
-/// the error if it does not converge.
+/// that node. Returns the variances with the static `roller_load` they go with, the
+/// nodes per piece and the pieces; `what` and `hint` word the error if it does not
+/// converge.
 pub(super) fn spectral_sum(
     edges: &[f64],
     base: [f64; 3],
+    roller_load: [f64; 2],
     rtol: f64,
     what: &str,
     hint: &str,
     mut f: impl FnMut(f64, f64) -> [f64; 3],
-) -> Result<([f64; 3], usize)> {
+) -> Result<SpectralVariance> {
     let mut previous: Option<[f64; 3]> = None;
     let mut nodes = 8;
     while nodes <= MAX_NODES {
@@ -327,7 +337,13 @@ pub(super) fn spectral_sum(
         if let Some(prev) = previous
             && (0..3).all(|i| (total[i] - prev[i]).abs() <= rtol * total[i].abs())
         {
-            return Ok((total, nodes));
+            return Ok(SpectralVariance {
+                depth: total[0],
+                roller_force: [total[1], total[2]],
+                roller_load,
+                nodes,
+                pieces: edges.len() - 1,
+            });
         }
         previous = Some(total);
         nodes *= 2;

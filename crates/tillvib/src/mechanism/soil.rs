@@ -107,22 +107,12 @@ impl LinearModel {
         let iw = C64::new(0.0, omega);
         let u: [C64; 3] = std::array::from_fn(|j| (-iw * delays[j]).exp());
         let mut rhs = [C64::new(0.0, 0.0); 2];
-        let mut dm = [[C64::new(0.0, 0.0); 2]; 2];
-        for i in 0..n {
+        for (i, r) in rhs.iter_mut().enumerate().take(n) {
             for (j, uj) in u.iter().enumerate() {
-                rhs[i] += gains.input[j][i] * uj;
-            }
-            for j in 0..n {
-                dm[i][j] =
-                    C64::new(self.k[(i, j)] - omega * omega * self.m[(i, j)], 0.0) + iw * self.c[(i, j)];
+                *r += gains.input[j][i] * uj;
             }
         }
-        let dq = if n == 1 {
-            [rhs[0] / dm[0][0], C64::new(0.0, 0.0)]
-        } else {
-            let det = dm[0][0] * dm[1][1] - dm[0][1] * dm[1][0];
-            [(dm[1][1] * rhs[0] - dm[0][1] * rhs[1]) / det, (dm[0][0] * rhs[1] - dm[1][0] * rhs[0]) / det]
-        };
+        let dq = self.solve_dynamic(omega, rhs);
         let along = |row: &nalgebra::DVector<f64>| -> C64 { (0..n).map(|i| dq[i] * row[i]).sum() };
         let depth = -along(&self.depth_q);
         let roller_force = std::array::from_fn(|i| {
@@ -186,8 +176,15 @@ impl LinearModel {
             r0.roller_force[0].norm_sqr() * g0,
             r0.roller_force[1].norm_sqr() * g0,
         ];
-        let (total, nodes) =
-            spectral_sum(&edges, base, rtol, "the soil variability's spectral variance", "", |n, hw| {
+        let roller_load = self.equilibrium.roller_load;
+        spectral_sum(
+            &edges,
+            base,
+            roller_load,
+            rtol,
+            "the soil variability's spectral variance",
+            "",
+            |n, hw| {
                 let weight = hw * soil.one_sided_psd(n);
                 let r = self.soil_response_at(&gains, 2.0 * std::f64::consts::PI * speed * n, delays);
                 [
@@ -195,14 +192,8 @@ impl LinearModel {
                     weight * r.roller_force[0].norm_sqr(),
                     weight * r.roller_force[1].norm_sqr(),
                 ]
-            })?;
-        Ok(SpectralVariance {
-            depth: total[0],
-            roller_force: [total[1], total[2]],
-            roller_load: self.equilibrium.roller_load,
-            nodes,
-            pieces: edges.len() - 1,
-        })
+            },
+        )
     }
 }
 
