@@ -87,7 +87,7 @@ def test_unidentifiable_sets_are_refused():
         paper.identify(["r_k", "r_k1"], obs, c1=TRUE["c1"], k1=TRUE["k1"])
     # the periods do not depend on d at all
     periods = [o for o in obs if o.quantity.startswith("T")]
-    with pytest.raises(tillvib.ParameterError, match="`p_x` cannot be identified"):
+    with pytest.raises(tillvib.ParameterError, match="cannot identify p_x"):
         paper.identify(["c1", "p_x"], periods)
 
 

@@ -16,14 +16,14 @@ the Rust model.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TypedDict
 
 import numpy as np
 import numpy.typing as npt
 
-from tillvib import _core
+from tillvib import _core, fitting
 from tillvib._core import PaperCharacteristicPoint as CharacteristicPoint
 from tillvib._core import PaperCharacteristicPoints as CharacteristicPoints
 from tillvib._core import PaperCoefficients as Coefficients
@@ -469,6 +469,12 @@ class Identification:
         return "\n".join(lines) + "\n"
 
 
+#: Relative step of the identification's central-difference Jacobian: the coefficients
+#: are exact to round-off (~1e-15), so its truncation error (~1e-12) is far below the fit's.
+JACOBIAN_STEP = 1e-6
+#: Largest accepted condition number of the column-normalised Jacobian: a combination of
+#: inputs 1e8 times weaker than their separate effects is at the Jacobian's own accuracy.
+MAX_CONDITION = 1e8
 #: Weighted residual of a cell whose point does not exist at a trial estimate (aperiodic
 #: or unstable): large against the relative misfits a fit reaches, so the search turns back.
 _MISSING_RESIDUAL = 10.0
@@ -498,8 +504,6 @@ def identify(
     observations cannot separate (a rank-deficient Jacobian) is refused with a
     :class:`tillvib.ParameterError` naming them.
     """
-    from scipy.optimize import least_squares
-
     from tillvib import validate as check
 
     names = tuple(check.names("unknowns", unknowns, allow_one=True))
@@ -609,23 +613,19 @@ def identify(
     lo_a, hi_a = np.array(lo), np.array(hi)
     x = np.clip(x, np.where(lo_a == 0, 1e-12, lo_a), hi_a)
 
-    _check_rank(_jacobian(residuals, x, lo_a), names, "at the start")
-    fit = least_squares(
+    fit = fitting.least_squares_fit(
         residuals,
         x,
-        bounds=(lo_a, hi_a),
-        jac="3-point",
-        x_scale="jac",
-        xtol=1e-12,
-        ftol=1e-12,
-        gtol=1e-12,
+        names,
+        lower=lo_a,
+        upper=hi_a,
+        rel_step=JACOBIAN_STEP,
+        parameter="unknowns",
+        max_condition=MAX_CONDITION,
+        absolute_sigma=absolute_sigma,
+        options=dict(jac="3-point", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12),
     )
-    jac = _jacobian(residuals, fit.x, lo_a)
-    _check_rank(jac, names, "at the solution")
-    dof = m - p
-    s2 = 1.0 if absolute_sigma else 2.0 * fit.cost / dof
-    cov: _F64 = np.linalg.inv(jac.T @ jac) * s2
-    se = np.sqrt(np.diag(cov))
+    dof, cov, se = fit.dof, fit.covariance, fit.standard_error
     est = {n: float(v) for n, v in zip(names, fit.x, strict=True)}
     vals = model(fit.x)
     cells = tuple(
@@ -663,41 +663,3 @@ def identify(
         at_bound=at_bound,
         inputs={**fixed, **est},
     )
-
-
-def _jacobian(f: Callable[[_F64], _F64], x: _F64, lower: _F64) -> _F64:
-    """Jacobian of the weighted residuals by central differences (relative steps), one-sided
-    forward next to a lower bound so that no step leaves the valid range."""
-    cols = []
-    for j in range(len(x)):
-        h = 1e-6 * max(abs(x[j]), 1e-3)
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h
-        if x[j] - h > lower[j]:
-            xm[j] -= h
-            cols.append((f(xp) - f(xm)) / (2 * h))
-        else:
-            cols.append((f(xp) - f(x)) / h)
-    return np.column_stack(cols)
-
-
-def _check_rank(jac: _F64, names: Sequence[str], where: str) -> None:
-    norms = np.linalg.norm(jac, axis=0)
-    for n, v in zip(names, norms, strict=True):
-        if not v > 0:
-            raise invalid(
-                "unknowns",
-                n,
-                f"`{n}` cannot be identified from these observations: {where} it changes none "
-                "of the observed H/T values; fix it or observe quantities it affects",
-            )
-    sv, vt = np.linalg.svd(jac / norms, full_matrices=False)[1:]
-    if sv[-1] < 1e-8 * sv[0]:
-        combo = [n for n, c in zip(names, vt[-1], strict=True) if abs(c) > 0.1]
-        raise invalid(
-            "unknowns",
-            tuple(names),
-            f"the observations cannot separate {', '.join(combo)}: {where} only a combination "
-            f"of them changes the model (condition number {sv[0] / sv[-1]:.2e}); "
-            "identify fewer inputs",
-        )

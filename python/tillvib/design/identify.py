@@ -32,10 +32,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib import fitting
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.paths import get_param, with_params
-from tillvib.errors import _facts, invalid, missing, unknown
+from tillvib.errors import invalid, missing, unknown
 from tillvib.implement import Implement
 
 __all__ = [
@@ -53,7 +54,7 @@ FloatArray = npt.NDArray[np.float64]
 MAX_CONDITION = 1e6
 #: Relative step of the central-difference Jacobian: the forward model is deterministic
 #: to round-off (~1e-15), so the error is the O(h²) truncation, ~1e-8.
-_JAC_STEP = 1e-4
+JACOBIAN_STEP = 1e-4
 
 
 @dataclass(frozen=True)
@@ -291,45 +292,6 @@ class IdentificationResult:
         return "\n".join(lines)
 
 
-def _jacobian(residual: Any, s: FloatArray) -> FloatArray:
-    cols = []
-    for j in range(len(s)):
-        e = np.zeros_like(s)
-        e[j] = _JAC_STEP * s[j]
-        cols.append((residual(s + e) - residual(s - e)) / (2 * e[j]))
-    return np.stack(cols, axis=1)
-
-
-def _check_identifiable(jac: FloatArray, params: Sequence[str], where: str) -> float:
-    norms = np.linalg.norm(jac, axis=0)
-    dead = [
-        p for p, v in zip(params, norms, strict=True) if not v > 1e-12 * max(norms.max(), 1e-300)
-    ]
-    if dead:
-        fix = (
-            f"cannot identify {', '.join(dead)}: no effect on the depth deviation {where} "
-            "(the Jacobian's column is zero); drop it from `params`"
-        )
-        raise _facts(ParameterError(fix), parameter="params", value=str(dead), fix=fix)
-    jn = jac / norms
-    _, sv, vt = np.linalg.svd(jn, full_matrices=False)
-    condition = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-    if condition > MAX_CONDITION:
-        v = vt[-1]
-        involved = [p for p, c in zip(params, v, strict=True) if abs(c) > 0.1]
-        combo = " + ".join(
-            f"{c:+.2f}·ln {p}" for p, c in zip(params, v, strict=True) if abs(c) > 0.1
-        )
-        fix = (
-            f"cannot identify {', '.join(involved)} together {where}: the Jacobian is "
-            f"ill-conditioned (condition number {condition:.3g} > {MAX_CONDITION:g}); the "
-            f"data barely see the combination {combo}. Fix one of them or add a measurement "
-            "that separates them"
-        )
-        raise _facts(ParameterError(fix), parameter="params", value=str(involved), fix=fix)
-    return condition
-
-
 def identify(
     implement: Implement,
     measurement: Any,
@@ -344,8 +306,6 @@ def identify(
     ``forward="engine"`` simulates the run with :func:`tillvib.simulate` on the measured
     profile (``model`` "linear" or "nonlinear"); ``"filter"`` uses
     :func:`linear_depth_response` (linear only; accepts heights per track)."""
-    from scipy.optimize import least_squares
-
     check.implement("implement", implement)
     m = Measurement.coerce(measurement)
     m.validate()
@@ -392,17 +352,19 @@ def identify(
     r0 = residual(s0)
     if np.all(r0 == 1e3 * scale):
         response(implement)  # raises the real reason
-    _check_identifiable(_jacobian(residual, s0), params, "at the start values")
-    fit = least_squares(residual, s0, bounds=(1e-3, 1e3), x_scale="jac", max_nfev=max_nfev)
-    s = fit.x
-    r = residual(s)
-    jac = _jacobian(residual, s)
-    condition = _check_identifiable(jac, params, "at the estimate")
-    dof = measured.size - len(params)
-    s2 = float(r @ r) / dof
-    cov = s2 * np.linalg.inv(jac.T @ jac)
-    se = np.sqrt(np.diag(cov))
-    corr = cov / np.outer(se, se)
+    fit = fitting.least_squares_fit(
+        residual,
+        s0,
+        params,
+        lower=np.full(len(params), 1e-3),
+        upper=np.full(len(params), 1e3),
+        rel_step=JACOBIAN_STEP,
+        parameter="params",
+        max_condition=MAX_CONDITION,
+        options=dict(x_scale="jac", max_nfev=max_nfev),
+    )
+    s, r, se, condition = fit.x, fit.residual, fit.standard_error, fit.condition
+    corr = fit.correlation
     estimate = {p: start[p] * float(v) for p, v in zip(params, s, strict=True)}
     return IdentificationResult(
         params=params,
