@@ -655,6 +655,12 @@ class MonteCarloResult:
                 "comparable": self.model == "linear",
                 **self.depth_variance_split(),
             }
+            if self.control and self.model != "linear":
+                # the linear model stepped beside each run over the same heights: the
+                # nonlinearity's share of the RMS, paired (b − a = nonlinear − linear)
+                linear["same_surfaces"] = cs.paired_rms_difference(
+                    np.sqrt(t["control_mean_square"]), t["rms_depth_deviation"]
+                ).to_dict()
         except TillvibError as err:  # the reference is an aside; never lose a campaign to it
             linear = {"error": str(err)}
         controls = self.control_variates(rms, exceed, rollers_plain)

@@ -118,15 +118,41 @@ def _mm(x: Any) -> str:
     return "n/a" if x is None else f"{x * 1e3:.3f} mm"
 
 
+#: Most decimals a figure is printed with.
+_MAX_DECIMALS = 12
+
+
+def _decimals(low: Any, high: Any, scale: float, least: int) -> int:
+    """Decimals that resolve an interval: two significant digits of its half-width (so
+    that no interval that has width prints as a point), at least ``least``."""
+    if low is None or high is None:
+        return least
+    half = 0.5 * (float(high) - float(low)) * scale
+    if not (math.isfinite(half) and half > 0):
+        return least
+    return int(min(_MAX_DECIMALS, max(least, math.ceil(-math.log10(half)) + 1)))
+
+
+def _span(est: Any, low: Any, high: Any, scale: float, unit: str, least: int) -> str:
+    """``est unit  [low unit, high unit]`` with as many decimals as the interval needs."""
+    d = _decimals(low, high, scale, least)
+
+    def f(x: Any) -> str:
+        return "n/a" if x is None else f"{float(x) * scale:.{d}f} {unit}"
+
+    return f"{f(est)}  [{f(low)}, {f(high)}]"
+
+
 def _ci_mm(d: Mapping[str, Any], lo: str = "ci_low", hi: str = "ci_high", est: str = "mean") -> str:
-    return f"{_mm(d[est])}  [{_mm(d[lo])}, {_mm(d[hi])}]"
+    return _span(d[est], d[lo], d[hi], 1e3, "mm", 3)
 
 
 def _pct(d: Mapping[str, Any]) -> str:
-    def p(x: Any) -> str:
-        return "n/a" if x is None else f"{100 * x:.3g} %"
-
-    return f"{p(d['estimate'])}  [{p(d['low'])}, {p(d['high'])}]"
+    # three significant digits of the largest figure shown, more if the interval needs them
+    shown = [abs(float(x)) for x in (d["estimate"], d["high"]) if x is not None]
+    top = max((x for x in shown if math.isfinite(x)), default=0.0)
+    least = 2 if not top > 0 else max(0, 2 - math.floor(math.log10(100 * top)))
+    return _span(d["estimate"], d["low"], d["high"], 100.0, "%", least)
 
 
 def _factor(x: Any) -> str:
@@ -162,6 +188,40 @@ def _control_lines(cv: Mapping[str, Any] | None, tolerance: float) -> list[str]:
     for roller in ("front", "rear"):
         lines.append(fraction(f"{roller} roller lifted:", cv["liftoff_fraction"][roller]))
     return lines
+
+
+def _pct_value(x: Any) -> str:
+    return "n/a" if x is None else f"{100 * float(x):.3g} %"
+
+
+def _linear_gap_line(lin: Mapping[str, Any], model: str) -> str:
+    """The campaign's RMS against the linear model: for a linear campaign whether the
+    analytic σ lies in its interval (the step and the noise apart); for a nonlinear one
+    the paired nonlinear − linear gap over the same surfaces, from the runs' control
+    statistics (the linear model stepped beside each run)."""
+    rms = {"estimate": lin["monte_carlo_rms"], "low": lin["ci_low"], "high": lin["ci_high"]}
+    text = f"  Monte-Carlo RMS {_span(rms['estimate'], rms['low'], rms['high'], 1e3, 'mm', 3)}"
+    if model == "linear":
+        sigma = lin["analytic_sigma"]
+        inside = lin["ci_low"] <= sigma <= lin["ci_high"]
+        return text + (
+            "; σ lies inside its interval"
+            if inside
+            else "; σ lies outside its interval: the step dt or the band differs from the "
+            "analytic model's (the engine integrates at dt; see the step's error)"
+        )
+    gap = lin.get("same_surfaces")
+    if not gap:
+        return text + " (no linear run on the same surfaces: the campaign ran without controls)"
+    g = gap["difference"]
+    return (
+        text
+        + "\n  nonlinear − linear on the same surfaces: "
+        + _span(g["estimate"], g["low"], g["high"], 1e3, "mm", 4)
+        + " (paired over the runs; the linear model's RMS there "
+        + _span(gap["a"]["estimate"], gap["a"]["low"], gap["a"]["high"], 1e3, "mm", 3)
+        + ")"
+    )
 
 
 def format_report(report: Mapping[str, Any]) -> str:
@@ -236,7 +296,16 @@ def format_report(report: Mapping[str, Any]) -> str:
         f"   95 %: {_mm(d['max_abs']['quantiles']['q95'])}"
     )
     e = s["exceedance"]
-    add(f"  P(|Δh| > {e['tolerance'] * 1e3:g} mm), pooled:   {_pct(e['probability'])}")
+    if e["runs_exceeding"]["estimate"] == 0:
+        # the pooled fraction is then 0 with the bound of the share of runs: say what
+        # was seen instead, and where the probability can be had
+        add(
+            f"  P(|Δh| > {e['tolerance'] * 1e3:g} mm): no sample exceeded it (largest |Δh| "
+            f"{_mm(d['max_abs']['max'])}); fewer than {_pct_value(e['runs_exceeding']['high'])} "
+            "of runs would (95 %); `tillvib run --tails N` estimates the probability"
+        )
+    else:
+        add(f"  P(|Δh| > {e['tolerance'] * 1e3:g} mm), pooled:   {_pct(e['probability'])}")
     add(f"  runs ever outside the tolerance: {_pct(e['runs_exceeding'])}")
     for roller in ("front", "rear"):
         r = s["rollers"][roller]
@@ -252,7 +321,6 @@ def format_report(report: Mapping[str, Any]) -> str:
         add(f"Analytic linear σ: not available ({lin['error']})")
     else:
         note = "" if lin["comparable"] else " (linear model: a reference, not the same model)"
-        apart = lin["standard_errors_apart"]
         add(f"Analytic linear σ of Δh (docs/model.md §2.4): {_mm(lin['analytic_sigma'])}{note}")
         if lin.get("soil_variance", 0.0) > 0.0 or lin.get("vehicle_variance", 0.0) != 0.0:
             add(
@@ -260,10 +328,7 @@ def format_report(report: Mapping[str, Any]) -> str:
                 f"carrier {100 * lin['vehicle_share']:.1f} %, "
                 f"soil variability {100 * lin['soil_share']:.1f} % (docs/model.md §2.11, §3.8)"
             )
-        add(
-            f"  Monte-Carlo RMS {_mm(lin['monte_carlo_rms'])}"
-            + (f", {apart:+.2f} standard errors from it" if apart is not None else "")
-        )
+        add(_linear_gap_line(lin, c["model"]))
     add("")
     wall = s.get("wall_time")
     tput = s.get("throughput")

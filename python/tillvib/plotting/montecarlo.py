@@ -3,6 +3,7 @@ strays, how often it leaves the tolerance band, and at which frequencies it move
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from typing import Any
@@ -15,20 +16,19 @@ MM = 1e3  # the figure shows depths in mm
 
 
 def _mark_tolerance(ax: Any, tol_mm: float, data_max: float) -> None:
-    """A vertical line at the tolerance, or an arrow at the right edge when the
-    tolerance is far beyond the data (the usual case of a good implement)."""
+    """A vertical line at the tolerance, or, when the tolerance is far beyond the data
+    (the usual case of a good implement), an entry in the legend that says so."""
     if tol_mm <= 1.5 * data_max:
         ax.axvline(tol_mm, color="C3", label=f"tolerance {tol_mm:g} mm")
         return
-    ax.annotate(
-        f"tolerance {tol_mm:g} mm →",
-        xy=(1.0, 0.5),
-        xycoords="axes fraction",
-        ha="right",
-        va="center",
-        color="C3",
-        fontsize=9,
-    )
+    ax.plot([], [], " ", label=f"tolerance {tol_mm:g} mm: beyond the axis →")
+
+
+def _headroom(ax: Any, share: float = 0.55) -> None:
+    """Raise the top of ``ax`` so that the data fill the lower ``share`` of its height,
+    leaving the upper part to the legend."""
+    bottom, top = ax.get_ylim()
+    ax.set_ylim(bottom, bottom + (top - bottom) / share)
 
 
 def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> Any:
@@ -69,12 +69,13 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.axvspan(
         pooled["low"] * MM, pooled["high"] * MM, color="C0", alpha=0.25, label="its 95 % interval"
     )
+    _headroom(ax)
     controls = s.get("control_variates", {})
     if controls.get("enabled"):
         r = controls["rms_depth_deviation"]
         ax.errorbar(
             [r["estimate"] * MM],
-            [ax.get_ylim()[1] * 0.9],
+            [ax.get_ylim()[1] * 0.5],
             xerr=[[(r["estimate"] - r["low"]) * MM], [(r["high"] - r["estimate"]) * MM]],
             fmt="s",
             color="C5",
@@ -89,7 +90,7 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.set_xlabel("RMS depth deviation of a run [mm]")
     ax.set_ylabel("runs")
     ax.set_title("How far the working body strays")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left")
 
     # --- the pooled distribution of Δh
     ax = axes[0, 1]
@@ -155,15 +156,16 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
                 label="control-variate P at the tolerance, 95 % CI",
             )
     else:
-        ax.annotate(
-            f"tolerance {tol:g} mm →\nP(|Δh| > tol) < {p['high']:.2g} (95 %)",
-            xy=(1.0, 0.85),
-            xycoords="axes fraction",
-            ha="right",
-            va="center",
-            color="C3",
-            fontsize=9,
+        ax.plot(
+            [],
+            [],
+            " ",
+            label=f"tolerance {tol:g} mm, beyond the axis: P(|Δh| > tol) < {p['high']:.2g} (95 %)",
         )
+    shown = np.concatenate([exceed[keep], share[share > 0]])
+    if shown.size and shown.min() > 0:
+        # room below the lowest point for the legend
+        ax.set_ylim(bottom=shown.min() / 300.0)
     ax.set_xlabel("threshold a [mm]")
     ax.set_ylabel("exceedance probability")
     ax.set_title("How often it leaves the tolerance")
@@ -173,8 +175,12 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     # --- at which frequencies
     ax = axes[1, 1]
     f = result.spectrum_freq
+    # the surface holds no wave above the band's n_max: Δh has no power above n_max·V,
+    # so the curves end there, with the edge marked, rather than fall off a cliff
+    band = getattr(result.field, "band", None)
+    f_top = float(band[1]) * result.speed if band is not None else math.inf
     if f.size:
-        keep = f > 0
+        keep = (f > 0) & (f <= f_top * (1 + 1e-9))
         mean = result.mean_spectrum[keep] * MM**2
         ax.loglog(
             f[keep], mean, color="C0", label=f"Monte-Carlo mean of {result.spectra.shape[0]} runs"
@@ -188,7 +194,14 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
             warnings.warn(f"no analytic spectrum in the plot: {err}", stacklevel=2)
         if mean.max() > 0:
             ax.set_ylim(bottom=mean.max() * 1e-6)
-        ax.legend(fontsize=8)
+        if math.isfinite(f_top) and f_top < f.max():
+            ax.axvline(
+                f_top,
+                color="0.4",
+                ls=":",
+                label=f"the band's upper edge n_max·V = {f_top:.3g} Hz",
+            )
+        ax.legend(fontsize=8, loc="lower left")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("PSD of Δh [mm²/Hz]")
     ax.set_title("Response spectrum")
