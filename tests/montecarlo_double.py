@@ -218,6 +218,7 @@ def fake_batch(
     roller_envelope=False,
     progress=None,
     control=True,
+    rtol=1e-8,
 ):
     from scipy.signal import welch
 
@@ -263,6 +264,7 @@ def fake_batch(
 def install(monkeypatch):
     """Put the double in place of tillvib's engine, implement and field."""
     import tillvib
+    import tillvib.campaign
     import tillvib.montecarlo
 
     monkeypatch.setattr(tillvib, "batch", fake_batch, raising=False)
@@ -270,7 +272,7 @@ def install(monkeypatch):
     monkeypatch.setattr(tillvib, "Implement", FakeImplement, raising=False)
     monkeypatch.setattr(tillvib, "Field", FakeField, raising=False)
     # the campaign converts its field at the edge; the double's field is its own
-    monkeypatch.setattr(tillvib.montecarlo, "as_field", lambda f, **_: f)
+    monkeypatch.setattr(tillvib.campaign, "as_field", lambda f, **_: f)
     monkeypatch.setattr(
         tillvib.montecarlo.MonteCarloResult,
         "control_expectations",

@@ -16,6 +16,7 @@ from tillvib._core import (
     UnstableError,
     __version__,
 )
+from tillvib.campaign import Campaign  # one campaign description (docs/montecarlo.md)
 from tillvib.compare import Comparison, compare  # paired comparisons (common random numbers)
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
 from tillvib.errors import ModelWarning
@@ -28,6 +29,7 @@ from tillvib.simulate import BatchResult, Trace, batch, simd, simulate
 
 __all__ = [
     "BatchResult",
+    "Campaign",
     "Comparison",
     "ConvergenceError",
     "Field",

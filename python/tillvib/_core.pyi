@@ -1013,6 +1013,12 @@ class Batch:
     @property
     def levels(self) -> _F64:
         """Each run's importance-sampling level β, σ units (0: the plain surface), float64."""
+    @property
+    def threshold_crossings(self) -> _I64:
+        """Per run (rows) and threshold (columns, in the order of the simulation's
+        `thresholds`), the counted samples with |Δh| > a, int64; shape (runs, 0) without
+        thresholds.
+        """
 
 @final
 class ControlExpectations:
@@ -1059,6 +1065,7 @@ class Simulation:
         importance_levels: Sequence[float] | None = None,
         importance_defensive: float = 0.1,
         control: bool = True,
+        thresholds: Sequence[float] = ...,
     ) -> Self: ...
     @property
     def importance_sigma(self) -> float | None:
@@ -1092,6 +1099,9 @@ class Simulation:
         statistics (docs/model.md §4.9). Raises ParameterError for a measured field or
         with `roller_envelope`.
         """
+    @property
+    def thresholds(self) -> list[float]:
+        """The depth deviations whose crossings each run counts, m."""
     def histogram_edges(self) -> _F64:
         """Histogram edges of the depth deviation, m."""
     def run(self, seed: int, run: int, decimate: int = 1, spectrum: bool = False) -> Batch:

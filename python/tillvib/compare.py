@@ -16,6 +16,7 @@ checkpoints and validation are its own); this module only pairs and reports them
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,14 +27,19 @@ from tillvib import _core
 from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib._core import TillvibError
+from tillvib.campaign import Campaign
 from tillvib.errors import _facts, invalid, missing, unknown
 from tillvib.montecarlo import ROLLERS, MonteCarloResult, monte_carlo
 
 __all__ = ["FIGURES", "Comparison", "Difference", "compare", "paired"]
 
-#: The settings a side of a comparison may set (the arguments of :func:`monte_carlo`
-#: that decide a campaign's numbers).
-SETTINGS = ("implement", "field", "speed", "duration", "runs", "seed", "model", "dt", "tolerance")
+#: The settings a side of a comparison may set: the fields of :class:`tillvib.Campaign`
+#: a Monte-Carlo campaign uses.
+SETTINGS = tuple(
+    f.name
+    for f in dataclasses.fields(Campaign)
+    if f.name not in ("thresholds", "importance_levels", "importance_defensive")
+)
 #: Settings both sides must share: they select the random numbers.
 COMMON = ("runs", "seed")
 
@@ -307,12 +313,8 @@ def _sets(side: Any, key: str) -> bool:
 
 
 def _settings_of(result: MonteCarloResult) -> dict[str, Any]:
-    c = result.campaign
-    return {
-        "implement": result.implement,
-        "field": result.field,
-        **{k: c[k] for k in ("speed", "duration", "runs", "seed", "model", "dt", "tolerance")},
-    }
+    spec = result.spec
+    return {k: getattr(spec, k) for k in SETTINGS}
 
 
 def _side(name: str, spec: Any) -> dict[str, Any] | MonteCarloResult:
@@ -390,8 +392,8 @@ def compare(
         if key == "runs" and va is None and vb is None:
             raise missing("runs", "give runs=N, the number of runs of both sides")
         if key == "seed":
-            va = 0 if va is None else va
-            vb = 0 if vb is None else vb
+            va = Campaign.seed if va is None else va
+            vb = Campaign.seed if vb is None else vb
         if va != vb:
             where = "a" if _sets(side_a, key) and not _sets(side_b, key) else "b"
             other = vb if where == "a" else va
@@ -420,21 +422,10 @@ def compare(
         if isinstance(side, MonteCarloResult):
             out[name] = side
             continue
-        s = settings[name]
         try:
+            campaign = Campaign.of(**settings[name])
             out[name] = monte_carlo(
-                s["implement"],
-                s["field"],
-                s["speed"],
-                s["duration"],
-                s["runs"],
-                seed=s["seed"],
-                model=s.get("model", "nonlinear"),
-                dt=s.get("dt"),
-                tolerance=s.get("tolerance", 0.02),
-                executor=executor,
-                shard_size=shard_size,
-                progress=progress,
+                campaign, executor=executor, shard_size=shard_size, progress=progress
             )
         except TillvibError as err:
             raise _on_side(err, name) from None

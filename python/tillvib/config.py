@@ -61,6 +61,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from tillvib import _core
+from tillvib.campaign import MODELS
+from tillvib.campaign import Campaign as _Campaign
 from tillvib.errors import (
     ParameterError,
     TillvibError,
@@ -93,8 +95,8 @@ E = TypeVar("E", bound=TillvibError)
 DEFAULT_PRESET = "row-unit"
 DEFAULT_CLASS = "C"
 DEFAULT_SPEED_KMH = 12.0
-DEFAULT_RUNS = 1000
-DEFAULT_DURATION = 30.0
+DEFAULT_RUNS = _Campaign.runs
+DEFAULT_DURATION = _Campaign.duration
 
 #: docs/model.md §2.6: the implement's parameter names, as the core defines them
 #: (``tillvib::mechanism::PARAMETER_NAMES``), and the aliases it accepts (``phi0_deg``).
@@ -479,20 +481,13 @@ def check_sections(doc: Document, allowed: tuple[str, ...], what: str) -> None:
 # ---------------------------------------------------------------- campaign files
 
 
-@dataclass
-class Campaign:
-    """A Monte-Carlo campaign's settings: what :func:`tillvib.monte_carlo` is called with."""
+@dataclass(frozen=True, eq=False)
+class Campaign(_Campaign):
+    """A campaign file's :class:`tillvib.Campaign`, with where it runs its shards
+    (``shard_size``, ``checkpoint``) and the file it was read from (``source``): none of
+    them decides a number, and none is part of its hash."""
 
-    implement: Any
-    field: Any
     speed: float = DEFAULT_SPEED_KMH / 3.6
-    duration: float = DEFAULT_DURATION
-    runs: int = DEFAULT_RUNS
-    seed: int = 0
-    model: str = "nonlinear"
-    dt: float | None = None
-    tolerance: float = 0.02
-    control: bool = True
     shard_size: int | None = None
     checkpoint: Path | None = None
     source: str = dataclass_field(default="<built-in default campaign>")
@@ -501,22 +496,9 @@ class Campaign:
         """Run the campaign (``overrides``: any :func:`tillvib.monte_carlo` argument)."""
         from tillvib.montecarlo import monte_carlo
 
-        kwargs: dict[str, Any] = dict(
-            speed=self.speed,
-            duration=self.duration,
-            runs=self.runs,
-            seed=self.seed,
-            model=self.model,
-            dt=self.dt,
-            tolerance=self.tolerance,
-            control=self.control,
-            shard_size=self.shard_size,
-            checkpoint=self.checkpoint,
-        )
-        kwargs.update(overrides)
-        return monte_carlo(
-            self.implement, self.field, executor=executor, progress=progress, **kwargs
-        )
+        where = {k: overrides.pop(k, getattr(self, k)) for k in ("shard_size", "checkpoint")}
+        campaign = self.replace(**overrides) if overrides else self
+        return monte_carlo(campaign, executor=executor, progress=progress, **where)
 
 
 def default_campaign() -> Campaign:
@@ -573,38 +555,35 @@ def speed(doc: Document, table: Mapping[str, Any], section: str) -> float | None
     return None
 
 
-def _campaign(doc: Document, section: Mapping[str, Any], out: Campaign) -> None:
-    from tillvib.montecarlo import MODELS
-
+def _campaign(doc: Document, section: Mapping[str, Any]) -> dict[str, Any]:
+    """The settings of a ``[campaign]`` table, each checked where it is written."""
     for key in section:
         if key not in _CAMPAIGN_KEYS:
             raise doc.unknown(f"campaign.{key}", _CAMPAIGN_KEYS)
+    out: dict[str, Any] = {}
     v = speed(doc, section, "campaign")
     if v is not None:
-        out.speed = v
+        out["speed"] = v
     for key, value in section.items():
         full = f"campaign.{key}"
         if key == "duration":
-            out.duration = number(doc, full, value, positive=True)
-        elif key == "runs":
-            out.runs = integer(doc, full, value, 1)
+            out[key] = number(doc, full, value, positive=True)
+        elif key in ("runs", "shard_size"):
+            out[key] = integer(doc, full, value, 1)
         elif key == "seed":
-            out.seed = integer(doc, full, value, 0)
+            out[key] = integer(doc, full, value, 0)
         elif key == "model":
-            out.model = string(doc, full, value, MODELS)
-        elif key == "dt":
-            out.dt = number(doc, full, value, positive=True)
-        elif key == "tolerance":
-            out.tolerance = number(doc, full, value, positive=True)
+            out[key] = string(doc, full, value, MODELS)
+        elif key in ("dt", "tolerance"):
+            out[key] = number(doc, full, value, positive=True)
         elif key == "control":
             if not isinstance(value, bool):
                 raise doc.invalid(full, value, "must be true or false")
-            out.control = value
-        elif key == "shard_size":
-            out.shard_size = integer(doc, full, value, 1)
+            out[key] = value
         elif key == "checkpoint":
             p = Path(string(doc, full, value))
-            out.checkpoint = p if p.is_absolute() else doc.base_dir / p
+            out[key] = p if p.is_absolute() else doc.base_dir / p
+    return out
 
 
 def too_deep(source: str) -> ParameterError:
@@ -618,15 +597,15 @@ def campaign_from_document(doc: Document) -> Campaign:
     """The :class:`Campaign` of a read campaign file."""
     try:
         check_sections(doc, _CAMPAIGN_SECTIONS, "campaign file")
-        out = Campaign(
-            implement=implement_from_table(
-                doc, doc.data.get("implement"), carrier=doc.data.get("carrier")
-            ),
-            field=field_from_table(doc, doc.data.get("field")),
-            source=doc.path,
+        implement = implement_from_table(
+            doc, doc.data.get("implement"), carrier=doc.data.get("carrier")
         )
-        if "campaign" in doc.data:
-            _campaign(doc, doc.data["campaign"], out)
+        field = field_from_table(doc, doc.data.get("field"))
+        settings = _campaign(doc, doc.data["campaign"]) if "campaign" in doc.data else {}
+        try:
+            out = Campaign(implement=implement, field=field, source=doc.path, **settings)
+        except TillvibError as err:  # a value only the core can judge (the speed's range)
+            raise doc.error(err, f"campaign.{getattr(err, 'parameter', None) or 'speed'}") from None
     except RecursionError:
         raise too_deep(doc.path) from None
     return out

@@ -13,11 +13,10 @@ shard size, the executor or the number of workers. Statistics: :mod:`tillvib.cam
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import json
 import math
 import os
-import sys
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,39 +24,38 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import TillvibError, __version__, _core
+from tillvib import TillvibError, __version__, _core, runner
 from tillvib import campaign_stats as cs
 from tillvib import control_variates as cv
 from tillvib import validate as check
-from tillvib.checkpoint import (
-    Checkpoint,
-    atomic_write,
-    canonical,
-    missing_ranges,
-    parameter_hash,
-)
-from tillvib.errors import invalid, located, warn_equilibrium
+from tillvib.campaign import MODELS, Campaign
+from tillvib.checkpoint import atomic_write, canonical, parameter_hash
+from tillvib.errors import located, warn_equilibrium
 from tillvib.export import require
-from tillvib.field import as_field
 from tillvib.implement import at_speed
 from tillvib.npzfile import NpzError, read_npz
+from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
     CONTROL_KEYS,
     ROLLER_KEYS,
     ROW_BYTES,
     STAT_KEYS,
     STATISTICS,
-    BatchResult,
     Trace,
 )  # per-run figures (docs/model.md §2.7)
+
+__all__ = [
+    "MODELS",
+    "SHARD_RETRIES",
+    "MonteCarloResult",
+    "StatisticsTable",
+    "default_shard_size",
+    "monte_carlo",
+]
 
 ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
 SPECTRUM_RUNS = 256
-#: How often a shard whose future fails in the executor (not in the model) is run again.
-SHARD_RETRIES = 3
-MODELS = ("nonlinear", "linear")
-METHOD = "rk4"
 FORMAT = "tillvib.MonteCarloResult/1"
 #: The units of a campaign's settings, as displays and exports label them.
 CAMPAIGN_UNITS: dict[str, str] = {
@@ -67,95 +65,111 @@ CAMPAIGN_UNITS: dict[str, str] = {
     "warmup": "s",
     "tolerance": "m",
 }
+#: The settings every campaign file records (those of the first release); a newer
+#: setting is recorded only where it differs from its default, so that the
+#: checkpoints and files of earlier campaigns keep matching.
+RECORDED = ("speed", "duration", "runs", "seed", "model", "method", "dt", "tolerance", "control")
+CAMPAIGN_FIELDS = frozenset(f.name for f in dataclasses.fields(Campaign))
 
 
-# ---------------------------------------------------------------- validation
+def _setting(name: str, value: Any) -> Any:
+    """A setting as read back from JSON (lists of levels as tuples)."""
+    return tuple(value) if isinstance(value, list) else value
 
 
-def default_shard_size(runs: int) -> int:
-    """Shards of 64 runs, or ~1 % of the campaign if that is larger (at most 10 000):
-    small enough for a progress bar and little lost work on interruption, large enough
-    that the per-shard overhead (setup, pickling, one file) is negligible."""
-    return max(1, min(runs, max(64, min(10_000, math.ceil(runs / 100)))))
-
-
-# ---------------------------------------------------------------- shards
+# ---------------------------------------------------------------- the campaign kind
 
 
 @dataclass(frozen=True)
-class _ShardTask:
-    """Everything a worker needs to run one shard (picklable: Dask ships it)."""
+class StatisticsTable:
+    """The kind of :func:`monte_carlo` (a :class:`tillvib.runner.Kind`): each run's
+    statistics (docs/model.md §2.7), the pooled histogram of Δh and the spectra of the
+    first ``spectrum_runs`` runs, merged by concatenation in run order and integer
+    addition."""
 
-    implement: Any
-    field: Any
-    speed: float
-    duration: float
-    seed: int
-    model: str
-    dt: float | None
-    tolerance: float
-    control: bool = True
+    spectrum_runs: int = SPECTRUM_RUNS
+    name: str = "monte_carlo"
+    row_bytes: int = ROW_BYTES
 
-    def batch(
-        self, start: int, stop: int, progress: Callable[[int], None] | None = None
-    ) -> BatchResult:
+    def parameters(self, campaign: Campaign) -> dict[str, Any]:
+        return campaign_parameters(campaign, self.spectrum_runs)
+
+    def shard(
+        self,
+        campaign: Campaign,
+        start: int,
+        stop: int,
+        progress: Callable[[int], object] | None,
+    ) -> dict[str, np.ndarray]:
         import tillvib
 
-        spectrum_runs = list(range(start, min(stop, SPECTRUM_RUNS)))
-        return tillvib.batch(
-            self.implement,
-            self.field,
-            self.speed,
-            self.duration,
+        c = campaign
+        res = tillvib.batch(
+            c.implement,
+            c.field,
+            c.speed,
+            c.duration,
             range(start, stop),
-            seed=self.seed,
-            model=self.model,
-            method=METHOD,
-            dt=self.dt,
-            tolerance=self.tolerance,
-            spectrum_runs=spectrum_runs,
+            seed=c.seed,
+            spectrum_runs=list(range(start, min(stop, self.spectrum_runs))),
             progress=progress,
-            control=self.control,
+            **run_settings(c),
         )
+        shard: dict[str, np.ndarray] = {"run": np.asarray(res.runs, dtype=np.int64)}
+        for key in STAT_KEYS:
+            shard[key] = np.asarray(res.stats[key])
+        spectra = np.asarray(res.spectra, dtype=np.float64)
+        freq = np.asarray(res.spectrum_freq, dtype=np.float64)
+        if spectra.size == 0:
+            spectra = np.zeros((0, freq.size))
+        shard.update(
+            samples_per_run=np.asarray(res.samples_per_run, dtype=np.int64),
+            histogram_edges=np.asarray(res.histogram_edges, dtype=np.float64),
+            histogram_counts=np.asarray(res.histogram_counts, dtype=np.int64),
+            spectrum_freq=freq,
+            spectra=spectra,
+            dt=np.asarray(res.dt, dtype=np.float64),
+            warmup=np.asarray(res.warmup, dtype=np.float64),
+        )
+        expected = np.arange(start, stop, dtype=np.int64)
+        if not np.array_equal(shard["run"], expected):
+            raise RuntimeError(
+                f"batch returned runs {shard['run']} for the range [{start}, {stop})"
+            )
+        return shard
 
 
-def _run_shard(
-    task: _ShardTask, start: int, stop: int, progress: Callable[[int], None] | None = None
-) -> dict[str, np.ndarray]:
-    """Run runs [start, stop) and return the shard as plain numpy arrays."""
-    res = task.batch(start, stop, progress)
-    shard: dict[str, np.ndarray] = {"run": np.asarray(res.runs, dtype=np.int64)}
-    for key in STAT_KEYS:
-        shard[key] = np.asarray(res.stats[key])
-    spectra = np.asarray(res.spectra, dtype=np.float64)
-    freq = np.asarray(res.spectrum_freq, dtype=np.float64)
-    if spectra.size == 0:
-        spectra = np.zeros((0, freq.size))
-    shard.update(
-        samples_per_run=np.asarray(res.samples_per_run, dtype=np.int64),
-        histogram_edges=np.asarray(res.histogram_edges, dtype=np.float64),
-        histogram_counts=np.asarray(res.histogram_counts, dtype=np.int64),
-        spectrum_freq=freq,
-        spectra=spectra,
-        dt=np.asarray(res.dt, dtype=np.float64),
-        warmup=np.asarray(res.warmup, dtype=np.float64),
-    )
-    expected = np.arange(start, stop, dtype=np.int64)
-    if not np.array_equal(shard["run"], expected):
-        raise RuntimeError(f"batch returned runs {shard['run']} for the range [{start}, {stop})")
-    return shard
+def run_settings(campaign: Campaign) -> dict[str, Any]:
+    """The settings of ``campaign`` that :func:`tillvib.batch` and
+    :func:`tillvib.simulate` take: the first release's always, any other where it
+    differs from its default."""
+    out = {}
+    for name in ("model", "method", "dt", "tolerance", "control", "warmup", "roller_envelope"):
+        value = getattr(campaign, name)
+        if name in RECORDED or value != getattr(Campaign, name):
+            out[name] = value
+    if campaign.rtol != Campaign.rtol:
+        out["rtol"] = campaign.rtol
+    return out
 
 
-def _merge(shards: list[tuple[int, int, dict[str, np.ndarray]]], runs: int) -> dict[str, Any]:
-    """Concatenate shards in run order and add their histograms (exact, integer)."""
-    shards = sorted(shards, key=lambda s: s[0])
-    cursor = 0
-    for start, stop, _ in shards:
-        if start != cursor:
-            raise RuntimeError(f"shards do not tile the runs: a gap or overlap at run {cursor}")
-        cursor = stop
-    if cursor != runs:
-        raise RuntimeError(f"shards end at run {cursor}, the campaign has {runs} runs")
+def campaign_parameters(campaign: Campaign, spectrum_runs: int = SPECTRUM_RUNS) -> dict[str, Any]:
+    """Every parameter that decides a campaign's numbers (what a checkpoint checks):
+    the campaign's (:meth:`Campaign.parameters`), those of the first release always and
+    any other where it differs from its default, and ``spectrum_runs``."""
+    params = campaign.parameters()
+    settings = params["campaign"]
+    kept = {
+        name: value
+        for name, value in settings.items()
+        if name in RECORDED or value != canonical({"v": getattr(Campaign, name)})["v"]
+    }
+    params["campaign"] = {**{k: kept[k] for k in RECORDED}, **kept, "spectrum_runs": spectrum_runs}
+    return params
+
+
+def _merge(shards: list[tuple[int, int, dict[str, np.ndarray]]]) -> dict[str, Any]:
+    """Concatenate shards (in run order) and add their histograms (exact, integer)."""
     first = shards[0][2]
     for _, _, s in shards[1:]:
         for key in ("samples_per_run", "dt", "warmup", "histogram_edges"):
@@ -182,205 +196,79 @@ def _merge(shards: list[tuple[int, int, dict[str, np.ndarray]]], runs: int) -> d
     }
 
 
-def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
-    from tqdm.auto import tqdm
-
-    show = bool(enabled) and sys.stderr.isatty()
-    return tqdm(
-        total=total,
-        initial=initial,
-        unit="run",
-        desc="monte_carlo",
-        disable=not show,
-        dynamic_ncols=True,
-        smoothing=0.05,
-    )
-
-
-# ---------------------------------------------------------------- the campaign
-
-
-def campaign_parameters(
-    implement: Any,
-    field: Any,
-    speed: float,
-    duration: float,
-    runs: int,
-    seed: int,
-    model: str,
-    dt: float | None,
-    tolerance: float,
-    control: bool = True,
-) -> dict[str, Any]:
-    """Every parameter that decides a campaign's numbers (what a checkpoint checks)."""
-    return canonical(
-        {
-            "implement": implement.to_dict(),
-            "field": field.to_dict(),
-            "campaign": {
-                "speed": speed,
-                "duration": duration,
-                "runs": runs,
-                "seed": seed,
-                "model": model,
-                "method": METHOD,
-                "dt": dt,
-                "tolerance": tolerance,
-                "control": control,
-                "spectrum_runs": SPECTRUM_RUNS,
-            },
-        }
-    )
-
-
 def monte_carlo(
     implement: Any,
-    field: Any,
-    speed: float,
-    duration: float,
-    runs: int,
-    seed: int = 0,
-    model: str = "nonlinear",
-    dt: float | None = None,
-    tolerance: float = 0.02,
+    field: Any = None,
+    speed: float | None = None,
+    duration: float | None = None,
+    runs: int | None = None,
+    *,
     executor: concurrent.futures.Executor | None = None,
     shard_size: int | None = None,
     checkpoint: str | os.PathLike[str] | None = None,
     progress: bool = True,
-    control: bool = True,
+    **settings: Any,
 ) -> MonteCarloResult:
     """Run ``runs`` independent runs (profiles ``(seed, 0) … (seed, runs - 1)``) of the
-    implement over the field at ``speed`` (m/s) for ``duration`` (s) each.
+    implement over the field at ``speed`` (m/s) for ``duration`` (s) each; or the runs
+    of a :class:`tillvib.Campaign` given alone (``settings`` then replace its own).
 
+    ``settings``: any setting of :class:`tillvib.Campaign` (``seed``, ``model``,
+    ``method``, ``dt``, ``tolerance``, ``control``, ``warmup`` …; its defaults).
     ``executor``: run the shards on any :class:`concurrent.futures.Executor` (e.g.
     ``dask.distributed.Client(...).get_executor()``); ``None`` runs them here, the engine
     using every core. ``shard_size``: runs per shard (default
     :func:`default_shard_size`). ``checkpoint``: a directory where every finished shard
     is stored; calling again with the same arguments resumes. The result does not depend
-    on the executor, the shard size or an interruption, bit for bit.
+    on the executor, the shard size or an interruption, bit for bit
+    (:mod:`tillvib.runner`).
 
     ``control``: every nonlinear run also steps the exact linear model over the same
     heights and keeps its statistics (the ``control_*`` columns), and
     :meth:`MonteCarloResult.summary` gives control-variate estimates beside the plain
     ones (docs/montecarlo.md); ``False`` turns this off. A linear campaign has none.
     """
-    field = as_field(field)
-    if not callable(getattr(implement, "equilibrium", None)):
-        raise invalid(
-            "implement",
-            implement,
-            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
-        )
-    runs = check.integer("runs", runs, 1, check.MAX_INDEX)
-    seed = check.seed("seed", seed)
-    speed = check.number("speed", speed, positive=True)
-    implement = at_speed(implement, speed)
-    warn_equilibrium(implement.equilibrium().warnings)
-    duration = check.number("duration", duration, positive=True)
-    tolerance = check.number("tolerance", tolerance, positive=True)
-    dt = None if dt is None else check.number("dt", dt, positive=True)
-    model = check.choice("model", model, MODELS)
-    progress = check.flag("progress", progress)
-    control = check.flag("control", control)
-    if getattr(field, "soil", None) is not None:
+    campaign = as_campaign(implement, field, speed, duration, runs, **settings)
+    warn_equilibrium(campaign.implement.equilibrium().warnings)
+    if getattr(campaign.field, "soil", None) is not None and campaign.control:
         # the control statistics' exact expectations cover the surface alone
         # (docs/model.md §3.8): the runs keep none
-        control = False
-    # the shards' tables and their merged copy, before a single run is made
-    _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
-    shard_size = (
-        default_shard_size(runs)
-        if shard_size is None
-        else check.integer("shard_size", shard_size, 1, check.MAX_INDEX)
+        campaign = campaign.replace(control=False)
+    kind = StatisticsTable(spectrum_runs=SPECTRUM_RUNS)
+    out = runner.run(
+        campaign,
+        kind,
+        executor=executor,
+        shard_size=shard_size,
+        checkpoint=checkpoint,
+        progress=progress,
     )
-    if executor is not None and not callable(getattr(executor, "submit", None)):
-        raise invalid(
-            "executor",
-            executor,
-            "has no submit(): give a concurrent.futures.Executor, e.g. "
-            "dask.distributed.Client(...).get_executor(), or None",
-        )
-    if not callable(getattr(implement, "to_dict", None)):
-        raise invalid(
-            "implement",
-            implement,
-            "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
-        )
-    if checkpoint is not None:
-        check.path("checkpoint", checkpoint)
-    parameters = campaign_parameters(
-        implement, field, speed, duration, runs, seed, model, dt, tolerance, control
-    )
-    task = _ShardTask(implement, field, speed, duration, seed, model, dt, tolerance, control)
-
-    store = Checkpoint(checkpoint, parameters) if checkpoint is not None else None
-    try:
-        shards: list[tuple[int, int, dict[str, np.ndarray]]] = []
-        if store is not None:
-            shards = store.load_finished(runs)
-        resumed = sum(stop - start for start, stop, _ in shards)
-        todo = missing_ranges(runs, [(a, b) for a, b, _ in shards], shard_size)
-
-        def finish(start: int, stop: int, shard: dict[str, np.ndarray]) -> None:
-            if store is not None:
-                store.write(start, stop, shard)
-            shards.append((start, stop, shard))
-
-        began = time.perf_counter()
-        with _progress_bar(runs, resumed, progress) as bar:
-            if executor is None:
-                for start, stop in todo:
-                    finish(start, stop, _run_shard(task, start, stop, bar.update))
-            else:
-                # a shard whose future fails in the executor's machinery (a lost worker,
-                # a broken connection) is run again, up to SHARD_RETRIES times: it gives
-                # the same bits wherever it runs. A model error (TillvibError) is raised.
-                # Every shard that finished is kept (and checkpointed) before an error
-                # of another is raised, whatever order the futures completed in.
-                pending = {executor.submit(_run_shard, task, a, b): (a, b, 0) for a, b in todo}
-                try:
-                    while pending:
-                        done, _ = concurrent.futures.wait(
-                            pending, return_when=concurrent.futures.FIRST_COMPLETED
-                        )
-                        failure: BaseException | None = None
-                        for future in sorted(done, key=lambda f: pending[f][0]):
-                            start, stop, tries = pending.pop(future)
-                            try:
-                                shard = future.result()
-                            except TillvibError as err:
-                                failure = failure or err
-                                continue
-                            except Exception as err:
-                                if tries >= SHARD_RETRIES:
-                                    failure = failure or err
-                                    continue
-                                again = executor.submit(_run_shard, task, start, stop)
-                                pending[again] = (start, stop, tries + 1)
-                                continue
-                            except BaseException as err:  # KeyboardInterrupt in a worker
-                                failure = failure or err
-                                continue
-                            finish(start, stop, shard)
-                            bar.update(stop - start)
-                        if failure is not None:
-                            raise failure
-                finally:
-                    for future in pending:
-                        future.cancel()
-        wall_time = time.perf_counter() - began
-    finally:
-        if store is not None:
-            store.close()  # the directory is free for the next campaign
-    merged = _merge(shards, runs)
     return MonteCarloResult(
-        implement=implement,
-        field=field,
-        parameters=parameters,
-        wall_time=wall_time,
-        computed_runs=runs - resumed,
-        **merged,
+        implement=campaign.implement,
+        field=campaign.field,
+        parameters=out.parameters,
+        wall_time=out.wall_time,
+        computed_runs=out.computed_runs,
+        **_merge(out.shards),
     )
+
+
+def as_campaign(
+    implement: Any,
+    field: Any = None,
+    speed: float | None = None,
+    duration: float | None = None,
+    runs: int | None = None,
+    **settings: Any,
+) -> Campaign:
+    """The :class:`Campaign` of a public function's arguments: ``implement`` a campaign
+    (the other arguments, where given, replace its own) or the first of the campaign's
+    own arguments (``field``, ``speed``, ``duration`` and ``runs`` then required)."""
+    given = {"field": field, "speed": speed, "duration": duration, "runs": runs}
+    if isinstance(implement, Campaign):
+        changes = {**{k: v for k, v in given.items() if v is not None}, **settings}
+        return implement.replace(**changes) if changes else implement
+    return Campaign.of(implement, **given, **settings)
 
 
 # ---------------------------------------------------------------- the result
@@ -695,19 +583,16 @@ class MonteCarloResult:
         (``Simulation.control_expectations()`` of this campaign's set-up, at its dt)."""
         cached = getattr(self, "_expectations", None)
         if cached is None:
-            sim = _core.Simulation(
-                self.implement,
-                self.field,
-                self.speed,
-                self.duration,
-                dt=self.dt,
-                model=self.model,
-                method=str(self.parameters["campaign"]["method"]),
-                tolerance=self.tolerance,
-            )
-            cached = sim.control_expectations()
+            cached = self.spec.replace(dt=self.dt).engine().control_expectations()
             self._expectations = cached
         return cached
+
+    @property
+    def spec(self) -> Campaign:
+        """The :class:`tillvib.Campaign` this result is of (from its parameters)."""
+        c = self.parameters["campaign"]
+        names = [n for n in c if n in CAMPAIGN_FIELDS]
+        return Campaign(self.implement, self.field, **{n: _setting(n, c[n]) for n in names})
 
     def control_variates(
         self, rms: cs.Interval, exceed: cs.Interval, liftoff: list[cs.Interval]
@@ -788,19 +673,15 @@ class MonteCarloResult:
         import tillvib
 
         run = check.integer("i", i, 0, self.runs - 1)
-        c = self.parameters["campaign"]
+        spec = self.spec
         return tillvib.simulate(
-            self.implement,
-            self.field,
-            self.speed,
-            self.duration,
-            dt=c["dt"],
-            model=self.model,
-            method=c["method"],
-            seed=self.seed,
+            spec.implement,
+            spec.field,
+            spec.speed,
+            spec.duration,
+            seed=spec.seed,
             run=run,
-            tolerance=self.tolerance,
-            control=self.control,
+            **run_settings(spec),
         )
 
     def replay_stats(self, i: int) -> dict[str, Any]:

@@ -26,9 +26,9 @@ import numpy.typing as npt
 
 from tillvib import _core
 from tillvib import validate as check
+from tillvib.campaign import Campaign
 from tillvib.errors import invalid, warn_equilibrium
 from tillvib.field import FieldLike, as_field
-from tillvib.implement import at_speed
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -223,51 +223,26 @@ class BatchResult:
     """The depth-deviation band of the exceedance statistics, m."""
 
 
-#: The models and nonlinear integrators the engine offers.
-MODELS = ("nonlinear", "linear")
-METHODS = ("rk4", "dopri5")
-
-
 def _prepare(
     implement: Implement,
     field: FieldLike,
     speed: float,
     duration: float,
-    dt: float | None,
-    model: str,
-    method: str,
-    warmup: float | None,
-    tolerance: float,
-    roller_envelope: bool,
-    rtol: float,
     threads: int | None,
-    control: bool = True,
+    **settings: Any,
 ) -> _core.Simulation:
-    """The engine's simulation set-up, after every input is checked strictly (nothing
-    coerced: see :mod:`tillvib.validate`); the field in any form :func:`as_field` takes."""
+    """The engine's set-up of the campaign these arguments describe (built once per
+    process and campaign, :meth:`tillvib.Campaign.engine`), after every input is checked
+    strictly (nothing coerced: see :mod:`tillvib.validate`)."""
     if not isinstance(implement, _core.Implement):
         raise invalid(
             "implement",
             implement,
             "must be a tillvib.Implement (e.g. Implement.preset('row-unit'))",
         )
-    implement = at_speed(implement, check.number("speed", speed, positive=True))
-    warn_equilibrium(implement.equilibrium().warnings, stacklevel=4)
-    return _core.Simulation(
-        implement,
-        as_field(field),
-        check.number("speed", speed, positive=True),
-        check.number("duration", duration, positive=True),
-        dt=None if dt is None else check.number("dt", dt, positive=True),
-        model=check.choice("model", model, MODELS),
-        method=check.choice("method", method, METHODS),
-        warmup=None if warmup is None else check.number("warmup", warmup, minimum=0.0),
-        tolerance=check.number("tolerance", tolerance, positive=True),
-        roller_envelope=check.flag("roller_envelope", roller_envelope),
-        rtol=check.number("rtol", rtol, positive=True),
-        threads=check.threads("threads", threads),
-        control=check.flag("control", control),
-    )
+    campaign = Campaign(implement, field, speed, duration, **settings)
+    warn_equilibrium(campaign.implement.equilibrium().warnings, stacklevel=4)
+    return campaign.engine(threads)
 
 
 def _row(stats: dict[str, np.ndarray], i: int) -> dict[str, Any]:
@@ -279,17 +254,17 @@ def simulate(
     field: Field,
     speed: float,
     duration: float,
-    dt: float | None = None,
-    model: str = "nonlinear",
-    method: str = "rk4",
-    seed: int = 0,
+    dt: float | None = Campaign.dt,
+    model: str = Campaign.model,
+    method: str = Campaign.method,
+    seed: int = Campaign.seed,
     run: int = 0,
-    warmup: float | None = None,
+    warmup: float | None = Campaign.warmup,
     decimate: int = 1,
-    roller_envelope: bool = False,
-    tolerance: float = 0.02,
-    rtol: float = 1e-8,
-    control: bool = True,
+    roller_envelope: bool = Campaign.roller_envelope,
+    tolerance: float = Campaign.tolerance,
+    rtol: float = Campaign.rtol,
+    control: bool = Campaign.control,
 ) -> Trace:
     """Integrates run ``run`` of campaign ``seed`` for ``duration`` s at ``speed`` m/s.
 
@@ -314,15 +289,15 @@ def simulate(
         field,
         speed,
         duration,
-        dt,
-        model,
-        method,
-        warmup,
-        tolerance,
-        roller_envelope,
-        rtol,
         None,
-        control,
+        dt=dt,
+        model=model,
+        method=method,
+        warmup=warmup,
+        tolerance=tolerance,
+        roller_envelope=roller_envelope,
+        rtol=rtol,
+        control=control,
     )
     out = sim.run(seed, run, decimate=decimate, spectrum=False)
     stats = _row(_columns(out.statistics), 0)
@@ -360,21 +335,21 @@ def batch(
     speed: float,
     duration: float,
     runs: int | range | Iterable[int],
-    seed: int = 0,
-    model: str = "nonlinear",
-    method: str = "rk4",
-    dt: float | None = None,
-    tolerance: float = 0.02,
-    warmup: float | None = None,
+    seed: int = Campaign.seed,
+    model: str = Campaign.model,
+    method: str = Campaign.method,
+    dt: float | None = Campaign.dt,
+    tolerance: float = Campaign.tolerance,
+    warmup: float | None = Campaign.warmup,
     record: Iterable[int] = (),
     spectrum_runs: Iterable[int] = (),
-    roller_envelope: bool = False,
+    roller_envelope: bool = Campaign.roller_envelope,
     progress: Callable[[int], object] | None = None,
     threads: int | None = None,
     chunk_size: int | None = None,
     decimate: int = 1,
-    rtol: float = 1e-8,
-    control: bool = True,
+    rtol: float = Campaign.rtol,
+    control: bool = Campaign.control,
 ) -> BatchResult:
     """Integrates runs ``runs`` (a count: 0..runs) of campaign ``seed``, keeping per-run
     statistics, the pooled histogram, the spectra of ``spectrum_runs`` and the traces
@@ -404,15 +379,15 @@ def batch(
         field,
         speed,
         duration,
-        dt,
-        model,
-        method,
-        warmup,
-        tolerance,
-        roller_envelope,
-        rtol,
         threads,
-        control,
+        dt=dt,
+        model=model,
+        method=method,
+        warmup=warmup,
+        tolerance=tolerance,
+        roller_envelope=roller_envelope,
+        rtol=rtol,
+        control=control,
     )
     record_set = sorted(set(_listed("record", record)))
     spec_list = _listed("spectrum_runs", spectrum_runs)

@@ -30,25 +30,26 @@ either way; only its interval widens.
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tillvib import _core
+from tillvib import runner
+from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
-from tillvib.field import as_field
 
 #: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
 #: default.
 DEFAULT_PROBABILITIES: tuple[float, ...] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
-#: Runs whose traces are held at once (each 64 bytes per sample).
-SHARD = 64
+#: What a tail campaign's checkpoint records as its kind.
+KIND = "tillvib.tail_campaign/1"
 ESTIMATOR = (
     "defensive-mixture importance sampling around the linear model's design points "
     "(Au & Beck 2001; Hesterberg 1995); 95 % Student t interval of the weighted mean over runs"
@@ -159,23 +160,64 @@ class TailResult:
         return plot_tails(self, None if path is None else Path(path))
 
 
+@dataclass(frozen=True)
+class TailCrossings:
+    """The kind of :func:`tail_campaign` (a :class:`tillvib.runner.Kind`): each run's
+    likelihood ratio, level, largest |Δh| and counted samples above each of the
+    campaign's thresholds."""
+
+    thresholds: int
+    threads: int | None = None
+    name: str = "tail_campaign"
+
+    @property
+    def row_bytes(self) -> int:
+        return 8 * (4 + self.thresholds)
+
+    def parameters(self, campaign: Campaign) -> dict[str, Any]:
+        return {**campaign.parameters(), "kind": KIND}
+
+    def shard(
+        self,
+        campaign: Campaign,
+        start: int,
+        stop: int,
+        progress: Callable[[int], object] | None,
+    ) -> dict[str, np.ndarray]:
+        # the engine counts each run's samples above each threshold (its statistics):
+        # no trace is recorded
+        b = campaign.engine(self.threads).batch(
+            campaign.seed, list(range(start, stop)), progress=progress
+        )
+        return {
+            "run": np.asarray(b.runs, dtype=np.int64),
+            "crossings": np.asarray(b.threshold_crossings, dtype=np.int64),
+            "max_abs_depth_deviation": np.asarray(b.statistics["max_abs_depth_deviation"]),
+            "log_weight": np.asarray(b.log_weights),
+            "level": np.asarray(b.levels),
+        }
+
+
 def tail_campaign(
     implement: Any,
     field_spec: Any,
     speed: float,
-    duration: float = 30.0,
-    runs: int = 1000,
-    seed: int = 0,
+    duration: float = Campaign.duration,
+    runs: int = Campaign.runs,
+    seed: int = Campaign.seed,
     *,
     thresholds: Sequence[float] | None = None,
     probabilities: Sequence[float] = DEFAULT_PROBABILITIES,
     levels: Sequence[float] | None = None,
-    defensive: float = 0.1,
-    model: str = "nonlinear",
-    dt: float | None = None,
-    warmup: float | None = None,
+    defensive: float = Campaign.importance_defensive,
+    model: str = Campaign.model,
+    dt: float | None = Campaign.dt,
+    warmup: float | None = Campaign.warmup,
     threads: int | None = None,
     progress: bool = False,
+    executor: concurrent.futures.Executor | None = None,
+    shard_size: int | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
 ) -> TailResult:
     """Estimate P(|Δh| > a) and P(max |Δh| > a) over ``runs`` importance-sampled runs.
 
@@ -183,20 +225,27 @@ def tail_campaign(
     ``probabilities``; ``levels`` (in σ_lin) default to the thresholds' own a/σ_lin of
     2.5 and above. The warm-up defaults to 20 time constants of the slowest mode (the
     run's linear response must have forgotten its start for the weights to be exact).
+    The runs go through the one runner (:mod:`tillvib.runner`): ``executor``,
+    ``shard_size``, ``checkpoint`` and ``progress`` as for :func:`tillvib.monte_carlo`,
+    the same bits whatever they are.
     """
-    fld = as_field(field_spec)
     if not (isinstance(runs, int) and runs >= 2):
         raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
     # the weights come from the core's own linear pass: the control statistics are not used
-    common: dict[str, Any] = {
-        "model": model,
-        "dt": dt,
-        "warmup": warmup,
-        "threads": threads,
-        "control": False,
-    }
+    base = Campaign.of(
+        implement,
+        field_spec,
+        speed,
+        duration,
+        runs=runs,
+        seed=seed,
+        model=model,
+        dt=dt,
+        warmup=warmup,
+        control=False,
+    )
     # σ_lin first: the levels and the default thresholds are in its units
-    probe = _core.Simulation(implement, fld, speed, duration, importance_levels=[1.0], **common)
+    probe = base.replace(importance_levels=(1.0,)).engine(threads)
     sigma = float(probe.importance_sigma or float("nan"))
     if thresholds is None:
         for p in probabilities:
@@ -216,40 +265,29 @@ def tail_campaign(
     lv = tuple(levels) if levels is not None else tuple(x / sigma for x in a if x / sigma >= 2.5)
     if not lv:
         lv = (a[-1] / sigma,)
-    sim = _core.Simulation(
-        implement,
-        fld,
-        speed,
-        duration,
-        importance_levels=list(lv),
-        importance_defensive=defensive,
-        **common,
+    campaign = base.replace(
+        importance_levels=lv, importance_defensive=defensive, thresholds=tuple(a)
     )
+    a = list(campaign.thresholds)
+    kind = TailCrossings(thresholds=len(a), threads=threads)
+    out = runner.run(
+        campaign,
+        kind,
+        executor=executor,
+        shard_size=shard_size,
+        checkpoint=checkpoint,
+        progress=progress,
+    )
+    sim = campaign.engine(threads)
     counted = sim.counted_samples
-    first = sim.steps + 1 - counted
-    thr = np.asarray(a)
-    fractions = np.empty((runs, thr.size))
-    maxima = np.empty(runs)
-    log_w = np.empty(runs)
-    level = np.empty(runs)
-    bar = None
-    if progress:
-        from tillvib.montecarlo import _progress_bar
 
-        bar = _progress_bar(runs, 0, True)
-    for start in range(0, runs, SHARD):
-        chunk = list(range(start, min(runs, start + SHARD)))
-        b = sim.batch(seed, chunk, record=chunk, decimate=1)
-        for i, tr in zip(chunk, b.traces, strict=True):
-            dh = np.abs(np.asarray(tr.depth_deviation)[first:])
-            fractions[i] = (dh[:, None] > thr[None, :]).mean(axis=0)
-            maxima[i] = dh.max()
-        log_w[chunk] = b.log_weights
-        level[chunk] = b.levels
-        if bar is not None:
-            bar.update(len(chunk))
-    if bar is not None:
-        bar.close()
+    def column(key: str) -> np.ndarray:
+        return np.concatenate([shard[key] for _, _, shard in out.shards])
+
+    fractions = column("crossings") / counted
+    maxima = column("max_abs_depth_deviation")
+    log_w = column("log_weight")
+    level = column("level")
     w = np.exp(log_w)
     plain = level == 0.0
     points = []
@@ -260,16 +298,11 @@ def tail_campaign(
         plain_runs = int(plain.sum())
         share = share_interval(any_plain, plain_runs)
         plain_exc = fraction_with_bound(fractions[plain, j], share)
-        lin = _core.Simulation(
-            implement,
-            fld,
-            speed,
-            duration,
-            model="linear",
-            dt=sim.dt,
-            warmup=sim.warmup,
-            tolerance=x,
-        ).control_expectations()
+        lin = (
+            base.replace(model="linear", dt=sim.dt, warmup=sim.warmup, tolerance=x, control=True)
+            .engine()
+            .control_expectations()
+        )
         points.append(
             TailPoint(
                 threshold=x,
@@ -286,13 +319,13 @@ def tail_campaign(
     return TailResult(
         points=points,
         runs=runs,
-        seed=seed,
-        speed=float(speed),
-        duration=float(duration),
-        model=model,
+        seed=campaign.seed,
+        speed=campaign.speed,
+        duration=campaign.duration,
+        model=campaign.model,
         sigma=sigma,
         levels=lv,
-        defensive=defensive,
+        defensive=campaign.importance_defensive,
         effective_sample_size=ess,
         plain_runs=int(plain.sum()),
         log_weights=log_w,
@@ -303,5 +336,7 @@ def tail_campaign(
             # per run: the time fraction above each threshold, the largest |Δh|
             "fractions": fractions,
             "maxima": maxima,
+            "wall_time": out.wall_time,
+            "computed_runs": out.computed_runs,
         },
     )

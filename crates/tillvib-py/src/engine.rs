@@ -17,7 +17,7 @@ use tillvib::dispatch::Isa;
 use tillvib::engine::batch::{Batch, Control, Pool, Recording, STATISTICS, Statistic, Value};
 use tillvib::engine::importance::Importance;
 use tillvib::engine::run::{Method, Model, Settings, Simulation, Trace};
-use tillvib::engine::stats::{Histogram, RunStats};
+use tillvib::engine::stats::{Histogram, RunStats, Thresholds};
 
 use crate::errors::IntoPyResult;
 use crate::expectation::PyControlExpectations;
@@ -361,6 +361,7 @@ pub struct PyBatch {
     traces: Py<PyTuple>,
     log_weights: Py<PyAny>,
     levels: Py<PyAny>,
+    threshold_crossings: Py<PyAny>,
 }
 
 impl PyBatch {
@@ -376,6 +377,12 @@ impl PyBatch {
         })?;
         let traces =
             b.traces.into_iter().map(|(r, t)| PyTrace::new(py, r, t)).collect::<PyResult<Vec<_>>>()?;
+        let thresholds = b.stats.first().map_or(0, |s| s.threshold_crossings().len());
+        let crossings: Vec<i64> =
+            b.stats.iter().flat_map(|s| s.threshold_crossings().iter().map(|&c| c as i64)).collect();
+        let crossings = Array2::from_shape_vec((b.stats.len(), thresholds), crossings).map_err(|e| {
+            PyRuntimeError::new_err(format!("threshold counts of unequal length (an engine bug): {e}"))
+        })?;
         Ok(PyBatch {
             runs: frozen(py, index(b.runs))?,
             statistics: Py::new(py, PyRunStatistics::new(py, &b.stats)?)?,
@@ -388,6 +395,7 @@ impl PyBatch {
             traces: PyTuple::new(py, traces)?.unbind(),
             log_weights: frozen(py, numpy::ndarray::Array1::from_vec(b.log_weights))?,
             levels: frozen(py, numpy::ndarray::Array1::from_vec(b.levels))?,
+            threshold_crossings: frozen(py, crossings)?,
         })
     }
 }
@@ -408,6 +416,13 @@ impl PyBatch {
     #[getter]
     fn levels(&self, py: Python<'_>) -> Py<PyAny> {
         self.levels.clone_ref(py)
+    }
+    /// Per run (rows) and threshold (columns, in the order of the simulation's
+    /// `thresholds`), the counted samples with |Δh| > a, int64; shape (runs, 0) without
+    /// thresholds.
+    #[getter]
+    fn threshold_crossings(&self, py: Python<'_>) -> Py<PyAny> {
+        self.threshold_crossings.clone_ref(py)
     }
     /// Per-run statistics, one row per run.
     #[getter]
@@ -468,7 +483,8 @@ impl PySimulation {
     #[new]
     #[pyo3(signature = (implement, field, speed, duration, *, dt=None, model="nonlinear", method="rk4",
                         warmup=None, tolerance=0.02, roller_envelope=false, rtol=1e-8, threads=None,
-                        importance_levels=None, importance_defensive=0.1, control=true))]
+                        importance_levels=None, importance_defensive=0.1, control=true,
+                        thresholds=Vec::new()))]
     fn new(
         py: Python<'_>,
         implement: PyRef<'_, PyImplement>,
@@ -486,6 +502,7 @@ impl PySimulation {
         importance_levels: Option<Vec<f64>>,
         importance_defensive: f64,
         control: bool,
+        thresholds: Vec<f64>,
     ) -> PyResult<Self> {
         let settings = Settings {
             speed,
@@ -500,6 +517,7 @@ impl PySimulation {
             importance: importance_levels
                 .map(|levels| Importance { levels, defensive: importance_defensive }),
             control,
+            thresholds: Thresholds::new(&thresholds).py()?,
         };
         let (imp, fld) = (implement.inner.clone(), field.inner.clone());
         let inner = py.detach(|| Simulation::new(&imp, &fld, &settings)).py()?;
@@ -555,6 +573,11 @@ impl PySimulation {
     /// Frequencies of the run spectra, Hz.
     fn spectrum_frequencies<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, self.inner.spectrum_frequencies())
+    }
+    /// The depth deviations whose crossings each run counts, m.
+    #[getter]
+    fn thresholds(&self) -> Vec<f64> {
+        self.inner.settings().thresholds.levels().to_vec()
     }
     /// Histogram edges of the depth deviation, m.
     fn histogram_edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {

@@ -110,7 +110,7 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 def handler(args: argparse.Namespace) -> int:
     from tillvib import TillvibError
     from tillvib.cli import output_file
-    from tillvib.compare import compare
+    from tillvib.compare import SETTINGS, compare
     from tillvib.config import Campaign, load_campaign
     from tillvib.errors import located
 
@@ -127,17 +127,11 @@ def handler(args: argparse.Namespace) -> int:
         )
 
     def settings(c: Campaign, changed: dict[str, Any]) -> dict[str, Any]:
-        s: dict[str, Any] = {
-            "implement": c.implement,
-            "field": c.field,
-            "speed": c.speed,
-            "duration": c.duration,
-            "runs": c.runs if args.runs is None else args.runs,
-            "seed": c.seed if args.seed is None else args.seed,
-            "model": c.model,
-            "dt": c.dt,
-            "tolerance": c.tolerance,
-        }
+        s: dict[str, Any] = {k: getattr(c, k) for k in SETTINGS}
+        s.update(
+            runs=c.runs if args.runs is None else args.runs,
+            seed=c.seed if args.seed is None else args.seed,
+        )
         s.update(changed)
         return s
 

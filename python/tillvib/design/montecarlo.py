@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import ParameterError, TillvibError
+from tillvib.compare import SETTINGS
 from tillvib.design.paths import with_params
 from tillvib.field import as_field
 from tillvib.implement import Implement, at_speed
@@ -59,7 +60,14 @@ PAIRED_METRICS = {
 #: The columns a paired metric adds, in order (suffixes of the metric's name).
 PAIRED_SUFFIXES = ("_diff", "_diff_ci_low", "_diff_ci_high", "_diff_width_ratio")
 
-_CAMPAIGN_KEYS = {"runs", "duration", "seed", "model", "dt", "executor", "shard_size"}
+#: The options of a Monte-Carlo sweep: the campaign's own (every grid point's but the
+#: implement, the field, the speed and the tolerance, which the sweep sets) and where its
+#: shards run.
+_CAMPAIGN_KEYS = {
+    *(k for k in SETTINGS if k not in ("implement", "field", "speed", "tolerance")),
+    "executor",
+    "shard_size",
+}
 
 
 def montecarlo_point(

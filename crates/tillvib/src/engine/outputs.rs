@@ -5,7 +5,7 @@
 
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::stats::{
-    Histogram, LaneControls, LaneHistograms, LaneStats, RunStats, welch, welch_segment,
+    Histogram, LaneControls, LaneHistograms, LaneStats, RunStats, Thresholds, welch, welch_segment,
 };
 use crate::lanes::Real;
 use crate::mechanism::Domain;
@@ -95,6 +95,8 @@ pub(crate) struct Sampling {
     /// Whether the runs keep control statistics (their linear model's samples, fed by
     /// [`Outputs::push_control`]).
     pub control: bool,
+    /// The depth deviations whose crossings each run counts.
+    pub thresholds: Thresholds,
 }
 
 /// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
@@ -126,7 +128,7 @@ impl<T: Real> Outputs<T> {
     pub(crate) fn new(sampling: Sampling, keep: &[Keep], cancel: Option<Arc<AtomicBool>>) -> Outputs<T> {
         let tol = sampling.tolerance;
         Outputs {
-            stats: LaneStats::new(tol),
+            stats: LaneStats::new(tol).with_thresholds(sampling.thresholds),
             controls: sampling.control.then(|| LaneControls::new(tol)),
             histograms: LaneHistograms::new(tol, keep.len()),
             lanes: keep

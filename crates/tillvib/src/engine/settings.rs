@@ -4,6 +4,7 @@
 //! warm-up) are resolved by [`crate::engine::simulation::Simulation::new`].
 
 use crate::engine::importance::Importance;
+use crate::engine::stats::Thresholds;
 use crate::{Result, error};
 
 /// The fastest travel speed a simulation accepts, m/s (180 km/h): beyond it the numbers
@@ -59,6 +60,9 @@ pub struct Settings {
     /// its control statistics ([`crate::engine::stats::ControlStats`]); a linear run has
     /// none, whatever this says.
     pub control: bool,
+    /// The depth deviations whose crossings each run counts
+    /// ([`crate::engine::stats::RunStats::threshold_crossings`]); none by default.
+    pub thresholds: Thresholds,
 }
 
 impl Settings {
@@ -76,6 +80,7 @@ impl Settings {
             rtol: 1e-8,
             importance: None,
             control: true,
+            thresholds: Thresholds::default(),
         }
     }
 

@@ -463,6 +463,7 @@ impl Simulation {
             track_penetration: self.step_check.is_some()
                 && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
             control: self.control.is_some(),
+            thresholds: self.settings.thresholds,
         }
     }
 

@@ -8,6 +8,61 @@
 use realfft::RealFftPlanner;
 
 use crate::lanes::{MAX_LANES, Real, each};
+use crate::{Result, error};
+
+/// Most depth-deviation thresholds a simulation counts crossings of.
+pub const MAX_THRESHOLDS: usize = 16;
+
+/// The depth deviations a (m) whose crossings every run counts: per threshold, the
+/// counted samples with |Δh| > a (the comparison of the exceedance fraction, so a
+/// threshold equal to the tolerance counts what the exceedance does). None by default,
+/// which changes nothing else a run computes. Kept in a fixed array so that the
+/// statistics stay plain values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    levels: [f64; MAX_THRESHOLDS],
+    len: usize,
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Thresholds { levels: [0.0; MAX_THRESHOLDS], len: 0 }
+    }
+}
+
+impl Thresholds {
+    /// The thresholds `levels`, m: each positive and finite, at most [`MAX_THRESHOLDS`].
+    pub fn new(levels: &[f64]) -> Result<Thresholds> {
+        if levels.len() > MAX_THRESHOLDS {
+            return Err(error::Error::invalid(
+                "thresholds",
+                format!("{} thresholds", levels.len()),
+                format!("give at most {MAX_THRESHOLDS} thresholds"),
+            ));
+        }
+        let mut out = Thresholds { len: levels.len(), ..Thresholds::default() };
+        for (slot, &a) in out.levels.iter_mut().zip(levels) {
+            error::positive("thresholds", a)?;
+            *slot = a;
+        }
+        Ok(out)
+    }
+
+    /// The thresholds, m, in the order given.
+    pub fn levels(&self) -> &[f64] {
+        &self.levels[..self.len]
+    }
+
+    /// How many.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
 
 /// One output sample of a run: what the statistics and a trace are made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +102,8 @@ pub struct RunStats {
     /// The control statistics of a nonlinear run (its linear model over the same
     /// heights), if it kept them.
     pub control: Option<ControlStats>,
+    thresholds: Thresholds,
+    crossings: [u64; MAX_THRESHOLDS],
 }
 
 /// The control statistics of a nonlinear run: the exact linear model stepped in the
@@ -96,7 +153,20 @@ impl RunStats {
             previous_contact: None,
             tolerance,
             control: None,
+            thresholds: Thresholds::default(),
+            crossings: [0; MAX_THRESHOLDS],
         }
+    }
+
+    /// These (empty) statistics also counting the crossings of `thresholds`.
+    pub fn with_thresholds(self, thresholds: Thresholds) -> RunStats {
+        RunStats { thresholds, ..self }
+    }
+
+    /// Per threshold (in the order of [`Thresholds::levels`]), the counted samples with
+    /// |Δh| > a; a run's max |Δh| exceeds a exactly when its count is positive.
+    pub fn threshold_crossings(&self) -> &[u64] {
+        &self.crossings[..self.thresholds.len()]
     }
 
     /// Adds one sample (in time order).
@@ -108,6 +178,9 @@ impl RunStats {
         self.sum_sq += dh * dh;
         self.max_abs_depth_deviation = self.max_abs_depth_deviation.max(dh.abs());
         self.exceed += u64::from(dh.abs() > self.tolerance);
+        for (c, &a) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
+            *c += u64::from(dh.abs() > a);
+        }
         let contact = s.in_contact();
         for i in 0..2 {
             let f = s.roller_force[i];
@@ -169,6 +242,8 @@ pub struct LaneStats<T> {
     previous_contact: Option<[T; 2]>,
     tolerance: T,
     tol: f64,
+    thresholds: Thresholds,
+    crossings: [T; MAX_THRESHOLDS],
 }
 
 impl<T: Real> LaneStats<T> {
@@ -188,7 +263,14 @@ impl<T: Real> LaneStats<T> {
             previous_contact: None,
             tolerance: T::splat(tolerance),
             tol: tolerance,
+            thresholds: Thresholds::default(),
+            crossings: [z; MAX_THRESHOLDS],
         }
+    }
+
+    /// These (empty) statistics also counting the crossings of `thresholds`.
+    pub fn with_thresholds(self, thresholds: Thresholds) -> Self {
+        LaneStats { thresholds, ..self }
     }
 
     /// Adds one sample per lane.
@@ -201,6 +283,9 @@ impl<T: Real> LaneStats<T> {
         let a = dh.abs();
         self.max_abs = self.max_abs.max(a);
         self.exceed += a.select_gt(self.tolerance, one, zero);
+        for (c, &level) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
+            *c += a.select_gt(T::splat(level), one, zero);
+        }
         let contact: [T; 2] = each(|i| force[i].select_gt(zero, one, zero));
         for i in 0..2 {
             let f = force[i];
@@ -234,6 +319,8 @@ impl<T: Real> LaneStats<T> {
             previous_contact: contact,
             tolerance: self.tol,
             control: None,
+            thresholds: self.thresholds,
+            crossings: std::array::from_fn(|k| pick(self.crossings[k]) as u64),
         }
     }
 }
@@ -541,6 +628,42 @@ mod tests {
             assert_eq!(&lanes.lane(l), s);
             assert!(s.liftoff_count[0] > 0 && s.exceed > 0);
         }
+    }
+
+    #[test]
+    fn threshold_crossings_count_the_samples_above_each_level() {
+        use crate::lanes::Pack;
+        let levels = [0.005, 0.02, 0.029, 1.0];
+        let t = Thresholds::new(&levels).unwrap();
+        let mut lanes = LaneStats::<Pack<4>>::new(0.02).with_thresholds(t);
+        let mut scalar = [RunStats::new(0.02).with_thresholds(t); 4];
+        let mut expected = [[0u64; 4]; 4];
+        for n in 0..1500 {
+            let tt = n as f64 * 0.011;
+            let dh: [f64; 4] = std::array::from_fn(|l| 0.03 * (tt * (1.0 + l as f64)).sin());
+            let f = [Pack([1.0; 4]), Pack([1.0; 4])];
+            lanes.push(Pack(dh), f);
+            for l in 0..4 {
+                scalar[l].push(&Sample { depth_deviation: dh[l], roller_force: [1.0, 1.0] });
+                for (k, a) in levels.iter().enumerate() {
+                    expected[l][k] += u64::from(dh[l].abs() > *a);
+                }
+            }
+        }
+        for l in 0..4 {
+            assert_eq!(lanes.lane(l).threshold_crossings(), &expected[l][..]);
+            assert_eq!(scalar[l].threshold_crossings(), &expected[l][..]);
+            assert_eq!(lanes.lane(l), scalar[l]);
+            // the band's own threshold counts what the exceedance fraction does
+            assert_eq!(expected[l][1] as f64 / 1500.0, scalar[l].exceedance_fraction());
+            assert_eq!(expected[l][3], 0);
+            assert!(expected[l][0] > expected[l][2] && expected[l][2] > 0);
+        }
+        // none by default: nothing counted, nothing reported
+        assert!(RunStats::new(0.02).threshold_crossings().is_empty());
+        assert!(Thresholds::new(&[0.01, f64::NAN]).is_err());
+        assert!(Thresholds::new(&[-1.0]).is_err());
+        assert!(Thresholds::new(&[0.01; MAX_THRESHOLDS + 1]).is_err());
     }
 
     #[test]
