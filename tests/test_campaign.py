@@ -94,7 +94,9 @@ def test_monte_carlo_of_a_campaign_equals_the_keyword_form():
     assert_identical(a, b)
     assert a.spec == c
     # a campaign's settings replaced by keywords
-    assert_identical(monte_carlo(c, runs=6, progress=False), monte_carlo(c.replace(runs=6), progress=False))
+    assert_identical(
+        monte_carlo(c, runs=6, progress=False), monte_carlo(c.replace(runs=6), progress=False)
+    )
 
 
 def test_the_engine_is_set_up_once_per_campaign_not_once_per_shard(monkeypatch):
@@ -124,7 +126,9 @@ def test_the_engine_is_set_up_once_per_campaign_not_once_per_shard(monkeypatch):
 # ---------------------------------------------------------------- threshold crossings
 
 
-@pytest.mark.parametrize(("model", "method"), [("nonlinear", "rk4"), ("linear", "rk4"), ("nonlinear", "dopri5")])
+@pytest.mark.parametrize(
+    ("model", "method"), [("nonlinear", "rk4"), ("linear", "rk4"), ("nonlinear", "dopri5")]
+)
 def test_the_engine_counts_the_crossings_a_recorded_trace_shows(model, method):
     thresholds = (0.0005, 0.002, 0.004, 0.02)
     c = base(model=model, method=method, duration=2.0 if method == "dopri5" else 4.0)
@@ -147,9 +151,10 @@ def test_the_engine_counts_the_crossings_a_recorded_trace_shows(model, method):
     # the thresholds change no other number of a run
     plain = c.engine().batch(c.seed, runs)
     for s in _core.STATISTICS:
-        assert np.asarray(plain.statistics[s.name]).tobytes() == np.asarray(
-            b.statistics[s.name]
-        ).tobytes(), s.name
+        assert (
+            np.asarray(plain.statistics[s.name]).tobytes()
+            == np.asarray(b.statistics[s.name]).tobytes()
+        ), s.name
     assert np.asarray(plain.threshold_crossings).shape == (6, 0)
 
 
@@ -207,7 +212,9 @@ def test_tails_count_in_the_engine_what_the_traces_counted(reference_tails):
     assert res.plain_runs < res.runs  # importance-sampled runs among them
 
 
-def test_an_interrupted_tail_campaign_resumes_to_the_same_bits(reference_tails, tmp_path, monkeypatch):
+def test_an_interrupted_tail_campaign_resumes_to_the_same_bits(
+    reference_tails, tmp_path, monkeypatch
+):
     real = TailCrossings.shard
     calls = {"n": 0}
 
@@ -227,11 +234,13 @@ def test_an_interrupted_tail_campaign_resumes_to_the_same_bits(reference_tails, 
     assert resumed.extra["computed_runs"] == TAIL["runs"] - 10
     assert tail_bits(resumed) == tail_bits(reference_tails)
     # a checkpoint of another tail campaign is refused, naming what differs
-    with pytest.raises(ParameterError, match="campaign.seed"):
+    with pytest.raises(ParameterError, match=r"campaign\.seed"):
         tail_campaign(ROW, "C", 3.0, checkpoint=ckpt, **{**TAIL, "seed": 4})
     # nor is a Monte-Carlo campaign's directory taken for a tail campaign's
     with pytest.raises(ParameterError):
-        monte_carlo(ROW, "C", 3.0, TAIL["duration"], TAIL["runs"], seed=3, checkpoint=ckpt, progress=False)
+        monte_carlo(
+            ROW, "C", 3.0, TAIL["duration"], TAIL["runs"], seed=3, checkpoint=ckpt, progress=False
+        )
 
 
 def test_a_tail_campaign_on_executors_and_dask_gives_the_same_bits(reference_tails):
@@ -245,9 +254,7 @@ def test_a_tail_campaign_on_executors_and_dask_gives_the_same_bits(reference_tai
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        on_dask = tail_campaign(
-            ROW, "C", 3.0, executor=client.get_executor(), shard_size=6, **TAIL
-        )
+        on_dask = tail_campaign(ROW, "C", 3.0, executor=client.get_executor(), shard_size=6, **TAIL)
     assert tail_bits(on_dask) == tail_bits(reference_tails)
 
 

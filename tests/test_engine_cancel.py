@@ -73,9 +73,7 @@ def test_an_exception_from_progress_stops_the_batch():
 
 def test_results_are_typed_and_read_only():
     imp = tv.Implement.preset("row-unit")
-    sim = _prepare(
-        imp, tv.Field.iso8608("C"), 3.0, 2.0, None, "linear", "rk4", None, 0.02, False, 1e-8, None
-    )
+    sim = _prepare(imp, tv.Field.iso8608("C"), 3.0, 2.0, None, model="linear")
     out = sim.batch(3, [1, 2, 4], record=[2], spectrum_runs=[4, 1])
     assert isinstance(out, tv._core.Batch)
     assert isinstance(out.statistics, tv._core.RunStatistics)

@@ -10,6 +10,7 @@ import contextlib
 from pathlib import Path
 from typing import Any
 
+from tillvib.campaign import MODELS
 from tillvib.errors import invalid
 
 #: Seconds to wait for the ``--dask-scheduler`` to answer before giving up.
@@ -25,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("config", type=Path, help="campaign TOML")
     p.add_argument("--runs", type=int, help="number of runs (overrides the file)")
     p.add_argument("--seed", type=int, help="seed (overrides the file)")
-    p.add_argument("--model", choices=("nonlinear", "linear"), help="overrides the file")
+    p.add_argument("--model", choices=MODELS, help="overrides the file")
     p.add_argument("--shard-size", type=int, help="runs per shard")
     p.add_argument(
         "--checkpoint",

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from tillvib import __version__, _core
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
+from tillvib.campaign import Campaign
 from tillvib.checkpoint import canonical, parameter_hash
 from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
 from tillvib.design.paths import get_param, parameter_unit, with_params
@@ -279,7 +280,7 @@ def sweep(
     speed: float,
     metric: Metric = DEFAULT_METRICS,
     method: str = "analytic",
-    tolerance: float = 0.02,
+    tolerance: float = Campaign.tolerance,
     workers: int | None = None,
     **montecarlo: Any,
 ) -> SweepTable:
