@@ -266,3 +266,42 @@ def test_the_tails_memory_budget_and_options_are_the_runners():
         tail_campaign(ROW, "C", 3.0, duration=2.0, runs=4, thresholds=[0.01], shard_size=0)
     assert err.value.parameter == "shard_size"
     assert tails_module.KIND.startswith("tillvib.")
+
+
+def test_the_engine_cache_tells_apart_every_part_of_the_machine():
+    """A cached set-up is reused only by a campaign with the same parameters: one with a
+    carrier, a speed-dependent soil force or another field gets its own (a shared one
+    would be silently wrong)."""
+    from test_soil_force import opener
+
+    plain = base(duration=10.0)
+    on_carrier = plain.replace(
+        implement=tillvib.Implement.preset("row-unit", carrier="row-crop-tractor")
+    )
+    with_force = plain.replace(implement=opener())
+    rougher = plain.replace(field=tillvib.Field.iso8608("D"))
+    variants = [plain, on_carrier, with_force, rougher]
+    assert len({c.engine_key for c in variants}) == 4
+    rms = [
+        np.asarray(c.engine().batch(c.seed, [0, 1]).statistics["rms_depth_deviation"])
+        for c in variants
+    ]
+    for i, a in enumerate(rms):
+        for b in rms[i + 1 :]:
+            assert a.tobytes() != b.tobytes()
+    # and each equals the set-up built afresh
+    for c, r in zip(variants, rms, strict=True):
+        fresh = _core.Simulation(c.implement, c.field, c.speed, c.duration, **c.engine_settings())
+        assert (
+            np.asarray(fresh.batch(c.seed, [0, 1]).statistics["rms_depth_deviation"]).tobytes()
+            == r.tobytes()
+        )
+
+
+def test_a_tail_campaign_of_a_campaign_equals_the_keyword_form(reference_tails):
+    c = Campaign(ROW, "C", 3.0, TAIL["duration"], runs=TAIL["runs"], seed=TAIL["seed"])
+    res = tail_campaign(c, thresholds=TAIL["thresholds"])
+    assert tail_bits(res) == tail_bits(reference_tails)
+    with pytest.raises(ParameterError) as err:
+        tail_campaign(c.replace(runs=1), thresholds=TAIL["thresholds"])
+    assert err.value.parameter == "runs"

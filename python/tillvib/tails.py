@@ -200,8 +200,8 @@ class TailCrossings:
 
 def tail_campaign(
     implement: Any,
-    field_spec: Any,
-    speed: float,
+    field_spec: Any = None,
+    speed: float | None = None,
     duration: float = Campaign.duration,
     runs: int = Campaign.runs,
     seed: int = Campaign.seed,
@@ -219,7 +219,10 @@ def tail_campaign(
     shard_size: int | None = None,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> TailResult:
-    """Estimate P(|Δh| > a) and P(max |Δh| > a) over ``runs`` importance-sampled runs.
+    """Estimate P(|Δh| > a) and P(max |Δh| > a) over ``runs`` importance-sampled runs
+    of ``implement`` over ``field_spec`` at ``speed``; or of a :class:`tillvib.Campaign`
+    given alone as ``implement`` (its runs, seed, model, step and warm-up; the other
+    arguments then are the tails' own).
 
     ``thresholds`` in m, or by default σ_lin·z(p) for the Gaussian two-sided
     ``probabilities``; ``levels`` (in σ_lin) default to the thresholds' own a/σ_lin of
@@ -229,21 +232,27 @@ def tail_campaign(
     ``shard_size``, ``checkpoint`` and ``progress`` as for :func:`tillvib.monte_carlo`,
     the same bits whatever they are.
     """
-    if not (isinstance(runs, int) and runs >= 2):
-        raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
     # the weights come from the core's own linear pass: the control statistics are not used
-    base = Campaign.of(
-        implement,
-        field_spec,
-        speed,
-        duration,
-        runs=runs,
-        seed=seed,
-        model=model,
-        dt=dt,
-        warmup=warmup,
-        control=False,
-    )
+    if isinstance(implement, Campaign):
+        base = implement.replace(control=False, thresholds=(), importance_levels=None)
+        runs = base.runs
+    else:
+        if not (isinstance(runs, int) and runs >= 2):
+            raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
+        base = Campaign.of(
+            implement,
+            field_spec,
+            speed,
+            duration,
+            runs=runs,
+            seed=seed,
+            model=model,
+            dt=dt,
+            warmup=warmup,
+            control=False,
+        )
+    if runs < 2:
+        raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
     # σ_lin first: the levels and the default thresholds are in its units
     probe = base.replace(importance_levels=(1.0,)).engine(threads)
     sigma = float(probe.importance_sigma or float("nan"))

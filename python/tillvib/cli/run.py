@@ -76,17 +76,7 @@ def write_tails(
 
     from tillvib.tails import tail_campaign
 
-    tails = tail_campaign(
-        campaign.implement,
-        campaign.field,
-        campaign.speed,
-        duration=campaign.duration,
-        runs=runs,
-        seed=campaign.seed,
-        model=campaign.model,
-        dt=campaign.dt,
-        progress=progress,
-    )
+    tails = tail_campaign(campaign.replace(runs=runs), progress=progress)
     print("\n" + tails.summary())
     report["tails"] = tails.to_dict()
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
