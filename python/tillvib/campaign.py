@@ -38,7 +38,7 @@ from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import at_speed
 
-__all__ = ["ENGINE_SETTINGS", "METHODS", "MODELS", "SETTINGS", "Campaign"]
+__all__ = ["FIELDS", "METHODS", "MODELS", "SETTINGS", "Campaign"]
 
 #: The models and nonlinear integrators the engine offers.
 MODELS = ("nonlinear", "linear")
@@ -125,6 +125,7 @@ class Campaign:
             check.number("importance_defensive", self.importance_defensive, minimum=0.0),
         )
         put(self, "_key", None)
+        put(self, "_engine_key", None)
 
     # --- making and varying
     @classmethod
@@ -132,8 +133,8 @@ class Campaign:
         """A campaign from the arguments of a public function: an unknown keyword is a
         :class:`tillvib.ParameterError` naming it and listing the settings."""
         for key in settings:
-            if key not in _NAMES:
-                raise unknown(key, list(_NAMES))
+            if key not in FIELDS:
+                raise unknown(key, list(FIELDS))
         return cls(*args, **settings)
 
     def replace(self, **changes: Any) -> Campaign:
@@ -149,7 +150,7 @@ class Campaign:
         """Every parameter that decides the campaign's numbers, as JSON-able values:
         ``implement`` and ``field`` (their ``to_dict`` forms) and ``campaign`` (the
         rest). What a checkpoint checks, a saved result records and the hash is of."""
-        settings = {name: getattr(self, name) for name in _NAMES[2:]}
+        settings = {name: getattr(self, name) for name in FIELDS[2:]}
         return canonical(
             {
                 "implement": self.implement.to_dict(),
@@ -171,9 +172,13 @@ class Campaign:
     def engine_key(self) -> str:
         """SHA-256 of the parameters that decide the engine's set-up (all but the
         number of runs and the seed)."""
-        params = self.parameters()
-        del params["campaign"]["runs"], params["campaign"]["seed"]
-        return parameter_hash(params)
+        key: str | None = getattr(self, "_engine_key", None)
+        if key is None:
+            params = self.parameters()
+            del params["campaign"]["runs"], params["campaign"]["seed"]
+            key = parameter_hash(params)
+            object.__setattr__(self, "_engine_key", key)
+        return key
 
     def __hash__(self) -> int:
         return hash(self.key)
@@ -190,6 +195,7 @@ class Campaign:
         for name, value in state.items():
             object.__setattr__(self, name, value)
         object.__setattr__(self, "_key", None)
+        object.__setattr__(self, "_engine_key", None)
 
     def settings(self) -> dict[str, Any]:
         """The settings of each run (every field but the implement, the field, the
@@ -199,7 +205,7 @@ class Campaign:
     # --- the engine
     def engine_settings(self) -> dict[str, Any]:
         """The keyword arguments of ``_core.Simulation`` this campaign sets."""
-        out = {name: getattr(self, name) for name in ENGINE_SETTINGS}
+        out = self.settings()
         if self.thresholds:
             out["thresholds"] = list(self.thresholds)
         else:
@@ -237,11 +243,9 @@ class Campaign:
 
 
 #: Every field of a campaign.
-_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Campaign))
+FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Campaign))
 #: The settings of each run (the fields after the seed).
-SETTINGS: tuple[str, ...] = _NAMES[_NAMES.index("seed") + 1 :]
-#: The settings the engine takes as keyword arguments of ``_core.Simulation``.
-ENGINE_SETTINGS: tuple[str, ...] = SETTINGS
+SETTINGS: tuple[str, ...] = FIELDS[FIELDS.index("seed") + 1 :]
 
 _ENGINES: OrderedDict[tuple[str, int | None, int], _core.Simulation] = OrderedDict()
 _LOCK = threading.Lock()
