@@ -162,7 +162,11 @@ def test_moving_hitch_matches_an_independent_lagrangian(
     for roller in p["rollers"]:
         roller["p"] = exponent
     imp = tillvib.Implement.from_dict({**p, "carrier": TRACTOR})
-    got = imp.accelerations(list(q), list(qd), list(heights), list(soil_rates), base=list(base))
+    # a one-coordinate implement takes φ alone (issue 22: a γ it would ignore is refused)
+    n = imp.dof
+    got = imp.accelerations(
+        list(q)[:n], list(qd)[:n], list(heights), list(soil_rates), base=list(base)
+    )
     want, want_force, want_depth = sympy_moving(p, q, qd, heights, soil_rates, base)
     # as in test_mechanism: round-off of a handful of terms and a 2x2 solve, with a floor
     # for a component that cancels (3e-10 of g/l_ab); the base's accelerations add

@@ -161,7 +161,8 @@ def test_accelerations_match_an_independent_lagrangian(
     p = perturbed(name, scale, exponent)
     imp = tillvib.Implement.from_dict(p)
     p = imp.to_dict()
-    got = imp.accelerations(list(q), list(qd), list(heights), list(soil_rates))
+    n = imp.dof  # a one-coordinate implement takes φ alone (issue 22)
+    got = imp.accelerations(list(q)[:n], list(qd)[:n], list(heights), list(soil_rates))
     want, want_force, want_depth = sympy_accelerations(p, q, qd, heights, soil_rates)
     # each component to rtol 1e-9: both sides are double-precision sums of a handful
     # of terms and one 2x2 solve, so they agree to round-off unless a term is wrong
@@ -181,7 +182,8 @@ def test_accelerations_match_an_independent_lagrangian(
 def test_some_drawn_states_have_a_lifted_roller(name):
     """The comparison above must cover the unilateral branch, not only contact."""
     imp = tillvib.Implement.preset(name)
-    got = imp.accelerations([-0.08, 0.05], [0.0, 0.0], [-0.05, -0.05, 0.0])
+    n = imp.dof
+    got = imp.accelerations([-0.08, 0.05][:n], [0.0, 0.0][:n], [-0.05, -0.05, 0.0])
     want, want_force, _ = sympy_accelerations(
         imp.to_dict(), [-0.08, 0.05], [0, 0], [-0.05, -0.05, 0], [0, 0, 0]
     )

@@ -94,17 +94,11 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
 
 def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
     """Write a file through `write(fh)` into a temporary sibling, then rename it into
-    place: a reader sees the old file or the whole new one, never a partial one."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    place: a reader sees the old file or the whole new one, never a partial one
+    (:func:`tillvib.files.atomic_write`; a failure names ``path``)."""
+    from tillvib.files import atomic_write as write_atomically
+
+    write_atomically(path, write)
 
 
 class Checkpoint:
@@ -151,9 +145,18 @@ class Checkpoint:
 
     def _check_manifest(self, manifest: Path) -> None:
         try:
-            stored = json.loads(manifest.read_text(encoding="utf-8"))
+            from tillvib.files import read_regular
+
+            raw = read_regular("checkpoint", manifest, f"a {MANIFEST} of tillvib", 64 * 2**20)
+            stored = json.loads(raw.decode("utf-8"))
             old_params = stored["parameters"]
             old_hash = stored["parameter_hash"]
+        except ParameterError as err:
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                f"its {MANIFEST} {err.fix}; use an empty directory",
+            ) from None
         except (OSError, ValueError, KeyError, TypeError) as err:
             raise ParameterError(
                 f"checkpoint={str(self.directory)!r}: its {MANIFEST} is unreadable ({err}); "
@@ -183,7 +186,26 @@ class Checkpoint:
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX: no lock
             return
-        fd = os.open(self.directory / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(self.directory / LOCK, os.O_RDWR | os.O_CREAT | os.O_NONBLOCK, 0o644)
+        except OSError as err:
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                f"its lock file {LOCK} cannot be opened ({err.strerror or err}: is it a "
+                f"directory?); remove {os.fspath(self.directory / LOCK)!r} or give another "
+                "directory",
+            ) from None
+        import stat
+
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise invalid(
+                "checkpoint",
+                str(self.directory),
+                f"its lock file {LOCK} is not a regular file; remove "
+                f"{os.fspath(self.directory / LOCK)!r} or give another directory",
+            )
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

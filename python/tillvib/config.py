@@ -169,16 +169,18 @@ class Document:
 def read_document(path: str | os.PathLike[str]) -> Document:
     """Reads a TOML file. An unreadable, binary, non-UTF-8, malformed or too deeply
     nested file is a :class:`tillvib.ParameterError` whose ``path`` is the file."""
+    from tillvib.files import read_regular
     from tillvib.validate import path as file_path
 
     file = Path(file_path("path", path))
+    if not os.path.lexists(file):
+        raise file_error(file, None, "no such file", "check the path")
     try:
-        raw = file.read_bytes()
-    except FileNotFoundError:
-        raise file_error(file, None, "no such file", "check the path") from None
-    except OSError as err:
-        reason = err.strerror or type(err).__name__
-        raise file_error(file, None, f"cannot read the file ({reason})", "check the path") from None
+        raw = read_regular("path", file, "a TOML file")
+    except ParameterError as err:
+        raise file_error(
+            file, None, f"cannot read the file: it {err.fix}", "check the path"
+        ) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
@@ -603,7 +605,12 @@ def _campaign(doc: Document, section: Mapping[str, Any], out: Campaign) -> None:
         elif key == "shard_size":
             out.shard_size = integer(doc, full, value, 1)
         elif key == "checkpoint":
-            p = Path(string(doc, full, value))
+            text = string(doc, full, value)
+            if not text.strip():
+                raise doc.invalid(
+                    full, value, "give a directory path (created if missing), or leave it out"
+                )
+            p = Path(text)
             out.checkpoint = p if p.is_absolute() else doc.base_dir / p
 
 

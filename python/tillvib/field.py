@@ -8,6 +8,7 @@ dictionary/CSV I/O and vectorised helpers live here, the numerics in the core.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
 from pathlib import Path
@@ -235,7 +236,9 @@ class Field(_CoreField):
             raise invalid("x", x, "must be a sequence of positions, m")
         xa = np.ascontiguousarray(check.numbers("x", x, finite=False).ravel())
         za = np.ascontiguousarray(check.numbers("z", z, finite=False).ravel())
-        return cls("measured", x=xa, z=za, soil=as_soil(soil))
+        out = cls("measured", x=xa, z=za, soil=as_soil(soil))
+        _warn_steep(xa, za)
+        return out
 
     def with_soil(self, soil: Any) -> Field:
         """This surface with soil variability ``soil`` along the row (a
@@ -251,42 +254,54 @@ class Field(_CoreField):
     def from_csv(cls, path: str | PathLike[str]) -> Field:
         """A measured profile from a CSV file of two columns, x and z in metres.
 
-        Comma, semicolon or whitespace separated; lines starting with ``#`` and one
-        non-numeric header line are skipped.
+        Comma, semicolon, tab or space separated; with semicolons a decimal comma is
+        read as a decimal point (``1;0,01`` is x = 1, z = 0.01). Lines starting with
+        ``#`` are skipped, and so is one header line before the data if none of its
+        fields is a number (``x,z``). Every other line must be exactly two plain decimal
+        numbers (``2_0``, a third column, a stray character or a NUL byte is an error
+        naming the line). The file must be a regular UTF-8 text file of at most
+        :data:`tillvib.files.MAX_TEXT_BYTES` bytes (not a pipe or a device).
         """
+        from tillvib.files import read_regular
+
         xs: list[float] = []
         zs: list[float] = []
         header_seen = False
         path = check.path("path", path)
+        what = "a CSV file of x, z in m"
         try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except (OSError, UnicodeDecodeError) as err:
-            reason = "not UTF-8 text" if isinstance(err, UnicodeDecodeError) else err.strerror or ""
-            fix = f"give a CSV file of x, z in m ({reason or type(err).__name__})"
+            raw = read_regular("path", path, what)
+        except ParameterError as err:
+            raise _facts(err, path=path) from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            fix = f"give {what} (not UTF-8 text)"
             raise _facts(invalid("path", str(path), fix), path=path) from None
-        for lineno, raw in enumerate(text.splitlines(), start=1):
-            line = raw.strip()
+        for lineno, raw_line in enumerate(text.splitlines(), start=1):
+            line = raw_line.strip()
             if not line or line.startswith("#"):
                 continue
-            parts = line.replace(";", ",").replace(",", " ").split()
-            try:
-                if len(parts) < 2:
-                    raise ValueError
-                x, z = float(parts[0]), float(parts[1])
-            except ValueError:
-                if not header_seen and not xs:
-                    header_seen = True
-                    continue
+            parts = _csv_fields(line)
+            values = [_csv_number(p) for p in parts]
+            if not xs and not header_seen and all(v is None for v in values) and _is_header(line):
+                header_seen = True
+                continue
+            if len(parts) != 2 or any(v is None for v in values):
+                problem = (
+                    f"has {len(parts)} columns; give two, x and z"
+                    if len(parts) != 2 and all(v is not None for v in values)
+                    else "is not two numbers x, z"
+                )
                 raise invalid(
                     "path",
                     str(path),
-                    f"line {lineno} ({line!r}) is not two numbers x, z",
+                    f"line {lineno} ({line!r}) {problem}",
                     path=path,
                     line=lineno,
                 ) from None
-            xs.append(x)
-            zs.append(z)
+            xs.append(values[0])  # type: ignore[arg-type]
+            zs.append(values[1])  # type: ignore[arg-type]
         return cls.measured(xs, zs)
 
     @classmethod
@@ -444,6 +459,53 @@ def welch_psd(
     seg = int(min(max(seg, 8), n))
     freq, pxx = signal.welch(h, fs=1.0 / dx, nperseg=seg, axis=-1)
     return freq, pxx.mean(axis=0)
+
+
+#: Steepest slope |dz/dx| of a survey taken as a field surface without a warning (45°).
+MAX_SURVEY_SLOPE = 1.0
+
+
+def _warn_steep(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64]) -> None:
+    """A :class:`tillvib.ModelWarning` for a survey steeper than
+    :data:`MAX_SURVEY_SLOPE` between two points: no field is, but a survey whose
+    heights are in millimetres (or centimetres) is."""
+    import warnings
+
+    from tillvib.errors import ModelWarning
+
+    slope = np.abs(np.diff(z) / np.diff(x))
+    if slope.size and float(slope.max()) > MAX_SURVEY_SLOPE:
+        i = int(slope.argmax())
+        warnings.warn(
+            f"the survey rises {float(slope[i]):.3g} m per m between x = {x[i]:g} and "
+            f"{x[i + 1]:g} m, steeper than 45°: heights must be in metres (a survey in mm "
+            "needs z / 1000)",
+            ModelWarning,
+            stacklevel=3,
+        )
+
+
+#: A plain decimal number as a survey writes it (no ``_`` separators, no hex).
+_CSV_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf)", re.I)
+
+
+def _csv_fields(line: str) -> list[str]:
+    """The fields of a CSV line: semicolon-separated (a decimal comma is a decimal
+    point), else comma-separated, else tab- or space-separated."""
+    if ";" in line:
+        return [p.strip().replace(",", ".") for p in line.split(";")]
+    if "," in line:
+        return [p.strip() for p in line.split(",")]
+    return line.split()
+
+
+def _csv_number(text: str) -> float | None:
+    return float(text) if _CSV_NUMBER.fullmatch(text) else None
+
+
+def _is_header(line: str) -> bool:
+    """A header line is printable text naming the columns (``x,z``, ``"x [m]";"z"``)."""
+    return line.replace("\t", " ").isprintable() and any(c.isalpha() for c in line)
 
 
 def _band(band: Sequence[float] | None) -> tuple[float, float]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -144,6 +143,21 @@ class Implement(_core.Implement):
 
         return implement_html(self)
 
+    def at_speed(self, speed: float) -> Implement:
+        """This implement at travel speed ``speed`` (m/s, at most the model's
+        ``MAX_SPEED``), an implement of the same class: its working body's soil force
+        (``soil_force``, docs/model.md §2.12) is evaluated there, so its equilibrium,
+        modes and linear model follow it. Without a ``soil_force`` the speed changes no
+        result. The bound speed survives pickling and copying."""
+        bound: Implement = super().at_speed(_speed(speed))
+        return bound
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # the bound speed is no parameter: carried beside the parameter dict
+        if self.speed is None:
+            return (type(self).from_dict, (self.to_dict(),))
+        return (_bound_at_speed, (type(self), self.to_dict(), self.speed))
+
     def modes(self) -> Modes:
         """Natural frequencies, damping ratios and shapes of the linear model about the
         flat-soil equilibrium (docs/model.md §2.4), slowest first."""
@@ -207,20 +221,34 @@ class Implement(_core.Implement):
         :meth:`to_toml` writes) or an ``[implement]`` table, in the one schema of
         campaign and study files (a ``preset``, parameters, roller tables, dotted
         paths; :mod:`tillvib.config`). Errors name the file, line and key."""
-        from tillvib.config import implement_from_table, read_document
+        from tillvib.config import file_error, implement_from_table, read_document
 
         doc = read_document(path)
-        table = doc.data.get("implement") if set(doc.data) == {"implement"} else doc.data
-        implement = implement_from_table(
-            doc, table, key="implement" if table is not doc.data else ""
-        )
+        if not doc.data:
+            raise file_error(
+                doc.path,
+                None,
+                "the file describes no implement (it is empty)",
+                'give a preset (preset = "row-unit") or the parameters, as to_toml writes',
+            )
+        if "implement" in doc.data:
+            # an [implement] table, alone or in a campaign/study file: the rest is the
+            # campaign's; a document-level [carrier] is the implement's vehicle
+            implement = implement_from_table(
+                doc, doc.data["implement"], key="implement", carrier=doc.data.get("carrier")
+            )
+        else:
+            implement = implement_from_table(doc, doc.data, key="")
         return cls.from_dict(implement.to_dict())
 
     def to_toml(self, path: str | PathLike[str]) -> None:
         """Writes the parameters to a TOML file that :meth:`from_toml` reads back."""
         import tomli_w
 
-        Path(path).write_bytes(tomli_w.dumps(self.to_dict()).encode())
+        from tillvib.files import atomic_write
+
+        data = tomli_w.dumps(self.to_dict()).encode()
+        atomic_write(check.path("path", path), lambda fh: fh.write(data), what="the TOML file")
 
     def _linear_at(self, speed: float) -> LinearModel:
         """The linear model at travel speed ``speed``: this implement's own (linearised
@@ -301,8 +329,25 @@ class Implement(_core.Implement):
         return self.variance(speed, field).depth_rms
 
 
+#: Largest frequency magnitude the frequency responses take, Hz: far above any mode of
+#: the rigid-body model, and below where |iω|⁴ of the response's algebra overflows.
+MAX_FREQUENCY_HZ = 1e9
+
+
 def _frequencies(freq_hz: npt.ArrayLike) -> FloatArray:
-    return check.numbers("freq_hz", freq_hz)
+    f = check.numbers("freq_hz", freq_hz)
+    if f.size and float(np.abs(f).max()) > MAX_FREQUENCY_HZ:
+        raise invalid(
+            "freq_hz",
+            float(np.abs(f).max()),
+            f"frequencies must be at most {MAX_FREQUENCY_HZ:g} Hz in magnitude (the model's modes "
+            "are a few Hz; its response beyond is the rigid bodies' fall-off)",
+        )
+    return f
+
+
+def _bound_at_speed(cls: type[Implement], params: Mapping[str, Any], speed: float) -> Implement:
+    return cls.from_dict(params).at_speed(speed)
 
 
 def _speed(speed: float) -> float:

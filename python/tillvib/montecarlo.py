@@ -40,7 +40,7 @@ from tillvib.errors import invalid, located, warn_equilibrium
 from tillvib.export import require
 from tillvib.field import as_field
 from tillvib.implement import at_speed
-from tillvib.npzfile import NpzError, read_npz
+from tillvib.npzfile import NpzError, check_metadata, read_npz
 from tillvib.simulate import (
     CONTROL_KEYS,
     ROLLER_KEYS,
@@ -878,6 +878,7 @@ class MonteCarloResult:
         absent = [k for k in ("run", *STAT_KEYS) if k not in table]
         if absent:
             raise bad(f"its table lacks the column(s) {', '.join(absent)}")
+        check_metadata(path, meta, table, MODELS)
         short = [k for k, v in table.items() if v.ndim == 0 or v.shape[0] != runs]
         if short:
             raise bad(

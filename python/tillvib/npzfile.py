@@ -14,20 +14,38 @@ from __future__ import annotations
 import hashlib
 import os
 import zipfile
+import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from tillvib.errors import ParameterError
 
-__all__ = ["MAX_NPZ_BYTES", "NpzError", "content_hash", "read_npz"]
+__all__ = [
+    "BOMB_BYTES",
+    "BOMB_RATIO",
+    "MAX_NPZ_BYTES",
+    "NpzError",
+    "check_metadata",
+    "content_hash",
+    "read_npz",
+]
 
 #: Largest total of declared array sizes :func:`read_npz` inflates, bytes (8 GiB): a
 #: million-run campaign table is about 100 MB, so anything near this is not one of
 #: tillvib's files.
 MAX_NPZ_BYTES = 8 * 2**30
+
+
+#: A member that inflates to more than :data:`BOMB_BYTES` at more than
+#: :data:`BOMB_RATIO` times its stored size is refused unread: tillvib's float tables
+#: compress by a few times at most, so only a zip bomb (or another program's file)
+#: does that.
+BOMB_BYTES = 64 * 2**20
+BOMB_RATIO = 100
 
 
 class NpzError(ParameterError):
@@ -86,15 +104,61 @@ def read_npz(
                     raise _fail(
                         p, f"member {name!r} is truncated ({info.file_size} of {nbytes} bytes)"
                     )
+                if nbytes > BOMB_BYTES and nbytes > BOMB_RATIO * max(info.compress_size, 1):
+                    raise _fail(
+                        p,
+                        f"member {name!r} would inflate {info.compress_size} stored bytes to "
+                        f"{nbytes} (over {BOMB_RATIO}:1): a zip bomb or not one of tillvib's "
+                        "files; it is not read",
+                    )
                 total += nbytes
+            from tillvib._core import memory_budget
+
+            limit = min(limit, memory_budget())
             if total > limit:
                 raise _fail(p, f"its arrays would take {total} bytes, over the {limit}-byte budget")
         with np.load(p, allow_pickle=False) as data:
             return {key: data[key] for key in data.files}
     except NpzError:
         raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, zlib.error) as err:
         raise _fail(p, f"damaged ({type(err).__name__}: {err}); not readable as {what}") from None
+
+
+def check_metadata(
+    path: str | os.PathLike[str],
+    meta: Mapping[str, Any],
+    table: Mapping[str, npt.NDArray[np.generic]],
+    models: Iterable[str],
+) -> None:
+    """Refuses a saved campaign's metadata and table that cannot be one of tillvib's: a
+    non-numeric ``dt``, ``warmup``, ``wall_time``, speed or count, a model not among
+    ``models``, a column that is not numbers."""
+    p = Path(path)
+    numeric = {
+        "dt": meta.get("dt"),
+        "warmup": meta.get("warmup"),
+        "wall_time": meta.get("wall_time"),
+        "samples_per_run": meta.get("samples_per_run"),
+        "computed_runs": meta.get("computed_runs"),
+    }
+    campaign = meta.get("parameters", {}).get("campaign", {})
+    if not isinstance(campaign, Mapping):
+        raise _fail(p, "its metadata's campaign parameters are not a table")
+    numeric["parameters.campaign.speed"] = campaign.get("speed")
+    for key, value in numeric.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _fail(p, f"its metadata's {key} is {value!r}, not a number: damaged or foreign")
+    model = campaign.get("model", "nonlinear")
+    known = tuple(models)
+    if model not in known:
+        raise _fail(p, f"its metadata's model is {model!r}, not one of {', '.join(known)}")
+    for key, column in table.items():
+        if column.dtype.kind not in "biuf":
+            raise _fail(
+                p,
+                f"its column {key!r} holds {column.dtype} values, not numbers: damaged or foreign",
+            )
 
 
 def content_hash(arrays: Mapping[str, npt.NDArray[np.generic]]) -> str:

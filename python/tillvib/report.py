@@ -91,6 +91,36 @@ def modes_section(implement: Any, carrier: bool = False) -> list[dict[str, Any]]
     return rows
 
 
+def model_limits_section(result: Any, equilibrium: Mapping[str, Any]) -> dict[str, Any]:
+    """The model's limit a campaign's runs can reach unchecked (docs/model.md §4.7): the
+    working body leaving the soil for a moment while its soil force still acts. A run
+    whose largest |Δh| reaches the set working depth h_W* may have lifted the tool out
+    of the soil (its per-run maximum shows it; its sign is not kept, so this counts the
+    runs that *may* have): ``runs_out_of_soil`` of ``runs``, with ``warning`` text when
+    any did."""
+    depth = equilibrium.get("working_depth")
+    table = getattr(result, "table", None) or {}
+    maxima = table.get("max_abs_depth_deviation")
+    if depth is None or maxima is None:
+        return {"runs_out_of_soil": None, "runs": None, "working_depth": depth}
+    maxima = np.asarray(maxima, dtype=float)
+    n = int(np.sum(maxima >= float(depth)))
+    out: dict[str, Any] = {
+        "runs_out_of_soil": n,
+        "runs": int(maxima.size),
+        "working_depth": float(depth),
+        "largest_abs_depth_deviation": float(np.nanmax(maxima)) if maxima.size else None,
+    }
+    if n:
+        out["warning"] = (
+            f"in {n} of {maxima.size} runs |Δh| reached the working depth h_W* = "
+            f"{1e3 * float(depth):.1f} mm (largest {1e3 * out['largest_abs_depth_deviation']:.1f}"
+            " mm): the tool may have left the soil, where the model still applies its soil "
+            "force (docs/model.md §4.7, a model limit); check those runs (MonteCarloResult.row)"
+        )
+    return out
+
+
 def build_report(result: Any, source: str = "") -> dict[str, Any]:
     """Everything ``report.json`` holds (JSON-ready)."""
     summary = result.summary()
@@ -104,6 +134,7 @@ def build_report(result: Any, source: str = "") -> dict[str, Any]:
             "statistics": summary,
         }
     )
+    report["model_limits"] = _plain(model_limits_section(result, report["equilibrium"]))
     if getattr(result.implement, "carrier", None) is not None:
         report["carrier"] = _plain(
             {
@@ -200,6 +231,9 @@ def format_report(report: Mapping[str, Any]) -> str:
         add(f"  working depth h_W* = {_mm(eq.get('working_depth'))}")
         for w in eq.get("warnings") or []:
             add(f"  warning: {w}")
+    limit = (report.get("model_limits") or {}).get("warning")
+    if limit:
+        add(f"  warning: {limit}")
     add("")
     add("Modes of the linear model")
     modes = report["modes"]
@@ -280,10 +314,16 @@ def write_report(
 ) -> tuple[str, dict[str, Any]]:
     """Write ``report.json`` (and ``report.png`` when ``plot``) into ``out_dir``;
     return the readable text and the report."""
+    from tillvib.files import atomic_write, write_error
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise write_error("out_dir", out, err, "the report's folder") from None
     report = build_report(result, source)
-    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    text = (json.dumps(report, indent=2) + "\n").encode("utf-8")
+    atomic_write(out / "report.json", lambda fh: fh.write(text), what="the report")
     if plot:
         import matplotlib.pyplot as plt
 

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import _core
+from tillvib import TillvibError, _core
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
 from tillvib.field import as_field
@@ -184,9 +184,23 @@ def tail_campaign(
     2.5 and above. The warm-up defaults to 20 time constants of the slowest mode (the
     run's linear response must have forgotten its start for the weights to be exact).
     """
+    from tillvib.validate import tail_inputs, tail_level_error
+
+    given = tail_inputs(
+        implement,
+        speed,
+        duration,
+        runs,
+        seed,
+        thresholds,
+        probabilities,
+        levels,
+        defensive,
+        progress,
+    )
+    speed, duration, runs, seed = given["speed"], given["duration"], given["runs"], given["seed"]
+    thresholds, probabilities, levels = given["thresholds"], given["probabilities"], given["levels"]
     fld = as_field(field_spec)
-    if not (isinstance(runs, int) and runs >= 2):
-        raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
     # the weights come from the core's own linear pass: the control statistics are not used
     common: dict[str, Any] = {
         "model": model,
@@ -216,15 +230,18 @@ def tail_campaign(
     lv = tuple(levels) if levels is not None else tuple(x / sigma for x in a if x / sigma >= 2.5)
     if not lv:
         lv = (a[-1] / sigma,)
-    sim = _core.Simulation(
-        implement,
-        fld,
-        speed,
-        duration,
-        importance_levels=list(lv),
-        importance_defensive=defensive,
-        **common,
-    )
+    try:
+        sim = _core.Simulation(
+            implement,
+            fld,
+            speed,
+            duration,
+            importance_levels=list(lv),
+            importance_defensive=defensive,
+            **common,
+        )
+    except TillvibError as err:
+        raise tail_level_error(err, levels is not None, a, sigma) from None
     counted = sim.counted_samples
     first = sim.steps + 1 - counted
     thr = np.asarray(a)

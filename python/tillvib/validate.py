@@ -35,6 +35,9 @@ __all__ = [
     "path",
     "run_selection",
     "seed",
+    "tail_inputs",
+    "tail_level_error",
+    "tail_runs",
     "threads",
 ]
 
@@ -183,6 +186,7 @@ def run_selection(
         n = integer(name, value, 1, MAX_INDEX)
         if maximum_runs is not None and n > maximum_runs:
             raise invalid(name, value, f"is more than the {maximum_runs} runs this call can hold")
+        _run_list_memory(name, value, n)
         return np.arange(n, dtype=np.int64)
     if isinstance(value, range):
         if value.step <= 0 or len(value) == 0 or value.start < 0 or value[-1] > MAX_INDEX:
@@ -191,6 +195,7 @@ def run_selection(
             )
         if maximum_runs is not None and len(value) > maximum_runs:
             raise invalid(name, value, f"is more than the {maximum_runs} runs this call can hold")
+        _run_list_memory(name, value, len(value))
         return np.arange(value.start, value.stop, value.step, dtype=np.int64)
     if isinstance(value, (str, bytes)) or not isinstance(value, (Iterable, np.ndarray)):
         raise invalid(name, value, "must be a count, a range or a sequence of integer run indices")
@@ -228,6 +233,16 @@ def run_selection(
     return idx
 
 
+def _run_list_memory(name: str, value: Any, n: int) -> None:
+    """Refuses a run count whose run list and per-run statistics (the engine's
+    ``STATISTICS``, two columns each per roller) would not fit the memory budget,
+    before anything is allocated."""
+    from tillvib._core import STATISTICS, check_memory
+
+    per_run = 8.0 * (1 + sum(2 if s.per_roller else 1 for s in STATISTICS))
+    check_memory(name, value, per_run * n, "the run list and its per-run statistics")
+
+
 def probe_directory(directory: os.PathLike[str] | str) -> None:
     """Makes ``directory`` if it is missing and writes and removes a probe file in it,
     so that an unwritable output place is found before any computing; raises the
@@ -237,3 +252,107 @@ def probe_directory(directory: os.PathLike[str] | str) -> None:
     probe = folder / f".tillvib-write-test-{os.getpid()}"
     probe.write_bytes(b"")
     probe.unlink()
+
+
+_implement = implement
+_seed = seed
+
+#: Smallest tail probability :func:`tillvib.tail_campaign` estimates: its threshold is
+#: 8 σ of the linear model, where the importance weights still fit a double.
+MIN_TAIL_PROBABILITY = 1e-15
+#: Most importance-sampling runs one tail campaign takes.
+MAX_TAIL_RUNS = 10**8
+
+
+def tail_runs(name: str, runs: Any, count: int = 5) -> int:
+    """A tail campaign's run count: 2 … :data:`MAX_TAIL_RUNS`, and its table of
+    ``count`` thresholds within the memory budget (checked before any run)."""
+    from tillvib._core import check_memory
+
+    n = integer(name, runs, 2, MAX_TAIL_RUNS)
+    # per run: a fraction per threshold, the maximum, the log weight and the level
+    check_memory(name, n, 8.0 * n * (count + 3), "the tail runs' table")
+    return n
+
+
+def tail_inputs(
+    implement: Any,
+    speed: Any,
+    duration: Any,
+    runs: Any,
+    seed: Any,
+    thresholds: Any,
+    probabilities: Any,
+    levels: Any,
+    defensive: Any,
+    progress: Any,
+) -> dict[str, Any]:
+    """The plain inputs of :func:`tillvib.tail_campaign`, checked before any run: the
+    implement, a speed and a duration in m/s and s, 2 … :data:`MAX_TAIL_RUNS` runs
+    within the memory budget, a seed, positive thresholds (m) or probabilities in
+    [:data:`MIN_TAIL_PROBABILITY`, 1), levels as numbers (their range is the core's), a
+    defensive share in (0, 1), a progress flag. Returns them normalised."""
+    out: dict[str, Any] = {
+        "implement": _implement("implement", implement),
+        "speed": number("speed", speed, positive=True),
+        "duration": number("duration", duration, positive=True),
+        "runs": integer("runs", runs, 2, MAX_TAIL_RUNS),  # the budget: below
+        "seed": _seed("seed", seed),
+        "progress": flag("progress", progress),
+    }
+    if thresholds is None:
+        ps = numbers("probabilities", probabilities).ravel()
+        if ps.size == 0:
+            raise invalid("probabilities", probabilities, "give at least one probability")
+        for p in ps:
+            if not MIN_TAIL_PROBABILITY <= p < 1.0:
+                raise invalid(
+                    "probabilities",
+                    float(p),
+                    f"each must be a probability in [{MIN_TAIL_PROBABILITY:g}, 1) (smaller tails "
+                    "lie beyond 8 σ, where the importance weights underflow)",
+                )
+        out["probabilities"] = [float(p) for p in ps]
+        out["thresholds"] = None
+    else:
+        ts = numbers("thresholds", thresholds).ravel()
+        if ts.size == 0:
+            raise invalid("thresholds", thresholds, "give at least one threshold")
+        for x in ts:
+            if x <= 0.0:
+                raise invalid(
+                    "thresholds", float(x), "each threshold must be a positive depth deviation, m"
+                )
+        out["thresholds"] = [float(x) for x in ts]
+        out["probabilities"] = probabilities
+    if levels is not None:
+        lv = numbers("levels", levels).ravel()
+        if lv.size == 0:  # their range is the core's (tail_level_error)
+            raise invalid("levels", levels, "give at least one level in standard deviations of Δh")
+        out["levels"] = [float(x) for x in lv]
+    else:
+        out["levels"] = None
+    d = number("defensive", defensive)
+    if not 0.0 < d < 1.0:
+        raise invalid("defensive", defensive, "the plain share must be in (0, 1), e.g. 0.1")
+    out["defensive"] = d
+    tail_runs("runs", out["runs"], len(out["thresholds"] or out["probabilities"]))
+    return out
+
+
+def tail_level_error(err: Any, given: bool, thresholds: Sequence[float], sigma: float) -> Any:
+    """The core's refusal of the importance levels (``importance_levels``, a name the
+    caller of :func:`tillvib.tail_campaign` never gave) as the error of what the levels
+    came from: ``levels`` if given, else the ``thresholds`` (a threshold of metres over
+    a σ of millimetres). Any other error is returned as it is."""
+    if getattr(err, "parameter", None) != "importance_levels":
+        return err
+    if given:
+        return invalid("levels", err.value, err.fix or str(err))
+    worst = max(thresholds)
+    return invalid(
+        "thresholds",
+        worst,
+        f"is {worst / sigma:.3g} σ of the linear model's depth deviation (σ = {sigma:.3g} m), "
+        f"beyond what importance sampling reaches ({err.fix}): give thresholds in m, a few σ",
+    )

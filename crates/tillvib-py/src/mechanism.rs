@@ -42,7 +42,30 @@ pub fn is_boolean(value: &Bound<'_, PyAny>) -> bool {
         || value.get_type().fully_qualified_name().is_ok_and(|n| n == "numpy.bool" || n == "numpy.bool_")
 }
 
-fn number(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
+/// `value` if it is a Python or NumPy boolean (`"yes"` or `1` are refused).
+pub fn flag(name: &str, value: &Bound<'_, PyAny>) -> PyResult<bool> {
+    if !is_boolean(value) {
+        let shown = value.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+        return Err(to_py(Error::invalid(name, shown, "must be True or False")));
+    }
+    value.is_truthy()
+}
+
+/// `value` as an integer from 0 to `max` (a Python or NumPy integer; not a boolean, a
+/// float or a string).
+pub fn integer(name: &str, value: &Bound<'_, PyAny>, max: u64) -> PyResult<u64> {
+    let shown = || value.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+    let index = if is_boolean(value) { None } else { value.call_method0("__index__").ok() };
+    let Some(index) = index else {
+        return Err(to_py(Error::invalid(name, shown(), "must be an integer (not a float, a boolean or a string)")));
+    };
+    match index.extract::<u64>() {
+        Ok(v) if v <= max => Ok(v),
+        _ => Err(to_py(Error::invalid(name, shown(), format!("must be an integer from 0 to {max}")))),
+    }
+}
+
+pub fn number(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
     if is_boolean(value) {
         return Err(to_py(Error::invalid(name, value.repr()?, "must be a number, not a boolean")));
     }
@@ -154,7 +177,19 @@ fn soil_force(value: &Bound<'_, PyAny>) -> PyResult<SoilForce> {
     let force = if by_row {
         let name = text("implement", "")?;
         let texture = Texture::parse(&text("texture", "medium")?).py()?;
-        SoilForce::d497(&name, texture, num("width", Some(1.0))?, num("vertical_ratio", Some(0.0))?).py()?
+        SoilForce::d497(&name, texture, 1.0, 0.0).py()?; // the row's name
+        // a row of D497 gives the law's numbers, not the machine's width, the soil's
+        // texture or the vertical share: each must be given
+        for (key, hint) in [
+            ("texture", "the soil's texture: \"fine\", \"medium\" or \"coarse\" (D497's F1, F2, F3)"),
+            ("width", "the machine's width in the row's units (m, tools or rows: docs/model.md §2.12)"),
+            ("vertical_ratio", "the vertical soil force over the draft (+ up, - pulled in; e.g. -0.2)"),
+        ] {
+            if dict.get_item(key)?.is_none() {
+                return Err(to_py(Error::MissingParameter { name: format!("soil_force.{key}"), hint: hint.into() }));
+            }
+        }
+        SoilForce::d497(&name, texture, num("width", None)?, num("vertical_ratio", None)?).py()?
     } else {
         let per_depth = match dict.get_item("per_depth")? {
             Some(v) if is_boolean(&v) => v.is_truthy()?,
@@ -306,7 +341,18 @@ fn parse_carrier(value: &Bound<'_, PyAny>) -> PyResult<Option<CarrierParams>> {
     for key in dict.keys() {
         let key: String = key.extract()?;
         if key == "preset" {
-            let name: String = dict.get_item("preset")?.map(|v| v.extract()).transpose()?.unwrap_or_default();
+            let value = dict.get_item("preset")?;
+            let name: String = match value.as_ref().map(|v| v.extract::<String>()) {
+                Some(Ok(name)) => name,
+                _ => {
+                    let shown = value.map(|v| v.repr().map(|r| r.to_string()).unwrap_or_default()).unwrap_or_default();
+                    return Err(to_py(Error::invalid(
+                        "carrier.preset",
+                        shown,
+                        "must be a preset name, \"row-crop-tractor\"",
+                    )));
+                }
+            };
             base = Some(CarrierParams::preset(&name).py()?);
         } else if !CARRIER_PARAMETER_NAMES.contains(&key.as_str()) {
             return Err(unknown(format!("carrier.{key}"), &CARRIER_PARAMETER_NAMES));
@@ -414,6 +460,17 @@ fn state(name: &str, values: &[f64], dof: usize) -> PyResult<[f64; 2]> {
             name,
             format!("{values:?}"),
             format!("must have {dof} entries (one per coordinate)"),
+        )));
+    }
+    // a one-coordinate implement takes the two-entry state form only with γ = 0 in it
+    if values.len() > dof && values[dof..].iter().any(|v| *v != 0.0) {
+        return Err(to_py(Error::invalid(
+            name,
+            format!("{values:?}"),
+            format!(
+                "this implement has {dof} coordinate(s) (parallelogram hitch: phi only), so the entries after the \
+                 first {dof} would be ignored: give {dof} entries (or 0 for the rest)"
+            ),
         )));
     }
     let mut out = [0.0; 2];

@@ -9,6 +9,7 @@ use tillvib::profile::SoilVariability;
 use tillvib::profile::soil::NODES_PER_LENGTH;
 
 use crate::errors::IntoPyResult;
+use crate::mechanism::{flag, integer, number};
 
 /// Soil that varies along the row: a unit-mean lognormal factor of coefficient of
 /// variation `cv` and exponential correlation length `correlation_length` (m) on the
@@ -23,8 +24,15 @@ pub struct PySoilVariability {
 #[pymethods]
 impl PySoilVariability {
     #[new]
-    #[pyo3(signature = (cv, correlation_length, rollers = false))]
-    fn new(cv: f64, correlation_length: f64, rollers: bool) -> PyResult<Self> {
+    #[pyo3(signature = (cv, correlation_length, rollers = None))]
+    fn new(
+        cv: &Bound<'_, PyAny>,
+        correlation_length: &Bound<'_, PyAny>,
+        rollers: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let cv = number("soil.cv", cv)?;
+        let correlation_length = number("soil.correlation_length", correlation_length)?;
+        let rollers = rollers.map_or(Ok(false), |r| flag("soil.rollers", r))?;
         Ok(PySoilVariability { inner: SoilVariability::new(cv, correlation_length, rollers).py()? })
     }
 
@@ -75,16 +83,21 @@ impl PySoilVariability {
 
     /// The factor f (`factor` true) or g (false) of run `run` of `seed` at X = i·dx,
     /// i < `samples`: the numbers a simulation's run reads.
-    #[pyo3(signature = (seed, run, dx, samples, factor = true))]
+    #[pyo3(signature = (seed, run, dx, samples, factor = None))]
     fn sample<'py>(
         &self,
         py: Python<'py>,
-        seed: u64,
-        run: u64,
-        dx: f64,
-        samples: usize,
-        factor: bool,
+        seed: &Bound<'py, PyAny>,
+        run: &Bound<'py, PyAny>,
+        dx: &Bound<'py, PyAny>,
+        samples: &Bound<'py, PyAny>,
+        factor: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let seed = integer("seed", seed, u64::MAX)?;
+        let run = integer("run", run, u64::MAX)?;
+        let dx = number("dx", dx)?;
+        let samples = integer("samples", samples, usize::MAX as u64)? as usize;
+        let factor = factor.map_or(Ok(true), |f| flag("factor", f))?;
         let v = py.detach(|| self.inner.sample(seed, run, dx, samples, factor)).py()?;
         Ok(v.into_pyarray(py))
     }

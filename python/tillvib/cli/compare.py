@@ -8,7 +8,7 @@ classes over the default band) and ``--set PATH=a,b`` for any implement paramete
 (docs/model.md §2.6 paths, e.g. ``--set l_ab=0.40,0.42``, repeatable). Pairs apply to
 two files too (the first value to A, the second to B). ``--runs`` and ``--seed`` set
 both sides; without them the files' values must agree. Prints the report; ``--json
-FILE`` writes :meth:`tillvib.compare.Comparison.to_dict`. A file's ``checkpoint`` and
+FILE`` writes :meth:`tillvib.Comparison.to_dict`. A file's ``checkpoint`` and
 ``shard_size`` are not used."""
 
 from __future__ import annotations

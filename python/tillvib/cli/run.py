@@ -55,6 +55,10 @@ def handler(args: argparse.Namespace) -> int:
     from tillvib.report import write_report
 
     campaign = load(args.config)
+    if args.tails is not None:  # before the main campaign runs
+        from tillvib.validate import tail_runs
+
+        tail_runs("--tails", args.tails)
     output_dir(args.out)
     overrides = {"control": False} if args.no_control else {}
     result = campaign.run(progress=not args.no_progress, **overrides)

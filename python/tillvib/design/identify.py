@@ -117,7 +117,10 @@ class Measurement:
                 f"must have the shape of t, {t.shape}",
             )
         steps = np.diff(t)
-        for name, values in (("t", t), ("depth_deviation", dh)):
+        given = [
+            (n, getattr(self, n)) for n in ("x", "z", "heights") if getattr(self, n) is not None
+        ]
+        for name, values in (("t", t), ("depth_deviation", dh), *given):
             if not np.all(np.isfinite(values)):
                 raise invalid(f"measurement.{name}", "non-finite values", "must be finite")
         if np.any(steps <= 0) or np.ptp(steps) > 1e-6 * steps.mean():
@@ -349,6 +352,14 @@ def identify(
     check.implement("implement", implement)
     m = Measurement.coerce(measurement)
     m.validate()
+    dh = np.asarray(m.depth_deviation)
+    if np.ptp(dh) == 0.0:
+        raise invalid(
+            "measurement.depth_deviation",
+            f"constant {float(dh[0]):g} m",
+            "holds no response to identify parameters from (every sample equal): "
+            "check the sensor's channel and units",
+        )
     params = check.names("params", params)
     if not params or len(set(params)) != len(params):
         raise invalid("params", params, "give distinct paths")

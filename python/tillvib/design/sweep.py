@@ -238,7 +238,9 @@ def _pool_map(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> list[
     chunk = max(1, min(MAX_CHUNK, len(tasks) // (4 * workers)))
     # the platform's start method (fork on Linux); with spawn (macOS, Windows) the
     # calling script needs the usual `if __name__ == "__main__":` guard
-    pool = ProcessPoolExecutor(max_workers=workers)
+    pool = ProcessPoolExecutor(
+        max_workers=workers, initializer=_watch_parent, initargs=(os.getpid(),)
+    )
     try:
         return list(pool.map(fn, tasks, chunksize=chunk))
     except BaseException:
@@ -246,6 +248,28 @@ def _pool_map(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> list[
         raise
     finally:
         pool.shutdown(wait=True)
+
+
+#: How often a sweep's worker checks that the process that started it still lives, s.
+PARENT_POLL_S = 0.5
+
+
+def _watch_parent(parent: int) -> None:
+    """In each worker of a sweep's pool: ends the worker when the process that started
+    it is gone (killed with SIGKILL, so it could not shut the pool down), instead of
+    leaving it idle for good. A daemon thread polls the parent's pid every
+    :data:`PARENT_POLL_S` s."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=watch, name="tillvib-parent-watch", daemon=True).start()
 
 
 #: Most grid points a worker takes at once: small enough that a chunk in progress ends

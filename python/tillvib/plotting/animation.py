@@ -26,6 +26,7 @@ on its own Agg canvas: pyplot's figures and backend are left alone.
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 from collections.abc import Iterator
@@ -162,6 +163,8 @@ class Animator:
 #: The frame rates an animation accepts, frames per second (a GIF stores each frame's
 #: duration in hundredths of a second, up to 655 s).
 MIN_FPS, MAX_FPS = 0.01, 1000.0
+#: Longest a frame may last, s: a GIF frame lasts at most 655.35 s (16-bit centiseconds).
+MAX_FRAME_INTERVAL = 600.0
 
 
 def frame_indices(
@@ -185,7 +188,14 @@ def frame_indices(
             )
         stride = max(1, round(1.0 / (fps * spacing)))
     else:
-        stride = check.integer("stride", stride, 1)
+        stride = check.integer("stride", stride, 1, max(1, t.size - 1))
+    if stride * spacing > MAX_FRAME_INTERVAL:
+        raise invalid(
+            "stride" if stride is not None else "fps",
+            stride,
+            f"shows a frame every {stride * spacing:g} s of the run, more than the "
+            f"{MAX_FRAME_INTERVAL:g} s a GIF frame can last: give a smaller stride or a higher fps",
+        )
     first, last = float(t[0]), float(t[-1])
     start = trace.warmup if start is None else check.number("start", start)
     if not first <= start <= last:
@@ -338,6 +348,11 @@ def animate(
         raise invalid(
             "dpi", dpi, f"must be from {DPI_RANGE[0]:g} to {DPI_RANGE[1]:g} dots per inch"
         )
+    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+        from tillvib.files import write_error
+
+        code = errno.ENOENT if not out.parent.is_dir() else errno.EACCES
+        raise write_error("path", out, OSError(code, os.strerror(code)), "the animation")
     anim = build(trace, fps=fps, start=start, duration=duration, stride=stride, figsize=figsize)
     if writer_name == "pillow":
         _write_gif(anim, out, dpi)
@@ -365,6 +380,17 @@ def _write_gif(anim: Animator, out: Path, dpi: float) -> None:
     for rgba in anim.blitted(dpi):
         frame = Image.fromarray(np.asarray(rgba)).convert("RGB")  # a copy
         images.append(frame.convert("P", palette=Image.Palette.ADAPTIVE))
-    images[0].save(
-        out, save_all=True, append_images=images[1:], duration=int(1000 / anim.fps), loop=0
+    from tillvib.files import atomic_write
+
+    atomic_write(
+        out,
+        lambda fh: images[0].save(
+            fh,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / anim.fps),
+            loop=0,
+        ),
+        what="the animation",
     )

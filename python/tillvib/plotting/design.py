@@ -92,6 +92,8 @@ def plot_sweep(
         title += " — gaps: invalid implement"
     ax.set_title(title, fontsize="medium")
     if path is not None:
-        fig.savefig(path, dpi=110)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=110)
         plt.close(fig)
     return fig

@@ -32,7 +32,9 @@ def plot_depth_frf(
 
     f = np.geomspace(0.05, 50.0, 800) if freq_hz is None else np.asarray(freq_hz, dtype=float)
     h = implement.depth_frf(f, speed)
-    modes = implement.modes()
+    from tillvib.implement import at_speed
+
+    modes = at_speed(implement, speed).modes()
     fig, (ax_mag, ax_phase) = plt.subplots(
         2, 1, sharex=True, figsize=(7.5, 6.0), layout="constrained"
     )
@@ -54,7 +56,9 @@ def plot_depth_frf(
         title or f"Depth frequency response, {implement.hitch} hitch, V₀ = {speed:g} m/s"
     )
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig
 
 
@@ -141,5 +145,7 @@ def plot_implement(
     ax.set_title(title or default)
     ax.legend(loc="lower left", fontsize=8)
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

@@ -196,5 +196,7 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.xaxis.set_minor_formatter(NullFormatter())
 
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

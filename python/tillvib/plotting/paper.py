@@ -135,7 +135,9 @@ def write_figures(out_dir: str | Path, inputs: Mapping[str, float]) -> list[Path
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.92)
     plot_transients("l_ab", paper.TABLES[2]["values"], inputs, ax)
     paths.append(out / "fig2_transients_l_ab.png")
-    fig.savefig(paths[-1], dpi=110)
+    from tillvib.files import save_figure
+
+    save_figure(fig, paths[-1], dpi=110)
     plt.close(fig)
     for number, table in ((3, 2), (4, 3), (5, 4)):
         spec = paper.TABLES[table]
@@ -146,6 +148,8 @@ def write_figures(out_dir: str | Path, inputs: Mapping[str, float]) -> list[Path
         a.set_title(f"(a) Δz(t), Table {table} variants")
         b.set_title("(b) normalised amplitude spectrum")
         paths.append(out / f"fig{number}_{spec['variable']}.png")
-        fig.savefig(paths[-1], dpi=100)
+        from tillvib.files import save_figure
+
+        save_figure(fig, paths[-1], dpi=100)
         plt.close(fig)
     return paths

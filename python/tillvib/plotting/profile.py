@@ -78,5 +78,7 @@ def plot_profile(
         f"RMS: this profile {1e3 * rms:.2f} mm, expected √∫G_d dn = {1e3 * field.rms():.2f} mm"
     )
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

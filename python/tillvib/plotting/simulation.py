@@ -56,5 +56,7 @@ def plot_trace(trace: Trace, path: str | None = None, ax: Axes | None = None) ->
     else:
         a0.set_xlabel("time t [s]")
     if path is not None:
-        fig.figure.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig.figure, path, dpi=120)
     return fig

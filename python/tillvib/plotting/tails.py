@@ -71,5 +71,7 @@ def plot_tails(result: Any, path: Path | None = None) -> Any:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from tillvib.files import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

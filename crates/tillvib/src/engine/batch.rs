@@ -167,9 +167,11 @@ impl Simulation {
     /// the recorded traces (t, q, q̇, Δh and the roller forces: 64 bytes per kept
     /// sample) and the per-run statistics.
     pub fn check_memory(&self, threads: usize, runs: usize, recorded: usize, decimate: usize) -> Result<()> {
-        let lanes = crate::dispatch::Isa::current().lanes() as f64;
+        let lanes = crate::dispatch::Isa::current().lanes().max(1);
         let (samples, _) = self.profile_sampling();
-        let profiles = threads.max(1) as f64 * lanes * samples as f64 * 32.0;
+        // only as many threads hold a lane group as there are groups of runs to run
+        let groups = threads.max(1).min(runs.div_ceil(lanes).max(1));
+        let profiles = groups as f64 * lanes as f64 * samples as f64 * 32.0;
         let traces = recorded as f64 * (self.steps() / decimate.max(1) + 1) as f64 * 64.0;
         let stats = runs as f64 * 256.0;
         crate::budget::check(
@@ -177,9 +179,8 @@ impl Simulation {
             self.settings().duration,
             profiles + traces + stats,
             &format!(
-                "{} threads' profiles of {samples} samples, {recorded} recorded traces of {} samples \
+                "{groups} threads' profiles of {samples} samples, {recorded} recorded traces of {} samples \
                  and {runs} runs' statistics",
-                threads.max(1),
                 self.steps() / decimate.max(1) + 1
             ),
         )

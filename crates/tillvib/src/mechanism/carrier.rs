@@ -59,6 +59,13 @@ pub const CARRIER_PARAMETER_NAMES: [&str; 9] =
 /// The SI unit of each of [`CARRIER_PARAMETER_NAMES`], in the same order.
 pub const CARRIER_PARAMETER_UNITS: [&str; 9] = ["kg", "kg·m²", "m", "m", "N/m", "N·s/m", "N/m", "N·s/m", "m"];
 
+/// Longest wheelbase and hitch distance l_ra the model takes, m.
+pub const MAX_CARRIER_LENGTH: f64 = 100.0;
+/// Longest decay time of the vehicle's heave or pitch on its tyres the model takes, s
+/// (2m/(c_f + c_r) and 2I_p/(c_f a² + c_r b²); the row-crop-tractor's are 1.3 and 0.74 s):
+/// beyond it a run's warm-up would never end.
+pub const MAX_CARRIER_SETTLING_TIME: f64 = 60.0;
+
 /// Names accepted by [`CarrierParams::preset`].
 pub const CARRIER_PRESETS: [&str; 1] = ["row-crop-tractor"];
 
@@ -105,7 +112,50 @@ impl CarrierParams {
         positive("carrier.k_r", self.k_r)?;
         non_negative("carrier.c_r", self.c_r)?;
         positive("carrier.l_ra", self.l_ra)?;
+        for (name, value) in CARRIER_PARAMETER_NAMES.iter().zip(self.values()) {
+            super::params::within_range(&format!("carrier.{name}"), value)?;
+        }
+        for (name, value) in [("carrier.wheelbase", self.wheelbase), ("carrier.l_ra", self.l_ra)] {
+            if value > MAX_CARRIER_LENGTH {
+                return Err(Error::invalid(
+                    name,
+                    value,
+                    format!("is beyond the model's range: a vehicle's lengths are at most {MAX_CARRIER_LENGTH} m"),
+                ));
+            }
+        }
+        if self.c_f + self.c_r <= 0.0 {
+            return Err(Error::invalid(
+                "carrier.c_f",
+                self.c_f,
+                "with c_r = 0 too the vehicle's tyres have no damping, so it never settles: give c_f or c_r > 0 \
+                 (N·s/m; the row-crop-tractor has 4e3 and 6e3)",
+            ));
+        }
+        // decay times of the uncoupled heave and pitch, 2m/Σc and 2I/Σc·arm²
+        let (a, b) = self.arms();
+        let heave = 2.0 * self.m / (self.c_f + self.c_r);
+        let pitch = 2.0 * self.i_p / (self.c_f * a * a + self.c_r * b * b);
+        for (name, value, tau) in [("carrier.m", self.m, heave), ("carrier.i_p", self.i_p, pitch)] {
+            if !(tau <= MAX_CARRIER_SETTLING_TIME) {
+                return Err(Error::invalid(
+                    name,
+                    value,
+                    format!(
+                        "makes the vehicle's {} motion on its tyres decay in {tau:.3e} s, more than \
+                         {MAX_CARRIER_SETTLING_TIME} s: give a real vehicle's mass and inertia, or more tyre damping \
+                         (carrier.c_f, carrier.c_r)",
+                        if name == "carrier.m" { "heave" } else { "pitch" }
+                    ),
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The values in the order of [`CARRIER_PARAMETER_NAMES`].
+    pub fn values(&self) -> [f64; 9] {
+        [self.m, self.i_p, self.wheelbase, self.l_cg, self.k_f, self.c_f, self.k_r, self.c_r, self.l_ra]
     }
 
     /// Distance a of the centre of mass behind the front axle, and b ahead of the rear.

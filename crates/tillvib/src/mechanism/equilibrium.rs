@@ -53,7 +53,7 @@ impl Implement {
             if best.is_none_or(|(_, r)| residual < r) {
                 best = Some((q, residual));
             }
-            if residual < ACCEPT {
+            if residual < self.acceptable(q, heights) {
                 return self.report(q, heights, residual);
             }
         }
@@ -69,6 +69,19 @@ impl Implement {
             }
         };
         Err(Error::NoEquilibrium { detail })
+    }
+
+    /// The largest scaled residual accepted at posture `q`: [`ACCEPT`], or, for stiff
+    /// rollers or hitch, the round-off of the generalized forces themselves,
+    /// `ROUNDOFF` ε |K| / (m g l_ab) (positions carry ε l of round-off, so the forces
+    /// carry ε |K| of it): that residual leaves the posture within `ROUNDOFF` ε rad of
+    /// the root, whatever the stiffness.
+    fn acceptable(&self, q: [f64; 2], heights: [f64; 3]) -> f64 {
+        const ROUNDOFF: f64 = 1e4;
+        let k = self.statics(q, heights).stiffness;
+        let size = k.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let floor = ROUNDOFF * f64::EPSILON * size / (self.derived.weight * self.params.l_ab);
+        if floor.is_finite() { ACCEPT.max(floor) } else { ACCEPT }
     }
 
     /// Damped Newton iteration from `q`; returns the final posture and scaled residual.

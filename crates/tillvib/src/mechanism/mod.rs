@@ -76,6 +76,14 @@ impl Implement {
     /// to the run's speed.
     pub fn at_speed(&self, speed: f64) -> Result<Implement> {
         crate::error::positive("speed", speed)?;
+        let max = crate::engine::settings::MAX_SPEED;
+        if speed > max {
+            return Err(crate::Error::invalid(
+                "speed",
+                speed,
+                format!("is beyond the model's range: at most {max} m/s ({} km/h); give the travel speed in m/s", max * 3.6),
+            ));
+        }
         let mut out = self.clone();
         out.speed = Some(speed);
         out.derived.draft_law = self.params.soil_force.map(|f| f.law(speed));

@@ -224,11 +224,55 @@ impl ImplementParams {
         non_negative("k_h", self.k_h)?;
         non_negative("c_h", self.c_h)?;
         finite("tau_h", self.tau_h)?;
+        let sizes = [
+            ("h_a", self.h_a),
+            ("l_ab", self.l_ab),
+            ("m", self.m),
+            ("i_e", self.i_e),
+            ("e.x", self.e[0]),
+            ("e.z", self.e[1]),
+            ("w.x", self.w[0]),
+            ("w.z", self.w[1]),
+            ("c3", self.c3),
+            ("k3", self.k3),
+            ("p_z", self.p_z),
+            ("p_x", self.p_x),
+            ("k_h", self.k_h),
+            ("c_h", self.c_h),
+            ("tau_h", self.tau_h),
+        ];
+        for (name, value) in sizes {
+            within_range(name, value)?;
+        }
+        for (roller, name) in self.rollers.iter().zip(ROLLER_NAMES) {
+            for (key, value) in [("x", roller.x), ("z", roller.z), ("r", roller.r), ("k", roller.k), ("c", roller.c)] {
+                within_range(&format!("{name}.{key}"), value)?;
+            }
+        }
         if let Some(force) = &self.soil_force {
             force.validate()?;
         }
         Ok(())
     }
+}
+
+/// Largest magnitude of any parameter, in its SI unit: beyond it the model's products
+/// (k δ^p, m g l, stiffness times lengths squared) leave the doubles' range.
+pub const MAX_MAGNITUDE: f64 = 1e20;
+
+/// Refuses a parameter whose magnitude exceeds [`MAX_MAGNITUDE`].
+pub(crate) fn within_range(name: &str, value: f64) -> Result<()> {
+    if value.abs() > MAX_MAGNITUDE {
+        return Err(Error::invalid(
+            name,
+            value,
+            format!(
+                "is beyond the model's range: every parameter is at most {MAX_MAGNITUDE:e} in magnitude in its SI \
+                 unit (m, kg, N/m, ...); is the unit right?"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// A body point's offset from B, as used by the kinematics.

@@ -232,6 +232,15 @@ impl SoilForce {
         positive("soil_force.texture_factor", self.texture_factor)?;
         positive("soil_force.width", self.width)?;
         finite("soil_force.vertical_ratio", self.vertical_ratio)?;
+        for (name, value) in [
+            ("soil_force.a", self.a),
+            ("soil_force.b", self.b),
+            ("soil_force.c", self.c),
+            ("soil_force.texture_factor", self.texture_factor),
+            ("soil_force.width", self.width),
+        ] {
+            super::params::within_range(name, value)?;
+        }
         if self.vertical_ratio.abs() > 5.0 {
             return Err(Error::invalid(
                 "soil_force.vertical_ratio",

@@ -174,6 +174,11 @@ impl SoilVariability {
 
     /// [`Self::sample_into`] into a new vector of `samples` values.
     pub fn sample(&self, seed: u64, run: u64, dx: f64, samples: usize, factor: bool) -> Result<Vec<f64>> {
+        positive("dx", dx)?;
+        // the samples, 8 bytes each, then with the grid's node values
+        crate::budget::check("samples", samples, 8.0 * samples as f64, "the soil factor's samples")?;
+        let nodes = self.nodes(samples, dx)?;
+        crate::budget::check("samples", samples, 8.0 * (samples as f64 + nodes as f64), "the soil factor's samples")?;
         let mut out = vec![0.0; samples];
         self.sample_into(seed, run, dx, factor, &mut out)?;
         Ok(out)

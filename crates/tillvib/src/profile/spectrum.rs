@@ -97,6 +97,9 @@ pub fn phi_from_gd(gd0: f64, w: f64, omega: f64) -> f64 {
     gd0 * (n / N0).powf(-w) / (2.0 * std::f64::consts::PI)
 }
 
+/// Largest waviness w an ISO-form spectrum takes.
+pub const MAX_WAVINESS: f64 = 10.0;
+
 /// An ISO-form displacement spectrum over a band: `G_d(n) = gd0 (n/n0)^(-w)` for
 /// n_min ≤ n ≤ n_max and 0 elsewhere. One-sided, m³ (m² per cycle/m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,10 +111,20 @@ pub struct IsoSpectrum {
 }
 
 impl IsoSpectrum {
-    /// Validates `gd0 ≥ 0`, `w ≥ 0` (finite) and `0 < n_min < n_max` (finite).
+    /// Validates `gd0 ≥ 0`, `0 ≤ w ≤ MAX_WAVINESS` and `0 < n_min < n_max` (finite).
     pub fn new(gd0: f64, w: f64, band: (f64, f64)) -> Result<IsoSpectrum> {
         non_negative("gd0", gd0)?;
         non_negative("w", w)?;
+        if w > MAX_WAVINESS {
+            return Err(Error::invalid(
+                "w",
+                w,
+                format!(
+                    "is beyond the model's range: the waviness is at most {MAX_WAVINESS} (ISO 8608's is 2, \
+                     measured fields 1.5 to 3.5); a larger one puts an astronomic RMS at the band's low end"
+                ),
+            ));
+        }
         let (n_min, n_max) = band;
         positive("band.n_min", n_min)?;
         finite("band.n_max", n_max)?;
