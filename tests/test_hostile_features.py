@@ -42,9 +42,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import tillvib as tv
-from tillvib import ParameterError, TillvibError, _core
+from tillvib import ParameterError, TillvibError, _core, files
 from tillvib import validate as check
-from tillvib import files
 from tillvib.config import load_campaign
 from tillvib.tails import tail_campaign
 
@@ -448,9 +447,7 @@ def test_case_12_numpy_run_counts_are_counts() -> None:
 
 
 def test_case_12_a_threshold_beyond_the_reach_names_thresholds() -> None:
-    err = refused(
-        lambda: tail_campaign(R, "C", 3.0, 2.0, runs=4, thresholds=[10.0]), "thresholds"
-    )
+    err = refused(lambda: tail_campaign(R, "C", 3.0, 2.0, runs=4, thresholds=[10.0]), "thresholds")
     assert "σ" in str(err)
     refused(lambda: tail_campaign(R, "C", 3.0, 2.0, runs=4, levels=[50.0]), "levels")
 
@@ -610,6 +607,35 @@ def _meta(change: Callable[[dict[str, Any]], None]) -> Callable[[dict[str, Any]]
     return edit
 
 
+def test_case_16_animations_refuse_a_stride_past_the_run_and_a_missing_folder(
+    tmp_path: Path,
+) -> None:
+    trace = tv.simulate(R, "C", 3.0, 1.0)
+    refused(lambda: trace.animate(tmp_path / "a.gif", stride=10**9), "stride")
+    refused(lambda: trace.animate(tmp_path / "no" / "a.gif", duration=0.1), "path")
+    out = trace.animate(tmp_path / "a.gif", duration=0.2, stride=10)
+    assert out.stat().st_size > 0
+    assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]  # no temporary left
+
+
+def test_case_10_control_figures_of_linear_campaigns_are_refused_with_the_reason() -> None:
+    kw = dict(field="C", speed=3.0, duration=1.0, runs=4, model="linear", progress=False)
+    err = refused(
+        lambda: tv.compare(
+            {"implement": R}, {"implement": R}, figures=["control_mean_square"], **kw
+        ),
+        "figures",
+    )
+    assert "control" in str(err)
+
+
+def test_case_19_a_nan_objective_in_optimize_is_named_as_such() -> None:
+    with pytest.raises(ParameterError, match="not a finite number"):
+        tv.optimize(
+            R, {"l_ab": (0.35, 0.45)}, "C", 3.0, objective=lambda i, f, v: math.nan, starts=1
+        )
+
+
 @pytest.mark.parametrize(
     "change",
     [
@@ -649,9 +675,14 @@ def test_case_19_very_stiff_rollers_find_their_equilibrium() -> None:
     params["rollers"][0]["k"] = 1e10
     imp = tv.Implement.from_dict(params)
     eq = imp.equilibrium()
-    # the posture balances: the generalized forces at it are round-off of the stiffness
+    # the posture is the root: the Newton step K⁻¹ M q̈ left at it (q̈ of the nonlinear
+    # model at rest there) is below 1e-12 rad, although its scaled residual (1.1e-10)
+    # is above the fixed 1e-10 that refused it before
     e = imp.accelerations(list(eq.q), [0.0] * imp.dof)
-    assert np.abs(e.qdd).max() < 1e-3
+    lin = imp.linearize()
+    step = np.linalg.solve(np.atleast_2d(lin.k), np.atleast_2d(lin.m) @ np.atleast_1d(e.qdd))
+    assert np.abs(step).max() < 1e-12
+    assert eq.residual > 1e-10
 
 
 @pytest.mark.parametrize(

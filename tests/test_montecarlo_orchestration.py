@@ -274,8 +274,10 @@ def test_a_failed_save_keeps_the_earlier_file(setup, tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez_compressed", broken)
-    with pytest.raises(OSError, match="disk full"):
+    # the write's failure is a ParameterError naming the file (issue 22), with its reason
+    with pytest.raises(ParameterError, match="disk full") as info:
         result.save(path)
+    assert info.value.path == str(path)
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.npz"]  # no temp file left
 

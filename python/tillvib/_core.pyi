@@ -870,7 +870,7 @@ class SoilVariability:
     roller's contact stiffness (docs/model.md §3.8).
     """
     def __new__(
-        cls, cv: float, correlation_length: float, rollers: bool = ...
+        cls, cv: float, correlation_length: float, rollers: bool | None = None
     ) -> SoilVariability: ...
     @property
     def cv(self) -> float:
@@ -894,7 +894,7 @@ class SoilVariability:
     def continuous_psd(self, omega: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """The continuous exponential spectrum 2 s² L / (1 + (ωL)²) it tends to."""
     def sample(
-        self, seed: int, run: int, dx: float, samples: int, factor: bool = ...
+        self, seed: int, run: int, dx: float, samples: int, factor: bool | None = None
     ) -> npt.NDArray[np.float64]:
         """The factor f (`factor` true) or g (false) of run `run` of `seed` at X = i·dx,
         i < `samples`: the numbers a simulation's run reads.

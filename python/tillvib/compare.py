@@ -284,6 +284,19 @@ def paired(
             f"both sides; run both with runs={a.runs}",
         )
     names = _figure_names(figures)
+    if figures is not None:  # a figure asked for by name must exist on both sides
+        for name in names:
+            for label, side in (("a", a), ("b", b)):
+                fig = _BY_NAME[name]
+                col = np.asarray(side.table[fig.statistic], dtype=np.float64)
+                if col.size and np.isnan(col).all():
+                    raise invalid(
+                        "figures",
+                        name,
+                        f"side {label} has no {name} (NaN in every run): the control "
+                        "statistics exist only for nonlinear runs with control=True; "
+                        "leave it out or run that side so",
+                    )
     diffs = {name: figure_difference(a, b, name) for name in names}
     return Comparison(a, b, diffs, changed_settings(a, b))
 

@@ -121,7 +121,8 @@ def write_error(
     elif code == errno.ENOTDIR:
         fix = "a part of the path is a file, not a folder; give another path"
     else:
-        fix = f"cannot write {what} ({err.strerror or type(err).__name__}); give another path"
+        reason = err.strerror or str(err) or type(err).__name__
+        fix = f"cannot write {what} ({reason}); give another path"
     out = invalid(parameter, os.fspath(path), fix)
     out.path = os.fspath(path)
     return out

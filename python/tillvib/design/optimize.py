@@ -192,6 +192,7 @@ def optimize(
     cons = _constraint_functions(constraints or {})
     width = upper - lower
     cache: dict[tuple[float, ...], tuple[float, dict[str, float] | None]] = {}
+    failures: dict[str, int] = {}  # why evaluations failed, and how often
 
     def evaluate(s: np.ndarray) -> tuple[float, dict[str, float] | None]:
         key = tuple(np.round(np.clip(s, 0.0, 1.0), 14))
@@ -206,8 +207,13 @@ def optimize(
                     else metrics[objective]
                 )
                 cache[key] = (f, metrics) if math.isfinite(f) else (math.nan, None)
-            except TillvibError:
+                if not math.isfinite(f):
+                    why = f"the objective is {f} (not a finite number)"
+                    failures[why] = failures.get(why, 0) + 1
+            except TillvibError as err:
                 cache[key] = (math.nan, None)
+                why = f"{type(err).__name__}: {err}"
+                failures[why] = failures.get(why, 0) + 1
         return cache[key]
 
     x0 = np.array([float(get_param(implement, p)) for p in paths])
@@ -261,9 +267,11 @@ def optimize(
     feasible = [r for r in runs if r["feasible"] and math.isfinite(r["objective"])]
     pool = feasible or [r for r in runs if math.isfinite(r["objective"])]
     if not pool:
+        common = sorted(failures, key=lambda k: -failures[k])[:2]
+        reasons = "; ".join(common) if common else "no start was evaluated"
         raise ParameterError(
             f"optimize found no valid implement within the bounds {dict(bounds)}: every start "
-            "failed (no equilibrium or a lifted roller); widen or move the bounds"
+            f"failed ({reasons}); fix the objective or widen or move the bounds"
         )
     best = min(pool, key=lambda r: r["objective"])
     s_best = best.pop("_s")
