@@ -451,7 +451,7 @@ def compare(
             )
         except TillvibError as err:
             raise _on_side(err, name) from None
-    return paired(out["a"], out["b"], names)
+    return paired(out["a"], out["b"], figures)  # None: every figure, NaN ones too
 
 
 def _on_side(err: TillvibError, side: str) -> TillvibError:
