@@ -374,7 +374,7 @@ def compare(
         if key not in SETTINGS:
             raise unknown(key, [*SETTINGS, "figures", "executor", "shard_size", "progress"])
     side_a, side_b = _side("a", a), _side("b", b)
-    names = _figure_names(figures)  # an unknown figure fails before any run
+    _figure_names(figures)  # an unknown figure fails before any run
     progress = check.flag("progress", progress)
     results = [s for s in (side_a, side_b) if isinstance(s, MonteCarloResult)]
     if len(results) == 2 and shared:
