@@ -290,6 +290,19 @@ def paired(
             f"both sides; run both with runs={a.runs}",
         )
     names = _figure_names(figures)
+    if figures is not None:  # a figure asked for by name must exist on both sides
+        for name in names:
+            for label, side in (("a", a), ("b", b)):
+                fig = _BY_NAME[name]
+                col = np.asarray(side.table[fig.statistic], dtype=np.float64)
+                if col.size and np.isnan(col).all():
+                    raise invalid(
+                        "figures",
+                        name,
+                        f"side {label} has no {name} (NaN in every run): the control "
+                        "statistics exist only for nonlinear runs with control=True; "
+                        "leave it out or run that side so",
+                    )
     diffs = {name: figure_difference(a, b, name) for name in names}
     return Comparison(a, b, diffs, changed_settings(a, b))
 
@@ -363,7 +376,7 @@ def compare(
         if key not in SETTINGS:
             raise unknown(key, [*SETTINGS, "figures", "executor", "shard_size", "progress"])
     side_a, side_b = _side("a", a), _side("b", b)
-    names = _figure_names(figures)  # an unknown figure fails before any run
+    _figure_names(figures)  # an unknown figure fails before any run
     progress = check.flag("progress", progress)
     results = [s for s in (side_a, side_b) if isinstance(s, MonteCarloResult)]
     if len(results) == 2 and shared:
@@ -429,7 +442,7 @@ def compare(
             )
         except TillvibError as err:
             raise _on_side(err, name) from None
-    return paired(out["a"], out["b"], names)
+    return paired(out["a"], out["b"], figures)  # None: every figure, NaN ones too
 
 
 def _on_side(err: TillvibError, side: str) -> TillvibError:

@@ -33,7 +33,7 @@ from tillvib.checkpoint import atomic_write, canonical, parameter_hash
 from tillvib.errors import located, warn_equilibrium
 from tillvib.export import require
 from tillvib.implement import at_speed
-from tillvib.npzfile import NpzError, read_npz
+from tillvib.npzfile import NpzError, check_metadata, read_npz
 from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
     CONTROL_KEYS,
@@ -765,6 +765,7 @@ class MonteCarloResult:
         absent = [k for k in ("run", *STAT_KEYS) if k not in table]
         if absent:
             raise bad(f"its table lacks the column(s) {', '.join(absent)}")
+        check_metadata(path, meta, table, MODELS)
         short = [k for k, v in table.items() if v.ndim == 0 or v.shape[0] != runs]
         if short:
             raise bad(

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import runner
+from tillvib import TillvibError, runner
 from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
@@ -232,20 +232,41 @@ def tail_campaign(
     ``shard_size``, ``checkpoint`` and ``progress`` as for :func:`tillvib.monte_carlo`,
     the same bits whatever they are.
     """
+    from tillvib.validate import tail_inputs, tail_level_error
+
+    given_campaign = implement if isinstance(implement, Campaign) else None
+    if given_campaign is not None:
+        implement, speed, duration = (
+            given_campaign.implement,
+            given_campaign.speed,
+            given_campaign.duration,
+        )
+        runs, seed = given_campaign.runs, given_campaign.seed
+    given = tail_inputs(
+        implement,
+        speed,
+        duration,
+        runs,
+        seed,
+        thresholds,
+        probabilities,
+        levels,
+        defensive,
+        progress,
+    )
+    runs, thresholds, probabilities = given["runs"], given["thresholds"], given["probabilities"]
+    levels, defensive, progress = given["levels"], given["defensive"], given["progress"]
     # the weights come from the core's own linear pass: the control statistics are not used
-    if isinstance(implement, Campaign):
-        base = implement.replace(control=False, thresholds=(), importance_levels=None)
-        runs = base.runs
+    if given_campaign is not None:
+        base = given_campaign.replace(control=False, thresholds=(), importance_levels=None)
     else:
-        if not (isinstance(runs, int) and runs >= 2):
-            raise invalid("runs", runs, "give at least 2 runs (the interval needs two)")
         base = Campaign.of(
-            implement,
+            given["implement"],
             field_spec,
-            speed,
-            duration,
+            given["speed"],
+            given["duration"],
             runs=runs,
-            seed=seed,
+            seed=given["seed"],
             model=model,
             dt=dt,
             warmup=warmup,
@@ -274,9 +295,13 @@ def tail_campaign(
     lv = tuple(levels) if levels is not None else tuple(x / sigma for x in a if x / sigma >= 2.5)
     if not lv:
         lv = (a[-1] / sigma,)
-    campaign = base.replace(
-        importance_levels=lv, importance_defensive=defensive, thresholds=tuple(a)
-    )
+    try:
+        campaign = base.replace(
+            importance_levels=lv, importance_defensive=defensive, thresholds=tuple(a)
+        )
+        sim = campaign.engine(threads)
+    except TillvibError as err:
+        raise tail_level_error(err, levels is not None, a, sigma) from None
     a = list(campaign.thresholds)
     kind = TailCrossings(thresholds=len(a), threads=threads)
     out = runner.run(
@@ -287,7 +312,6 @@ def tail_campaign(
         checkpoint=checkpoint,
         progress=progress,
     )
-    sim = campaign.engine(threads)
     counted = sim.counted_samples
 
     def column(key: str) -> np.ndarray:
