@@ -254,7 +254,11 @@ def test_a_tail_campaign_on_executors_and_dask_gives_the_same_bits(reference_tai
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        on_dask = tail_campaign(ROW, "C", 3.0, executor=client.get_executor(), shard_size=6, **TAIL)
+        on_dask = tail_campaign(ROW, "C", 3.0, executor=client.get_executor(), shard_size=3, **TAIL)
+        # 8 shards on 2 workers: each worker set the engine up once for the campaign
+        built = client.run(lambda: dict(tillvib.campaign.BUILT))
+        assert sum(sum(b.values()) for b in built.values()) >= 1
+        assert all(n == 1 for b in built.values() for n in b.values()), built
     assert tail_bits(on_dask) == tail_bits(reference_tails)
 
 

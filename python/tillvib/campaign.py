@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import threading
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -236,6 +236,7 @@ class Campaign:
             **self.engine_settings(),
         )
         with _LOCK:
+            BUILT[self.engine_key] += 1
             _ENGINES[key] = sim
             while len(_ENGINES) > ENGINE_CACHE:
                 _ENGINES.popitem(last=False)
@@ -247,6 +248,8 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Campaign))
 #: The settings of each run (the fields after the seed).
 SETTINGS: tuple[str, ...] = FIELDS[FIELDS.index("seed") + 1 :]
 
+#: How many engine set-ups this process built, by engine key (what the cache saves).
+BUILT: Counter[str] = Counter()
 _ENGINES: OrderedDict[tuple[str, int | None, int], _core.Simulation] = OrderedDict()
 _LOCK = threading.Lock()
 
