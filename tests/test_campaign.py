@@ -309,3 +309,21 @@ def test_a_tail_campaign_of_a_campaign_equals_the_keyword_form(reference_tails):
     with pytest.raises(ParameterError) as err:
         tail_campaign(c.replace(runs=1), thresholds=TAIL["thresholds"])
     assert err.value.parameter == "runs"
+
+
+def test_compare_takes_two_campaigns():
+    a = base(runs=8, duration=4.0)
+    b = a.replace(speed=4.0)
+    by_campaign = tillvib.compare(a, b)
+    by_mapping = tillvib.compare(
+        {"speed": 3.0},
+        {"speed": 4.0},
+        **{k: getattr(a, k) for k in ("implement", "field", "duration", "runs", "seed")},
+    )
+    assert list(by_campaign.changed) == list(by_mapping.changed) == ["campaign.speed"]
+    for name in by_campaign.figures:
+        x, y = by_campaign[name].difference, by_mapping[name].difference
+        assert (x.estimate, x.low, x.high) == (y.estimate, y.low, y.high) or np.isnan(x.estimate)
+    with pytest.raises(ParameterError) as err:
+        tillvib.compare(a, b.replace(runs=9))
+    assert err.value.parameter == "b.runs"

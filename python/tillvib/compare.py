@@ -320,12 +320,14 @@ def _settings_of(result: MonteCarloResult) -> dict[str, Any]:
 def _side(name: str, spec: Any) -> dict[str, Any] | MonteCarloResult:
     if isinstance(spec, MonteCarloResult):
         return spec
+    if isinstance(spec, Campaign):  # every setting of the side, as a mapping
+        return {k: getattr(spec, k) for k in SETTINGS}
     if not isinstance(spec, Mapping):
         raise invalid(
             name,
             spec,
             "give a mapping of the campaign settings of this side, e.g. {'speed': 3.33}, "
-            "or a finished tillvib.MonteCarloResult",
+            "a tillvib.Campaign, or a finished tillvib.MonteCarloResult",
         )
     for key in spec:
         if key not in SETTINGS:
@@ -334,8 +336,8 @@ def _side(name: str, spec: Any) -> dict[str, Any] | MonteCarloResult:
 
 
 def compare(
-    a: Mapping[str, Any] | MonteCarloResult,
-    b: Mapping[str, Any] | MonteCarloResult,
+    a: Mapping[str, Any] | Campaign | MonteCarloResult,
+    b: Mapping[str, Any] | Campaign | MonteCarloResult,
     *,
     figures: Sequence[str] | None = None,
     executor: concurrent.futures.Executor | None = None,
@@ -347,8 +349,8 @@ def compare(
 
     ``a``, ``b``: each side's campaign settings that differ (a mapping of
     :data:`SETTINGS`: ``implement``, ``field``, ``speed``, ``duration``, ``runs``,
-    ``seed``, ``model``, ``dt``, ``tolerance``), or a finished
-    :class:`MonteCarloResult`. ``shared`` (keyword arguments, the same names): the
+    ``seed``, ``model``, ``dt``, ``tolerance`` …), a whole :class:`tillvib.Campaign`, or a
+    finished :class:`MonteCarloResult`. ``shared`` (keyword arguments, the same names): the
     settings of both sides; a side's own mapping overrides them, and a side given as a
     mapping beside a finished result starts from that result's settings. ``runs`` must
     be given and, like ``seed`` (default 0), be the same on both sides: they select the
