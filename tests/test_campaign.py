@@ -92,6 +92,9 @@ def test_monte_carlo_of_a_campaign_equals_the_keyword_form():
     a = monte_carlo(c, progress=False)
     b = monte_carlo(ROW, FIELD, 3.0, 3.0, 12, seed=4, progress=False, shard_size=5)
     assert_identical(a, b)
+    assert_identical(a, monte_carlo(ROW, FIELD, 3.0, 3.0, 12, 4, progress=False))
+    assert monte_carlo(c, seed=0, runs=2, progress=False).seed == 0  # given, not the campaign's
+    assert monte_carlo(c, runs=2, progress=False).seed == c.seed
     assert a.spec == c
     # a campaign's settings replaced by keywords
     assert_identical(

@@ -72,6 +72,10 @@ RECORDED = ("speed", "duration", "runs", "seed", "model", "method", "dt", "toler
 CAMPAIGN_FIELDS = frozenset(f.name for f in dataclasses.fields(Campaign))
 
 
+#: "Not given": the campaign's own value (or :class:`Campaign`'s default) applies.
+_DEFAULT: Any = object()
+
+
 def _setting(name: str, value: Any) -> Any:
     """A setting as read back from JSON (lists of levels as tuples)."""
     return tuple(value) if isinstance(value, list) else value
@@ -202,6 +206,7 @@ def monte_carlo(
     speed: float | None = None,
     duration: float | None = None,
     runs: int | None = None,
+    seed: Any = _DEFAULT,
     *,
     executor: concurrent.futures.Executor | None = None,
     shard_size: int | None = None,
@@ -228,6 +233,8 @@ def monte_carlo(
     :meth:`MonteCarloResult.summary` gives control-variate estimates beside the plain
     ones (docs/montecarlo.md); ``False`` turns this off. A linear campaign has none.
     """
+    if seed is not _DEFAULT:  # else the campaign's own, or Campaign's default
+        settings["seed"] = seed
     campaign = as_campaign(implement, field, speed, duration, runs, **settings)
     warn_equilibrium(campaign.implement.equilibrium().warnings)
     if getattr(campaign.field, "soil", None) is not None and campaign.control:
