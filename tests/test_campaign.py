@@ -92,6 +92,9 @@ def test_monte_carlo_of_a_campaign_equals_the_keyword_form():
     a = monte_carlo(c, progress=False)
     b = monte_carlo(ROW, FIELD, 3.0, 3.0, 12, seed=4, progress=False, shard_size=5)
     assert_identical(a, b)
+    assert_identical(a, monte_carlo(ROW, FIELD, 3.0, 3.0, 12, 4, progress=False))
+    assert monte_carlo(c, seed=0, runs=2, progress=False).seed == 0  # given, not the campaign's
+    assert monte_carlo(c, runs=2, progress=False).seed == c.seed
     assert a.spec == c
     # a campaign's settings replaced by keywords
     assert_identical(
@@ -254,7 +257,11 @@ def test_a_tail_campaign_on_executors_and_dask_gives_the_same_bits(reference_tai
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        on_dask = tail_campaign(ROW, "C", 3.0, executor=client.get_executor(), shard_size=6, **TAIL)
+        on_dask = tail_campaign(ROW, "C", 3.0, executor=client.get_executor(), shard_size=3, **TAIL)
+        # 8 shards on 2 workers: each worker set the engine up once for the campaign
+        built = client.run(lambda: dict(tillvib.campaign.BUILT))
+        assert sum(sum(b.values()) for b in built.values()) >= 1
+        assert all(n == 1 for b in built.values() for n in b.values()), built
     assert tail_bits(on_dask) == tail_bits(reference_tails)
 
 
@@ -305,3 +312,21 @@ def test_a_tail_campaign_of_a_campaign_equals_the_keyword_form(reference_tails):
     with pytest.raises(ParameterError) as err:
         tail_campaign(c.replace(runs=1), thresholds=TAIL["thresholds"])
     assert err.value.parameter == "runs"
+
+
+def test_compare_takes_two_campaigns():
+    a = base(runs=8, duration=4.0)
+    b = a.replace(speed=4.0)
+    by_campaign = tillvib.compare(a, b)
+    by_mapping = tillvib.compare(
+        {"speed": 3.0},
+        {"speed": 4.0},
+        **{k: getattr(a, k) for k in ("implement", "field", "duration", "runs", "seed")},
+    )
+    assert list(by_campaign.changed) == list(by_mapping.changed) == ["campaign.speed"]
+    for name in by_campaign.figures:
+        x, y = by_campaign[name].difference, by_mapping[name].difference
+        assert (x.estimate, x.low, x.high) == (y.estimate, y.low, y.high) or np.isnan(x.estimate)
+    with pytest.raises(ParameterError) as err:
+        tillvib.compare(a, b.replace(runs=9))
+    assert err.value.parameter == "b.runs"
