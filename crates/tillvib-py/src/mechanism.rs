@@ -57,7 +57,11 @@ pub fn integer(name: &str, value: &Bound<'_, PyAny>, max: u64) -> PyResult<u64> 
     let shown = || value.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
     let index = if is_boolean(value) { None } else { value.call_method0("__index__").ok() };
     let Some(index) = index else {
-        return Err(to_py(Error::invalid(name, shown(), "must be an integer (not a float, a boolean or a string)")));
+        return Err(to_py(Error::invalid(
+            name,
+            shown(),
+            "must be an integer (not a float, a boolean or a string)",
+        )));
     };
     match index.extract::<u64>() {
         Ok(v) if v <= max => Ok(v),
@@ -186,7 +190,10 @@ fn soil_force(value: &Bound<'_, PyAny>) -> PyResult<SoilForce> {
             ("vertical_ratio", "the vertical soil force over the draft (+ up, - pulled in; e.g. -0.2)"),
         ] {
             if dict.get_item(key)?.is_none() {
-                return Err(to_py(Error::MissingParameter { name: format!("soil_force.{key}"), hint: hint.into() }));
+                return Err(to_py(Error::MissingParameter {
+                    name: format!("soil_force.{key}"),
+                    hint: hint.into(),
+                }));
             }
         }
         SoilForce::d497(&name, texture, num("width", None)?, num("vertical_ratio", None)?).py()?
@@ -345,7 +352,9 @@ fn parse_carrier(value: &Bound<'_, PyAny>) -> PyResult<Option<CarrierParams>> {
             let name: String = match value.as_ref().map(|v| v.extract::<String>()) {
                 Some(Ok(name)) => name,
                 _ => {
-                    let shown = value.map(|v| v.repr().map(|r| r.to_string()).unwrap_or_default()).unwrap_or_default();
+                    let shown = value
+                        .map(|v| v.repr().map(|r| r.to_string()).unwrap_or_default())
+                        .unwrap_or_default();
                     return Err(to_py(Error::invalid(
                         "carrier.preset",
                         shown,

@@ -120,7 +120,9 @@ impl CarrierParams {
                 return Err(Error::invalid(
                     name,
                     value,
-                    format!("is beyond the model's range: a vehicle's lengths are at most {MAX_CARRIER_LENGTH} m"),
+                    format!(
+                        "is beyond the model's range: a vehicle's lengths are at most {MAX_CARRIER_LENGTH} m"
+                    ),
                 ));
             }
         }

@@ -81,7 +81,10 @@ impl Implement {
             return Err(crate::Error::invalid(
                 "speed",
                 speed,
-                format!("is beyond the model's range: at most {max} m/s ({} km/h); give the travel speed in m/s", max * 3.6),
+                format!(
+                    "is beyond the model's range: at most {max} m/s ({} km/h); give the travel speed in m/s",
+                    max * 3.6
+                ),
             ));
         }
         let mut out = self.clone();

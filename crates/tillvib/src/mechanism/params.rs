@@ -245,7 +245,9 @@ impl ImplementParams {
             within_range(name, value)?;
         }
         for (roller, name) in self.rollers.iter().zip(ROLLER_NAMES) {
-            for (key, value) in [("x", roller.x), ("z", roller.z), ("r", roller.r), ("k", roller.k), ("c", roller.c)] {
+            for (key, value) in
+                [("x", roller.x), ("z", roller.z), ("r", roller.r), ("k", roller.k), ("c", roller.c)]
+            {
                 within_range(&format!("{name}.{key}"), value)?;
             }
         }

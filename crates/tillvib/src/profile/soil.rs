@@ -178,7 +178,12 @@ impl SoilVariability {
         // the samples, 8 bytes each, then with the grid's node values
         crate::budget::check("samples", samples, 8.0 * samples as f64, "the soil factor's samples")?;
         let nodes = self.nodes(samples, dx)?;
-        crate::budget::check("samples", samples, 8.0 * (samples as f64 + nodes as f64), "the soil factor's samples")?;
+        crate::budget::check(
+            "samples",
+            samples,
+            8.0 * (samples as f64 + nodes as f64),
+            "the soil factor's samples",
+        )?;
         let mut out = vec![0.0; samples];
         self.sample_into(seed, run, dx, factor, &mut out)?;
         Ok(out)
