@@ -102,8 +102,9 @@ BAD_FILES = ["missing", "directory", "binary", "nested", "not-toml", "empty"]
 @pytest.mark.parametrize("bad", BAD_FILES)
 @pytest.mark.parametrize("command", sorted(FILE_COMMANDS))
 def test_bad_input_files_are_one_line(command: str, bad: str, files, tmp_path: Path) -> None:
-    if bad == "empty" and command in ("run", "montecarlo", "modes", "frf", "replay"):
-        pytest.skip("an empty file is the default campaign or preset (documented, valid)")
+    if bad == "empty" and command in ("run", "montecarlo", "replay"):
+        pytest.skip("an empty campaign file is the default campaign (documented, valid)")
+    # an empty implement file describes no implement: refused (issue 22)
     path = files[bad]
     args = [a.format(path) for a in FILE_COMMANDS[command]]
     rc, out, err, _ = tillvib(*args, cwd=tmp_path)

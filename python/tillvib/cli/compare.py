@@ -158,7 +158,10 @@ def handler(args: argparse.Namespace) -> int:
         raise
     print(result.summary())
     if json_path is not None:
-        json_path.write_text(json.dumps(result.to_dict(), indent=2, default=_plain) + "\n")
+        from tillvib.files import atomic_write
+
+        text = (json.dumps(result.to_dict(), indent=2, default=_plain) + "\n").encode()
+        atomic_write(json_path, lambda fh: fh.write(text), parameter="--json", what="the JSON")
         print(f"\nwrote {json_path}")
     return 0
 

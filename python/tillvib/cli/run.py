@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from tillvib.config import Campaign
@@ -93,7 +93,14 @@ def write_tails(
     )
     print("\n" + tails.summary())
     report["tails"] = tails.to_dict()
-    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-    (out / "tails.json").write_text(json.dumps(tails.to_dict(), indent=2) + "\n", encoding="utf-8")
+    from tillvib.files import atomic_write
+
+    for name, doc in (("report.json", report), ("tails.json", tails.to_dict())):
+        data = (json.dumps(doc, indent=2) + "\n").encode("utf-8")
+
+        def write(fh: Any, data: bytes = data) -> None:
+            fh.write(data)
+
+        atomic_write(out / name, write, what=name)
     plt.close(tails.plot(out / "tails.png"))
     print(f"wrote {out / 'tails.json'} and {out / 'tails.png'}")
