@@ -1023,3 +1023,24 @@ def alive(pid: int) -> bool:
             return fh.read().split()[2] != "Z"
     except OSError:
         return False
+
+
+@given(st.one_of(st.integers(max_value=1), st.integers(min_value=check.MAX_TAIL_RUNS + 1)))
+def test_any_tails_count_out_of_range_is_refused_before_the_campaign(runs: int) -> None:
+    import contextlib
+    import io
+    import tempfile
+
+    from tillvib.cli import main
+
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "out"
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                code = within_time(lambda: main(["run", "--tails", str(runs), "--out", str(out)]))
+            except SystemExit as stop:
+                code = stop.code
+        assert code not in (0, None)
+        assert "--tails" in err.getvalue() and "defect" not in err.getvalue()
+        assert not out.exists()
