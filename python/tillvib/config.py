@@ -179,7 +179,7 @@ def read_document(path: str | os.PathLike[str]) -> Document:
         raw = read_regular("path", file, "a TOML file")
     except ParameterError as err:
         raise file_error(
-            file, None, f"cannot read the file: it {err.fix}", "check the path"
+            file, None, f"cannot read the file ({err.fix})", "check the path"
         ) from None
     try:
         text = raw.decode("utf-8")
