@@ -139,7 +139,7 @@ impl CarrierParams {
         let heave = 2.0 * self.m / (self.c_f + self.c_r);
         let pitch = 2.0 * self.i_p / (self.c_f * a * a + self.c_r * b * b);
         for (name, value, tau) in [("carrier.m", self.m, heave), ("carrier.i_p", self.i_p, pitch)] {
-            if !(tau <= MAX_CARRIER_SETTLING_TIME) {
+            if tau.is_nan() || tau > MAX_CARRIER_SETTLING_TIME {
                 return Err(Error::invalid(
                     name,
                     value,
