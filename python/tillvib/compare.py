@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -355,6 +357,7 @@ def compare(
     figures: Sequence[str] | None = None,
     executor: concurrent.futures.Executor | None = None,
     shard_size: int | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
     progress: bool = False,
     **shared: Any,
 ) -> Comparison:
@@ -368,15 +371,18 @@ def compare(
     mapping beside a finished result starts from that result's settings. ``runs`` must
     be given and, like ``seed`` (default 0), be the same on both sides: they select the
     random numbers. ``executor``, ``shard_size``, ``progress``: as for
-    :func:`monte_carlo`, which runs each side. Returns a :class:`Comparison`; every
-    difference is ``b − a``.
+    :func:`monte_carlo`, which runs each side; ``checkpoint``: a directory holding each
+    side's checkpoint (``a/``, ``b/``), so that an interrupted comparison resumes.
+    Returns a :class:`Comparison`; every difference is ``b − a``.
 
     >>> c = tillvib.compare({"speed": 2.0}, {"speed": 3.0}, implement=imp, field="C",
     ...                     duration=10.0, runs=32, seed=1)   # doctest: +SKIP
     """
     for key in shared:
         if key not in SETTINGS:
-            raise unknown(key, [*SETTINGS, "figures", "executor", "shard_size", "progress"])
+            raise unknown(
+                key, [*SETTINGS, "figures", "executor", "shard_size", "checkpoint", "progress"]
+            )
     side_a, side_b = _side("a", a), _side("b", b)
     _figure_names(figures)  # an unknown figure fails before any run
     progress = check.flag("progress", progress)
@@ -440,7 +446,12 @@ def compare(
         try:
             campaign = Campaign.of(**settings[name])
             out[name] = monte_carlo(
-                campaign, executor=executor, shard_size=shard_size, progress=progress
+                campaign,
+                executor=executor,
+                shard_size=shard_size,
+                # each side its own checkpoint under the one given: resumes side by side
+                checkpoint=None if checkpoint is None else Path(checkpoint) / name,
+                progress=progress,
             )
         except TillvibError as err:
             raise _on_side(err, name) from None
