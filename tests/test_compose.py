@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 import tillvib as tv
+from tillvib.tails import tail_campaign
 
 BASES = ("fixed", "carrier")
 SOILS = ("uniform", "tool", "rollers")
@@ -76,6 +77,18 @@ def same_table(a: Any, b: Any) -> None:
         np.testing.assert_array_equal(a.table[key], b.table[key], err_msg=key)
 
 
+def same_figures(a: Any, b: Any) -> bool:
+    """Equal figure for figure, NaN equal to NaN; a wall time may differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = (set(a) | set(b)) - {"wall_time", "throughput"}
+        return all(k in a and k in b and same_figures(a[k], b[k]) for k in keys)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same_figures(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
 @pytest.fixture(scope="module")
 def dask_executor() -> Any:
     distributed = pytest.importorskip("dask.distributed")
@@ -105,18 +118,16 @@ def test_every_combination_runs(cell: tuple[Any, ...], tmp_path: Path, dask_exec
 
     if estimator == "tails":
         kw = dict(thresholds=[0.004, 0.006], progress=False)
-        plain = tv.tail_campaign(c, **kw)
+        plain = tail_campaign(c, **kw)
         if run_as == "replay":
             # the tails' runs are the engine's: the same bits on another thread count
-            again = tv.tail_campaign(c, threads=1, **kw)
+            again = tail_campaign(c, threads=1, **kw)
         else:
-            again = tv.tail_campaign(
-                c, executor=executor, checkpoint=checkpoint, shard_size=2, **kw
-            )
+            again = tail_campaign(c, executor=executor, checkpoint=checkpoint, shard_size=2, **kw)
             if checkpoint is not None:
                 _drop_half(checkpoint)
-                again = tv.tail_campaign(c, checkpoint=checkpoint, shard_size=2, **kw)
-        assert plain.to_dict() == again.to_dict()
+                again = tail_campaign(c, checkpoint=checkpoint, shard_size=2, **kw)
+        assert same_figures(plain.to_dict(), again.to_dict())
         for point in plain.points:
             assert math.isfinite(point.exceedance.estimate)
         return
@@ -134,7 +145,9 @@ def test_every_combination_runs(cell: tuple[Any, ...], tmp_path: Path, dask_exec
         if checkpoint is not None:
             _drop_half(checkpoint)
             again = tv.compare(c, other, checkpoint=checkpoint, shard_size=2)
-        assert plain.to_dict() == again.to_dict()
+        same_table(plain.a, again.a)
+        same_table(plain.b, again.b)
+        assert same_figures(plain.to_dict(), again.to_dict())
         return
 
     plain = tv.monte_carlo(c, progress=False)
@@ -206,7 +219,7 @@ def test_importance_sampling_of_the_linear_model_covers_the_gaussian_probability
     base: str,
 ) -> None:
     c = campaign(base, "uniform", "constant", "linear", "rk4", runs=400, duration=20.0)
-    r = tv.tail_campaign(c, probabilities=[1e-4], progress=False)
+    r = tail_campaign(c, probabilities=[1e-4], progress=False)
     (point,) = r.points
     assert point.exceedance.contains(point.linear_exact), point
 
