@@ -112,7 +112,12 @@ def _id(cell: tuple[Any, ...]) -> str:
 @pytest.mark.parametrize("cell", CELLS, ids=[_id(c) for c in CELLS])
 def test_every_combination_runs(cell: tuple[Any, ...], tmp_path: Path, dask_executor: Any) -> None:
     base, soil, force, (model, method), estimator, run_as = cell
-    c = campaign(base, soil, force, model, method, control=estimator == "control")
+    # a run outlasts its warm-up: the tractor's slowest mode sets 6.5 s of it, and the
+    # tails' weights need 20 time constants (26 s)
+    duration = 4.0 if base == "fixed" else (30.0 if estimator == "tails" else 8.0)
+    c = campaign(
+        base, soil, force, model, method, control=estimator == "control", duration=duration
+    )
     executor = dask_executor if run_as == "dask" else None
     checkpoint = tmp_path / "ckpt" if run_as == "resume" else None
 
