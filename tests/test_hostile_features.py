@@ -179,9 +179,9 @@ def test_case_04_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path: Path) -> 
 # ------------------------------------------------------------------ refusals of valid work
 
 
-def test_case_05_one_run_is_charged_one_lane_group_not_one_per_thread() -> None:
+def test_case_05_one_run_is_charged_one_lane_not_one_lane_group_per_thread() -> None:
     # under a budget too small for anything, the refusal says what was charged: one
-    # lane group for one run however many threads, one per thread for many runs
+    # run's profiles for one run however many threads, a lane group per thread for many
     script = textwrap.dedent(
         """
         import tillvib as tv
@@ -201,8 +201,9 @@ def test_case_05_one_run_is_charged_one_lane_group_not_one_per_thread() -> None:
     )
     lines = out.stdout.strip().splitlines()
     assert len(lines) == 2, out.stdout + out.stderr
-    assert "1 threads' profiles" in lines[0]
-    assert "16 threads' profiles" in lines[1]
+    lanes = tv.simd()["lanes"]
+    assert "1 lanes' profiles" in lines[0] and "on 1 threads" in lines[0]
+    assert f"{16 * lanes} lanes' profiles" in lines[1] and "on 16 threads" in lines[1]
 
 
 def test_case_06_frf_plot_of_an_implement_with_a_soil_force_binds_the_speed(tmp_path: Path) -> None:

@@ -171,7 +171,10 @@ impl Simulation {
         let (samples, _) = self.profile_sampling();
         // only as many threads hold a lane group as there are groups of runs to run
         let groups = threads.max(1).min(runs.div_ceil(lanes).max(1));
-        let profiles = groups as f64 * lanes as f64 * samples as f64 * 32.0;
+        // and a group of fewer runs than lanes holds only its runs' profiles (one run
+        // alone: one lane, not a whole lane group)
+        let held = runs.max(1).min(groups * lanes);
+        let profiles = held as f64 * samples as f64 * 32.0;
         let traces = recorded as f64 * (self.steps() / decimate.max(1) + 1) as f64 * 64.0;
         let stats = runs as f64 * 256.0;
         crate::budget::check(
@@ -179,8 +182,8 @@ impl Simulation {
             self.settings().duration,
             profiles + traces + stats,
             &format!(
-                "{groups} threads' profiles of {samples} samples, {recorded} recorded traces of {} samples \
-                 and {runs} runs' statistics",
+                "{held} lanes' profiles of {samples} samples on {groups} threads, {recorded} recorded \
+                 traces of {} samples and {runs} runs' statistics",
                 self.steps() / decimate.max(1) + 1
             ),
         )
