@@ -658,7 +658,10 @@ def test_the_three_way_split_with_a_carrier_and_soil_variability():
     want = on.variance(v, uniform).depth - bare.variance(v, uniform).depth
     assert split.vehicle == pytest.approx(want, rel=1e-6)
     assert 0 < split.soil_share < 1 and split.surface_share > 0.3
-    # a campaign on a carrier over varying soil is refused, naming the field's soil
-    with pytest.raises(tillvib.ParameterError) as err:
-        tillvib.monte_carlo(on, field, v, 20.0, runs=2, progress=False)
-    assert err.value.parameter == "field.soil"
+    # a campaign on a carrier over varying soil runs (issue 20); its soil changes it
+    for model in ["linear", "nonlinear"]:
+        r = tillvib.monte_carlo(on, field, v, 10.0, runs=2, model=model, progress=False)
+        plain = tillvib.monte_carlo(on, uniform, v, 10.0, runs=2, model=model, progress=False)
+        rms = np.asarray(r.table["rms_depth_deviation"])
+        assert np.all(np.isfinite(rms)) and np.all(rms > 0)
+        assert not np.array_equal(rms, np.asarray(plain.table["rms_depth_deviation"]))

@@ -36,6 +36,8 @@ const COORDS: usize = STATE / 2;
 /// The combined second-order system and its first-order form.
 #[derive(Debug, Clone)]
 pub(crate) struct System {
+    m: DMatrix<f64>,
+    c: DMatrix<f64>,
     pub(crate) k: DMatrix<f64>,
     pub(crate) b: DMatrix<f64>,
     pub(crate) a: DMatrix<f64>,
@@ -106,7 +108,7 @@ impl System {
             roller[0][n + y] = feed(&carrier.roller_w[0], y);
             roller[1][n + y] = feed(&carrier.roller_w[1], y);
         }
-        Ok(System { k, b, a, e, f, depth, roller, dof: n })
+        Ok(System { m, c, k, b, a, e, f, depth, roller, dof: n })
     }
 
     /// Where the tyres read the profile that starts under the implement's rearmost point
@@ -187,6 +189,68 @@ impl Run {
     }
 }
 
+/// The soil variability's input to the linear model on its carrier (docs/model.md
+/// §2.11, §3.8): g at O, O₁, W through the implement's generalized forces Q_g
+/// ([`crate::mechanism::SoilGains`]) in the implement's rows of the combined system
+/// (the vehicle does not feel the soil factor: one-way coupling), discretised like
+/// the heights (first-order hold, no rate term) as [`crate::engine::exact::SoilRun`]
+/// is without a carrier, and its direct part of each roller's force, F_i* g_i.
+#[derive(Debug, Clone)]
+pub(crate) struct SoilRun {
+    /// Coefficients of g at the start and the end of the step.
+    p0: [[f64; 3]; STATE],
+    p1: [[f64; 3]; STATE],
+    /// Static deflection per unit g: s = K⁻¹ B_g g (the vehicle's rows are zero).
+    static_gain: [[f64; 3]; COORDS],
+    /// F_i* (0 where the variability does not reach the rollers), N.
+    load: [f64; 2],
+}
+
+impl SoilRun {
+    /// For the combined system `system` and the implement's soil gains `gains`
+    /// (already restricted to the points the variability reaches) at step `dt`.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn new(system: &System, gains: &crate::mechanism::SoilGains, dt: f64) -> Result<SoilRun> {
+        let size = system.k.nrows();
+        let n = system.dof;
+        let bg = DMatrix::from_fn(size, 3, |i, p| if i < n { gains.input[p][i] } else { 0.0 });
+        let zero = DMatrix::zeros(size, 3);
+        let (a, e, f) = first_order(&system.m, &system.c, &system.k, &bg, &zero)?;
+        let (_, ga, gb) = van_loan(&a, dt);
+        let p1 = (&ga * &f + &gb * &e) / dt;
+        let p0 = &ga * &e - &p1;
+        let kinv = system.k.clone().try_inverse().ok_or_else(|| Error::StaticallyUnstable {
+            detail: "the linear model on its carrier has a singular stiffness matrix".into(),
+        })?;
+        let g = kinv * &bg;
+        let mut run = SoilRun {
+            p0: [[0.0; 3]; STATE],
+            p1: [[0.0; 3]; STATE],
+            static_gain: [[0.0; 3]; COORDS],
+            load: gains.roller_load,
+        };
+        for i in 0..2 * size {
+            for j in 0..3 {
+                run.p0[i][j] = p0[(i, j)];
+                run.p1[i][j] = p1[(i, j)];
+            }
+        }
+        for i in 0..size {
+            for j in 0..3 {
+                run.static_gain[i][j] = g[(i, j)];
+            }
+        }
+        if run.p0.iter().flatten().chain(run.p1.iter().flatten()).any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "dt",
+                dt,
+                "gives a non-finite matrix exponential; use a smaller step",
+            ));
+        }
+        Ok(run)
+    }
+}
+
 impl<T: Real> LoopState<T> for [T; STATE] {
     #[inline(always)]
     fn probe(&self) -> T {
@@ -204,6 +268,10 @@ pub(crate) struct Lanes<'a, T> {
     run: &'a Run,
     heights: &'a LaneHeights<T>,
     tyres: &'a LaneHeights<T>,
+    /// The soil variability's input and its g at the step times, if the soil varies.
+    soil: Option<(&'a SoilRun, &'a LaneHeights<T>)>,
+    /// g at the current step.
+    g0: [T; 3],
     x: [T; STATE],
     u0: [T; INPUTS],
     inv_dt: T,
@@ -220,7 +288,24 @@ impl<'a, T: Real> Lanes<'a, T> {
                 x[i] += T::splat(run.static_gain[i][j]) * u0[j];
             }
         }
-        Lanes { run, heights, tyres, x, u0, inv_dt: T::splat(1.0 / dt) }
+        Lanes { run, heights, tyres, soil: None, g0: [T::zero(); 3], x, u0, inv_dt: T::splat(1.0 / dt) }
+    }
+
+    /// The same lanes with the soil variability's input `soil` (docs/model.md §3.8):
+    /// its run and g at the step times; the start adds the static deflection on g(0).
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    pub(crate) fn with_soil(mut self, soil: Option<(&'a SoilRun, &'a LaneHeights<T>)>) -> Self {
+        if let Some((run, g)) = soil {
+            self.g0 = g.at(0);
+            for i in 0..self.run.coords {
+                for j in 0..3 {
+                    self.x[i] += T::splat(run.static_gain[i][j]) * self.g0[j];
+                }
+            }
+        }
+        self.soil = soil;
+        self
     }
 
     #[inline(always)]
@@ -244,12 +329,18 @@ impl<'a, T: Real> Lanes<'a, T> {
                 dzd[r] += T::splat(run.roller[r][i]) * x[nc + i];
             }
         }
-        let force = [0, 1].map(|r| {
+        let mut force = [0, 1].map(|r| {
             let rate = (u1[r] - u0[r]) * self.inv_dt;
             T::splat(run.load[r])
                 + T::splat(run.stiffness[r]) * (u0[r] - dz[r])
                 + T::splat(run.damping[r]) * (rate - dzd[r])
         });
+        if let Some((soil, _)) = self.soil {
+            // the static load scaled by the factor's linear part, F_i* g_i
+            for r in 0..2 {
+                force[r] += T::splat(soil.load[r]) * self.g0[r];
+            }
+        }
         // the implement's part of the state, in the layout of the linear model's runs
         let state =
             if run.dof == 2 { [x[0], x[1], x[nc], x[nc + 1]] } else { [x[0], x[nc], T::zero(), T::zero()] };
@@ -287,7 +378,16 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
     fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
         let u1 = Self::inputs(self.heights, self.tyres, n + 1);
         let sample = self.sample(x, &u1);
-        let next = self.step(x, &u1);
+        let mut next = self.step(x, &u1);
+        if let Some((run, g)) = self.soil {
+            let g1 = g.at(n + 1);
+            for (i, v) in next.iter_mut().enumerate().take(2 * self.run.coords) {
+                for j in 0..3 {
+                    *v += T::splat(run.p0[i][j]) * self.g0[j] + T::splat(run.p1[i][j]) * g1[j];
+                }
+            }
+            self.g0 = g1;
+        }
         self.u0 = u1;
         out.push(n, &sample, self);
         Ok(next)
@@ -319,6 +419,8 @@ struct MovingRhs<'a, T> {
     imp: &'a Implement,
     carrier: &'a CarrierParams,
     soil: [SoilInput<T>; 3],
+    /// The soil factors at O, O₁, W at the three stage times (all 1 over uniform soil).
+    factor: [[T; 3]; 3],
     tyres: [([T; 2], [T; 2]); 3],
     start: Evaluation<T>,
 }
@@ -334,7 +436,8 @@ impl<T: Real> Rhs<T, STATE> for &mut MovingRhs<'_, T> {
         let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
         let ydd = self.carrier.accelerations(y, yd, self.tyres[i].0, self.tyres[i].1);
         let base = self.carrier.base_motion(y, yd, ydd);
-        let ev = self.imp.evaluate_moving([x[0], x[1]], [x[2], x[3]], &self.soil[i], &base);
+        let ev =
+            self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &self.soil[i], &base, self.factor[i]);
         if i == 0 {
             self.start = ev;
         }
@@ -350,6 +453,10 @@ pub(crate) struct MovingLanes<'a, T> {
     carrier: &'a CarrierParams,
     heights: &'a LaneHeights<T>,
     tyres: &'a LaneHeights<T>,
+    /// The soil factors at the step times (docs/model.md §3.8), if the soil varies.
+    factors: Option<&'a LaneHeights<T>>,
+    /// The factors at the current step (1 over uniform soil).
+    f0: [T; 3],
     x: [T; STATE],
     u0: [T; 3],
     t0: [T; 3],
@@ -391,6 +498,8 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             carrier,
             heights,
             tyres,
+            factors: None,
+            f0: [T::one(); 3],
             x: start.map(T::pack),
             u0: heights.at(0),
             t0: tyres.at(0),
@@ -398,6 +507,17 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             inv_dt: T::splat(1.0 / dt),
             depth_star: T::splat(depth_star),
         })
+    }
+
+    /// The same lanes with the soil factors `factors` at O, O₁, W held linearly over
+    /// each step like the heights (docs/model.md §3.8); None: uniform soil.
+    #[inline(always)]
+    pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
+        if let Some(f) = factors {
+            self.f0 = f.at(0);
+        }
+        self.factors = factors;
+        self
     }
 
     #[inline(always)]
@@ -433,15 +553,21 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let tyre_rate = [(t1[0] - t0[0]) * self.inv_dt, (t1[1] - t0[1]) * self.inv_dt];
         let tyre_mid = [half * (t0[0] + t1[0]), half * (t0[1] + t1[1])];
         let tyres = [([t0[0], t0[1]], tyre_rate), (tyre_mid, tyre_rate), ([t1[0], t1[1]], tyre_rate)];
+        let (f0, f1) = match self.factors {
+            Some(f) => (self.f0, f.at(n + 1)),
+            None => (self.f0, self.f0),
+        };
+        let factor = [f0, each(|p| half * (f0[p] + f1[p])), f1];
         let zero = T::zero();
         let blank =
             Evaluation { qdd: [zero; 2], roller_force: [zero; 2], penetration: [zero; 2], depth: zero };
-        let mut rhs = MovingRhs { imp: self.imp, carrier: self.carrier, soil, tyres, start: blank };
+        let mut rhs = MovingRhs { imp: self.imp, carrier: self.carrier, soil, factor, tyres, start: blank };
         let next = step(x, self.dt, &mut rhs);
         let sample = self.sample(&rhs.start, x);
         out.push(n, &sample, self);
         self.u0 = u1;
         self.t0 = t1;
+        self.f0 = f1;
         Ok(next)
     }
 
@@ -455,7 +581,7 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
         let ydd = self.carrier.accelerations(y, yd, [tyre_at[0], tyre_at[1]], tyre_rate);
         let base = self.carrier.base_motion(y, yd, ydd);
-        let ev = self.imp.evaluate_moving([x[0], x[1]], [x[2], x[3]], &soil, &base);
+        let ev = self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &soil, &base, self.f0);
         self.sample(&ev, x)
     }
 
@@ -480,6 +606,8 @@ pub(crate) struct MovingRun<'a, 't> {
     carrier: &'a CarrierParams,
     track: &'a Track<'t>,
     tyres: &'a Track<'t>,
+    /// The soil factors at O, O₁, W (docs/model.md §3.8), read like the heights.
+    factors: Option<&'a Track<'t>>,
     solver: Dopri5<STATE>,
     dt: f64,
     depth_star: f64,
@@ -505,7 +633,18 @@ impl<'a, 't> MovingRun<'a, 't> {
         let eq = imp.equilibrium_on([h[0] - rise, h[1] - rise, h[2] - rise])?;
         let x0 = [eq.q[0], eq.q[1], 0.0, 0.0, y[0], y[1], 0.0, 0.0];
         let solver = Dopri5::new(0.0, x0, rtol, 1e-3 * rtol, dt, dt);
-        Ok(MovingRun { imp, carrier, track, tyres, solver, dt, depth_star, run })
+        Ok(MovingRun { imp, carrier, track, tyres, factors: None, solver, dt, depth_star, run })
+    }
+
+    /// The same run with the soil factors of `factors` (None: uniform soil).
+    pub(crate) fn with_soil(mut self, factors: Option<&'a Track<'t>>) -> Self {
+        self.factors = factors;
+        self
+    }
+
+    /// The factors at t_n + frac·dt, held linearly over the step (1 over uniform soil).
+    fn factor(factors: Option<&Track<'_>>, n: usize, frac: f64) -> [f64; 3] {
+        factors.map_or([1.0; 3], |f| f.at(n, frac).height)
     }
 
     fn rhs(
@@ -513,23 +652,25 @@ impl<'a, 't> MovingRun<'a, 't> {
         carrier: &CarrierParams,
         s: &Soil,
         t: &Soil,
+        factor: [f64; 3],
         y: &[f64; STATE],
     ) -> ([f64; STATE], Evaluation<f64>) {
         let (yc, ycd) = ([y[4], y[5]], [y[6], y[7]]);
         let ydd = carrier.accelerations(yc, ycd, [t.height[0], t.height[1]], [t.rate[0], t.rate[1]]);
         let base = carrier.base_motion(yc, ycd, ydd);
-        let ev = imp.evaluate_moving(
+        let ev = imp.evaluate_moving_scaled(
             [y[0], y[1]],
             [y[2], y[3]],
             &SoilInput { height: s.height, rate: s.rate },
             &base,
+            factor,
         );
         ([y[2], y[3], ev.qdd[0], ev.qdd[1], ycd[0], ycd[1], ydd[0], ydd[1]], ev)
     }
 
-    fn sample(&self, soil: Soil, tyres: Soil) -> Sample<f64> {
+    fn sample(&self, soil: Soil, tyres: Soil, factor: [f64; 3]) -> Sample<f64> {
         let x = self.solver.x;
-        let (_, ev) = Self::rhs(self.imp, self.carrier, &soil, &tyres, &x);
+        let (_, ev) = Self::rhs(self.imp, self.carrier, &soil, &tyres, factor, &x);
         Sample {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
@@ -547,15 +688,17 @@ impl Integrator<f64> for MovingRun<'_, '_> {
     }
 
     fn advance(&mut self, _x: &[f64; STATE], n: usize, out: &mut Outputs<f64>) -> Result<[f64; STATE]> {
-        out.push(n, &self.sample(self.track.at(n, 0.0), self.tyres.at(n, 0.0)), self);
-        let (imp, carrier, track, tyres, dt, run) =
-            (self.imp, self.carrier, self.track, self.tyres, self.dt, self.run);
+        let f = Self::factor(self.factors, n, 0.0);
+        out.push(n, &self.sample(self.track.at(n, 0.0), self.tyres.at(n, 0.0), f), self);
+        let (imp, carrier, track, tyres, factors, dt, run) =
+            (self.imp, self.carrier, self.track, self.tyres, self.factors, self.dt, self.run);
         self.solver.input_changed();
         let t0 = n as f64 * dt;
         self.solver
             .advance((n + 1) as f64 * dt, |t, y| {
                 let frac = (t - t0) / dt;
-                Self::rhs(imp, carrier, &track.at(n, frac), &tyres.at(n, frac), y).0
+                let f = Self::factor(factors, n, frac);
+                Self::rhs(imp, carrier, &track.at(n, frac), &tyres.at(n, frac), f, y).0
             })
             .map_err(|e| match e {
                 Error::Diverged { time, detail, .. } => Error::Diverged { run, time, detail },
@@ -565,7 +708,8 @@ impl Integrator<f64> for MovingRun<'_, '_> {
     }
 
     fn last(&mut self, _x: &[f64; STATE], steps: usize) -> Sample<f64> {
-        self.sample(self.track.at(steps - 1, 1.0), self.tyres.at(steps - 1, 1.0))
+        let f = Self::factor(self.factors, steps - 1, 1.0);
+        self.sample(self.track.at(steps - 1, 1.0), self.tyres.at(steps - 1, 1.0), f)
     }
 
     fn coordinates(&self, x: &[f64; 4]) -> ([f64; 2], [f64; 2]) {

@@ -40,16 +40,12 @@ use crate::engine::expectation::{Fft, Responses, Row, responses};
 use crate::engine::integrate::Integrator;
 use crate::engine::track::{LaneHeights, StepReader};
 use crate::profile::Field;
-use crate::profile::rng::block_rng;
+use crate::profile::rng::Stream;
 use crate::{Error, Result};
 use rand::RngExt;
 
 /// Warm-up of an importance-sampled simulation, in time constants of the slowest mode.
 pub const WARMUP_TIME_CONSTANTS: f64 = 20.0;
-
-/// The random-number block of a run's component draw (the surface's noise uses blocks
-/// from 0 up).
-const DRAW_BLOCK: u64 = u64::MAX;
 
 /// What the mixture is: design-point levels β_j (in σ of the linear Δh) and the plain
 /// share.
@@ -201,7 +197,7 @@ impl Proposal {
 
     /// Run `run`'s component, from its own random stream.
     pub(crate) fn component(&self, seed: u64, run: u64) -> Component {
-        let mut rng = block_rng(seed, run, DRAW_BLOCK);
+        let mut rng = Stream::ImportanceDraw.rng(seed, run);
         let u: f64 = rng.random();
         if u < self.importance.defensive {
             return Component { level: 0.0, step: 0, sign: 1.0 };

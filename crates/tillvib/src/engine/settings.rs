@@ -4,14 +4,8 @@
 //! warm-up) are resolved by [`crate::engine::simulation::Simulation::new`].
 
 use crate::engine::importance::Importance;
+use crate::mechanism::{MAX_SPEED, MIN_SPEED};
 use crate::{Result, error};
-
-/// The fastest travel speed a simulation accepts, m/s (180 km/h): beyond it the numbers
-/// are not an implement's, and the step and profile sampling would be out of scale.
-pub const MAX_SPEED: f64 = 50.0;
-/// The slowest, m/s (3.6 m/h): slower runs cover no ground in any duration the engine
-/// accepts.
-pub const MIN_SPEED: f64 = 1e-3;
 
 /// Which equations are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

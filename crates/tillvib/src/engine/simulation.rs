@@ -23,7 +23,7 @@ use crate::engine::integrate::integrate;
 use crate::engine::outputs::{Keep, Outputs, RunOutput, Sampling};
 use crate::engine::rk4::{self, NonlinearLanes};
 use crate::engine::scratch::{Lease, ProfileShape, Scratch, ScratchPool};
-use crate::engine::settings::{Model, Settings};
+use crate::engine::settings::{Method, Model, Settings};
 use crate::engine::stats::welch_segment;
 use crate::engine::step::{self, ModeRates};
 use crate::engine::track::{LaneHeights, Layout, StepReader, Track};
@@ -86,26 +86,101 @@ pub struct Simulation {
     layout: Layout,
     radius: [f64; 2],
     depth_star: f64,
-    linear: Option<LinearRun>,
-    /// The linear model stepped beside a nonlinear run for its control statistics
-    /// (the same discretisation a linear run at this dt has), if it keeps them.
-    control: Option<LinearRun>,
-    /// The linear model, kept for nonlinear RK4 runs to check their step against the
-    /// stiffest contact they reach.
-    step_check: Option<LinearModel>,
+    /// What the runs integrate, chosen once here.
+    plan: Plan,
     synth: Synthesizer,
     /// The field, for the expectations of the linear statistics.
     field: Field,
-    /// The importance-sampling mixture, if asked.
+    /// The importance-sampling mixture, if asked: it changes the runs' surfaces and
+    /// weighs them (docs/model.md §4.10), whatever the plan integrates.
     proposal: Option<Proposal>,
-    /// The field's soil variability along the row (docs/model.md §3.8), if any.
+    /// The field's soil variability along the row (docs/model.md §3.8), if any: each
+    /// run's factor streams, read by every plan (its linear input is the plan's).
     soil: Option<SoilVariability>,
-    /// Its input to a linear run.
-    soil_run: Option<SoilRun>,
     spare: ScratchPool,
-    /// The linear model on its carrier and where the tyres read the profile
-    /// (docs/model.md §2.11), if the implement has one.
-    carrier: Option<(carrier::Run, Layout)>,
+}
+
+/// What a simulation integrates, chosen once when it is built
+/// ([`Simulation::new`]): the base the implement hangs on × the model and its
+/// integrator, each variant holding what its runs need and nothing else, so a lane
+/// group matches on it once.
+#[derive(Debug, Clone)]
+pub(crate) enum Plan {
+    /// A held fixed (docs/model.md §2.1–§2.10).
+    Fixed(Solver),
+    /// A moved by the carrying vehicle (§2.11), whose tyres read the surface where
+    /// `tyres` says.
+    Carried {
+        /// Where the tyres read the profile (front, rear, rear again).
+        tyres: Layout,
+        /// The model of implement and vehicle together.
+        solver: CarriedSolver,
+    },
+}
+
+/// The model and integrator of an implement whose hitch point A is fixed.
+#[derive(Debug, Clone)]
+pub(crate) enum Solver {
+    /// The linear model stepped exactly (§4.3), with the soil variability's linear
+    /// input (§3.8) if the field's soil varies.
+    Exact { run: LinearRun, soil: Option<SoilRun> },
+    /// The nonlinear model by RK4 in SIMD lanes, its step checked a posteriori against
+    /// the stiffest contact a run reaches (§4.1) on the linear model `step_check`, with
+    /// the linear model stepped beside it for the control statistics if they are kept.
+    Rk4 { step_check: LinearModel, control: Option<LinearRun> },
+    /// The nonlinear model by Dormand–Prince, one run at a time, with the control run
+    /// if the control statistics are kept.
+    Dopri5 { control: Option<LinearRun> },
+}
+
+/// The model and integrator of an implement on its carrying vehicle (§2.11).
+#[derive(Debug, Clone)]
+pub(crate) enum CarriedSolver {
+    /// The linear model of implement and vehicle stepped exactly, with the soil
+    /// variability's linear input through the combined system if the soil varies.
+    Exact { run: carrier::Run, soil: Option<carrier::SoilRun> },
+    /// The moving-hitch equations by RK4 in SIMD lanes, the step checked as without a
+    /// carrier.
+    Rk4 { step_check: LinearModel },
+    /// The moving-hitch equations by Dormand–Prince, one run at a time.
+    Dopri5,
+}
+
+impl Plan {
+    /// Whether the runs step the linear model (and so read the soil's g, not its f).
+    fn is_exact(&self) -> bool {
+        matches!(
+            self,
+            Plan::Fixed(Solver::Exact { .. }) | Plan::Carried { solver: CarriedSolver::Exact { .. }, .. }
+        )
+    }
+    /// The linear model RK4's step is checked on, if the plan steps by RK4.
+    fn step_check(&self) -> Option<&LinearModel> {
+        match self {
+            Plan::Fixed(Solver::Rk4 { step_check, .. })
+            | Plan::Carried { solver: CarriedSolver::Rk4 { step_check }, .. } => Some(step_check),
+            _ => None,
+        }
+    }
+    /// The control run beside the nonlinear model, if the runs keep control statistics.
+    fn control(&self) -> Option<&LinearRun> {
+        match self {
+            Plan::Fixed(Solver::Rk4 { control, .. } | Solver::Dopri5 { control }) => control.as_ref(),
+            _ => None,
+        }
+    }
+}
+
+/// A lane group's profiles and what it keeps, handed from [`Simulation::group_in`] to
+/// the plan's integration.
+struct GroupInputs<'g, 's> {
+    tracks: &'g [Track<'s>],
+    /// The soil factors' tracks (empty over uniform soil).
+    factor_tracks: &'g [Track<'s>],
+    readers: &'g [[StepReader<'s>; 3]],
+    runs: &'g [u64],
+    keep: &'g [Keep],
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 impl Simulation {
@@ -218,10 +293,6 @@ impl Simulation {
             ));
         }
         let radius = [implement.params().rollers[0].r, implement.params().rollers[1].r];
-        let linear = match s.model {
-            Model::Linear => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
-            Model::Nonlinear => None,
-        };
         let proposal = match &s.importance {
             Some(imp) => {
                 if field.spectrum().is_none() {
@@ -245,38 +316,50 @@ impl Simulation {
             true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             false => None,
         };
-        let carrier = match (&carrier_system, tyre_layout) {
-            (Some(system), Some(tyres)) => Some((carrier::Run::new(system, &lin, dt, flat.q)?, tyres)),
-            _ => None,
-        };
         let soil = field.soil().copied();
-        if let (Some(sv), Some(_)) = (soil, &carrier) {
+        if let (Some(sv), Some(_)) = (soil, &proposal) {
             return Err(Error::invalid(
-                "field.soil",
-                format!("cv = {}", sv.cv),
-                "soil variability is not simulated on a carrier yet (the analytic Implement.variance \
-                 and soil_variance take both): leave the field's `soil` or the implement's `carrier` out",
+                "importance",
+                "importance sampling",
+                format!(
+                    "is not available with soil variability (cv = {}): its design point and weights \
+                     cover the surface alone; leave `importance` out or the field's `soil` out",
+                    sv.cv
+                ),
             ));
         }
-        let soil_run = match (soil, &s.model) {
-            (Some(sv), _) if proposal.is_some() => {
-                return Err(Error::invalid(
-                    "importance",
-                    "importance sampling",
-                    format!(
-                        "is not available with soil variability (cv = {}): its design point and weights \
-                         cover the surface alone; leave `importance` out or the field's `soil` out",
-                        sv.cv
-                    ),
-                ));
-            }
-            (Some(sv), Model::Linear) => {
-                let gains = implement.soil_gains()?.reaching(sv.rollers);
-                Some(SoilRun::new(&lin, &gains, dt)?)
-            }
+        // the soil variability's linear input (docs/model.md §3.8), for a linear run
+        let soil_gains = match (soil, s.model) {
+            (Some(sv), Model::Linear) => Some(implement.soil_gains()?.reaching(sv.rollers)),
             _ => None,
         };
-        let step_check = (s.model == Model::Nonlinear && s.is_rk4()).then_some(lin);
+        let plan = match (carrier_system, tyre_layout) {
+            (Some(system), Some(tyres)) => Plan::Carried {
+                tyres,
+                solver: match (s.model, s.method) {
+                    (Model::Linear, _) => CarriedSolver::Exact {
+                        run: carrier::Run::new(&system, &lin, dt, flat.q)?,
+                        soil: match &soil_gains {
+                            Some(gains) => Some(carrier::SoilRun::new(&system, gains, dt)?),
+                            None => None,
+                        },
+                    },
+                    (Model::Nonlinear, Method::Rk4) => CarriedSolver::Rk4 { step_check: lin },
+                    (Model::Nonlinear, Method::Dopri5) => CarriedSolver::Dopri5,
+                },
+            },
+            _ => Plan::Fixed(match (s.model, s.method) {
+                (Model::Linear, _) => Solver::Exact {
+                    run: LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?,
+                    soil: match &soil_gains {
+                        Some(gains) => Some(SoilRun::new(&lin, gains, dt)?),
+                        None => None,
+                    },
+                },
+                (Model::Nonlinear, Method::Rk4) => Solver::Rk4 { step_check: lin, control },
+                (Model::Nonlinear, Method::Dopri5) => Solver::Dopri5 { control },
+            }),
+        };
         Ok(Simulation {
             implement: implement.clone(),
             settings: s,
@@ -288,16 +371,12 @@ impl Simulation {
             layout,
             radius,
             depth_star: flat.working_depth,
-            linear,
-            control,
-            step_check,
+            plan,
             synth,
             field: field.clone(),
             proposal,
             soil,
-            soil_run,
             spare: ScratchPool::default(),
-            carrier,
         })
     }
 
@@ -347,7 +426,7 @@ impl Simulation {
     /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
     /// synthetic field and rollers reading the surface itself (no envelope).
     pub fn control_expectations(&self) -> Result<ControlExpectations> {
-        if self.carrier.is_some() {
+        if let Plan::Carried { .. } = self.plan {
             return Err(Error::invalid(
                 "carrier",
                 "a carrying vehicle",
@@ -460,9 +539,9 @@ impl Simulation {
             tolerance: self.settings.tolerance,
             domain: (self.settings.model == Model::Nonlinear).then(|| self.implement.domain()),
             // a linear contact (p = 1) never stiffens: the check has nothing to find
-            track_penetration: self.step_check.is_some()
+            track_penetration: self.plan.step_check().is_some()
                 && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
-            control: self.control.is_some(),
+            control: self.plan.control().is_some(),
         }
     }
 
@@ -472,10 +551,10 @@ impl Simulation {
     /// penetration a lane's run reached, the fastest mode must still allow the step.
     fn check_rk4_step(
         &self,
+        lin: &LinearModel,
         runs: &[u64],
         max_penetration: [[f64; crate::lanes::MAX_LANES]; 2],
     ) -> Result<()> {
-        let Some(lin) = &self.step_check else { return Ok(()) };
         for (l, &run) in runs.iter().enumerate() {
             let k_t = [0, 1].map(|i| self.implement.contact_stiffness_at(i, max_penetration[i][l]));
             if (0..2).all(|i| k_t[i] <= lin.roller_stiffness[i] * (1.0 + 1e-9)) {
@@ -520,12 +599,11 @@ impl Simulation {
             speed: self.settings.speed,
             dt: self.dt,
             proposal: self.proposal.as_ref(),
-            soil: self.soil.as_ref().map(|sv| (sv, self.linear.is_none())),
+            soil: self.soil.as_ref().map(|sv| (sv, !self.plan.is_exact())),
         };
         let (runs, keep) = (&runs[..lanes], &keep[..lanes]);
         let cancel = scratch.cancel.clone();
         let (tracks, factor_tracks) = scratch.tracks(&shape, seed, runs)?;
-        let (steps, dt) = (self.steps, self.dt);
         let readers = self.readers(&tracks)?;
         // each run's likelihood ratio from its own heights (docs/model.md §4.10)
         let weights: Vec<(f64, f64)> = match &self.proposal {
@@ -536,87 +614,60 @@ impl Simulation {
                 .collect(),
             None => vec![(0.0, 0.0); runs.len()],
         };
-        let weigh = |mut outs: Vec<RunOutput>| {
-            for (o, &(lw, level)) in outs.iter_mut().zip(&weights) {
-                (o.log_weight, o.level) = (lw, level);
-            }
-            outs
+        let group = GroupInputs {
+            tracks: &tracks,
+            factor_tracks: &factor_tracks,
+            readers: &readers,
+            runs,
+            keep,
+            cancel,
         };
-        if let Some((run, tyre_layout)) = &self.carrier {
-            // the tyres read the surface itself, ahead of the implement (docs/model.md §2.11)
-            let speed = self.settings.speed;
-            let tyre_tracks: Vec<Track<'_>> = tracks
-                .iter()
-                .map(|tr| Track::new([tr.heights[2]; 3], tyre_layout, speed, dt, self.dx))
-                .collect();
-            if self.settings.is_dopri5() {
-                let mut all = Vec::with_capacity(tracks.len());
-                for (l, (track, tyres)) in tracks.iter().zip(&tyre_tracks).enumerate() {
-                    let (run, keep) = (&runs[l..=l], &keep[l..=l]);
-                    let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
-                    let rtol = self.settings.rtol;
-                    let it = carrier::MovingRun::new(
-                        &self.implement,
-                        track,
-                        tyres,
-                        dt,
-                        rtol,
-                        self.depth_star,
-                        run[0],
-                    )?;
-                    integrate(it, steps, dt, run, &mut out)?;
-                    all.extend(self.with_soil(out.finish(run), std::slice::from_ref(track)));
-                }
-                return Ok(weigh(all));
-            }
-            let tyre_readers = self.readers(&tyre_tracks)?;
-            let heights = LaneHeights::<T>::new(&readers, steps + 1);
-            let tyres = LaneHeights::<T>::new(&tyre_readers, steps + 1);
-            let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
-            if self.linear.is_some() {
-                integrate(carrier::Lanes::<T>::new(run, &heights, &tyres, dt), steps, dt, runs, &mut out)?;
-            } else {
-                let it = carrier::MovingLanes::<T>::start(
-                    &self.implement,
-                    &heights,
-                    &tyres,
-                    &readers,
-                    &tyre_readers,
-                    dt,
-                    self.depth_star,
-                )?;
-                let result = integrate(it, steps, dt, runs, &mut out);
-                self.check_rk4_step(runs, out.max_penetration())?;
-                result?;
-            }
-            return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
-        }
-        if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, &factor_tracks, runs, keep, cancel).map(weigh);
-        }
-        let heights = LaneHeights::<T>::new(&readers, steps + 1);
-        // the soil variability's tracks, read at the step times like the heights
-        let factors = match factor_tracks.is_empty() {
-            true => None,
-            false => Some(LaneHeights::<T>::new(&self.readers(&factor_tracks)?, steps + 1)),
+        let mut outputs = match &self.plan {
+            Plan::Fixed(solver) => self.fixed::<T>(solver, group)?,
+            Plan::Carried { tyres, solver } => self.carried::<T>(tyres, solver, group)?,
         };
-        let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
-        match &self.linear {
-            Some(lin) => {
-                let soil = self.soil_run.as_ref().zip(factors.as_ref());
+        for (o, &(lw, level)) in outputs.iter_mut().zip(&weights) {
+            (o.log_weight, o.level) = (lw, level);
+        }
+        Ok(self.with_soil(outputs, &tracks))
+    }
+
+    /// The soil factors' tracks read at the step times, as the heights are (None over
+    /// uniform soil).
+    #[inline(always)]
+    fn factor_heights<T: Real>(&self, factor_tracks: &[Track<'_>]) -> Result<Option<LaneHeights<T>>> {
+        match factor_tracks.is_empty() {
+            true => Ok(None),
+            false => Ok(Some(LaneHeights::<T>::new(&self.readers(factor_tracks)?, self.steps + 1))),
+        }
+    }
+
+    /// A lane group with A fixed, by the plan's `solver`.
+    #[inline(always)]
+    fn fixed<T: Real>(&self, solver: &Solver, g: GroupInputs<'_, '_>) -> Result<Vec<RunOutput>> {
+        let (steps, dt, runs) = (self.steps, self.dt, g.runs);
+        if let Solver::Dopri5 { control } = solver {
+            return self.dopri5_runs(g.tracks, g.factor_tracks, runs, g.keep, g.cancel, control.as_ref());
+        }
+        let heights = LaneHeights::<T>::new(g.readers, steps + 1);
+        let factors = self.factor_heights::<T>(g.factor_tracks)?;
+        let mut out = Outputs::<T>::new(self.sampling(), g.keep, g.cancel);
+        match solver {
+            Solver::Exact { run, soil } => {
+                let soil = soil.as_ref().zip(factors.as_ref());
                 integrate(
-                    LinearLanes::<T>::new(lin, &heights, dt).with_soil(soil),
+                    LinearLanes::<T>::new(run, &heights, dt).with_soil(soil),
                     steps,
                     dt,
                     runs,
                     &mut out,
                 )?
             }
-            None => {
-                let x = NonlinearLanes::<T>::start(&self.implement, &readers)?;
+            Solver::Rk4 { step_check, control } => {
+                let x = NonlinearLanes::<T>::start(&self.implement, g.readers)?;
                 let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star)
                     .with_soil(factors.as_ref());
-                let result = match &self.control {
+                let result = match control {
                     Some(lin) => {
                         let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
                         integrate(it, steps, dt, runs, &mut out)
@@ -624,11 +675,58 @@ impl Simulation {
                     None => integrate(it, steps, dt, runs, &mut out),
                 };
                 // an outgrown step is the cause of a divergence or a domain exit it led to
-                self.check_rk4_step(runs, out.max_penetration())?;
+                self.check_rk4_step(step_check, runs, out.max_penetration())?;
                 result?
             }
+            Solver::Dopri5 { .. } => {} // integrated above, one run at a time
         }
-        Ok(self.with_soil(weigh(out.finish(runs)), &tracks))
+        Ok(out.finish(runs))
+    }
+
+    /// A lane group on the carrying vehicle (docs/model.md §2.11), by the plan's
+    /// `solver`; the tyres read the surface itself, ahead of the implement, at `tyres`.
+    #[inline(always)]
+    fn carried<T: Real>(
+        &self,
+        tyres: &Layout,
+        solver: &CarriedSolver,
+        g: GroupInputs<'_, '_>,
+    ) -> Result<Vec<RunOutput>> {
+        let (steps, dt, runs, speed) = (self.steps, self.dt, g.runs, self.settings.speed);
+        let tyre_tracks: Vec<Track<'_>> =
+            g.tracks.iter().map(|tr| Track::new([tr.heights[2]; 3], tyres, speed, dt, self.dx)).collect();
+        if let CarriedSolver::Dopri5 = solver {
+            return self.carried_dopri5_runs(g.tracks, &tyre_tracks, g.factor_tracks, runs, g.keep, g.cancel);
+        }
+        let tyre_readers = self.readers(&tyre_tracks)?;
+        let heights = LaneHeights::<T>::new(g.readers, steps + 1);
+        let tyre_heights = LaneHeights::<T>::new(&tyre_readers, steps + 1);
+        let factors = self.factor_heights::<T>(g.factor_tracks)?;
+        let mut out = Outputs::<T>::new(self.sampling(), g.keep, g.cancel);
+        match solver {
+            CarriedSolver::Exact { run, soil } => {
+                let soil = soil.as_ref().zip(factors.as_ref());
+                let it = carrier::Lanes::<T>::new(run, &heights, &tyre_heights, dt).with_soil(soil);
+                integrate(it, steps, dt, runs, &mut out)?
+            }
+            CarriedSolver::Rk4 { step_check } => {
+                let it = carrier::MovingLanes::<T>::start(
+                    &self.implement,
+                    &heights,
+                    &tyre_heights,
+                    g.readers,
+                    &tyre_readers,
+                    dt,
+                    self.depth_star,
+                )?
+                .with_soil(factors.as_ref());
+                let result = integrate(it, steps, dt, runs, &mut out);
+                self.check_rk4_step(step_check, runs, out.max_penetration())?;
+                result?
+            }
+            CarriedSolver::Dopri5 => {} // integrated above, one run at a time
+        }
+        Ok(out.finish(runs))
     }
 
     /// The outputs with each trace's soil (the heights under O, O₁, W at its samples'
@@ -665,6 +763,7 @@ impl Simulation {
         runs: &[u64],
         keep: &[Keep],
         cancel: Option<Arc<AtomicBool>>,
+        control: Option<&LinearRun>,
     ) -> Result<Vec<RunOutput>> {
         let (steps, dt) = (self.steps, self.dt);
         let mut all = Vec::with_capacity(tracks.len());
@@ -674,7 +773,7 @@ impl Simulation {
             let it =
                 NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?
                     .with_soil(factor_tracks.get(l));
-            match &self.control {
+            match control {
                 Some(lin) => {
                     // the heights at the step times, as the lane kernels read them: the
                     // linear model's samples are the bits of a linear run's
@@ -690,7 +789,34 @@ impl Simulation {
                 }
                 None => integrate(it, steps, dt, run, &mut out)?,
             }
-            all.extend(self.with_soil(out.finish(run), std::slice::from_ref(track)));
+            all.extend(out.finish(run));
+        }
+        Ok(all)
+    }
+
+    /// Dormand–Prince on the carrying vehicle over each run of `tracks` in turn, its
+    /// tyres reading `tyre_tracks` (kept out of the lane kernels, as
+    /// [`Simulation::dopri5_runs`]).
+    #[inline(never)]
+    fn carried_dopri5_runs(
+        &self,
+        tracks: &[Track<'_>],
+        tyre_tracks: &[Track<'_>],
+        factor_tracks: &[Track<'_>],
+        runs: &[u64],
+        keep: &[Keep],
+        cancel: Option<Arc<AtomicBool>>,
+    ) -> Result<Vec<RunOutput>> {
+        let (steps, dt, rtol) = (self.steps, self.dt, self.settings.rtol);
+        let mut all = Vec::with_capacity(tracks.len());
+        for (l, (track, tyres)) in tracks.iter().zip(tyre_tracks).enumerate() {
+            let (run, keep) = (&runs[l..=l], &keep[l..=l]);
+            let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
+            let it =
+                carrier::MovingRun::new(&self.implement, track, tyres, dt, rtol, self.depth_star, run[0])?
+                    .with_soil(factor_tracks.get(l));
+            integrate(it, steps, dt, run, &mut out)?;
+            all.extend(out.finish(run));
         }
         Ok(all)
     }
@@ -817,17 +943,22 @@ mod tests {
     }
 
     /// Over soil that varies along the row (docs/model.md §3.8), level `simd` gives the
-    /// baseline level's bits, in both models and both integrators of the lanes.
+    /// baseline level's bits, in both models and both integrators of the lanes, with A
+    /// fixed and on the carrying vehicle (§2.11).
     fn gives_the_baseline_bits_over_varying_soil(simd: Simd, lanes: usize) {
+        use crate::mechanism::CarrierParams;
         use crate::profile::SoilVariability;
-        let imp = Implement::preset("row-unit").unwrap();
-        for rollers in [false, true] {
+        let bare = Implement::preset("row-unit").unwrap();
+        let on = bare.clone().with_carrier(CarrierParams::preset("row-crop-tractor").unwrap()).unwrap();
+        for (imp, rollers) in [(&bare, false), (&bare, true), (&on, false), (&on, true)] {
             let soil = SoilVariability::new(0.3, 2.0, rollers).unwrap();
             let field = class_c().with_soil(Some(soil));
             for model in [Model::Nonlinear, Model::Linear] {
                 let mut set = Settings::new(3.0, 3.0);
                 set.model = model;
-                let sim = Simulation::new(&imp, &field, &set).unwrap();
+                // the vehicle's modes ask for a 6.5 s warm-up by default
+                set.warmup = imp.carrier().map(|_| 1.0);
+                let sim = Simulation::new(imp, &field, &set).unwrap();
                 let runs: Vec<u64> = (20..28).collect();
                 let keep = [Keep { decimate: 7, spectrum: true }; 8];
                 let mut sc = sim.scratch();
@@ -838,7 +969,12 @@ mod tests {
                 .concat();
                 let got = sim.group(simd, &mut sc, 5, &runs[..lanes], &keep).unwrap();
                 for (a, b) in got.iter().zip(&reference) {
-                    assert_eq!(a.stats, b.stats, "{model:?} rollers {rollers} {simd:?}");
+                    assert_eq!(
+                        a.stats,
+                        b.stats,
+                        "{model:?} rollers {rollers} carrier {} {simd:?}",
+                        imp.carrier().is_some()
+                    );
                     assert_eq!(a.trace, b.trace);
                 }
             }
@@ -908,7 +1044,7 @@ mod tests {
             set.warmup = Some(0.1);
             let sim = Simulation::new(&imp, &field, &set).unwrap();
             let (n, dx) = sim.profile_sampling();
-            let lin = sim.linear.as_ref().unwrap();
+            let Plan::Fixed(Solver::Exact { run: lin, .. }) = &sim.plan else { panic!("not a linear plan") };
             let steps = sim.steps;
             // weights: W[i] = the trace (Δh, F₀, F₁ per sample) of the unit impulse at i
             let mut weights: Vec<[Vec<f64>; 3]> = Vec::with_capacity(n);
@@ -986,7 +1122,9 @@ mod tests {
             let err = match (model, method) {
                 (Model::Linear, _) => {
                     let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &[Keep::default(); 2], None);
-                    let lin = sim.linear.as_ref().unwrap();
+                    let Plan::Fixed(Solver::Exact { run: lin, .. }) = &sim.plan else {
+                        panic!("not a linear plan")
+                    };
                     integrate(LinearLanes::new(lin, &heights, dt), steps, dt, &runs, &mut out)
                 }
                 (_, Method::Rk4) => {

@@ -273,6 +273,21 @@ impl Implement {
         soil: &SoilInput<T>,
         base: &BaseMotion<T>,
     ) -> Evaluation<T> {
+        self.evaluate_moving_scaled(q, qd, soil, base, [T::one(); 3])
+    }
+
+    /// [`Implement::evaluate_moving`] with the soil factors `factor` at O, O₁, W
+    /// (docs/model.md §3.8), as [`Implement::evaluate_scaled`] takes them: roller i's
+    /// contact stiffness times factor\[i\], the working body's soil reaction times
+    /// factor\[2\]. A factor of 1 gives the bits of `evaluate_moving` (x·1 = x).
+    pub fn evaluate_moving_scaled<T: Real>(
+        &self,
+        q: [T; 2],
+        qd: [T; 2],
+        soil: &SoilInput<T>,
+        base: &BaseMotion<T>,
+        factor: [T; 3],
+    ) -> Evaluation<T> {
         let p = &self.params;
         let d = &self.derived;
         let pin = p.hitch == Hitch::Pin;
@@ -296,7 +311,7 @@ impl Implement {
             let axle = frame.point(d.roller_offsets[i]);
             let delta = soil.height[i] - (axle.z + base.z) + T::splat(roller.r);
             let delta_rate = soil.rate[i] - (axle.z_rate(rate, true) + base.z_rate);
-            let force = self.contact_force(i, delta, delta_rate, T::one(), false);
+            let force = self.contact_force(i, delta, delta_rate, factor[i], false);
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
             gf[1] += g[1];
@@ -308,7 +323,7 @@ impl Implement {
         let depth = soil.height[2] - (tip.z + base.z);
         let depth_rate = soil.rate[2] - (tip.z_rate(rate, true) + base.z_rate);
         let (draft, f_w) = self.working_body_force(depth, depth_rate);
-        let g = tip.generalized(draft, f_w);
+        let g = tip.generalized(draft * factor[2], f_w * factor[2]);
         gf[0] += g[0];
         gf[1] += g[1];
 

@@ -1,4 +1,5 @@
-//! The model's domain (docs/model.md §4.7): the states in which the planar model with
+//! The model's domain (docs/model.md §4.7): the travel speeds it describes
+//! ([`MIN_SPEED`], [`MAX_SPEED`]), and the states in which the planar model with
 //! its small-horizontal-motion track reading, its unilateral roller contact and its
 //! linear soil reaction on the working body still describes the machine. A nonlinear
 //! run that leaves it fails with [`crate::Error::LeftDomain`] naming the run, the time
@@ -19,6 +20,15 @@
 use super::Implement;
 use super::params::Hitch;
 use crate::lanes::Real;
+
+/// The fastest travel speed the model describes, m/s (180 km/h): beyond it the numbers
+/// are not an implement's, and the step and profile sampling would be out of scale.
+/// A simulation refuses faster speeds ([`crate::engine::Settings::validate`]), and the
+/// soil force's speed law is tabulated up to it ([`super::soil_force`]).
+pub const MAX_SPEED: f64 = 50.0;
+/// The slowest, m/s (3.6 m/h): slower runs cover no ground in any duration the engine
+/// accepts.
+pub const MIN_SPEED: f64 = 1e-3;
 
 /// The largest |φ₀ + φ| of the hitch link, rad: just short of the vertical.
 pub const LINK_LIMIT: f64 = std::f64::consts::FRAC_PI_2 - 1e-3;

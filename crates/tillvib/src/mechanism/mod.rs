@@ -32,7 +32,7 @@ pub use carrier::{
     BaseMotion, CARRIER_PARAMETER_NAMES, CARRIER_PARAMETER_UNITS, CARRIER_PRESETS, CarrierLinear,
     CarrierParams,
 };
-pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT};
+pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT, MAX_SPEED, MIN_SPEED};
 pub use dynamics::{Evaluation, SoilInput};
 pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};

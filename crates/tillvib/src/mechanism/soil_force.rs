@@ -240,9 +240,7 @@ impl SoilForce {
             ));
         }
         // the draft must not be negative anywhere in the engine's speed range
-        for s in
-            [0.0, 0.5 * crate::engine::settings::MAX_SPEED * 3.6, crate::engine::settings::MAX_SPEED * 3.6]
-        {
+        for s in [0.0, 0.5 * super::domain::MAX_SPEED * 3.6, super::domain::MAX_SPEED * 3.6] {
             if self.a + self.b * s + self.c * s * s < 0.0 {
                 return Err(Error::invalid(
                     "soil_force",

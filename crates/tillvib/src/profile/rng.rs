@@ -17,10 +17,37 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::StandardNormal;
 
-/// The block of a run's soil-variability normals ([`super::soil`]): one generator for
-/// the whole run, far from the surface's blocks (0 up) and the importance-sampling draw
-/// (`u64::MAX`), so neither of those draws changes.
-pub const SOIL_STREAM: u64 = u64::MAX - 1;
+/// The random streams of one run of (seed, run): each names the blocks of
+/// [`block_rng`] it draws from, and no two streams share a block, so adding or
+/// drawing more from one never changes another's numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stream {
+    /// The surface's noise, chunk c of [`NoiseReader`] (blocks 0, 1, 2, …; a run reads
+    /// far fewer than 2^64 − 2 chunks).
+    Surface(u64),
+    /// The soil variability's normals ([`super::soil`]): one generator for the whole
+    /// run, block 2^64 − 2.
+    Soil,
+    /// The importance-sampling draw of each run's mixture component and shift
+    /// ([`crate::engine::importance`]), block 2^64 − 1.
+    ImportanceDraw,
+}
+
+impl Stream {
+    /// The block of [`block_rng`] this stream starts at.
+    pub const fn block(self) -> u64 {
+        match self {
+            Stream::Surface(chunk) => chunk,
+            Stream::Soil => u64::MAX - 1,
+            Stream::ImportanceDraw => u64::MAX,
+        }
+    }
+
+    /// This stream's generator for run `run` of seed `seed`.
+    pub fn rng(self, seed: u64, run: u64) -> Xoshiro256PlusPlus {
+        block_rng(seed, run, self.block())
+    }
+}
 
 /// SplitMix64's finaliser: a bijection of u64 with good avalanche.
 fn mix(mut z: u64) -> u64 {
@@ -102,7 +129,7 @@ impl NoiseReader {
             let take = (k - offset).min(out.len() - done);
             if self.chunk != Some(chunk) {
                 self.chunk = Some(chunk);
-                self.rng = block_rng(self.seed, self.run, chunk);
+                self.rng = Stream::Surface(chunk).rng(self.seed, self.run);
                 self.filled = 0;
             }
             let need = offset + take;

@@ -12,7 +12,7 @@
 //!
 //! The grid is set by L alone, not by the step or the speed, so a run's factor is a
 //! property of (field, seed, run): the same along the row whatever dt and V₀ read it.
-//! The normals come from their own stream of (seed, run) ([`rng::SOIL_STREAM`]),
+//! The normals come from their own stream of (seed, run) ([`rng::Stream::Soil`]),
 //! independent of the surface's; the surface's draws are unchanged by it.
 //!
 //! Spectrum (two-sided, in the angular wavenumber ω = 2πn, rad/m; σ² = (1/2π)∫S dω):
@@ -26,7 +26,7 @@
 use rand::RngExt;
 use rand_distr::StandardNormal;
 
-use super::rng::{self, block_rng};
+use super::rng::Stream;
 use crate::error::{Error, Result, positive};
 
 /// Grid nodes per correlation length: d = L/32 (a = e^{−1/32}: the linear interpolation
@@ -134,7 +134,7 @@ impl SoilVariability {
 
     /// g at the grid nodes of run `run` of campaign `seed`, from its own stream.
     fn node_values(&self, seed: u64, run: u64, nodes: usize) -> Vec<f64> {
-        let mut rng = block_rng(seed, run, rng::SOIL_STREAM);
+        let mut rng = Stream::Soil.rng(seed, run);
         let s = self.log_variance().sqrt();
         let a = self.ar_coefficient();
         let innovation = s * (1.0 - a * a).sqrt();
@@ -323,7 +323,7 @@ mod tests {
         for run in 0..8 {
             let n = 1 << 15;
             let mut surface = vec![0.0; n];
-            rng::fill_standard_normal(7, run, 0, &mut surface);
+            crate::profile::rng::fill_standard_normal(7, run, 0, &mut surface);
             let g = sv.node_values(7, run, n);
             let s = sv.log_variance().sqrt();
             // the AR(1) innovations are the soil stream's normals
