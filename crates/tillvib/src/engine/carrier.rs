@@ -374,6 +374,7 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
         self.x
     }
 
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
         let u1 = Self::inputs(self.heights, self.tyres, n + 1);

@@ -103,10 +103,10 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
         let ev = if stage == Stage::Start {
             self.base = self.imp.posture([y[0], y[1]]);
             // evaluated once per step, at the state the step starts from
-            self.start = self.imp.evaluate_at_scaled(&self.base, [y[2], y[3]], soil, factor);
+            self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil, factor);
             self.start
         } else {
-            self.imp.evaluate_near_scaled(&self.base, [y[0], y[1]], [y[2], y[3]], soil, factor)
+            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil, factor)
         };
         [y[2], y[3], ev.qdd[0], ev.qdd[1]]
     }

@@ -104,6 +104,8 @@ pub struct Simulation {
 /// ([`Simulation::new`]): the base the implement hangs on × the model and its
 /// integrator, each variant holding what its runs need and nothing else, so a lane
 /// group matches on it once.
+// one per simulation, built once and only borrowed: its variants' sizes do not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub(crate) enum Plan {
     /// A held fixed (docs/model.md §2.1–§2.10).
@@ -119,6 +121,8 @@ pub(crate) enum Plan {
 }
 
 /// The model and integrator of an implement whose hitch point A is fixed.
+// one per simulation, built once and only borrowed: its variants' sizes do not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub(crate) enum Solver {
     /// The linear model stepped exactly (§4.3), with the soil variability's linear
@@ -134,6 +138,8 @@ pub(crate) enum Solver {
 }
 
 /// The model and integrator of an implement on its carrying vehicle (§2.11).
+// one per simulation, built once and only borrowed: its variants' sizes do not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub(crate) enum CarriedSolver {
     /// The linear model of implement and vehicle stepped exactly, with the soil

@@ -19,7 +19,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::Implement;
-use super::dynamics::{Evaluation, SoilInput};
+use super::dynamics::{Base, Evaluation, SoilInput};
 use super::frf::Response;
 use super::kinematics::{Frame, Posture};
 use super::linear::{LinearModel, Mode};
@@ -225,6 +225,26 @@ pub struct BaseMotion<T> {
     pub pitch_acc: T,
 }
 
+impl<T: Real> Base<T> for BaseMotion<T> {
+    #[inline(always)]
+    fn raise(&self, z: T, z_rate: T) -> (T, T) {
+        (z + self.z, z_rate + self.z_rate)
+    }
+    #[inline(always)]
+    fn load(&self, weight: T, m: T) -> T {
+        weight + m * self.z_acc
+    }
+    #[inline(always)]
+    fn hitch(&self, phi: T, phi_rate: T) -> (T, T) {
+        (phi - self.pitch, phi_rate - self.pitch_rate)
+    }
+    /// The frame's pitch acceleration drives the body through M₁₂ (γ = θ_c prescribed).
+    #[inline(always)]
+    fn parallelogram(&self, gf0: T, h0: T, m12: T, m11: T) -> T {
+        (gf0 - h0 - m12 * self.pitch_acc) / m11
+    }
+}
+
 impl<T: Real> BaseMotion<T> {
     /// A held still at its static height (the model without a carrier).
     pub fn still() -> Self {
@@ -289,62 +309,11 @@ impl Implement {
         factor: [T; 3],
     ) -> Evaluation<T> {
         let p = &self.params;
-        let d = &self.derived;
         let pin = p.hitch == Hitch::Pin;
-        let zero = T::zero();
         let gamma = if pin { q[1] } else { base.pitch };
         let rate = [qd[0], if pin { qd[1] } else { base.pitch_rate }];
         let posture = Posture::at(p.phi0, [q[0], gamma], true);
-        let frame = Frame::of(p.h_a, p.l_ab, &posture, true);
-        let m = T::splat(p.m);
-
-        // Gravity and the base's inertial force at E; the hitch torque on φ − θ_c.
-        let e = frame.point(p.e);
-        let mut gf = e.generalized(zero, -(T::splat(d.weight) + m * base.z_acc));
-        gf[0] += T::splat(p.tau_h)
-            - T::splat(p.k_h) * (q[0] - base.pitch)
-            - T::splat(p.c_h) * (qd[0] - base.pitch_rate);
-
-        let mut roller_force = [zero; 2];
-        let mut penetration = [zero; 2];
-        for (i, roller) in p.rollers.iter().enumerate() {
-            let axle = frame.point(d.roller_offsets[i]);
-            let delta = soil.height[i] - (axle.z + base.z) + T::splat(roller.r);
-            let delta_rate = soil.rate[i] - (axle.z_rate(rate, true) + base.z_rate);
-            let force = self.contact_force(i, delta, delta_rate, factor[i], false);
-            let g = axle.generalized(-(T::splat(roller.f) * force), force);
-            gf[0] += g[0];
-            gf[1] += g[1];
-            roller_force[i] = force;
-            penetration[i] = delta;
-        }
-
-        let tip = frame.point(p.w);
-        let depth = soil.height[2] - (tip.z + base.z);
-        let depth_rate = soil.rate[2] - (tip.z_rate(rate, true) + base.z_rate);
-        let (draft, f_w) = self.working_body_force(depth, depth_rate);
-        let g = tip.generalized(draft * factor[2], f_w * factor[2]);
-        gf[0] += g[0];
-        gf[1] += g[1];
-
-        // Lagrange with the rheonomic γ of a parallelogram: m J_Eᵀ r̈_E = Q, where
-        // r̈_E (relative to A) = J_E [φ̈, γ̈] + ∂²r_B/∂φ² φ̇² − R(γ) e γ̇².
-        let (pd2, gd2) = (rate[0] * rate[0], rate[1] * rate[1]);
-        let acx = -frame.bx * pd2 - e.rx * gd2;
-        let acz = frame.dbx * pd2 - e.rz * gd2;
-        let h0 = m * (e.jx[0] * acx + e.jz[0] * acz);
-        let m12 = m * (e.jx[0] * e.jx[1] + e.jz[0] * e.jz[1]);
-        let m11 = T::splat(d.m_phi);
-        let qdd = if pin {
-            let h1 = m * (e.jx[1] * acx + e.jz[1] * acz);
-            let m22 = T::splat(d.m_gamma);
-            let (r0, r1) = (gf[0] - h0, gf[1] - h1);
-            let inv_det = T::one() / (m11 * m22 - m12 * m12);
-            [(m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det]
-        } else {
-            [(gf[0] - h0 - m12 * base.pitch_acc) / m11, zero]
-        };
-        Evaluation { qdd, roller_force, penetration, depth }
+        self.evaluate_on(&posture, true, rate, soil, factor, false, base)
     }
 
     /// The linear terms of the base motion w = (z_A, θ_c) about the equilibrium q*

@@ -41,12 +41,55 @@ pub struct Evaluation<T> {
     pub depth: T,
 }
 
+/// How the implement's base moves (docs/model.md §2.11): held still (A fixed, the
+/// model of §2.3) or moved by the carrying vehicle ([`crate::mechanism::BaseMotion`]).
+/// The implement's equations ([`Implement::evaluate_on`]) are written once, generic
+/// over it; a still base adds nothing (its terms are the identity, not `+ 0`), so the
+/// fixed hitch keeps its bits.
+pub trait Base<T: Real> {
+    /// A point's height (or its rate) relative to A's static height, raised by A's
+    /// motion: z + z_A (ż + ż_A).
+    fn raise(&self, z: T, z_rate: T) -> (T, T);
+    /// The body's weight plus the base's inertial force on it, m g + m z̈_A.
+    fn load(&self, weight: T, m: T) -> T;
+    /// The hitch link's angle and rate relative to the frame: φ − θ_c, φ̇ − θ̇_c.
+    fn hitch(&self, phi: T, phi_rate: T) -> (T, T);
+    /// A parallelogram body's φ̈ from its generalized force `gf0`, its velocity term
+    /// `h0`, the inertial coupling `m12` to the frame's pitch and its inertia `m11`.
+    fn parallelogram(&self, gf0: T, h0: T, m12: T, m11: T) -> T;
+}
+
+/// A held still at its static height: the model without a carrier.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Still;
+
+impl<T: Real> Base<T> for Still {
+    #[inline(always)]
+    fn raise(&self, z: T, z_rate: T) -> (T, T) {
+        (z, z_rate)
+    }
+    #[inline(always)]
+    fn load(&self, weight: T, _m: T) -> T {
+        weight
+    }
+    #[inline(always)]
+    fn hitch(&self, phi: T, phi_rate: T) -> (T, T) {
+        (phi, phi_rate)
+    }
+    /// A pure translation of the body: M = m l_ab², and h vanishes (analytically: the
+    /// rounded h0 is not used).
+    #[inline(always)]
+    fn parallelogram(&self, gf0: T, _h0: T, _m12: T, m11: T) -> T {
+        gf0 / m11
+    }
+}
+
 impl Implement {
     /// The nonlinear model's accelerations, roller forces and working depth at state
     /// (q, q̇) over soil `soil`. For a parallelogram hitch `q[1]`, `qd[1]` are ignored.
     #[inline(always)]
     pub fn evaluate<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        self.evaluate_with(&self.posture(q), qd, soil, false, [T::one(); 3])
+        self.evaluate_scaled(q, qd, soil, [T::one(); 3])
     }
 
     /// The trigonometry of posture q, for [`Implement::evaluate_at`] and
@@ -54,33 +97,6 @@ impl Implement {
     #[inline(always)]
     pub fn posture<T: Real>(&self, q: [T; 2]) -> Posture<T> {
         Posture::at(self.params.phi0, q, self.params.hitch == Hitch::Pin)
-    }
-
-    /// [`Implement::evaluate`] at a state near `base`: the sines and cosines of the
-    /// angles at q come from those of `base` by the addition formulas and series in the
-    /// small step ([`Posture::near`]), which saves the trigonometric calls of an
-    /// integrator's inner stages. Equal to `evaluate` up to round-off.
-    #[inline(always)]
-    pub fn evaluate_near<T: Real>(
-        &self,
-        base: &Posture<T>,
-        q: [T; 2],
-        qd: [T; 2],
-        soil: &SoilInput<T>,
-    ) -> Evaluation<T> {
-        let posture = base.near(self.params.phi0, q, self.params.hitch == Hitch::Pin);
-        self.evaluate_with(&posture, qd, soil, false, [T::one(); 3])
-    }
-
-    /// [`Implement::evaluate`] at the state of a posture whose trigonometry is known.
-    #[inline(always)]
-    pub fn evaluate_at<T: Real>(
-        &self,
-        posture: &Posture<T>,
-        qd: [T; 2],
-        soil: &SoilInput<T>,
-    ) -> Evaluation<T> {
-        self.evaluate_with(posture, qd, soil, false, [T::one(); 3])
     }
 
     /// [`Implement::evaluate`] with the soil factors `factor` at O, O₁, W
@@ -95,24 +111,29 @@ impl Implement {
         soil: &SoilInput<T>,
         factor: [T; 3],
     ) -> Evaluation<T> {
-        self.evaluate_with(&self.posture(q), qd, soil, false, factor)
+        self.evaluate_at(&self.posture(q), qd, soil, factor)
     }
 
-    /// [`Implement::evaluate_at`] with soil factors ([`Implement::evaluate_scaled`]).
+    /// [`Implement::evaluate_scaled`] at the state of a posture whose trigonometry is
+    /// known.
     #[inline(always)]
-    pub fn evaluate_at_scaled<T: Real>(
+    pub fn evaluate_at<T: Real>(
         &self,
         posture: &Posture<T>,
         qd: [T; 2],
         soil: &SoilInput<T>,
         factor: [T; 3],
     ) -> Evaluation<T> {
-        self.evaluate_with(posture, qd, soil, false, factor)
+        let pin = self.params.hitch == Hitch::Pin;
+        self.evaluate_on(posture, pin, qd, soil, factor, false, &Still)
     }
 
-    /// [`Implement::evaluate_near`] with soil factors ([`Implement::evaluate_scaled`]).
+    /// [`Implement::evaluate_scaled`] at a state near `base`: the sines and cosines of
+    /// the angles at q come from those of `base` by the addition formulas and series in
+    /// the small step ([`Posture::near`]), which saves the trigonometric calls of an
+    /// integrator's inner stages. Equal to `evaluate_scaled` up to round-off.
     #[inline(always)]
-    pub fn evaluate_near_scaled<T: Real>(
+    pub fn evaluate_near<T: Real>(
         &self,
         base: &Posture<T>,
         q: [T; 2],
@@ -121,14 +142,15 @@ impl Implement {
         factor: [T; 3],
     ) -> Evaluation<T> {
         let posture = base.near(self.params.phi0, q, self.params.hitch == Hitch::Pin);
-        self.evaluate_with(&posture, qd, soil, false, factor)
+        self.evaluate_at(&posture, qd, soil, factor)
     }
 
     /// As [`Implement::evaluate`] but with *bilateral* contact: F_i = k_i sgn(δ)|δ|^p_i +
     /// c_i δ̇_i, never clipped. A test and analysis switch (energy conservation,
     /// comparison with linear theory), not a physical soil.
     pub fn evaluate_bilateral<T: Real>(&self, q: [T; 2], qd: [T; 2], soil: &SoilInput<T>) -> Evaluation<T> {
-        self.evaluate_with(&self.posture(q), qd, soil, true, [T::one(); 3])
+        let pin = self.params.hitch == Hitch::Pin;
+        self.evaluate_on(&self.posture(q), pin, qd, soil, [T::one(); 3], true, &Still)
     }
 
     /// Roller `i`'s normal force at penetration δ and rate δ̇ (docs/model.md §2.2):
@@ -180,33 +202,44 @@ impl Implement {
         (draft, f_w)
     }
 
+    /// The implement's equations (docs/model.md §2.2–§2.3, and §2.11 on a moving base),
+    /// written once: the body at `posture` (whose frame carries the body's pitch γ if
+    /// `turns`: a pin body, or any body on a moving base), coordinate rates `rate`
+    /// (φ̇, γ̇), over soil `soil` scaled by `factor` (§3.8), with unilateral contact
+    /// unless `bilateral`, on a base that moves as `base` says.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn evaluate_with<T: Real>(
+    pub(crate) fn evaluate_on<T: Real, B: Base<T>>(
         &self,
         posture: &Posture<T>,
-        qd: [T; 2],
+        turns: bool,
+        rate: [T; 2],
         soil: &SoilInput<T>,
-        bilateral: bool,
         factor: [T; 3],
+        bilateral: bool,
+        base: &B,
     ) -> Evaluation<T> {
         let p = &self.params;
         let d = &self.derived;
         let pin = p.hitch == Hitch::Pin;
         let zero = T::zero();
-        let q = posture.q;
-        let frame = Frame::of(p.h_a, p.l_ab, posture, pin);
+        let frame = Frame::of(p.h_a, p.l_ab, posture, turns);
+        let m = T::splat(p.m);
 
-        // Gravity at E and the hitch torque on φ.
+        // Gravity and the base's inertial force at E; the hitch torque on the link's
+        // angle relative to the frame.
         let e = frame.point(p.e);
-        let mut gf = e.generalized(zero, -T::splat(d.weight));
-        gf[0] += T::splat(p.tau_h) - T::splat(p.k_h) * q[0] - T::splat(p.c_h) * qd[0];
+        let mut gf = e.generalized(zero, -base.load(T::splat(d.weight), m));
+        let (phi, phi_rate) = base.hitch(posture.q[0], rate[0]);
+        gf[0] += T::splat(p.tau_h) - T::splat(p.k_h) * phi - T::splat(p.c_h) * phi_rate;
 
         let mut roller_force = [zero; 2];
         let mut penetration = [zero; 2];
         for (i, roller) in p.rollers.iter().enumerate() {
             let axle = frame.point(d.roller_offsets[i]);
-            let delta = soil.height[i] - axle.z + T::splat(roller.r);
-            let delta_rate = soil.rate[i] - axle.z_rate(qd, pin);
+            let (z, z_rate) = base.raise(axle.z, axle.z_rate(rate, turns));
+            let delta = soil.height[i] - z + T::splat(roller.r);
+            let delta_rate = soil.rate[i] - z_rate;
             let force = self.contact_force(i, delta, delta_rate, factor[i], bilateral);
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
@@ -217,30 +250,31 @@ impl Implement {
 
         // Working body: vertical soil force and draft at W.
         let tip = frame.point(p.w);
-        let depth = soil.height[2] - tip.z;
-        let depth_rate = soil.rate[2] - tip.z_rate(qd, pin);
+        let (z, z_rate) = base.raise(tip.z, tip.z_rate(rate, turns));
+        let depth = soil.height[2] - z;
+        let depth_rate = soil.rate[2] - z_rate;
         let (draft, f_w) = self.working_body_force(depth, depth_rate);
         // the soil variability's factor on the whole reaction (docs/model.md §3.8)
         let g = tip.generalized(draft * factor[2], f_w * factor[2]);
         gf[0] += g[0];
         gf[1] += g[1];
 
+        // Lagrange: m J_Eᵀ r̈_E = Q with r̈_E (relative to A) = J_E [φ̈, γ̈] + h terms,
+        // J̇_E q̇ = ∂²r_B/∂φ² φ̇² − R(γ) e γ̇² (γ prescribed for a parallelogram).
+        let (pd2, gd2) = (rate[0] * rate[0], rate[1] * rate[1]);
+        let acx = -frame.bx * pd2 - e.rx * gd2;
+        let acz = frame.dbx * pd2 - e.rz * gd2;
+        let h0 = m * (e.jx[0] * acx + e.jz[0] * acz);
+        let m12 = m * (e.jx[0] * e.jx[1] + e.jz[0] * e.jz[1]);
+        let m11 = T::splat(d.m_phi);
         let qdd = if pin {
-            // h = m J_Eᵀ (J̇_E q̇), with J̇_E q̇ = ∂²r_B/∂φ² φ̇² − R(γ) e γ̇².
-            let m = T::splat(p.m);
-            let (pd2, gd2) = (qd[0] * qd[0], qd[1] * qd[1]);
-            let acx = -frame.bx * pd2 - e.rx * gd2;
-            let acz = frame.dbx * pd2 - e.rz * gd2;
-            let h0 = m * (e.jx[0] * acx + e.jz[0] * acz);
             let h1 = m * (e.jx[1] * acx + e.jz[1] * acz);
-            let m12 = m * (e.jx[0] * e.jx[1] + e.jz[0] * e.jz[1]);
-            let (m11, m22) = (T::splat(d.m_phi), T::splat(d.m_gamma));
+            let m22 = T::splat(d.m_gamma);
             let (r0, r1) = (gf[0] - h0, gf[1] - h1);
             let inv_det = T::one() / (m11 * m22 - m12 * m12);
             [(m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det]
         } else {
-            // A pure translation of the body: M = m l_ab², and h vanishes.
-            [gf[0] / T::splat(d.m_phi), zero]
+            [base.parallelogram(gf[0], h0, m12, m11), zero]
         };
         Evaluation { qdd, roller_force, penetration, depth }
     }

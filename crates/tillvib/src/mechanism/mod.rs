@@ -33,7 +33,7 @@ pub use carrier::{
     CarrierParams,
 };
 pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT, MAX_SPEED, MIN_SPEED};
-pub use dynamics::{Evaluation, SoilInput};
+pub use dynamics::{Base, Evaluation, SoilInput, Still};
 pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
 pub use kinematics::{Pose, Posture, SERIES_STEP};

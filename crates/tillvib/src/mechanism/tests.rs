@@ -100,7 +100,7 @@ fn evaluation_near_a_posture_equals_the_direct_one() {
         for k in -20..=20 {
             let d = k as f64 * 0.0005; // up to the series limit of 0.01 rad
             let q = [q0[0] + d, q0[1] - 0.7 * d];
-            let near = imp.evaluate_near(&base, q, qd, &s);
+            let near = imp.evaluate_near(&base, q, qd, &s, [1.0; 3]);
             let direct = imp.evaluate(q, qd, &s);
             for i in 0..2 {
                 let scale = direct.qdd[i].abs().max(1.0);
@@ -116,7 +116,7 @@ fn evaluation_near_a_posture_equals_the_direct_one() {
         assert!(worst <= 1e-13, "relative difference {worst:e}");
         // beyond the series limit the direct trigonometry is used, bit for bit
         let far = [q0[0] + 0.3, q0[1] - 0.2];
-        assert_eq!(imp.evaluate_near(&base, far, qd, &s), imp.evaluate(far, qd, &s));
+        assert_eq!(imp.evaluate_near(&base, far, qd, &s, [1.0; 3]), imp.evaluate(far, qd, &s));
     }
 }
 
