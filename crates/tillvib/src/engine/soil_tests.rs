@@ -322,9 +322,9 @@ fn on_a_flat_surface_the_carrier_adds_nothing_to_the_soil_response() {
     // with the surface flat the vehicle stays at rest (one-way coupling: it does not
     // feel the soil factor), so a linear run on the carrier over varying soil is the
     // run with A fixed, through another (larger) exact discretisation: the same traces
-    // to round-off (measured differences are at 1e-13 of the amplitude; 1e-9 bounds
-    // them while any error in the soil's path through the combined system, its start
-    // or its roller-force term, would show at order one)
+    // to round-off (measured: ≤ 1e-13 of the amplitude of Δh, ≤ 2.5e-13 of the roller
+    // forces' spread; 1e-9 bounds them, while any error in the soil's path through the
+    // combined system, its start or its roller-force term, would show at order one)
     let soil = SoilVariability::new(0.3, 2.0, true).unwrap();
     let field = flat().with_soil(Some(soil));
     for name in ["row-unit", "cultivator"] {
@@ -336,6 +336,7 @@ fn on_a_flat_surface_the_carrier_adds_nothing_to_the_soil_response() {
         };
         let (on, off) = (trace(&carried(name)), trace(&Implement::preset(name).unwrap()));
         let (gap, scale) = trace_gap(&on, &off, 0.0);
+        eprintln!("{name}: depth gap {gap:.3e} of amplitude {scale:.3e}");
         assert!(scale > 0.0 && gap < 1e-9 * scale, "{name} depth: {gap:e} vs {scale:e}");
         for r in 0..2 {
             let mean = off.roller_force.iter().map(|f| f[r]).sum::<f64>() / off.roller_force.len() as f64;
@@ -343,6 +344,7 @@ fn on_a_flat_surface_the_carrier_adds_nothing_to_the_soil_response() {
                 on.roller_force.iter().zip(&off.roller_force).fold((0.0f64, 0.0f64), |(g, s), (a, b)| {
                     (g.max((a[r] - b[r]).abs()), s.max((b[r] - mean).abs()))
                 });
+            eprintln!("{name} roller {r}: force gap {gap:.3e} of spread {spread:.3e}");
             assert!(spread > 0.0 && gap < 1e-9 * spread, "{name} roller {r}: {gap:e} vs {spread:e}");
         }
     }
