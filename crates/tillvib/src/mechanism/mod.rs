@@ -32,8 +32,8 @@ pub use carrier::{
     BaseMotion, CARRIER_PARAMETER_NAMES, CARRIER_PARAMETER_UNITS, CARRIER_PRESETS, CarrierLinear,
     CarrierParams,
 };
-pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT};
-pub use dynamics::{Evaluation, SoilInput};
+pub use domain::{BODY_ROTATION_LIMIT, Domain, LINK_LIMIT, MAX_SPEED, MIN_SPEED};
+pub use dynamics::{Base, Evaluation, SoilInput, Still};
 pub use equilibrium::Equilibrium;
 pub use frf::{Response, SpectralVariance, VARIANCE_RTOL};
 pub use kinematics::{Pose, Posture, SERIES_STEP};
@@ -76,7 +76,7 @@ impl Implement {
     /// to the run's speed.
     pub fn at_speed(&self, speed: f64) -> Result<Implement> {
         crate::error::positive("speed", speed)?;
-        let max = crate::engine::settings::MAX_SPEED;
+        let max = crate::mechanism::MAX_SPEED;
         if speed > max {
             return Err(crate::Error::invalid(
                 "speed",
