@@ -357,15 +357,6 @@ def test_toml_carrier_table(tmp_path):
     assert tillvib.Implement.from_toml(tmp_path / "unit.toml").to_dict() == imp.to_dict()
 
 
-def test_importance_sampling_refuses_a_carrier():
-    from tillvib.tails import tail_campaign
-
-    imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
-    with pytest.raises(tillvib.ParameterError) as info:
-        tail_campaign(imp, "C", 3.0, duration=10.0, runs=4)
-    assert info.value.parameter == "carrier" and "tails" in info.value.fix
-
-
 @pytest.mark.parametrize("name", ["row-unit", "cultivator"])
 def test_rk4_fine_agrees_with_dopri5_tight_on_a_carrier(name):
     """The two nonlinear integrators of the moving-hitch system, as without a carrier
@@ -456,9 +447,8 @@ def test_runs_on_a_carrier_are_reproducible_in_any_grouping(model):
     a = monte_carlo(*args, seed=4, model=model, progress=False, shard_size=3)
     b = monte_carlo(*args, seed=4, model=model, progress=False, shard_size=10)
     assert_identical(a, b)
-    if model == "nonlinear":  # no control statistics on a carrier, and it says why
-        cv = a.summary()["control_variates"]
-        assert cv["enabled"] is False and "carrier" in cv["reason"]
+    if model == "nonlinear":  # control statistics on the carrier's linear run (issue 20)
+        assert a.summary()["control_variates"]["enabled"] is True
         return
     one = tillvib.simulate(implement, "C", 3.0, 10.0, seed=4, run=7, model="linear")
     assert one.stats()["rms_depth_deviation"] == a.table["rms_depth_deviation"][7]

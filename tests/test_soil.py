@@ -147,9 +147,8 @@ def test_uniform_soil_has_no_soil_part_and_the_report_shows_the_share():
 
     text = format_report(build_report(r))
     assert "soil variability" in text and "share of its variance" in text
-    # the nonlinear campaign kept no control statistics, and says why
-    assert r.summary()["control_variates"]["enabled"] is False
-    assert "soil" in r.summary()["control_variates"]["reason"]
+    # the nonlinear campaign keeps control statistics over the varying soil (issue 20)
+    assert r.summary()["control_variates"]["enabled"] is True
 
 
 # ---------------------------------------------------------------- the nonlinear engine
@@ -172,17 +171,6 @@ def test_the_gauge_wheel_force_variance_rises_with_the_soil_cv():
         diff.append(v[1] - v[0])
     se = np.std(diff, ddof=1) / math.sqrt(len(diff))
     assert np.mean(diff) > 3 * se, (np.mean(diff), se)
-
-
-def test_importance_sampling_refuses_soil_variability():
-    implement = tillvib.Implement.preset("row-unit")
-    field = tillvib.Field.iso8608("C", soil=SOIL)
-    from tillvib import tails
-
-    with pytest.raises(ParameterError) as err:
-        tails.tail_campaign(implement, field, 3.0, 10.0, 8)
-    assert err.value.parameter == "importance"
-    assert "soil" in err.value.fix
 
 
 # ---------------------------------------------------------------- design

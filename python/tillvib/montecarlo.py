@@ -282,10 +282,6 @@ def monte_carlo(
     model = check.choice("model", model, MODELS)
     progress = check.flag("progress", progress)
     control = check.flag("control", control)
-    if getattr(field, "soil", None) is not None:
-        # the control statistics' exact expectations cover the surface alone
-        # (docs/model.md §3.8): the runs keep none
-        control = False
     # the shards' tables and their merged copy, before a single run is made
     _core.check_memory("runs", runs, 2.0 * runs * ROW_BYTES, "the campaign's per-run table")
     shard_size = (
@@ -719,12 +715,6 @@ class MonteCarloResult:
             return {
                 "enabled": False,
                 "reason": "a linear campaign has no control: its statistics are the controls'",
-            }
-        if getattr(self.field, "soil", None) is not None:
-            return {
-                "enabled": False,
-                "reason": "soil variability: the controls' exact expectations cover the "
-                "surface alone (docs/model.md §3.8)",
             }
         if not self.control:
             return {"enabled": False, "reason": "the campaign ran with control=False"}

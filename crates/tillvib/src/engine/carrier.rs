@@ -17,7 +17,9 @@
 
 use nalgebra::DMatrix;
 
+use crate::engine::control::Stepped;
 use crate::engine::dopri5::Dopri5;
+use crate::engine::expectation::View;
 use crate::engine::exact::{first_order, van_loan};
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
@@ -275,6 +277,70 @@ impl<'a, T: Real> Lanes<'a, T> {
     }
 }
 
+impl<T: Real> Stepped<T> for Lanes<'_, T> {
+    /// Step n from state `x` at t_n: the outputs at t_n and the state at t_{n+1}, the
+    /// step of a linear run on the carrier and of a nonlinear run's control on it.
+    #[inline(always)]
+    fn sample_and_step(&mut self, x: &[T; STATE], n: usize) -> (Sample<T>, [T; STATE]) {
+        let u1 = Self::inputs(self.heights, self.tyres, n + 1);
+        let sample = self.sample(x, &u1);
+        let next = self.step(x, &u1);
+        self.u0 = u1;
+        (sample, next)
+    }
+}
+
+/// A nonlinear run on the carrier with its linear model beside it (control variates):
+/// only the nonlinear state decides divergence.
+impl<T: Real> LoopState<T> for ([T; STATE], [T; STATE]) {
+    #[inline(always)]
+    fn probe(&self) -> T {
+        self.0.probe()
+    }
+}
+
+impl Run {
+    /// The system as the expectations and the importance-sampling design points see it
+    /// ([`View`]): its five inputs (O, O₁, W, front and rear tyre) at `offsets`
+    /// (samples), at step `dt`.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn view(&self, dt: f64, offsets: [f64; INPUTS]) -> View {
+        let (nc, m) = (self.coords, INPUTS);
+        let n = 2 * nc;
+        let mut v = View::empty(n, m, offsets.to_vec());
+        for i in 0..n {
+            for j in 0..n {
+                v.phi[i * n + j] = self.phi[i][j];
+            }
+            for j in 0..m {
+                v.p0[i * m + j] = self.p0[i][j];
+                v.p1[i * m + j] = self.p1[i][j];
+                v.start[i * m + j] = if i < nc { self.static_gain[i][j] } else { 0.0 };
+            }
+        }
+        // Δh = u_W − depth · s; F_r − F_r* = k (u_r − roller_r · s) + c (u̇_r − roller_r · ṡ)
+        for i in 0..nc {
+            v.c[0][i] = -self.depth[i];
+        }
+        v.d0[0][2] = 1.0;
+        for r in 0..2 {
+            let (k, c) = (self.stiffness[r], self.damping[r]);
+            for i in 0..nc {
+                v.c[1 + r][i] = -k * self.roller[r][i];
+                v.c[1 + r][nc + i] = -c * self.roller[r][i];
+            }
+            v.d0[1 + r][r] = k - c / dt;
+            v.d1[1 + r][r] = c / dt;
+        }
+        v
+    }
+
+    /// The static roller loads F_i*, N.
+    pub(crate) fn load(&self) -> [f64; 2] {
+        self.load
+    }
+}
+
 impl<T: Real> Integrator<T> for Lanes<'_, T> {
     type State = [T; STATE];
 
@@ -285,10 +351,7 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
-        let u1 = Self::inputs(self.heights, self.tyres, n + 1);
-        let sample = self.sample(x, &u1);
-        let next = self.step(x, &u1);
-        self.u0 = u1;
+        let (sample, next) = self.sample_and_step(x, n);
         out.push(n, &sample, self);
         Ok(next)
     }

@@ -20,6 +20,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::engine::control::Stepped;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::track::LaneHeights;
@@ -213,12 +214,12 @@ impl LinearRun {
 #[derive(Debug, Clone)]
 pub(crate) struct SoilRun {
     /// Coefficients of g at the start and the end of the step.
-    p0: [[f64; INPUTS]; MAX_STATE],
-    p1: [[f64; INPUTS]; MAX_STATE],
+    pub(crate) p0: [[f64; INPUTS]; MAX_STATE],
+    pub(crate) p1: [[f64; INPUTS]; MAX_STATE],
     /// Static deflection per unit g: Δq = K⁻¹ Q_g g.
-    static_gain: [[f64; 3]; 2],
+    pub(crate) static_gain: [[f64; 3]; 2],
     /// F_i* (0 where the variability does not reach the rollers), N.
-    load: [f64; 2],
+    pub(crate) load: [f64; 2],
 }
 
 impl SoilRun {
@@ -333,14 +334,14 @@ impl<'a, T: Real> LinearLanes<'a, T> {
     }
 }
 
-impl<T: Real> LinearLanes<'_, T> {
+impl<T: Real> Stepped<T> for LinearLanes<'_, T> {
     /// Step n from state `x` at t_n: the outputs at t_n and the state at t_{n+1}. The
     /// linear run's step ([`Integrator::advance`]) and a nonlinear run's control
     /// ([`crate::engine::control::Controlled`]) both take it, so their samples are
     /// the same bits.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
-    pub(crate) fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
+    fn sample_and_step(&mut self, x: &[T; 4], n: usize) -> (Sample<T>, [T; 4]) {
         let u1: [T; 3] = self.heights.at(n + 1);
         let sample = self.sample(x, &u1);
         let mut next = self.lin.disc.step(x, &self.u0, &u1);

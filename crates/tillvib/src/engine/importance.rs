@@ -34,9 +34,11 @@
 //! of an importance-sampled simulation defaults to [`WARMUP_TIME_CONSTANTS`] time
 //! constants (e^-20 ≈ 2e-9), and a shorter one is refused.
 
+use crate::engine::carrier;
+use crate::engine::control::Stepped;
 use crate::engine::exact::LinearLanes;
 use crate::engine::exact::LinearRun;
-use crate::engine::expectation::{Fft, Responses, Row, responses};
+use crate::engine::expectation::{Fft, Responses, View, responses};
 use crate::engine::integrate::Integrator;
 use crate::engine::track::{LaneHeights, StepReader};
 use crate::profile::Field;
@@ -100,6 +102,17 @@ pub struct Component {
     pub sign: f64,
 }
 
+/// The linear model whose Δh_k over a run's own heights gives its weight: the fixed
+/// hitch's, or the one on the implement's carrier (docs/model.md §2.11), which also
+/// reads the tyres' heights. Over varying soil (§3.8) it is the surface's response
+/// alone: the soil factor is drawn from its own law, unshifted, so the density ratio is
+/// the surface's.
+#[derive(Debug, Clone)]
+pub(crate) enum Linear {
+    Fixed(LinearRun),
+    Carrier(carrier::Run),
+}
+
 /// The mixture set up for one simulation.
 #[derive(Debug, Clone)]
 pub(crate) struct Proposal {
@@ -112,21 +125,22 @@ pub(crate) struct Proposal {
     /// The counted steps k_lo..=k_hi the design times are drawn from.
     k_lo: usize,
     k_hi: usize,
-    lin: LinearRun,
+    lin: Linear,
     /// The step, s.
     dt: f64,
 }
 
 impl Proposal {
-    /// The mixture `importance` for the linear model `lin` read at `offsets` (samples)
-    /// from heights of `field` at `dx`, for runs of `steps` steps of `dt` over
-    /// `samples` heights, counted from `warmup_steps`.
+    /// The mixture `importance` for the linear model `lin` (fixed hitch or on its
+    /// carrier), seen as `view` (its inputs read at their offsets from the heights of
+    /// `field` at `dx`), for runs of `steps` steps of `dt` over `samples` heights,
+    /// counted from `warmup_steps`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
         importance: &Importance,
-        lin: LinearRun,
+        lin: Linear,
+        view: &View,
         field: &Field,
-        offsets: [f64; 3],
         dt: f64,
         dx: f64,
         steps: usize,
@@ -134,7 +148,7 @@ impl Proposal {
         samples: usize,
     ) -> Result<Proposal> {
         importance.validate()?;
-        let Responses { t, len, .. } = responses(&lin, dt, steps)?;
+        let Responses { t, len, .. } = responses(view, dt, steps)?;
         // L is where c Φ^L falls below 1e-18 of c; at 0.45 L it is below ~1e-8: the start's
         // transient the weights may neglect (the default warm-up, 20 time constants, is
         // about half of L)
@@ -151,16 +165,16 @@ impl Proposal {
             ));
         }
         // τ(d): Δh_k = Σ_d τ(d) y_{k−d}, d = k' − i_p − b over the responses t_k' on the
-        // inputs u_p(m) = (1 − f_p) y_{m+i_p} + f_p y_{m+i_p+1}
-        let first: [i64; 3] = offsets.map(|o| o.floor() as i64);
-        let frac: [f64; 3] = std::array::from_fn(|p| offsets[p] - first[p] as f64);
+        // inputs u_p(m) = (1 − f_p) y_{m+i_p} + f_p y_{m+i_p+1} (on a carrier, five of
+        // them: the implement's three points and the two tyres)
+        let first: Vec<i64> = view.offsets.iter().map(|o| o.floor() as i64).collect();
+        let frac: Vec<f64> = view.offsets.iter().zip(&first).map(|(o, f)| o - *f as f64).collect();
         let d_min = -1 - first.iter().max().copied().unwrap_or(0) - 1;
-        let d_max = len as i64;
+        let d_max = len as i64 - first.iter().min().copied().unwrap_or(0).min(0);
         let mut tau = vec![0.0; (d_max - d_min + 1) as usize];
         for (i, row) in t[0].iter().enumerate() {
             let k = i as i64 - 1;
-            let row: &Row = row;
-            for p in 0..3 {
+            for p in 0..view.m {
                 for (b, w) in [1.0 - frac[p], frac[p]].iter().enumerate() {
                     let d = k - first[p] - b as i64;
                     tau[(d - d_min) as usize] += row[p] * w;
@@ -230,19 +244,46 @@ impl Proposal {
     }
 
     /// The run's log likelihood ratio log w over its (shifted) heights, read by
-    /// `readers` (O, O₁, W) as the engine reads them; h_k is the linear run's own Δh
-    /// over them ([`LinearLanes::sample_and_step`], the step of every linear run).
-    pub(crate) fn log_weight(&self, readers: &[StepReader<'_>; 3]) -> f64 {
+    /// `readers` (O, O₁, W) and, on a carrier, `tyres` (front, rear, rear) as the engine
+    /// reads them; h_k is the linear run's own Δh over them (`sample_and_step`, the step
+    /// of every linear run).
+    pub(crate) fn log_weight(
+        &self,
+        readers: &[StepReader<'_>; 3],
+        tyres: Option<&[StepReader<'_>; 3]>,
+    ) -> Result<f64> {
         let heights = LaneHeights::<f64>::new(std::slice::from_ref(readers), self.k_hi + 1);
-        let mut run = LinearLanes::new(&self.lin, &heights, self.dt);
-        let mut x = run.initial();
+        let mut depth = Vec::with_capacity(self.k_hi + 1);
+        match &self.lin {
+            Linear::Carrier(run) => {
+                let tyres = tyres.ok_or_else(|| {
+                    Error::invalid("importance", "a carrier", "weighed without its tyres' heights (an engine bug)")
+                })?;
+                let tyres = LaneHeights::<f64>::new(std::slice::from_ref(tyres), self.k_hi + 1);
+                let mut it = carrier::Lanes::new(run, &heights, &tyres, self.dt);
+                let mut x = it.initial();
+                for k in 0..=self.k_hi {
+                    let (sample, next) = it.sample_and_step(&x, k);
+                    depth.push(sample.depth_deviation);
+                    x = next;
+                }
+            }
+            Linear::Fixed(lin) => {
+                let mut it = LinearLanes::new(lin, &heights, self.dt);
+                let mut x = it.initial();
+                for k in 0..=self.k_hi {
+                    let (sample, next) = it.sample_and_step(&x, k);
+                    depth.push(sample.depth_deviation);
+                    x = next;
+                }
+            }
+        }
         let levels = &self.importance.levels;
         // running log-sum-exp of log cosh(β_j h_k/σ) per level
         let mut lse = vec![f64::NEG_INFINITY; levels.len()];
-        for k in 0..=self.k_hi {
-            let (sample, next) = run.sample_and_step(&x, k);
+        for (k, dh) in depth.iter().enumerate() {
             if k >= self.k_lo {
-                let z = sample.depth_deviation / self.sigma;
+                let z = dh / self.sigma;
                 for (acc, b) in lse.iter_mut().zip(levels) {
                     let a = (b * z).abs();
                     let lc = a + (-2.0 * a).exp().ln_1p() - std::f64::consts::LN_2;
@@ -253,7 +294,6 @@ impl Proposal {
                     };
                 }
             }
-            x = next;
         }
         let counted = (self.k_hi + 1 - self.k_lo) as f64;
         let share = (1.0 - self.importance.defensive) / levels.len() as f64;
@@ -262,6 +302,6 @@ impl Proposal {
             .chain(levels.iter().zip(&lse).map(|(b, s)| share.ln() - 0.5 * b * b + s - counted.ln()))
             .collect();
         let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        -(top + terms.iter().map(|v| (v - top).exp()).sum::<f64>().ln())
+        Ok(-(top + terms.iter().map(|v| (v - top).exp()).sum::<f64>().ln()))
     }
 }

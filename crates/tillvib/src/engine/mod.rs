@@ -42,6 +42,8 @@ pub use settings::{Method, Model, Settings};
 pub use simulation::Simulation;
 
 #[cfg(test)]
+mod linear_tests;
+#[cfg(test)]
 mod soil_tests;
 #[cfg(test)]
 mod tests;

@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
 use crate::engine::carrier;
-use crate::engine::control::Controlled;
+use crate::engine::control::{self, Controlled};
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun, SoilRun};
 use crate::engine::expectation::{self, ControlExpectations, Reading};
@@ -113,14 +113,6 @@ impl Simulation {
     pub fn new(implement: &Implement, field: &Field, settings: &Settings) -> Result<Simulation> {
         let s = settings.clone();
         s.validate()?;
-        if implement.carrier().is_some() && s.importance.is_some() {
-            return Err(Error::invalid(
-                "carrier",
-                "a carrying vehicle",
-                "importance sampling does not take a carrier yet (docs/model.md §2.11): leave out \
-                 the tails, or remove the carrier",
-            ));
-        }
         let speed = s.speed;
         // the soil force (if any) at the run's speed; nothing else depends on it
         let bound = implement.at_speed(speed)?;
@@ -222,6 +214,22 @@ impl Simulation {
             Model::Linear => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
             Model::Nonlinear => None,
         };
+        // the linear model stepped beside a nonlinear run for its control statistics
+        // (issue 20): the fixed hitch's, with the soil factor's input if the soil varies;
+        // on a carrier the carrier's own run (`carrier` below) is stepped, and this one
+        // only marks the control on
+        let control = match s.has_control() {
+            true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
+            false => None,
+        };
+        let carrier = match (&carrier_system, tyre_layout) {
+            (Some(system), Some(tyres)) => Some((carrier::Run::new(system, &lin, dt, flat.q)?, tyres)),
+            _ => None,
+        };
+        // the mixture's design points and weights are those of the whole linear system's
+        // response to the surface (issue 20): the fixed hitch's, or the carrier's with its
+        // five reading points; over varying soil the factor is drawn unshifted from its own
+        // law (docs/model.md §4.10)
         let proposal = match &s.importance {
             Some(imp) => {
                 if field.spectrum().is_none() {
@@ -233,21 +241,15 @@ impl Simulation {
                     ));
                 }
                 let run = LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?;
-                let offsets = layout.offset.map(|o| o / dx);
-                Some(Proposal::new(imp, run, field, offsets, dt, dx, steps, warmup_steps, samples)?)
+                let on = carrier.as_ref().map(|(r, t)| (r, t));
+                let view = expectation::surface_view(&run, on, &layout, dt, dx);
+                let model = match &carrier {
+                    Some((r, _)) => importance::Linear::Carrier(r.clone()),
+                    None => importance::Linear::Fixed(run),
+                };
+                Some(Proposal::new(imp, model, &view, field, dt, dx, steps, warmup_steps, samples)?)
             }
             None => None,
-        };
-        // the control statistics need the linear model's exact expectations, which cover
-        // neither a carrier (docs/model.md §2.11) nor soil variability (§3.8) yet: such a
-        // run keeps none
-        let control = match s.has_control() && implement.carrier().is_none() && field.soil().is_none() {
-            true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
-            false => None,
-        };
-        let carrier = match (&carrier_system, tyre_layout) {
-            (Some(system), Some(tyres)) => Some((carrier::Run::new(system, &lin, dt, flat.q)?, tyres)),
-            _ => None,
         };
         let soil = field.soil().copied();
         if let (Some(sv), Some(_)) = (soil, &carrier) {
@@ -258,19 +260,9 @@ impl Simulation {
                  and soil_variance take both): leave the field's `soil` or the implement's `carrier` out",
             ));
         }
-        let soil_run = match (soil, &s.model) {
-            (Some(sv), _) if proposal.is_some() => {
-                return Err(Error::invalid(
-                    "importance",
-                    "importance sampling",
-                    format!(
-                        "is not available with soil variability (cv = {}): its design point and weights \
-                         cover the surface alone; leave `importance` out or the field's `soil` out",
-                        sv.cv
-                    ),
-                ));
-            }
-            (Some(sv), Model::Linear) => {
+        // the soil factor's input to a linear run, and to a nonlinear run's control
+        let soil_run = match soil {
+            Some(sv) if s.model == Model::Linear || control.is_some() => {
                 let gains = implement.soil_gains()?.reaching(sv.rollers);
                 Some(SoilRun::new(&lin, &gains, dt)?)
             }
@@ -347,21 +339,6 @@ impl Simulation {
     /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
     /// synthetic field and rollers reading the surface itself (no envelope).
     pub fn control_expectations(&self) -> Result<ControlExpectations> {
-        if self.carrier.is_some() {
-            return Err(Error::invalid(
-                "carrier",
-                "a carrying vehicle",
-                "the exact expectations do not take a carrier yet (docs/model.md §2.11); compare with \
-                 the analytic Implement.variance instead",
-            ));
-        }
-        if let Some(sv) = &self.soil {
-            return Err(Error::invalid(
-                "field.soil",
-                format!("cv = {}", sv.cv),
-                "the expectations cover the surface alone, not soil variability; leave the field's `soil` out",
-            ));
-        }
         if self.settings.roller_envelope {
             return Err(Error::invalid(
                 "roller_envelope",
@@ -375,13 +352,26 @@ impl Simulation {
         let flat = self.implement.equilibrium()?;
         let run = LinearRun::new(&lin, &a, &e, &f, self.dt, flat.q)?;
         let coarse = self.synth.coarse_spacing().unwrap_or(self.dx);
-        expectation::control_expectations(&run, &self.field, &self.reading(), coarse)
+        // the system's independent inputs (issue 20): the surface at every point it is
+        // read (on a carrier the tyres' too), and the soil factor's g (docs/model.md §4.9)
+        let surface = self.field.sampled_spectrum(self.dx)?;
+        let on = self.carrier.as_ref().map(|(r, t)| (r, t));
+        let view = expectation::surface_view(&run, on, &self.layout, self.dt, self.dx);
+        let mut sources = vec![expectation::Source::surface(view, &surface, coarse)];
+        if let Some(sv) = &self.soil {
+            let gains = self.implement.soil_gains()?.reaching(sv.rollers);
+            let soil_run = SoilRun::new(&lin, &gains, self.dt)?;
+            let offsets = self.layout.offset.map(|o| o / self.dx);
+            let view = expectation::View::soil(&run, &soil_run, self.dt, offsets);
+            sources.push(expectation::Source::soil(view, sv, self.dx));
+        }
+        let load = self.carrier.as_ref().map_or(run.load, |(r, _)| r.load());
+        expectation::control_expectations(&sources, load, &self.reading())
     }
 
     /// How a run reads its heights and is counted, for [`expectation`].
     fn reading(&self) -> Reading {
         Reading {
-            offsets: self.layout.offset.map(|o| o / self.dx),
             steps: self.steps,
             warmup_steps: self.warmup_steps,
             tolerance: self.settings.tolerance,
@@ -527,14 +517,35 @@ impl Simulation {
         let (tracks, factor_tracks) = scratch.tracks(&shape, seed, runs)?;
         let (steps, dt) = (self.steps, self.dt);
         let readers = self.readers(&tracks)?;
+        // the tyres read the surface itself, ahead of the implement (docs/model.md §2.11)
+        let tyre_tracks: Vec<Track<'_>> = match &self.carrier {
+            Some((_, tyre_layout)) => tracks
+                .iter()
+                .map(|tr| Track::new([tr.heights[2]; 3], tyre_layout, self.settings.speed, dt, self.dx))
+                .collect(),
+            None => Vec::new(),
+        };
+        let tyre_readers = self.readers(&tyre_tracks)?;
         // each run's likelihood ratio from its own heights (docs/model.md §4.10)
         let weights: Vec<(f64, f64)> = match &self.proposal {
             Some(p) => readers
                 .iter()
                 .zip(runs)
-                .map(|(r, &run)| (p.log_weight(r), p.component(seed, run).level))
-                .collect(),
+                .enumerate()
+                .map(|(l, (r, &run))| Ok((p.log_weight(r, tyre_readers.get(l))?, p.component(seed, run).level)))
+                .collect::<Result<_>>()?,
             None => vec![(0.0, 0.0); runs.len()],
+        };
+        // a nonlinear run's control over varying soil reads g (issue 20), as a linear run does
+        let log_factors = match (&self.soil, &self.control) {
+            (Some(sv), Some(_)) => Some(control::log_factors(sv, seed, runs, self.samples, self.dx)?),
+            _ => None,
+        };
+        let log_factor_tracks = match (&self.soil, &log_factors) {
+            (Some(sv), Some((g, neutral))) => {
+                control::log_factor_tracks(sv, g, neutral, &self.layout, self.settings.speed, dt, self.dx)
+            }
+            _ => Vec::new(),
         };
         let weigh = |mut outs: Vec<RunOutput>| {
             for (o, &(lw, level)) in outs.iter_mut().zip(&weights) {
@@ -542,15 +553,10 @@ impl Simulation {
             }
             outs
         };
-        if let Some((run, tyre_layout)) = &self.carrier {
-            // the tyres read the surface itself, ahead of the implement (docs/model.md §2.11)
-            let speed = self.settings.speed;
-            let tyre_tracks: Vec<Track<'_>> = tracks
-                .iter()
-                .map(|tr| Track::new([tr.heights[2]; 3], tyre_layout, speed, dt, self.dx))
-                .collect();
+        if let Some((run, _)) = &self.carrier {
             if self.settings.is_dopri5() {
                 let mut all = Vec::with_capacity(tracks.len());
+                let self_run = run;
                 for (l, (track, tyres)) in tracks.iter().zip(&tyre_tracks).enumerate() {
                     let (run, keep) = (&runs[l..=l], &keep[l..=l]);
                     let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
@@ -564,12 +570,20 @@ impl Simulation {
                         self.depth_star,
                         run[0],
                     )?;
-                    integrate(it, steps, dt, run, &mut out)?;
+                    match &self.control {
+                        Some(_) => {
+                            // the carrier's linear run beside it, on the heights as the lanes read them
+                            let h = LaneHeights::<f64>::new(&readers[l..=l], steps + 1);
+                            let t = LaneHeights::<f64>::new(&tyre_readers[l..=l], steps + 1);
+                            let control = carrier::Lanes::new(self_run, &h, &t, dt);
+                            integrate(Controlled::new(it, control), steps, dt, run, &mut out)?
+                        }
+                        None => integrate(it, steps, dt, run, &mut out)?,
+                    }
                     all.extend(self.with_soil(out.finish(run), std::slice::from_ref(track)));
                 }
                 return Ok(weigh(all));
             }
-            let tyre_readers = self.readers(&tyre_tracks)?;
             let heights = LaneHeights::<T>::new(&readers, steps + 1);
             let tyres = LaneHeights::<T>::new(&tyre_readers, steps + 1);
             let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
@@ -585,20 +599,30 @@ impl Simulation {
                     dt,
                     self.depth_star,
                 )?;
-                let result = integrate(it, steps, dt, runs, &mut out);
+                let result = match &self.control {
+                    Some(_) => {
+                        let control = carrier::Lanes::<T>::new(run, &heights, &tyres, dt);
+                        integrate(Controlled::new(it, control), steps, dt, runs, &mut out)
+                    }
+                    None => integrate(it, steps, dt, runs, &mut out),
+                };
                 self.check_rk4_step(runs, out.max_penetration())?;
                 result?;
             }
             return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
         }
         if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, &factor_tracks, runs, keep, cancel).map(weigh);
+            return self.dopri5_runs(&tracks, &factor_tracks, &log_factor_tracks, runs, keep, cancel).map(weigh);
         }
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
         // the soil variability's tracks, read at the step times like the heights
         let factors = match factor_tracks.is_empty() {
             true => None,
             false => Some(LaneHeights::<T>::new(&self.readers(&factor_tracks)?, steps + 1)),
+        };
+        let log_factor_heights = match log_factor_tracks.is_empty() {
+            true => None,
+            false => Some(LaneHeights::<T>::new(&self.readers(&log_factor_tracks)?, steps + 1)),
         };
         let mut out = Outputs::<T>::new(self.sampling(), keep, cancel);
         match &self.linear {
@@ -618,8 +642,9 @@ impl Simulation {
                     .with_soil(factors.as_ref());
                 let result = match &self.control {
                     Some(lin) => {
-                        let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
-                        integrate(it, steps, dt, runs, &mut out)
+                        let soil = self.soil_run.as_ref().zip(log_factor_heights.as_ref());
+                        let control = LinearLanes::<T>::new(lin, &heights, dt).with_soil(soil);
+                        integrate(Controlled::new(it, control), steps, dt, runs, &mut out)
                     }
                     None => integrate(it, steps, dt, runs, &mut out),
                 };
@@ -662,6 +687,7 @@ impl Simulation {
         &self,
         tracks: &[Track<'_>],
         factor_tracks: &[Track<'_>],
+        log_factor_tracks: &[Track<'_>],
         runs: &[u64],
         keep: &[Keep],
         cancel: Option<Arc<AtomicBool>>,
@@ -680,8 +706,13 @@ impl Simulation {
                     // linear model's samples are the bits of a linear run's
                     let readers = self.readers(std::slice::from_ref(track))?;
                     let heights = LaneHeights::<f64>::new(&readers, steps + 1);
+                    let g = match log_factor_tracks.get(l) {
+                        Some(tr) => Some(LaneHeights::<f64>::new(&self.readers(std::slice::from_ref(tr))?, steps + 1)),
+                        None => None,
+                    };
+                    let soil = self.soil_run.as_ref().zip(g.as_ref());
                     integrate(
-                        Controlled::new(it, LinearLanes::new(lin, &heights, dt)),
+                        Controlled::new(it, LinearLanes::new(lin, &heights, dt).with_soil(soil)),
                         steps,
                         dt,
                         run,
@@ -896,11 +927,21 @@ mod tests {
 
     /// E[o_n²] by brute force: each output sample of the engine's own linear stepping
     /// is linear in the heights, o_n = Σ_i W(n, i) y_i, with W read off runs over unit
-    /// impulses y = e_i; then E[o_n²] = Σ_ii' W(n,i) R(i − i') W(n,i').
+    /// impulses y = e_i; then E[o_n²] = Σ_ii' W(n,i) R(i − i') W(n,i'). On a carrier
+    /// (issue 20) the impulses reach the implement's three points and the two tyres.
     #[test]
     fn per_step_variances_equal_the_quadratic_form_of_the_engine_weights() {
-        for (preset, speed, dt) in [("row-unit", 3.33, 2e-3), ("cultivator", 2.0, 4e-3)] {
-            let imp = Implement::preset(preset).unwrap();
+        let tractor = crate::mechanism::CarrierParams::preset("row-crop-tractor").unwrap();
+        for (preset, speed, dt, on_carrier) in [
+            ("row-unit", 3.33, 2e-3, false),
+            ("cultivator", 2.0, 4e-3, false),
+            ("row-unit", 3.33, 2e-3, true),
+            ("cultivator", 2.0, 4e-3, true),
+        ] {
+            let mut imp = Implement::preset(preset).unwrap();
+            if on_carrier {
+                imp = imp.with_carrier(tractor.clone()).unwrap();
+            }
             let field = class_c();
             let mut set = Settings::new(speed, 1.2);
             set.dt = Some(dt);
@@ -927,11 +968,23 @@ mod tests {
                 let heights = LaneHeights::<Pack<4>>::new(&readers, steps + 1);
                 let runs: Vec<u64> = (0..units.len() as u64).collect();
                 let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &keep[..units.len()], None);
-                integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out).unwrap();
+                match &sim.carrier {
+                    Some((run, tyre_layout)) => {
+                        let tyre_tracks: Vec<Track<'_>> =
+                            units.iter().map(|p| Track::new([p, p, p], tyre_layout, speed, sim.dt, dx)).collect();
+                        let tyre_readers = sim.readers(&tyre_tracks).unwrap();
+                        let tyres = LaneHeights::<Pack<4>>::new(&tyre_readers, steps + 1);
+                        let it = carrier::Lanes::new(run, &heights, &tyres, sim.dt);
+                        integrate(it, steps, sim.dt, &runs, &mut out).unwrap();
+                    }
+                    None => {
+                        integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out).unwrap()
+                    }
+                }
+                let load = sim.carrier.as_ref().map_or(lin.load, |(r, _)| r.load());
                 for r in out.finish(&runs) {
                     let tr = r.trace.unwrap();
                     assert_eq!(tr.depth_deviation.len(), steps + 1);
-                    let load = lin.load;
                     weights.push([
                         tr.depth_deviation.clone(),
                         tr.roller_force.iter().map(|f| f[0] - load[0]).collect(),
@@ -941,7 +994,11 @@ mod tests {
             }
             let r = field.sampled_autocovariance(dx, n).unwrap();
             let surface = field.sampled_spectrum(dx).unwrap();
-            let per_step = expectation::per_step_variances(lin, &surface, &sim.reading()).unwrap();
+            let on = sim.carrier.as_ref().map(|(r, t)| (r, t));
+            let view = expectation::surface_view(lin, on, &sim.layout, sim.dt, dx);
+            assert_eq!(view.m, if on_carrier { 5 } else { 3 });
+            let per_step =
+                expectation::per_step_variances(&view, &|l| surface.autocovariance(l), sim.dt, steps).unwrap();
             for nn in [0, 1, 2, 3, 10, 50, 151, steps / 2, steps - 1, steps] {
                 for o in 0..3 {
                     let w: Vec<f64> = (0..n).map(|i| weights[i][o][nn]).collect();
@@ -955,7 +1012,7 @@ mod tests {
                     let fast = per_step[o].get(nn).copied().unwrap_or(*per_step[o].last().unwrap());
                     assert!(
                         (fast - brute).abs() <= 1e-9 * brute.abs().max(1e-30),
-                        "{preset} output {o} step {nn}: {fast} vs brute force {brute}"
+                        "{preset} carrier {on_carrier} output {o} step {nn}: {fast} vs brute force {brute}"
                     );
                 }
             }

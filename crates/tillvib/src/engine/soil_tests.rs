@@ -4,7 +4,6 @@
 
 use super::batch::{Control, Pool, Recording};
 use super::run::{Keep, Method, Model, Settings, Simulation};
-use crate::Error;
 use crate::mechanism::{Implement, VARIANCE_RTOL};
 use crate::profile::{DEFAULT_BAND, Field, IsoClass, SoilVariability};
 
@@ -145,27 +144,5 @@ fn integrators_and_lanes_agree_over_varying_soil() {
         let y = sim.run_batch(&two, 8, &runs, &Recording::default(), &Control::new()).unwrap();
         assert_eq!(x.stats, y.stats);
         assert_eq!(sim.run(8, 5, Keep::default()).unwrap().stats, x.stats[5], "{model:?}");
-    }
-}
-
-#[test]
-fn features_that_cover_the_surface_alone_refuse_soil_variability() {
-    let imp = Implement::preset("row-unit").unwrap();
-    let soil = SoilVariability::new(0.2, 5.0, false).unwrap();
-    let field = Field::iso8608(IsoClass::C, 2.0, DEFAULT_BAND).unwrap().with_soil(Some(soil));
-    let mut set = Settings::new(3.0, 10.0);
-    // the runs keep no control statistics (their expectations cover the surface alone)
-    let sim = Simulation::new(&imp, &field, &set).unwrap();
-    assert!(sim.run(1, 0, Keep::default()).unwrap().stats.control.is_none());
-    set.model = Model::Linear;
-    let sim = Simulation::new(&imp, &field, &set).unwrap();
-    match sim.control_expectations() {
-        Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, "field.soil"),
-        other => panic!("{other:?}"),
-    }
-    set.importance = Some(super::Importance { levels: vec![3.0], defensive: 0.5 });
-    match Simulation::new(&imp, &field, &set) {
-        Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, "importance"),
-        other => panic!("{other:?}"),
     }
 }

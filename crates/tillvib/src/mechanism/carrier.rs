@@ -628,19 +628,4 @@ mod tests {
         }
         assert!(Implement::preset("row-unit").unwrap().linearize().unwrap().carrier_modes().is_empty());
     }
-
-    #[test]
-    fn the_control_expectations_refuse_a_carrier() {
-        let imp = on_tractor("row-unit");
-        let field =
-            crate::profile::Field::iso8608(crate::profile::IsoClass::C, 2.0, crate::profile::DEFAULT_BAND)
-                .unwrap();
-        let mut settings = crate::engine::Settings::new(2.0, 10.0);
-        settings.model = crate::engine::Model::Linear;
-        let sim = crate::engine::Simulation::new(&imp, &field, &settings).expect("a linear run on a carrier");
-        let Err(err) = sim.control_expectations() else {
-            panic!("expectations that leave out the carrier");
-        };
-        assert!(matches!(&err, Error::InvalidParameter { name, .. } if name == "carrier"), "{err}");
-    }
 }

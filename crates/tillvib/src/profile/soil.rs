@@ -114,6 +114,36 @@ impl SoilVariability {
         self.log_variance() * (2.0 + self.ar_coefficient()) / 3.0
     }
 
+    /// The autocovariance of the interpolated g at lag `lag` (m), averaged over the
+    /// grid's phase: the nodes' s² a^|k| smoothed by the hat's autocorrelation, the
+    /// centred cubic B-spline β₃, R(τ) = Σ_k s² a^|k| β₃(τ/d − k) (the inverse
+    /// transform of [`Self::psd`]; R(0) = [`Self::interpolated_variance`]).
+    pub fn autocovariance(&self, lag: f64) -> f64 {
+        let (d, s2, a) = (self.spacing(), self.log_variance(), self.ar_coefficient());
+        let u = lag.abs() / d;
+        let k0 = (u - 2.0).ceil().max(-2.0) as i64;
+        (k0..=(u + 2.0).floor() as i64)
+            .map(|k| {
+                let x = (u - k as f64).abs();
+                let b = if x <= 1.0 {
+                    2.0 / 3.0 - x * x + 0.5 * x * x * x
+                } else if x < 2.0 {
+                    (2.0 - x).powi(3) / 6.0
+                } else {
+                    0.0
+                };
+                s2 * a.powi(k.unsigned_abs() as i32) * b
+            })
+            .sum()
+    }
+
+    /// The variance of the interpolated g over the grid's phase u: s²((1−u)² + u² +
+    /// 2u(1−u)a); its mean, least (u = ½) and greatest (u = 0) values.
+    pub fn phase_variance(&self) -> (f64, f64, f64) {
+        let (s2, a) = (self.log_variance(), self.ar_coefficient());
+        (self.interpolated_variance(), s2 * (1.0 + a) / 2.0, s2)
+    }
+
     /// Nodes the grid needs to cover [0, (n − 1)·dx].
     fn nodes(&self, samples: usize, dx: f64) -> Result<usize> {
         let span = samples.saturating_sub(1) as f64 * dx;
@@ -219,6 +249,45 @@ mod tests {
         // the continuous spectrum integrates to s² (atan: (1/2π)·2·2s²L·(π/2)/L)
         let s2 = sv.log_variance();
         assert!((sv.continuous_psd(0.0) - 2.0 * s2 * 5.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn the_autocovariance_is_the_inverse_transform_of_the_spectrum() {
+        // (1/2π)∫ S(ω) cos(ωτ) dω by the quadrature above, at lags across the B-spline's
+        // pieces and far out; and R(0) the phase-averaged variance
+        let sv = soil(0.3, 5.0);
+        let d = sv.spacing();
+        let top = 400.0 * 2.0 * PI / d;
+        assert!((sv.autocovariance(0.0) - sv.interpolated_variance()).abs() < 1e-15);
+        for tau in [0.3 * d, d, 1.5 * d, 2.7 * d, 10.0 * d, 5.0, 17.3] {
+            let want = integral(|w| sv.psd(w) * (w * tau).cos(), top, 400 * 64);
+            let got = sv.autocovariance(tau);
+            assert!((got - want).abs() < 1e-8 * sv.log_variance(), "τ = {tau}: {got} vs {want}");
+            assert_eq!(got, sv.autocovariance(-tau));
+        }
+        // a direct average over the phase of the interpolated nodes' covariance
+        let (s2, a) = (sv.log_variance(), sv.ar_coefficient());
+        let r = |k: i64| s2 * a.powi(k.unsigned_abs() as i32);
+        for tau in [0.4 * d, 3.25 * d] {
+            let phases = 20_000;
+            let mut sum = 0.0;
+            for i in 0..phases {
+                let x = (i as f64 + 0.5) / phases as f64; // position in nodes, in [0, 1)
+                let y = x + tau / d;
+                let (kx, ky) = (x.floor() as i64, y.floor() as i64);
+                let (ux, uy) = (x - kx as f64, y - ky as f64);
+                let wx = [(kx, 1.0 - ux), (kx + 1, ux)];
+                let wy = [(ky, 1.0 - uy), (ky + 1, uy)];
+                for (i1, w1) in wx {
+                    for (j1, w2) in wy {
+                        sum += w1 * w2 * r(j1 - i1);
+                    }
+                }
+            }
+            let want = sum / phases as f64;
+            let got = sv.autocovariance(tau);
+            assert!((got - want).abs() < 1e-8 * s2, "τ = {tau}: {got} vs {want}");
+        }
     }
 
     #[test]
