@@ -22,28 +22,30 @@ from tillvib.tails import _z
 
 TRACTOR = "row-crop-tractor"
 SPEED = 3.33
+# the carrier's slowest mode sets importance sampling's warm-up (20 time constants, 26 s)
+DURATION = 32.0
 
 
 def test_the_interval_covers_the_exact_linear_probability_on_a_carrier():
     row = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
     field = tillvib.Field.iso8608("C")
     p = 1e-5
-    probe = _core.Simulation(row, field, SPEED, 10.0, model="linear", importance_levels=[1.0])
-    plain = _core.Simulation(row, field, SPEED, 10.0, model="linear", warmup=probe.warmup)
+    probe = _core.Simulation(row, field, SPEED, DURATION, model="linear", importance_levels=[1.0])
+    plain = _core.Simulation(row, field, SPEED, DURATION, model="linear", warmup=probe.warmup)
     # σ is the carrier system's: the stationary mean square of its linear Δh
     assert probe.importance_sigma == pytest.approx(np.sqrt(plain.control_expectations().mean_square), rel=1e-2)
-    bare = _core.Simulation(tillvib.Implement.preset("row-unit"), field, SPEED, 10.0, model="linear",
+    bare = _core.Simulation(tillvib.Implement.preset("row-unit"), field, SPEED, DURATION, model="linear",
                             importance_levels=[1.0])
     assert abs(probe.importance_sigma / bare.importance_sigma - 1) > 0.01  # the carrier matters
     a = probe.importance_sigma * _z(p)
     exact = (
-        _core.Simulation(row, field, SPEED, 10.0, model="linear", warmup=probe.warmup, tolerance=a)
+        _core.Simulation(row, field, SPEED, DURATION, model="linear", warmup=probe.warmup, tolerance=a)
         .control_expectations()
         .exceedance_fraction
     )
     assert exact == pytest.approx(p, rel=0.1)
     sim = _core.Simulation(
-        row, field, SPEED, 10.0, model="linear", tolerance=a, importance_levels=[a / probe.importance_sigma]
+        row, field, SPEED, DURATION, model="linear", tolerance=a, importance_levels=[a / probe.importance_sigma]
     )
     covered, widths = 0, []
     campaigns, runs = 200, 100

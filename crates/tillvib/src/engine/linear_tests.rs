@@ -47,6 +47,8 @@ fn control_statistics_on_a_carrier_and_over_varying_soil_are_the_linear_run_s_bi
             let mut nonlinear = Settings::new(3.0, 2.5);
             (nonlinear.method, nonlinear.dt, nonlinear.tolerance, nonlinear.rtol) =
                 (method, Some(1e-3), 0.004, 1e-6);
+            // the carrier's slow modes set a long default warm-up; the bits need only the same one
+            nonlinear.warmup = Some(0.5);
             let linear = Settings { model: Model::Linear, ..nonlinear.clone() };
             let nl = Simulation::new(&imp, &field, &nonlinear).unwrap();
             let li = Simulation::new(&imp, &field, &linear).unwrap();
