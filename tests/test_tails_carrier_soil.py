@@ -33,19 +33,35 @@ def test_the_interval_covers_the_exact_linear_probability_on_a_carrier():
     probe = _core.Simulation(row, field, SPEED, DURATION, model="linear", importance_levels=[1.0])
     plain = _core.Simulation(row, field, SPEED, DURATION, model="linear", warmup=probe.warmup)
     # σ is the carrier system's: the stationary mean square of its linear Δh
-    assert probe.importance_sigma == pytest.approx(np.sqrt(plain.control_expectations().mean_square), rel=1e-2)
-    bare = _core.Simulation(tillvib.Implement.preset("row-unit"), field, SPEED, DURATION, model="linear",
-                            importance_levels=[1.0])
+    assert probe.importance_sigma == pytest.approx(
+        np.sqrt(plain.control_expectations().mean_square), rel=1e-2
+    )
+    bare = _core.Simulation(
+        tillvib.Implement.preset("row-unit"),
+        field,
+        SPEED,
+        DURATION,
+        model="linear",
+        importance_levels=[1.0],
+    )
     assert abs(probe.importance_sigma / bare.importance_sigma - 1) > 0.01  # the carrier matters
     a = probe.importance_sigma * _z(p)
     exact = (
-        _core.Simulation(row, field, SPEED, DURATION, model="linear", warmup=probe.warmup, tolerance=a)
+        _core.Simulation(
+            row, field, SPEED, DURATION, model="linear", warmup=probe.warmup, tolerance=a
+        )
         .control_expectations()
         .exceedance_fraction
     )
     assert exact == pytest.approx(p, rel=0.1)
     sim = _core.Simulation(
-        row, field, SPEED, DURATION, model="linear", tolerance=a, importance_levels=[a / probe.importance_sigma]
+        row,
+        field,
+        SPEED,
+        DURATION,
+        model="linear",
+        tolerance=a,
+        importance_levels=[a / probe.importance_sigma],
     )
     covered, widths = 0, []
     campaigns, runs = 200, 100
@@ -82,17 +98,44 @@ def test_over_varying_soil_the_estimate_agrees_with_a_plain_campaign(rollers):
         .exceedance_fraction
     )
     kwargs = dict(model="linear", tolerance=a, warmup=probe.warmup)
-    imp = _core.Simulation(row, field, SPEED, 10.0, importance_levels=[a / probe.importance_sigma], **kwargs)
+    imp = _core.Simulation(
+        row, field, SPEED, 10.0, importance_levels=[a / probe.importance_sigma], **kwargs
+    )
     plain = _core.Simulation(row, field, SPEED, 10.0, **kwargs)
     runs = list(range(400))
     b = imp.batch(7, runs)
-    est = mean_interval(np.exp(np.asarray(b.log_weights)) * np.asarray(b.statistics["exceedance_fraction"]))
+    est = mean_interval(
+        np.exp(np.asarray(b.log_weights)) * np.asarray(b.statistics["exceedance_fraction"])
+    )
     ref = mean_interval(np.asarray(plain.batch(8, runs).statistics["exceedance_fraction"]))
     se = np.hypot(est.stderr, ref.stderr)
     print(
-        f"soil rollers={rollers}: exact {exact:.4e}, importance {est.estimate:.4e} ± {est.stderr:.1e}, "
-        f"plain {ref.estimate:.4e} ± {ref.stderr:.1e}, z = {(est.estimate - ref.estimate) / se:+.2f}, "
+        f"soil rollers={rollers}: exact {exact:.4e}, "
+        f"importance {est.estimate:.4e} ± {est.stderr:.1e}, "
+        f"plain {ref.estimate:.4e} ± {ref.stderr:.1e}, "
+        f"z = {(est.estimate - ref.estimate) / se:+.2f}, "
         f"z(exact) = {(est.estimate - exact) / est.stderr:+.2f}"
     )
     assert abs(est.estimate - ref.estimate) <= 3 * se
     assert abs(est.estimate - exact) <= 3 * est.stderr
+
+
+@pytest.mark.parametrize("case", ["carrier", "soil"])
+def test_a_nonlinear_run_carries_the_weight_of_its_heights(case):
+    # the weight is a function of the run's heights alone (its linear Δh over them): a
+    # nonlinear run, RK4 or Dormand–Prince, carries the linear run's weight bit for bit
+    if case == "carrier":
+        row = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
+        field = tillvib.Field.iso8608("C")
+    else:
+        row = tillvib.Implement.preset("row-unit")
+        field = tillvib.Field.iso8608("C", soil=SoilVariability(0.3, 2.0, rollers=True))
+    kwargs = dict(importance_levels=[3.0, 4.0], importance_defensive=0.2, dt=1e-3)
+    runs = list(range(6))
+    linear = _core.Simulation(row, field, SPEED, DURATION, model="linear", **kwargs).batch(3, runs)
+    for method in ("rk4", "dopri5"):
+        sim = _core.Simulation(row, field, SPEED, DURATION, method=method, **kwargs)
+        b = sim.batch(3, runs)
+        assert list(b.log_weights) == list(linear.log_weights), method
+        assert list(b.levels) == list(linear.levels)
+        assert any(level > 0 for level in b.levels)

@@ -19,8 +19,8 @@ use nalgebra::DMatrix;
 
 use crate::engine::control::Stepped;
 use crate::engine::dopri5::Dopri5;
-use crate::engine::expectation::View;
 use crate::engine::exact::{first_order, van_loan};
+use crate::engine::expectation::View;
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::rk4::{Rhs, Stage, step};

@@ -79,7 +79,6 @@ pub(crate) const OUTPUTS: usize = 3;
 /// Inputs: heights under O, O₁, W.
 const INPUTS: usize = 3;
 
-
 /// How a run reads its heights and is counted.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Reading {
@@ -304,7 +303,8 @@ pub(crate) fn responses(view: &View, dt: f64, steps: usize) -> Result<Responses>
         len += 1;
         for o in 0..OUTPUTS {
             let prev = &v[o];
-            let next: Vec<f64> = (0..n).map(|j| (0..n).map(|i| prev[i] * view.phi[i * n + j]).sum()).collect();
+            let next: Vec<f64> =
+                (0..n).map(|j| (0..n).map(|i| prev[i] * view.phi[i * n + j]).sum()).collect();
             let (a, b) = (view.row_times(prev, &view.p0), view.row_times(&next, &view.p1));
             t[o].push(a.iter().zip(&b).map(|(x, y)| x + y).collect());
             delta[o].push(view.row_times(&next, &g_p1));
@@ -378,7 +378,9 @@ pub(crate) fn per_step_variances(
             })
             .collect();
         // g(n) at index n + 1 of the convolution; g(−1) = 0
-        let g_at = |k: i64| -> Vec<f64> { (0..m).map(|p| if k < 0 { 0.0 } else { g[p][(k + 1) as usize] }).collect() };
+        let g_at = |k: i64| -> Vec<f64> {
+            (0..m).map(|p| if k < 0 { 0.0 } else { g[p][(k + 1) as usize] }).collect()
+        };
         let c0 = &cov[0];
         let mut a_n = 0.0;
         let mut e = Vec::with_capacity(len + 1);
@@ -463,7 +465,9 @@ pub(crate) fn control_expectations(
         let part = per_step_variances(&src.view, src.r_at.as_ref(), dt, steps)?;
         let stationary = part[0].last().copied().unwrap_or(0.0).max(0.0);
         let discrepancy = phase_discrepancy(dx, src.period, warmup_steps.min(steps), steps);
-        let share = (warmup_steps..=steps).map(|nn| part[0].get(nn).copied().unwrap_or(stationary).max(0.0)).sum::<f64>()
+        let share = (warmup_steps..=steps)
+            .map(|nn| part[0].get(nn).copied().unwrap_or(stationary).max(0.0))
+            .sum::<f64>()
             / counted as f64;
         bound += 10.0 * src.ripple * discrepancy * share;
         (weighted_ripple, total) = (weighted_ripple + src.ripple * share, total + share);

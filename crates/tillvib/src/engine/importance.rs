@@ -108,6 +108,8 @@ pub struct Component {
 /// alone: the soil factor is drawn from its own law, unshifted, so the density ratio is
 /// the surface's.
 #[derive(Debug, Clone)]
+// one per simulation, built once and never moved in a step loop: its size does not matter
+#[allow(clippy::large_enum_variant)]
 pub(crate) enum Linear {
     Fixed(LinearRun),
     Carrier(carrier::Run),
@@ -257,7 +259,11 @@ impl Proposal {
         match &self.lin {
             Linear::Carrier(run) => {
                 let tyres = tyres.ok_or_else(|| {
-                    Error::invalid("importance", "a carrier", "weighed without its tyres' heights (an engine bug)")
+                    Error::invalid(
+                        "importance",
+                        "a carrier",
+                        "weighed without its tyres' heights (an engine bug)",
+                    )
                 })?;
                 let tyres = LaneHeights::<f64>::new(std::slice::from_ref(tyres), self.k_hi + 1);
                 let mut it = carrier::Lanes::new(run, &heights, &tyres, self.dt);

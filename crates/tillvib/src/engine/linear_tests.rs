@@ -99,8 +99,16 @@ fn control_expectations_agree_with_long_linear_campaigns() {
         let figures: [(&str, f64, Vec<f64>); 4] = [
             ("mean square", e.mean_square, b.stats.iter().map(|s| s.mean_square_depth_deviation()).collect()),
             ("exceedance", e.exceedance_fraction, b.stats.iter().map(|s| s.exceedance_fraction()).collect()),
-            ("front lift-off", e.liftoff_fraction[0], b.stats.iter().map(|s| s.liftoff_fraction()[0]).collect()),
-            ("rear lift-off", e.liftoff_fraction[1], b.stats.iter().map(|s| s.liftoff_fraction()[1]).collect()),
+            (
+                "front lift-off",
+                e.liftoff_fraction[0],
+                b.stats.iter().map(|s| s.liftoff_fraction()[0]).collect(),
+            ),
+            (
+                "rear lift-off",
+                e.liftoff_fraction[1],
+                b.stats.iter().map(|s| s.liftoff_fraction()[1]).collect(),
+            ),
         ];
         for (what, want, v) in figures {
             let (m, se) = mean_se(&v);

@@ -532,7 +532,9 @@ impl Simulation {
                 .iter()
                 .zip(runs)
                 .enumerate()
-                .map(|(l, (r, &run))| Ok((p.log_weight(r, tyre_readers.get(l))?, p.component(seed, run).level)))
+                .map(|(l, (r, &run))| {
+                    Ok((p.log_weight(r, tyre_readers.get(l))?, p.component(seed, run).level))
+                })
                 .collect::<Result<_>>()?,
             None => vec![(0.0, 0.0); runs.len()],
         };
@@ -612,7 +614,9 @@ impl Simulation {
             return Ok(self.with_soil(weigh(out.finish(runs)), &tracks));
         }
         if self.settings.is_dopri5() {
-            return self.dopri5_runs(&tracks, &factor_tracks, &log_factor_tracks, runs, keep, cancel).map(weigh);
+            return self
+                .dopri5_runs(&tracks, &factor_tracks, &log_factor_tracks, runs, keep, cancel)
+                .map(weigh);
         }
         let heights = LaneHeights::<T>::new(&readers, steps + 1);
         // the soil variability's tracks, read at the step times like the heights
@@ -707,7 +711,9 @@ impl Simulation {
                     let readers = self.readers(std::slice::from_ref(track))?;
                     let heights = LaneHeights::<f64>::new(&readers, steps + 1);
                     let g = match log_factor_tracks.get(l) {
-                        Some(tr) => Some(LaneHeights::<f64>::new(&self.readers(std::slice::from_ref(tr))?, steps + 1)),
+                        Some(tr) => {
+                            Some(LaneHeights::<f64>::new(&self.readers(std::slice::from_ref(tr))?, steps + 1))
+                        }
                         None => None,
                     };
                     let soil = self.soil_run.as_ref().zip(g.as_ref());
@@ -940,7 +946,7 @@ mod tests {
         ] {
             let mut imp = Implement::preset(preset).unwrap();
             if on_carrier {
-                imp = imp.with_carrier(tractor.clone()).unwrap();
+                imp = imp.with_carrier(tractor).unwrap();
             }
             let field = class_c();
             let mut set = Settings::new(speed, 1.2);
@@ -970,15 +976,18 @@ mod tests {
                 let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &keep[..units.len()], None);
                 match &sim.carrier {
                     Some((run, tyre_layout)) => {
-                        let tyre_tracks: Vec<Track<'_>> =
-                            units.iter().map(|p| Track::new([p, p, p], tyre_layout, speed, sim.dt, dx)).collect();
+                        let tyre_tracks: Vec<Track<'_>> = units
+                            .iter()
+                            .map(|p| Track::new([p, p, p], tyre_layout, speed, sim.dt, dx))
+                            .collect();
                         let tyre_readers = sim.readers(&tyre_tracks).unwrap();
                         let tyres = LaneHeights::<Pack<4>>::new(&tyre_readers, steps + 1);
                         let it = carrier::Lanes::new(run, &heights, &tyres, sim.dt);
                         integrate(it, steps, sim.dt, &runs, &mut out).unwrap();
                     }
                     None => {
-                        integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out).unwrap()
+                        integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out)
+                            .unwrap()
                     }
                 }
                 let load = sim.carrier.as_ref().map_or(lin.load, |(r, _)| r.load());
@@ -998,7 +1007,8 @@ mod tests {
             let view = expectation::surface_view(lin, on, &sim.layout, sim.dt, dx);
             assert_eq!(view.m, if on_carrier { 5 } else { 3 });
             let per_step =
-                expectation::per_step_variances(&view, &|l| surface.autocovariance(l), sim.dt, steps).unwrap();
+                expectation::per_step_variances(&view, &|l| surface.autocovariance(l), sim.dt, steps)
+                    .unwrap();
             for nn in [0, 1, 2, 3, 10, 50, 151, steps / 2, steps - 1, steps] {
                 for o in 0..3 {
                     let w: Vec<f64> = (0..n).map(|i| weights[i][o][nn]).collect();
