@@ -237,10 +237,6 @@ def monte_carlo(
         settings["seed"] = seed
     campaign = as_campaign(implement, field, speed, duration, runs, **settings)
     warn_equilibrium(campaign.implement.equilibrium().warnings)
-    if getattr(campaign.field, "soil", None) is not None and campaign.control:
-        # the control statistics' exact expectations cover the surface alone
-        # (docs/model.md §3.8): the runs keep none
-        campaign = campaign.replace(control=False)
     kind = StatisticsTable(spectrum_runs=SPECTRUM_RUNS)
     out = runner.run(
         campaign,
@@ -617,12 +613,6 @@ class MonteCarloResult:
             return {
                 "enabled": False,
                 "reason": "a linear campaign has no control: its statistics are the controls'",
-            }
-        if getattr(self.field, "soil", None) is not None:
-            return {
-                "enabled": False,
-                "reason": "soil variability: the controls' exact expectations cover the "
-                "surface alone (docs/model.md §3.8)",
             }
         if not self.control:
             return {"enabled": False, "reason": "the campaign ran with control=False"}

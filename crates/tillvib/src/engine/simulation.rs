@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 use crate::dispatch::{self, Kernel, Simd};
 use crate::engine::batch::Control;
 use crate::engine::carrier;
-use crate::engine::control::Controlled;
+use crate::engine::control::{self, Controlled};
 use crate::engine::dopri5::NonlinearRun;
 use crate::engine::exact::{self, LinearLanes, LinearRun, SoilRun};
 use crate::engine::expectation::{self, ControlExpectations, Reading};
@@ -131,10 +131,20 @@ pub(crate) enum Solver {
     /// The nonlinear model by RK4 in SIMD lanes, its step checked a posteriori against
     /// the stiffest contact a run reaches (§4.1) on the linear model `step_check`, with
     /// the linear model stepped beside it for the control statistics if they are kept.
-    Rk4 { step_check: LinearModel, control: Option<LinearRun> },
+    Rk4 { step_check: LinearModel, control: Option<ControlRun<LinearRun, SoilRun>> },
     /// The nonlinear model by Dormand–Prince, one run at a time, with the control run
     /// if the control statistics are kept.
-    Dopri5 { control: Option<LinearRun> },
+    Dopri5 { control: Option<ControlRun<LinearRun, SoilRun>> },
+}
+
+/// The exact linear model stepped beside a nonlinear run for its control statistics
+/// (docs/model.md §4.9): the same discretisation a linear run has, with the soil
+/// factor's linear input g over varying soil, so that its statistics are a linear run's
+/// bits.
+#[derive(Debug, Clone)]
+pub(crate) struct ControlRun<R, S> {
+    run: R,
+    soil: Option<S>,
 }
 
 /// The model and integrator of an implement on its carrying vehicle (§2.11).
@@ -146,10 +156,11 @@ pub(crate) enum CarriedSolver {
     /// variability's linear input through the combined system if the soil varies.
     Exact { run: carrier::Run, soil: Option<carrier::SoilRun> },
     /// The moving-hitch equations by RK4 in SIMD lanes, the step checked as without a
-    /// carrier.
-    Rk4 { step_check: LinearModel },
-    /// The moving-hitch equations by Dormand–Prince, one run at a time.
-    Dopri5,
+    /// carrier, with the carrier's linear run beside it for the control statistics.
+    Rk4 { step_check: LinearModel, control: Option<ControlRun<carrier::Run, carrier::SoilRun>> },
+    /// The moving-hitch equations by Dormand–Prince, one run at a time, with the control
+    /// run if the statistics are kept.
+    Dopri5 { control: Option<ControlRun<carrier::Run, carrier::SoilRun>> },
 }
 
 impl Plan {
@@ -164,15 +175,19 @@ impl Plan {
     fn step_check(&self) -> Option<&LinearModel> {
         match self {
             Plan::Fixed(Solver::Rk4 { step_check, .. })
-            | Plan::Carried { solver: CarriedSolver::Rk4 { step_check }, .. } => Some(step_check),
+            | Plan::Carried { solver: CarriedSolver::Rk4 { step_check, .. }, .. } => Some(step_check),
             _ => None,
         }
     }
-    /// The control run beside the nonlinear model, if the runs keep control statistics.
-    fn control(&self) -> Option<&LinearRun> {
+    /// Whether a linear run steps beside the nonlinear model for the control statistics.
+    fn has_control(&self) -> bool {
         match self {
-            Plan::Fixed(Solver::Rk4 { control, .. } | Solver::Dopri5 { control }) => control.as_ref(),
-            _ => None,
+            Plan::Fixed(Solver::Rk4 { control, .. } | Solver::Dopri5 { control }) => control.is_some(),
+            Plan::Carried {
+                solver: CarriedSolver::Rk4 { control, .. } | CarriedSolver::Dopri5 { control },
+                ..
+            } => control.is_some(),
+            _ => false,
         }
     }
 }
@@ -184,6 +199,12 @@ struct GroupInputs<'g, 's> {
     /// The soil factors' tracks (empty over uniform soil).
     factor_tracks: &'g [Track<'s>],
     readers: &'g [[StepReader<'s>; 3]],
+    /// On a carrier, where its tyres read the surface (empty with A fixed).
+    tyre_tracks: &'g [Track<'s>],
+    tyre_readers: &'g [[StepReader<'s>; 3]],
+    /// The soil factor's g under O, O₁, W for a nonlinear run's control (empty unless
+    /// the soil varies and the runs keep control statistics).
+    log_factor_tracks: &'g [Track<'g>],
     runs: &'g [u64],
     keep: &'g [Keep],
     cancel: Option<Arc<AtomicBool>>,
@@ -194,14 +215,6 @@ impl Simulation {
     pub fn new(implement: &Implement, field: &Field, settings: &Settings) -> Result<Simulation> {
         let s = settings.clone();
         s.validate()?;
-        if implement.carrier().is_some() && s.importance.is_some() {
-            return Err(Error::invalid(
-                "carrier",
-                "a carrying vehicle",
-                "importance sampling does not take a carrier yet (docs/model.md §2.11): leave out \
-                 the tails, or remove the carrier",
-            ));
-        }
         let speed = s.speed;
         // the soil force (if any) at the run's speed; nothing else depends on it
         let bound = implement.at_speed(speed)?;
@@ -299,6 +312,16 @@ impl Simulation {
             ));
         }
         let radius = [implement.params().rollers[0].r, implement.params().rollers[1].r];
+        // the carrier's linear run, for importance sampling's design points (the proposal
+        // below) and as the control of a nonlinear run on it
+        let carrier_run = match &carrier_system {
+            Some(system) => Some(carrier::Run::new(system, &lin, dt, flat.q)?),
+            None => None,
+        };
+        // the mixture's design points and weights are those of the whole linear system's
+        // response to the surface: the fixed hitch's, or the carrier's with its five
+        // reading points; over varying soil the factor is drawn unshifted from its own law
+        // (docs/model.md §4.10)
         let proposal = match &s.importance {
             Some(imp) => {
                 if field.spectrum().is_none() {
@@ -310,61 +333,70 @@ impl Simulation {
                     ));
                 }
                 let run = LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?;
-                let offsets = layout.offset.map(|o| o / dx);
-                Some(Proposal::new(imp, run, field, offsets, dt, dx, steps, warmup_steps, samples)?)
+                let on = carrier_run.as_ref().zip(tyre_layout.as_ref());
+                let view = expectation::surface_view(&run, on, &layout, dt, dx);
+                let model = match &carrier_run {
+                    Some(r) => importance::Linear::Carrier(r.clone()),
+                    None => importance::Linear::Fixed(run),
+                };
+                Some(Proposal::new(imp, model, &view, field, dt, dx, steps, warmup_steps, samples)?)
             }
             None => None,
         };
-        // the control statistics need the linear model's exact expectations, which cover
-        // neither a carrier (docs/model.md §2.11) nor soil variability (§3.8) yet: such a
-        // run keeps none
-        let control = match s.has_control() && implement.carrier().is_none() && field.soil().is_none() {
-            true => Some(LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?),
-            false => None,
-        };
         let soil = field.soil().copied();
-        if let (Some(sv), Some(_)) = (soil, &proposal) {
-            return Err(Error::invalid(
-                "importance",
-                "importance sampling",
-                format!(
-                    "is not available with soil variability (cv = {}): its design point and weights \
-                     cover the surface alone; leave `importance` out or the field's `soil` out",
-                    sv.cv
-                ),
-            ));
-        }
-        // the soil variability's linear input (docs/model.md §3.8), for a linear run
-        let soil_gains = match (soil, s.model) {
-            (Some(sv), Model::Linear) => Some(implement.soil_gains()?.reaching(sv.rollers)),
+        // the soil variability's linear input (docs/model.md §3.8), for a linear run and for
+        // a nonlinear run's control
+        let soil_gains = match soil {
+            Some(sv) if s.model == Model::Linear || s.has_control() => {
+                Some(implement.soil_gains()?.reaching(sv.rollers))
+            }
             _ => None,
+        };
+        let fixed_exact = |gains: &Option<_>| -> Result<ControlRun<LinearRun, SoilRun>> {
+            Ok(ControlRun {
+                run: LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?,
+                soil: match gains {
+                    Some(g) => Some(SoilRun::new(&lin, g, dt)?),
+                    None => None,
+                },
+            })
         };
         let plan = match (carrier_system, tyre_layout) {
             (Some(system), Some(tyres)) => Plan::Carried {
                 tyres,
-                solver: match (s.model, s.method) {
-                    (Model::Linear, _) => CarriedSolver::Exact {
-                        run: carrier::Run::new(&system, &lin, dt, flat.q)?,
+                solver: {
+                    let exact = ControlRun {
+                        run: match carrier_run {
+                            Some(run) => run,
+                            None => carrier::Run::new(&system, &lin, dt, flat.q)?,
+                        },
                         soil: match &soil_gains {
                             Some(gains) => Some(carrier::SoilRun::new(&system, gains, dt)?),
                             None => None,
                         },
-                    },
-                    (Model::Nonlinear, Method::Rk4) => CarriedSolver::Rk4 { step_check: lin },
-                    (Model::Nonlinear, Method::Dopri5) => CarriedSolver::Dopri5,
+                    };
+                    let control = s.has_control().then_some(exact.clone());
+                    match (s.model, s.method) {
+                        (Model::Linear, _) => CarriedSolver::Exact { run: exact.run, soil: exact.soil },
+                        (Model::Nonlinear, Method::Rk4) => CarriedSolver::Rk4 { step_check: lin, control },
+                        (Model::Nonlinear, Method::Dopri5) => CarriedSolver::Dopri5 { control },
+                    }
                 },
             },
-            _ => Plan::Fixed(match (s.model, s.method) {
-                (Model::Linear, _) => Solver::Exact {
-                    run: LinearRun::new(&lin, &a, &e, &f, dt, flat.q)?,
-                    soil: match &soil_gains {
-                        Some(gains) => Some(SoilRun::new(&lin, gains, dt)?),
-                        None => None,
-                    },
-                },
-                (Model::Nonlinear, Method::Rk4) => Solver::Rk4 { step_check: lin, control },
-                (Model::Nonlinear, Method::Dopri5) => Solver::Dopri5 { control },
-            }),
+            _ => {
+                let control = match s.has_control() {
+                    true => Some(fixed_exact(&soil_gains)?),
+                    false => None,
+                };
+                Plan::Fixed(match (s.model, s.method) {
+                    (Model::Linear, _) => {
+                        let exact = fixed_exact(&soil_gains)?;
+                        Solver::Exact { run: exact.run, soil: exact.soil }
+                    }
+                    (Model::Nonlinear, Method::Rk4) => Solver::Rk4 { step_check: lin, control },
+                    (Model::Nonlinear, Method::Dopri5) => Solver::Dopri5 { control },
+                })
+            }
         };
         Ok(Simulation {
             implement: implement.clone(),
@@ -432,21 +464,6 @@ impl Simulation {
     /// nonlinear campaign, and what a linear campaign's statistics average to. Needs a
     /// synthetic field and rollers reading the surface itself (no envelope).
     pub fn control_expectations(&self) -> Result<ControlExpectations> {
-        if let Plan::Carried { .. } = self.plan {
-            return Err(Error::invalid(
-                "carrier",
-                "a carrying vehicle",
-                "the exact expectations do not take a carrier yet (docs/model.md §2.11); compare with \
-                 the analytic Implement.variance instead",
-            ));
-        }
-        if let Some(sv) = &self.soil {
-            return Err(Error::invalid(
-                "field.soil",
-                format!("cv = {}", sv.cv),
-                "the expectations cover the surface alone, not soil variability; leave the field's `soil` out",
-            ));
-        }
         if self.settings.roller_envelope {
             return Err(Error::invalid(
                 "roller_envelope",
@@ -460,13 +477,35 @@ impl Simulation {
         let flat = self.implement.equilibrium()?;
         let run = LinearRun::new(&lin, &a, &e, &f, self.dt, flat.q)?;
         let coarse = self.synth.coarse_spacing().unwrap_or(self.dx);
-        expectation::control_expectations(&run, &self.field, &self.reading(), coarse)
+        // the system's independent inputs: the surface at every point it is read (on a
+        // carrier the tyres' too), and the soil factor's g (docs/model.md §4.9)
+        let surface = self.field.sampled_spectrum(self.dx)?;
+        let carried = match &self.plan {
+            Plan::Carried { tyres, .. } => {
+                let system = carrier::System::new(&lin)?;
+                Some((carrier::Run::new(&system, &lin, self.dt, flat.q)?, tyres))
+            }
+            Plan::Fixed(_) => None,
+        };
+        let on = carried.as_ref().map(|(r, t)| (r, *t));
+        let view = expectation::surface_view(&run, on, &self.layout, self.dt, self.dx);
+        let mut sources = vec![expectation::Source::surface(view, &surface, coarse)];
+        if let Some(sv) = &self.soil {
+            // with one-way coupling the soil acts on the implement alone: its response is
+            // the fixed hitch's on a carrier too
+            let gains = self.implement.soil_gains()?.reaching(sv.rollers);
+            let soil_run = SoilRun::new(&lin, &gains, self.dt)?;
+            let offsets = self.layout.offset.map(|o| o / self.dx);
+            let view = expectation::View::soil(&run, &soil_run, self.dt, offsets);
+            sources.push(expectation::Source::soil(view, sv, self.dx));
+        }
+        let load = carried.as_ref().map_or(run.load, |(r, _)| r.load());
+        expectation::control_expectations(&sources, load, &self.reading())
     }
 
     /// How a run reads its heights and is counted, for [`expectation`].
     fn reading(&self) -> Reading {
         Reading {
-            offsets: self.layout.offset.map(|o| o / self.dx),
             steps: self.steps,
             warmup_steps: self.warmup_steps,
             tolerance: self.settings.tolerance,
@@ -547,7 +586,7 @@ impl Simulation {
             // a linear contact (p = 1) never stiffens: the check has nothing to find
             track_penetration: self.plan.step_check().is_some()
                 && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
-            control: self.plan.control().is_some(),
+            control: self.plan.has_control(),
             thresholds: self.settings.thresholds,
         }
     }
@@ -612,19 +651,48 @@ impl Simulation {
         let cancel = scratch.cancel.clone();
         let (tracks, factor_tracks) = scratch.tracks(&shape, seed, runs)?;
         let readers = self.readers(&tracks)?;
+        let (speed, dt) = (self.settings.speed, self.dt);
+        // on a carrier the tyres read the surface itself, ahead of the implement
+        // (docs/model.md §2.11)
+        let tyre_tracks: Vec<Track<'_>> = match &self.plan {
+            Plan::Carried { tyres, .. } => {
+                tracks.iter().map(|tr| Track::new([tr.heights[2]; 3], tyres, speed, dt, self.dx)).collect()
+            }
+            Plan::Fixed(_) => Vec::new(),
+        };
+        let tyre_readers = self.readers(&tyre_tracks)?;
         // each run's likelihood ratio from its own heights (docs/model.md §4.10)
         let weights: Vec<(f64, f64)> = match &self.proposal {
             Some(p) => readers
                 .iter()
                 .zip(runs)
-                .map(|(r, &run)| (p.log_weight(r), p.component(seed, run).level))
-                .collect(),
+                .enumerate()
+                .map(|(l, (r, &run))| {
+                    Ok((p.log_weight(r, tyre_readers.get(l))?, p.component(seed, run).level))
+                })
+                .collect::<Result<_>>()?,
             None => vec![(0.0, 0.0); runs.len()],
+        };
+        // a nonlinear run's control over varying soil reads g, as a linear run does
+        let log_factors = match &self.soil {
+            Some(sv) if self.plan.has_control() => {
+                Some(control::log_factors(sv, seed, runs, self.samples, self.dx)?)
+            }
+            _ => None,
+        };
+        let log_factor_tracks = match (&self.soil, &log_factors) {
+            (Some(sv), Some((g, neutral))) => {
+                control::log_factor_tracks(sv, g, neutral, &self.layout, speed, dt, self.dx)
+            }
+            _ => Vec::new(),
         };
         let group = GroupInputs {
             tracks: &tracks,
             factor_tracks: &factor_tracks,
             readers: &readers,
+            tyre_tracks: &tyre_tracks,
+            tyre_readers: &tyre_readers,
+            log_factor_tracks: &log_factor_tracks,
             runs,
             keep,
             cancel,
@@ -654,10 +722,11 @@ impl Simulation {
     fn fixed<T: Real>(&self, solver: &Solver, g: GroupInputs<'_, '_>) -> Result<Vec<RunOutput>> {
         let (steps, dt, runs) = (self.steps, self.dt, g.runs);
         if let Solver::Dopri5 { control } = solver {
-            return self.dopri5_runs(g.tracks, g.factor_tracks, runs, g.keep, g.cancel, control.as_ref());
+            return self.dopri5_runs(&g, control.as_ref());
         }
         let heights = LaneHeights::<T>::new(g.readers, steps + 1);
         let factors = self.factor_heights::<T>(g.factor_tracks)?;
+        let log_factors = self.factor_heights::<T>(g.log_factor_tracks)?;
         let mut out = Outputs::<T>::new(self.sampling(), g.keep, g.cancel);
         match solver {
             Solver::Exact { run, soil } => {
@@ -675,9 +744,10 @@ impl Simulation {
                 let it = NonlinearLanes::<T>::new(&self.implement, x, &heights, dt, self.depth_star)
                     .with_soil(factors.as_ref());
                 let result = match control {
-                    Some(lin) => {
-                        let it = Controlled::new(it, LinearLanes::<T>::new(lin, &heights, dt));
-                        integrate(it, steps, dt, runs, &mut out)
+                    Some(c) => {
+                        let soil = c.soil.as_ref().zip(log_factors.as_ref());
+                        let linear = LinearLanes::<T>::new(&c.run, &heights, dt).with_soil(soil);
+                        integrate(Controlled::new(it, linear), steps, dt, runs, &mut out)
                     }
                     None => integrate(it, steps, dt, runs, &mut out),
                 };
@@ -699,16 +769,15 @@ impl Simulation {
         solver: &CarriedSolver,
         g: GroupInputs<'_, '_>,
     ) -> Result<Vec<RunOutput>> {
-        let (steps, dt, runs, speed) = (self.steps, self.dt, g.runs, self.settings.speed);
-        let tyre_tracks: Vec<Track<'_>> =
-            g.tracks.iter().map(|tr| Track::new([tr.heights[2]; 3], tyres, speed, dt, self.dx)).collect();
-        if let CarriedSolver::Dopri5 = solver {
-            return self.carried_dopri5_runs(g.tracks, &tyre_tracks, g.factor_tracks, runs, g.keep, g.cancel);
+        let (steps, dt, runs) = (self.steps, self.dt, g.runs);
+        debug_assert_eq!(g.tyre_tracks.len(), g.tracks.len(), "the tyres' tracks follow {tyres:?}");
+        if let CarriedSolver::Dopri5 { control } = solver {
+            return self.carried_dopri5_runs(&g, control.as_ref());
         }
-        let tyre_readers = self.readers(&tyre_tracks)?;
         let heights = LaneHeights::<T>::new(g.readers, steps + 1);
-        let tyre_heights = LaneHeights::<T>::new(&tyre_readers, steps + 1);
+        let tyre_heights = LaneHeights::<T>::new(g.tyre_readers, steps + 1);
         let factors = self.factor_heights::<T>(g.factor_tracks)?;
+        let log_factors = self.factor_heights::<T>(g.log_factor_tracks)?;
         let mut out = Outputs::<T>::new(self.sampling(), g.keep, g.cancel);
         match solver {
             CarriedSolver::Exact { run, soil } => {
@@ -716,22 +785,30 @@ impl Simulation {
                 let it = carrier::Lanes::<T>::new(run, &heights, &tyre_heights, dt).with_soil(soil);
                 integrate(it, steps, dt, runs, &mut out)?
             }
-            CarriedSolver::Rk4 { step_check } => {
+            CarriedSolver::Rk4 { step_check, control } => {
                 let it = carrier::MovingLanes::<T>::start(
                     &self.implement,
                     &heights,
                     &tyre_heights,
                     g.readers,
-                    &tyre_readers,
+                    g.tyre_readers,
                     dt,
                     self.depth_star,
                 )?
                 .with_soil(factors.as_ref());
-                let result = integrate(it, steps, dt, runs, &mut out);
+                let result = match control {
+                    Some(c) => {
+                        let soil = c.soil.as_ref().zip(log_factors.as_ref());
+                        let linear =
+                            carrier::Lanes::<T>::new(&c.run, &heights, &tyre_heights, dt).with_soil(soil);
+                        integrate(Controlled::new(it, linear), steps, dt, runs, &mut out)
+                    }
+                    None => integrate(it, steps, dt, runs, &mut out),
+                };
                 self.check_rk4_step(step_check, runs, out.max_penetration())?;
                 result?
             }
-            CarriedSolver::Dopri5 => {} // integrated above, one run at a time
+            CarriedSolver::Dopri5 { .. } => {} // integrated above, one run at a time
         }
         Ok(out.finish(runs))
     }
@@ -765,34 +842,27 @@ impl Simulation {
     #[inline(never)]
     fn dopri5_runs(
         &self,
-        tracks: &[Track<'_>],
-        factor_tracks: &[Track<'_>],
-        runs: &[u64],
-        keep: &[Keep],
-        cancel: Option<Arc<AtomicBool>>,
-        control: Option<&LinearRun>,
+        g: &GroupInputs<'_, '_>,
+        control: Option<&ControlRun<LinearRun, SoilRun>>,
     ) -> Result<Vec<RunOutput>> {
         let (steps, dt) = (self.steps, self.dt);
-        let mut all = Vec::with_capacity(tracks.len());
-        for (l, track) in tracks.iter().enumerate() {
-            let (run, keep) = (&runs[l..=l], &keep[l..=l]);
-            let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
+        let mut all = Vec::with_capacity(g.tracks.len());
+        for (l, track) in g.tracks.iter().enumerate() {
+            let (run, keep) = (&g.runs[l..=l], &g.keep[l..=l]);
+            let mut out = Outputs::<f64>::new(self.sampling(), keep, g.cancel.clone());
             let it =
                 NonlinearRun::new(&self.implement, track, dt, self.settings.rtol, self.depth_star, run[0])?
-                    .with_soil(factor_tracks.get(l));
+                    .with_soil(g.factor_tracks.get(l));
             match control {
-                Some(lin) => {
+                Some(c) => {
                     // the heights at the step times, as the lane kernels read them: the
                     // linear model's samples are the bits of a linear run's
-                    let readers = self.readers(std::slice::from_ref(track))?;
-                    let heights = LaneHeights::<f64>::new(&readers, steps + 1);
-                    integrate(
-                        Controlled::new(it, LinearLanes::new(lin, &heights, dt)),
-                        steps,
-                        dt,
-                        run,
-                        &mut out,
-                    )?
+                    let heights = LaneHeights::<f64>::new(&g.readers[l..=l], steps + 1);
+                    let log_factors =
+                        self.factor_heights::<f64>(g.log_factor_tracks.get(l..=l).unwrap_or(&[]))?;
+                    let soil = c.soil.as_ref().zip(log_factors.as_ref());
+                    let linear = LinearLanes::new(&c.run, &heights, dt).with_soil(soil);
+                    integrate(Controlled::new(it, linear), steps, dt, run, &mut out)?
                 }
                 None => integrate(it, steps, dt, run, &mut out)?,
             }
@@ -801,28 +871,35 @@ impl Simulation {
         Ok(all)
     }
 
-    /// Dormand–Prince on the carrying vehicle over each run of `tracks` in turn, its
-    /// tyres reading `tyre_tracks` (kept out of the lane kernels, as
-    /// [`Simulation::dopri5_runs`]).
+    /// Dormand–Prince on the carrying vehicle over each run in turn, its tyres reading
+    /// their own tracks (kept out of the lane kernels, as [`Simulation::dopri5_runs`]).
     #[inline(never)]
     fn carried_dopri5_runs(
         &self,
-        tracks: &[Track<'_>],
-        tyre_tracks: &[Track<'_>],
-        factor_tracks: &[Track<'_>],
-        runs: &[u64],
-        keep: &[Keep],
-        cancel: Option<Arc<AtomicBool>>,
+        g: &GroupInputs<'_, '_>,
+        control: Option<&ControlRun<carrier::Run, carrier::SoilRun>>,
     ) -> Result<Vec<RunOutput>> {
         let (steps, dt, rtol) = (self.steps, self.dt, self.settings.rtol);
-        let mut all = Vec::with_capacity(tracks.len());
-        for (l, (track, tyres)) in tracks.iter().zip(tyre_tracks).enumerate() {
-            let (run, keep) = (&runs[l..=l], &keep[l..=l]);
-            let mut out = Outputs::<f64>::new(self.sampling(), keep, cancel.clone());
+        let mut all = Vec::with_capacity(g.tracks.len());
+        for (l, (track, tyres)) in g.tracks.iter().zip(g.tyre_tracks).enumerate() {
+            let (run, keep) = (&g.runs[l..=l], &g.keep[l..=l]);
+            let mut out = Outputs::<f64>::new(self.sampling(), keep, g.cancel.clone());
             let it =
                 carrier::MovingRun::new(&self.implement, track, tyres, dt, rtol, self.depth_star, run[0])?
-                    .with_soil(factor_tracks.get(l));
-            integrate(it, steps, dt, run, &mut out)?;
+                    .with_soil(g.factor_tracks.get(l));
+            match control {
+                Some(c) => {
+                    // the carrier's linear run beside it, on the heights as the lanes read them
+                    let heights = LaneHeights::<f64>::new(&g.readers[l..=l], steps + 1);
+                    let tyre_heights = LaneHeights::<f64>::new(&g.tyre_readers[l..=l], steps + 1);
+                    let log_factors =
+                        self.factor_heights::<f64>(g.log_factor_tracks.get(l..=l).unwrap_or(&[]))?;
+                    let soil = c.soil.as_ref().zip(log_factors.as_ref());
+                    let linear = carrier::Lanes::new(&c.run, &heights, &tyre_heights, dt).with_soil(soil);
+                    integrate(Controlled::new(it, linear), steps, dt, run, &mut out)?
+                }
+                None => integrate(it, steps, dt, run, &mut out)?,
+            }
             all.extend(out.finish(run));
         }
         Ok(all)
@@ -1042,8 +1119,17 @@ mod tests {
     /// impulses y = e_i; then E[o_n²] = Σ_ii' W(n,i) R(i − i') W(n,i').
     #[test]
     fn per_step_variances_equal_the_quadratic_form_of_the_engine_weights() {
-        for (preset, speed, dt) in [("row-unit", 3.33, 2e-3), ("cultivator", 2.0, 4e-3)] {
-            let imp = Implement::preset(preset).unwrap();
+        let tractor = crate::mechanism::CarrierParams::preset("row-crop-tractor").unwrap();
+        for (preset, speed, dt, on_carrier) in [
+            ("row-unit", 3.33, 2e-3, false),
+            ("cultivator", 2.0, 4e-3, false),
+            ("row-unit", 3.33, 2e-3, true),
+            ("cultivator", 2.0, 4e-3, true),
+        ] {
+            let mut imp = Implement::preset(preset).unwrap();
+            if on_carrier {
+                imp = imp.with_carrier(tractor).unwrap();
+            }
             let field = class_c();
             let mut set = Settings::new(speed, 1.2);
             set.dt = Some(dt);
@@ -1051,7 +1137,16 @@ mod tests {
             set.warmup = Some(0.1);
             let sim = Simulation::new(&imp, &field, &set).unwrap();
             let (n, dx) = sim.profile_sampling();
-            let Plan::Fixed(Solver::Exact { run: lin, .. }) = &sim.plan else { panic!("not a linear plan") };
+            // the fixed hitch's linear run, which the surface's view builds on
+            let lm = sim.implement.linearize().unwrap();
+            let (a, e, f) = exact::first_order(&lm.m, &lm.c, &lm.k, &lm.b, &lm.bd).unwrap();
+            let flat = sim.implement.equilibrium().unwrap();
+            let lin = LinearRun::new(&lm, &a, &e, &f, dt, flat.q).unwrap();
+            let carried = match &sim.plan {
+                Plan::Carried { tyres, solver: CarriedSolver::Exact { run, .. } } => Some((run, tyres)),
+                Plan::Fixed(Solver::Exact { .. }) => None,
+                _ => panic!("not a linear plan"),
+            };
             let steps = sim.steps;
             // weights: W[i] = the trace (Δh, F₀, F₁ per sample) of the unit impulse at i
             let mut weights: Vec<[Vec<f64>; 3]> = Vec::with_capacity(n);
@@ -1070,11 +1165,26 @@ mod tests {
                 let heights = LaneHeights::<Pack<4>>::new(&readers, steps + 1);
                 let runs: Vec<u64> = (0..units.len() as u64).collect();
                 let mut out = Outputs::<Pack<4>>::new(sim.sampling(), &keep[..units.len()], None);
-                integrate(LinearLanes::new(lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out).unwrap();
+                match carried {
+                    Some((run, tyre_layout)) => {
+                        let tyre_tracks: Vec<Track<'_>> = units
+                            .iter()
+                            .map(|p| Track::new([p, p, p], tyre_layout, speed, sim.dt, dx))
+                            .collect();
+                        let tyre_readers = sim.readers(&tyre_tracks).unwrap();
+                        let tyres = LaneHeights::<Pack<4>>::new(&tyre_readers, steps + 1);
+                        let it = carrier::Lanes::new(run, &heights, &tyres, sim.dt);
+                        integrate(it, steps, sim.dt, &runs, &mut out).unwrap();
+                    }
+                    None => {
+                        integrate(LinearLanes::new(&lin, &heights, sim.dt), steps, sim.dt, &runs, &mut out)
+                            .unwrap()
+                    }
+                }
+                let load = carried.map_or(lin.load, |(r, _)| r.load());
                 for r in out.finish(&runs) {
                     let tr = r.trace.unwrap();
                     assert_eq!(tr.depth_deviation.len(), steps + 1);
-                    let load = lin.load;
                     weights.push([
                         tr.depth_deviation.clone(),
                         tr.roller_force.iter().map(|f| f[0] - load[0]).collect(),
@@ -1084,7 +1194,11 @@ mod tests {
             }
             let r = field.sampled_autocovariance(dx, n).unwrap();
             let surface = field.sampled_spectrum(dx).unwrap();
-            let per_step = expectation::per_step_variances(lin, &surface, &sim.reading()).unwrap();
+            let view = expectation::surface_view(&lin, carried, &sim.layout, sim.dt, dx);
+            assert_eq!(view.m, if on_carrier { 5 } else { 3 });
+            let per_step =
+                expectation::per_step_variances(&view, &|l| surface.autocovariance(l), sim.dt, steps)
+                    .unwrap();
             for nn in [0, 1, 2, 3, 10, 50, 151, steps / 2, steps - 1, steps] {
                 for o in 0..3 {
                     let w: Vec<f64> = (0..n).map(|i| weights[i][o][nn]).collect();
@@ -1098,7 +1212,7 @@ mod tests {
                     let fast = per_step[o].get(nn).copied().unwrap_or(*per_step[o].last().unwrap());
                     assert!(
                         (fast - brute).abs() <= 1e-9 * brute.abs().max(1e-30),
-                        "{preset} output {o} step {nn}: {fast} vs brute force {brute}"
+                        "{preset} carrier {on_carrier} output {o} step {nn}: {fast} vs brute force {brute}"
                     );
                 }
             }
