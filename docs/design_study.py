@@ -27,7 +27,12 @@ E_X = np.round(-np.arange(0.05, 0.651, 0.05), 3)  # centre of mass behind B
 ISO_BAND = (0.011, 2.83)
 FIELDS = {cls: tillvib.Field.iso8608(cls, band=ISO_BAND) for cls in ("C", "E")}
 SPEEDS = (2.0, 3.0)  # m/s: 7.2 and 10.8 km/h
-METRICS = ["rms_depth_deviation", "exceedance_probability", "liftoff_share", "natural_frequency"]
+METRICS = [
+    "rms_depth_deviation",
+    "exceedance_fraction",
+    "liftoff_fraction_max",
+    "natural_frequency",
+]
 
 
 def l_be(e_x: float, e_z: float) -> float:
@@ -69,8 +74,8 @@ def study(implement: tillvib.Implement, label: str) -> dict:
                 if L_AB[i] in (0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2) and valid[i, j]:
                     print(
                         f"    l_ab = {L_AB[i]:.2f}: RMS {1e3 * col[i]:.3f} mm, "
-                        f"P(|dh| > 0.02) {t.grid('exceedance_probability')[i, j]:.2e}, "
-                        f"lift-off {t.grid('liftoff_share')[i, j]:.2e}"
+                        f"P(|dh| > 0.02) {t.grid('exceedance_fraction')[i, j]:.2e}, "
+                        f"lift-off {t.grid('liftoff_fraction_max')[i, j]:.2e}"
                     )
             finite = np.isfinite(col)
             if finite.any():
@@ -111,7 +116,7 @@ def main() -> None:
     print("\nnonlinear Monte-Carlo, row-unit preset, 2 m/s, 64 runs x 30 s per point:")
     for cls, field in FIELDS.items():
         grid = {"l_ab": [0.2, 0.3, 0.5, 0.8, 1.2]}
-        names = ["rms_depth_deviation", "exceedance_probability", "liftoff_share"]
+        names = ["rms_depth_deviation", "exceedance_fraction", "liftoff_fraction_max"]
         lin = tillvib.sweep(row, grid, field, 2.0, metric=names)
         mc = tillvib.sweep(
             row, grid, field, 2.0, metric=names, method="montecarlo", runs=64, duration=30.0
@@ -123,9 +128,9 @@ def main() -> None:
                 f"[{1e3 * mc['rms_depth_deviation_ci_low'][i]:.3f}, "
                 f"{1e3 * mc['rms_depth_deviation_ci_high'][i]:.3f}] (linear "
                 f"{1e3 * lin['rms_depth_deviation'][i]:.3f}); "
-                f"P(|dh| > 0.02) {mc['exceedance_probability'][i]:.2e} "
-                f"(linear {lin['exceedance_probability'][i]:.2e}); "
-                f"lift-off {mc['liftoff_share'][i]:.3f} (linear {lin['liftoff_share'][i]:.3f})"
+                f"P(|dh| > 0.02) {mc['exceedance_fraction'][i]:.2e} "
+                f"(linear {lin['exceedance_fraction'][i]:.2e}); "
+                f"lift-off {mc['liftoff_fraction_max'][i]:.3f} (linear {lin['liftoff_fraction_max'][i]:.3f})"
             )
 
     if args.plot:

@@ -171,10 +171,14 @@ def test_each_side_is_the_plain_campaign(link_lengths):
     for key in ("run", "rms_depth_deviation", "liftoff_fraction"):
         assert np.array_equal(link_lengths.a.table[key], again.table[key])
     s = again.summary()
-    assert link_lengths["rms_depth_deviation"].a.to_dict() == s["depth_deviation"]["pooled_rms"]
-    assert link_lengths["exceedance_fraction"].a.to_dict() == s["exceedance"]["probability"]
-    front = s["rollers"]["front"]["liftoff_share"]
-    assert link_lengths["liftoff_fraction_front"].a.to_dict() == front
+
+    def numbers(e):
+        return (e.estimate, e.low, e.high, e.stderr)
+
+    assert numbers(link_lengths["rms_depth_deviation"].a) == numbers(s.pooled_rms)
+    assert numbers(link_lengths["exceedance_fraction"].a) == numbers(s.exceedance_fraction)
+    front = s.rollers["front"].liftoff_fraction
+    assert numbers(link_lengths["liftoff_fraction_front"].a) == numbers(front)
 
 
 def test_result_object(link_lengths):

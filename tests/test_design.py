@@ -98,9 +98,9 @@ def test_analytic_sweep_equals_depth_variance_point_by_point():
 def test_exceedance_is_the_gaussian_tail_of_depth_variance():
     tol = 0.004
     table = tillvib.sweep(
-        ROW, {"h_a": [0.45, 0.5]}, "E", 3.0, metric="exceedance_probability", tolerance=tol
+        ROW, {"h_a": [0.45, 0.5]}, "E", 3.0, metric="exceedance_fraction", tolerance=tol
     )
-    for h_a, p in zip(table["h_a"], table["exceedance_probability"], strict=True):
+    for h_a, p in zip(table["h_a"], table["exceedance_fraction"], strict=True):
         sigma = math.sqrt(with_params(ROW, {"h_a": h_a}).depth_variance(3.0, "E"))
         # P(|X| > tol) for X ~ N(0, sigma^2), written with the normal CDF
         phi = 0.5 * (1.0 + math.erf(tol / (sigma * math.sqrt(2.0))))
@@ -146,7 +146,7 @@ def test_liftoff_probability_is_the_gaussian_tail_of_the_roller_force():
         load, sigma = m[f"roller_load_{side}"], m[f"rms_roller_force_{side}"]
         expected = 0.5 * (1.0 + math.erf(-load / (sigma * math.sqrt(2.0))))
         assert m[f"liftoff_probability_{side}"] == pytest.approx(expected, rel=1e-9, abs=1e-300)
-    assert m["liftoff_share"] == max(m["liftoff_probability_front"], m["liftoff_probability_rear"])
+    assert m["liftoff_fraction_max"] == max(m["liftoff_fraction_front"], m["liftoff_fraction_rear"])
 
 
 def test_invalid_grid_points_are_rows_with_a_reason():
@@ -196,7 +196,7 @@ def test_sweep_plots(tmp_path):
     two.plot(path=tmp_path / "heat.png")
     from tillvib.plotting.design import plot_sweep
 
-    plot_sweep(two, "liftoff_share", tmp_path / "lines.png", kind="lines")
+    plot_sweep(two, "liftoff_fraction_max", tmp_path / "lines.png", kind="lines")
     for name in ("line.png", "heat.png", "lines.png"):
         assert (tmp_path / name).stat().st_size > 5000
 

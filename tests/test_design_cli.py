@@ -17,7 +17,7 @@ preset = "row-unit"
 class = "C"
 [sweep]
 speed_kmh = 7.2
-metric = ["rms_depth_deviation", "liftoff_share"]
+metric = ["rms_depth_deviation", "liftoff_fraction_max"]
 csv = "s.csv"
 plot = "s.png"
 [sweep.params]
@@ -61,7 +61,7 @@ def test_sweep_command_prints_table_and_writes_files(tmp_path, capsys):
         {"l_ab": [0.3, 0.6, 0.9], "h_a": [0.5, 0.6]},
         tillvib.Field.iso8608("C"),  # [field] class = "C": the one ISO 8608 class C
         2.0,
-        metric=["rms_depth_deviation", "liftoff_share"],
+        metric=["rms_depth_deviation", "liftoff_fraction_max"],
     )
     assert f"{table['rms_depth_deviation'][0]:.6g}" in out
 

@@ -19,7 +19,7 @@ WIDEN = 3.29 / 1.96
 
 def test_linear_montecarlo_agrees_with_the_analytic_sweep():
     grid = {"l_ab": [0.4, 0.8]}
-    metrics = ["rms_depth_deviation", "exceedance_probability", "liftoff_probability"]
+    metrics = ["rms_depth_deviation", "exceedance_fraction", "liftoff_fraction"]
     tol = 0.008  # m: a tolerance the class-E runs do exceed (P ~ 0.15)
     analytic = tillvib.sweep(ROW, grid, "E", 2.0, metric=metrics, tolerance=tol)
     mc = tillvib.sweep(
@@ -38,16 +38,16 @@ def test_linear_montecarlo_agrees_with_the_analytic_sweep():
     assert mc["valid"].all() and (mc["runs"] == 24).all()
     for name in (
         "rms_depth_deviation",
-        "exceedance_probability",
-        "liftoff_probability_front",
-        "liftoff_probability_rear",
+        "exceedance_fraction",
+        "liftoff_fraction_front",
+        "liftoff_fraction_rear",
     ):
         for i in range(2):
             lo, hi = mc[f"{name}_ci_low"][i], mc[f"{name}_ci_high"][i]
             centre, half = mc[name][i], WIDEN * (hi - lo) / 2
             assert hi > lo
             assert abs(analytic[name][i] - centre) <= half, (name, i)
-    assert 0.05 < mc["exceedance_probability"][0] < 0.4  # not a vacuous comparison
+    assert 0.05 < mc["exceedance_fraction"][0] < 0.4  # not a vacuous comparison
 
 
 def test_nonlinear_montecarlo_reports_invalid_points_and_intervals():

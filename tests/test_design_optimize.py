@@ -80,7 +80,7 @@ def test_two_parameters_with_invalid_regions():
         {"h_a": (0.3, 0.9), "rollers.1.k": (10000.0, 60000.0)},
         "C",
         2.0,
-        constraints={"min_load_share": 0.25, "max_liftoff_share": 0.05},
+        constraints={"min_load_share": 0.25, "max_liftoff_fraction_max": 0.05},
         starts=3,
     )
     assert r.feasible

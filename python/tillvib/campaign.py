@@ -38,7 +38,16 @@ from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import at_speed
 
-__all__ = ["FIELDS", "METHODS", "MODELS", "SETTINGS", "Campaign"]
+#: The units of a campaign's settings, as displays and exports label them.
+CAMPAIGN_UNITS: dict[str, str] = {
+    "speed": "m/s",
+    "duration": "s",
+    "dt": "s",
+    "warmup": "s",
+    "tolerance": "m",
+}
+
+__all__ = ["CAMPAIGN_UNITS", "FIELDS", "METHODS", "MODELS", "SETTINGS", "Campaign"]
 
 #: The models and nonlinear integrators the engine offers.
 MODELS = ("nonlinear", "linear")

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import ParameterError, __version__
+from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
 from tillvib.npzfile import NpzError, content_hash, read_npz
 from tillvib.validate import probe_directory

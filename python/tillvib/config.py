@@ -71,6 +71,8 @@ from tillvib.errors import (
     missing,
     unknown,
 )
+from tillvib.field import Field, as_field
+from tillvib.implement import Implement
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -323,7 +325,6 @@ def implement_from_table(
     ``"e.0"``) are applied last. The carrier is the table's own ``carrier`` sub-table or
     the document's ``[carrier]`` (``carrier``; not both, :func:`carrier_from_table`).
     The model validates the result; its error comes back located at the key it names."""
-    import tillvib
 
     def at(name: str) -> str:
         return f"{key}.{name}" if key else name
@@ -344,14 +345,14 @@ def implement_from_table(
     if vehicle is not None:
         bare = implement_from_table(doc, table, key=key)
         try:
-            return tillvib.Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
+            return Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
         except TillvibError as err:
             said = str(getattr(err, "parameter", None) or "carrier")
             where = carrier_key + said[len("carrier") :] if said.startswith("carrier") else key
             raise doc.error(err, where) from None
 
     if table is None:
-        return tillvib.Implement.preset(DEFAULT_PRESET)
+        return Implement.preset(DEFAULT_PRESET)
     if not isinstance(table, Mapping):
         raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
     plain: dict[str, Any] = {}
@@ -389,11 +390,11 @@ def implement_from_table(
     if preset is not None:
         preset = string(doc, at("preset"), preset)
         try:
-            params = tillvib.Implement.preset(preset).to_dict()
+            params = Implement.preset(preset).to_dict()
         except TillvibError as err:
             raise doc.error(err, at("preset")) from None
     elif not plain and not dotted:
-        return tillvib.Implement.preset(DEFAULT_PRESET)
+        return Implement.preset(DEFAULT_PRESET)
     if preset is not None and "rollers" in plain:
         given = plain.pop("rollers")
         if not (isinstance(given, list) and len(given) == 2):
@@ -419,7 +420,7 @@ def implement_from_table(
             except TillvibError as err:
                 raise doc.error(err, at(name)) from None
     try:
-        return tillvib.Implement.from_dict(params)
+        return Implement.from_dict(params)
     except TillvibError as err:
         named = getattr(err, "parameter", None)
         raise doc.error(err, at(str(named)) if named else key) from None
@@ -445,7 +446,6 @@ def field_from_table(doc: Document, table: Any, *, key: str = "field") -> Any:
     """The :class:`tillvib.Field` a ``[field]`` table describes (``None``: ISO 8608
     class C), through :func:`tillvib.field.as_field` — the one meaning of a field
     spec; ``measured`` files are relative to the document's directory."""
-    from tillvib.field import as_field
 
     if table is None:
         return as_field(DEFAULT_CLASS)
@@ -506,11 +506,9 @@ class Campaign(_Campaign):
 def default_campaign() -> Campaign:
     """The built-in campaign of ``tillvib run``: the row-unit preset over ISO 8608
     class C at 12 km/h, 1000 runs of 30 s, nonlinear model."""
-    import tillvib
-
     return Campaign(
-        implement=tillvib.Implement.preset(DEFAULT_PRESET),
-        field=tillvib.Field.iso8608(DEFAULT_CLASS),
+        implement=Implement.preset(DEFAULT_PRESET),
+        field=Field.iso8608(DEFAULT_CLASS),
     )
 
 

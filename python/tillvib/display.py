@@ -6,7 +6,7 @@ defined, never restated here: the engine statistics' from ``_core.STATISTICS``, 
 implement parameters' from ``_core.IMPLEMENT_PARAMETER_UNITS`` and
 ``_core.ROLLER_PARAMETER_UNITS`` (docs/model.md §2.6), the design metrics' from
 :data:`tillvib.design.metrics.METRICS`, the campaign settings' from
-:data:`tillvib.montecarlo.CAMPAIGN_UNITS`, and each core result class's from its
+:data:`tillvib.campaign.CAMPAIGN_UNITS`, and each core result class's from its
 ``UNITS`` class attribute (:class:`tillvib.implement.Equilibrium`, :class:`tillvib.implement.Mode`,
 :class:`tillvib.paper.CharacteristicPoints`).
 
@@ -25,6 +25,11 @@ from typing import Any
 import numpy as np
 
 from tillvib import _core
+from tillvib import campaign_stats as cs
+from tillvib._core import TillvibError
+from tillvib.campaign import CAMPAIGN_UNITS
+from tillvib.checkpoint import parameter_hash
+from tillvib.summary import FigureSummary
 
 __all__ = [
     "MAX_ROWS",
@@ -133,7 +138,6 @@ def _shorten(rows: list[list[Any]], limit: int = MAX_ROWS) -> list[list[Any]]:
 def implement_html(implement: Any) -> str:
     """The implement's parameters (docs/model.md §2.6 names with units), its rollers side
     by side, and its flat-soil equilibrium and modes (or why there are none)."""
-    from tillvib import TillvibError
 
     params = implement.to_dict()
     units = _core.IMPLEMENT_PARAMETER_UNITS
@@ -264,9 +268,6 @@ def characteristic_points_html(points: Any) -> str:
 def monte_carlo_html(result: Any) -> str:
     """A campaign: its settings and provenance, the pooled figures with 95 % intervals,
     and every per-run statistic (mean with its interval, std, min, max over runs)."""
-    from tillvib import campaign_stats as cs
-    from tillvib.checkpoint import parameter_hash
-    from tillvib.montecarlo import CAMPAIGN_UNITS
 
     stats = {s.name: s for s in _core.STATISTICS}
     c = result.campaign
@@ -316,10 +317,9 @@ def monte_carlo_html(result: Any) -> str:
             if s.per_roller
             else [(name, column)]
         ):
-            f = cs.figure_summary(values)
-            rows.append(
-                [label, f["mean"], f["ci_low"], f["ci_high"], f["std"], f["min"], f["max"], s.unit]
-            )
+            f = FigureSummary.of(name, values)
+            m = f.mean
+            rows.append([label, m.estimate, m.low, m.high, f.std, f.min, f.max, f.unit])
             titles.append(s.description)
     return _block(
         _table("Monte-Carlo campaign", ["setting", "value", "unit"], settings),

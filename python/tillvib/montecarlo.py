@@ -24,15 +24,17 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import TillvibError, __version__, _core, runner
+from tillvib import _core, runner
 from tillvib import campaign_stats as cs
 from tillvib import control_variates as cv
 from tillvib import validate as check
-from tillvib.campaign import MODELS, Campaign
+from tillvib._core import TillvibError, __version__
+from tillvib.campaign import CAMPAIGN_UNITS, MODELS, Campaign
 from tillvib.checkpoint import atomic_write, canonical, parameter_hash
 from tillvib.errors import located, warn_equilibrium
 from tillvib.export import require
-from tillvib.implement import at_speed
+from tillvib.field import Field
+from tillvib.implement import Implement, at_speed
 from tillvib.npzfile import NpzError, check_metadata, read_npz
 from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
@@ -42,7 +44,21 @@ from tillvib.simulate import (
     STAT_KEYS,
     STATISTICS,
     Trace,
+    batch,
+    simulate,
 )  # per-run figures (docs/model.md §2.7)
+from tillvib.summary import (
+    DELTA_RMS,
+    WILSON,
+    ControlVariates,
+    Estimate,
+    Exceedance,
+    FigureSummary,
+    LinearReference,
+    MonteCarloSummary,
+    RollerSummary,
+    unit_of,
+)
 
 __all__ = [
     "MODELS",
@@ -57,14 +73,6 @@ ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
 SPECTRUM_RUNS = 256
 FORMAT = "tillvib.MonteCarloResult/1"
-#: The units of a campaign's settings, as displays and exports label them.
-CAMPAIGN_UNITS: dict[str, str] = {
-    "speed": "m/s",
-    "duration": "s",
-    "dt": "s",
-    "warmup": "s",
-    "tolerance": "m",
-}
 #: The settings every campaign file records (those of the first release); a newer
 #: setting is recorded only where it differs from its default, so that the
 #: checkpoints and files of earlier campaigns keep matching.
@@ -105,10 +113,8 @@ class StatisticsTable:
         stop: int,
         progress: Callable[[int], object] | None,
     ) -> dict[str, np.ndarray]:
-        import tillvib
-
         c = campaign
-        res = tillvib.batch(
+        res = batch(
             c.implement,
             c.field,
             c.speed,
@@ -508,12 +514,15 @@ class MonteCarloResult:
         """σ of Δh of the linear model (docs/model.md §2.4), ``implement.depth_variance``."""
         return math.sqrt(float(self.implement.depth_variance(self.speed, self.field)))
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> MonteCarloSummary:
         """Each per-run figure's mean with its 95 % Student t interval, std and quantiles;
-        the pooled exceedance probability and the lift-off shares with intervals (runs
+        the pooled exceedance fraction and the lift-off fractions with intervals (runs
         as the independent units); the analytic linear σ beside the Monte-Carlo RMS; the
-        mean response spectrum and the histogram of Δh (numpy arrays)."""
+        mean response spectrum and the histogram of Δh (numpy arrays). A typed
+        :class:`tillvib.summary.MonteCarloSummary`; ``.to_dict()`` is ``report.json``'s
+        ``statistics``."""
         t = self.table
+        unit = unit_of
         rms = cs.rms_interval(t["rms_depth_deviation"])
         runs_exceeding = cs.share_interval(
             int(np.count_nonzero(t["max_abs_depth_deviation"] > self.tolerance)), self.runs
@@ -527,69 +536,77 @@ class MonteCarloResult:
             )
             liftoff = cs.fraction_with_bound(t["liftoff_fraction"][:, j], lifted_runs)
             rollers_plain.append(liftoff)
-            rollers[roller] = {
-                "liftoff_share": liftoff.to_dict(),
-                "runs_with_liftoff": lifted_runs.to_dict(),
-                **{
-                    key: cs.figure_summary(t[key][:, j])
+            rollers[roller] = RollerSummary(
+                roller=roller,
+                liftoff_fraction=Estimate.fraction(liftoff, unit("liftoff_fraction")),
+                runs_with_liftoff=Estimate.of(lifted_runs, WILSON, "1"),
+                figures={
+                    key: FigureSummary.of(key, t[key][:, j])
                     for key in ROLLER_KEYS
                     if key not in CONTROL_KEYS
                 },
-            }
+            )
+        pooled_rms = Estimate.of(rms, DELTA_RMS, unit("rms_depth_deviation"))
         try:
             sigma = self.analytic_sigma()
-            linear: dict[str, Any] = {
-                "analytic_sigma": sigma,
-                "monte_carlo_rms": rms.estimate,
-                "ci_low": rms.low,
-                "ci_high": rms.high,
-                "stderr": rms.stderr,
-                "standard_errors_apart": (rms.estimate - sigma) / rms.stderr
-                if rms.stderr > 0
-                else float("nan"),
-                "comparable": self.model == "linear",
-                **self.depth_variance_split(),
-            }
+            same_surfaces = None
             if self.control and self.model != "linear":
                 # the linear model stepped beside each run over the same heights: the
                 # nonlinearity's share of the RMS, paired (b − a = nonlinear − linear)
-                linear["same_surfaces"] = cs.paired_rms_difference(
+                same_surfaces = cs.paired_rms_difference(
                     np.sqrt(t["control_mean_square"]), t["rms_depth_deviation"]
-                ).to_dict()
+                )
+            linear = LinearReference(
+                analytic_sigma=sigma,
+                pooled_rms=pooled_rms,
+                standard_errors_apart=(rms.estimate - sigma) / rms.stderr
+                if rms.stderr > 0
+                else float("nan"),
+                comparable=self.model == "linear",
+                split=self.depth_variance_split(),
+                same_surfaces=same_surfaces,
+            )
         except TillvibError as err:  # the reference is an aside; never lose a campaign to it
-            linear = {"error": str(err)}
+            linear = LinearReference(error=str(err))
         controls = self.control_variates(rms, exceed, rollers_plain)
-        return {
-            "tillvib_version": self.version,
-            "interval": cs.INTERVAL_NAME,
-            "campaign": self.campaign,
-            "dt": self.dt,
-            "warmup": self.warmup,
-            "samples_per_run": self.samples_per_run,
-            "depth_deviation": {
-                "mean": cs.figure_summary(t["mean_depth_deviation"]),
-                "rms": cs.figure_summary(t["rms_depth_deviation"]),
-                "max_abs": cs.figure_summary(t["max_abs_depth_deviation"]),
-                "pooled_rms": rms.to_dict(),
-            },
-            "exceedance": {
-                "tolerance": self.tolerance,
-                "probability": exceed.to_dict(),
-                "runs_exceeding": runs_exceeding.to_dict(),
-                "per_run": cs.figure_summary(t["exceedance_fraction"]),
-            },
-            "rollers": rollers,
-            "linear_reference": linear,
-            "control_variates": controls,
-            "spectrum": {
-                "freq": self.spectrum_freq,
-                "mean_psd": self.mean_spectrum,
-                "runs": int(self.spectra.shape[0]),
-            },
-            "histogram": {"edges": self.histogram_edges, "counts": self.histogram_counts},
-            "wall_time": self.wall_time,
-            "throughput": self.throughput,
+        cv_units = {
+            "mean_square": f"{unit('rms_depth_deviation')}²",
+            "rms_depth_deviation": unit("rms_depth_deviation"),
+            "exceedance_fraction": unit("exceedance_fraction"),
+            "liftoff_fraction": unit("liftoff_fraction"),
         }
+        return MonteCarloSummary(
+            tillvib_version=self.version,
+            interval=cs.INTERVAL_NAME,
+            campaign=self.campaign,
+            dt=self.dt,
+            warmup=self.warmup,
+            samples_per_run=self.samples_per_run,
+            mean_depth_deviation=FigureSummary.of(
+                "mean_depth_deviation", t["mean_depth_deviation"]
+            ),
+            rms_depth_deviation=FigureSummary.of("rms_depth_deviation", t["rms_depth_deviation"]),
+            max_abs_depth_deviation=FigureSummary.of(
+                "max_abs_depth_deviation", t["max_abs_depth_deviation"]
+            ),
+            pooled_rms=pooled_rms,
+            exceedance=Exceedance(
+                tolerance=self.tolerance,
+                exceedance_fraction=Estimate.fraction(exceed, unit("exceedance_fraction")),
+                runs_exceeding=Estimate.of(runs_exceeding, WILSON, "1"),
+                per_run=FigureSummary.of("exceedance_fraction", t["exceedance_fraction"]),
+            ),
+            rollers=rollers,
+            linear_reference=linear,
+            control_variates=ControlVariates.of(controls, cv_units),
+            spectrum_freq=self.spectrum_freq,
+            mean_psd=self.mean_spectrum,
+            spectrum_runs=int(self.spectra.shape[0]),
+            histogram_edges=self.histogram_edges,
+            histogram_counts=self.histogram_counts,
+            wall_time=self.wall_time,
+            throughput=self.throughput,
+        )
 
     def control_expectations(self) -> _core.ControlExpectations:
         """The exact expectations of the runs' control statistics
@@ -683,11 +700,9 @@ class MonteCarloResult:
     def replay(self, i: int) -> Trace:
         """The full :class:`Trace` of run ``i`` (``tillvib.simulate``), whose
         ``stats()`` equal row ``i`` of the table exactly."""
-        import tillvib
-
         run = check.integer("i", i, 0, self.runs - 1)
         spec = self.spec
-        return tillvib.simulate(
+        return simulate(
             spec.implement,
             spec.field,
             spec.speed,
@@ -736,8 +751,6 @@ class MonteCarloResult:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MonteCarloResult:
         """Read a file written by :meth:`save`."""
-        import tillvib
-
         required = ("metadata", "histogram_edges", "histogram_counts", "spectrum_freq", "spectra")
         arrays = read_npz(path, required, "a saved MonteCarloResult")
 
@@ -784,10 +797,10 @@ class MonteCarloResult:
             raise bad("its histogram counts do not match its bin edges")
         try:
             implement = at_speed(
-                tillvib.Implement.from_dict(params["implement"]),
+                Implement.from_dict(params["implement"]),
                 float(params["campaign"]["speed"]),
             )
-            field = tillvib.Field.from_dict(params["field"])
+            field = Field.from_dict(params["field"])
         except TillvibError as err:
             raise located(err, path, None) from None
         except (KeyError, TypeError) as err:

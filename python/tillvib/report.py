@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import TillvibError, __version__
+from tillvib._core import TillvibError, __version__
 
 
 def _get(obj: Any, name: str, default: Any = None) -> Any:
@@ -131,7 +131,7 @@ def build_report(result: Any, source: str = "") -> dict[str, Any]:
             "parameters": result.parameters,
             "equilibrium": equilibrium_section(result.implement),
             "modes": modes_section(result.implement),
-            "statistics": summary,
+            "statistics": summary.to_dict(),
         }
     )
     report["model_limits"] = _plain(model_limits_section(result, report["equilibrium"]))
@@ -339,12 +339,12 @@ def format_report(report: Mapping[str, Any]) -> str:
             "of runs would (95 %); `tillvib run --tails N` estimates the probability"
         )
     else:
-        add(f"  P(|Δh| > {e['tolerance'] * 1e3:g} mm), pooled:   {_pct(e['probability'])}")
+        add(f"  P(|Δh| > {e['tolerance'] * 1e3:g} mm), pooled:   {_pct(e['exceedance_fraction'])}")
     add(f"  runs ever outside the tolerance: {_pct(e['runs_exceeding'])}")
     for roller in ("front", "rear"):
         r = s["rollers"][roller]
         add(
-            f"  {roller} roller: lifted {_pct(r['liftoff_share'])} of the time; runs with a "
+            f"  {roller} roller: lifted {_pct(r['liftoff_fraction'])} of the time; runs with a "
             f"lift-off {_pct(r['runs_with_liftoff'])}; min force "
             f"{r['min_roller_force']['mean']:.1f} N (mean over runs)"
         )

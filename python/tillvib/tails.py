@@ -40,7 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import TillvibError, runner
+from tillvib import runner
+from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from tillvib import TillvibError, __version__
+from tillvib._core import TillvibError, __version__
 from tillvib.validate import probe_directory
 
 #: Environment variable that makes the command line show tracebacks, like ``--debug``.
@@ -34,7 +34,7 @@ _COMMANDS: tuple[str, ...] = (
 def output_dir(path: Path) -> Path:
     """Creates ``--out`` and checks that it is writable *before* a long computation,
     so that a bad path never costs the user a finished campaign."""
-    from tillvib import ParameterError
+    from tillvib._core import ParameterError
 
     try:
         probe_directory(path)

@@ -108,7 +108,7 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib import TillvibError
+    from tillvib._core import TillvibError
     from tillvib.cli import output_file
     from tillvib.compare import SETTINGS, compare
     from tillvib.config import Campaign, load_campaign

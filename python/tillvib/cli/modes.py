@@ -9,7 +9,7 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from tillvib import ParameterError
+from tillvib._core import ParameterError
 from tillvib.errors import invalid
 from tillvib.implement import Implement
 

@@ -68,7 +68,7 @@ def executor_for(args: argparse.Namespace) -> Any:
     if args.dask_scheduler is None and args.dask_local is None:
         yield None
         return
-    from tillvib import ParameterError
+    from tillvib._core import ParameterError
 
     try:
         from dask.distributed import Client, LocalCluster

@@ -16,7 +16,7 @@ l_ab = 0.5
 class = "C"
 [sweep]
 speed = 2.0              # m/s (or speed_kmh)
-metric = ["rms_depth_deviation", "exceedance_probability"]
+metric = ["rms_depth_deviation", "exceedance_fraction"]
 tolerance = 0.02         # m
 workers = 2
 # method = "montecarlo"  # with runs = 64, duration = 30.0 (s), seed, model, dt

@@ -8,10 +8,14 @@ loads with σ_F² = ∫ |H_F|² G_d dn, H_F the transfer from the track to the l
 force F_i = F_i* + k_t,i (u_i − ∂Z_i/∂q·Δq) + c_i (u̇_i − ∂Z_i/∂q·Δq̇) (docs/model.md §2.8).
 So:
 
-- ``exceedance_probability`` = P(|Δh| > tolerance) = erfc(tolerance / (σ√2));
-- ``liftoff_probability_front``/``_rear`` = P(F_i < 0) = ½ erfc(F_i* / (σ_F,i √2)), the
-  expected time share with a negative linear force (the linear model's lift-off);
-  ``liftoff_share`` is the larger of the two.
+- ``exceedance_fraction`` = P(|Δh| > tolerance) = erfc(tolerance / (σ√2)), the expected
+  time fraction outside the tolerance (the engine's per-run ``exceedance_fraction``);
+- ``liftoff_fraction_front``/``_rear`` = P(F_i < 0) = ½ erfc(F_i* / (σ_F,i √2)), the
+  expected time fraction with a negative linear force (the linear model's lift-off, the
+  engine's per-run ``liftoff_fraction``); ``liftoff_fraction_max`` is the larger of the two.
+
+(Names before 0.x: ``exceedance_probability``, ``liftoff_probability_front``/``_rear``,
+``liftoff_share``; deprecated aliases for one release, :mod:`tillvib.names`.)
 
 Also the static roller loads, ``load_share`` (the smaller roller's share of the total
 static roller load), the natural frequencies and damping ratios of the oscillating
@@ -31,16 +35,17 @@ from tillvib._core import ParameterError
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement, at_speed
+from tillvib.names import metric_name
 
 __all__ = ["METRICS", "linear_metrics"]
 
 #: Metric columns of :func:`linear_metrics`, with their units.
 METRICS: dict[str, str] = {
     "rms_depth_deviation": "m",
-    "exceedance_probability": "1",
-    "liftoff_share": "1",
-    "liftoff_probability_front": "1",
-    "liftoff_probability_rear": "1",
+    "exceedance_fraction": "1",
+    "liftoff_fraction_max": "1",
+    "liftoff_fraction_front": "1",
+    "liftoff_fraction_rear": "1",
     "natural_frequency_1": "Hz",
     "natural_frequency_2": "Hz",
     "damping_ratio_1": "1",
@@ -55,7 +60,7 @@ METRICS: dict[str, str] = {
 METRIC_GROUPS: dict[str, tuple[str, ...]] = {
     "natural_frequency": ("natural_frequency_1", "natural_frequency_2"),
     "damping_ratio": ("damping_ratio_1", "damping_ratio_2"),
-    "liftoff_probability": ("liftoff_probability_front", "liftoff_probability_rear"),
+    "liftoff_fraction": ("liftoff_fraction_front", "liftoff_fraction_rear"),
     "roller_load": ("roller_load_front", "roller_load_rear"),
     "rms_roller_force": ("rms_roller_force_front", "rms_roller_force_rear"),
 }
@@ -90,10 +95,10 @@ def linear_metrics(
     zeta = [m.damping_ratio for m in oscillating] + [math.nan, math.nan]
     return {
         "rms_depth_deviation": v.depth_rms,
-        "exceedance_probability": v.exceedance_probability(tolerance),
-        "liftoff_share": max(p_lift),
-        "liftoff_probability_front": p_lift[0],
-        "liftoff_probability_rear": p_lift[1],
+        "exceedance_fraction": v.exceedance_probability(tolerance),
+        "liftoff_fraction_max": max(p_lift),
+        "liftoff_fraction_front": p_lift[0],
+        "liftoff_fraction_rear": p_lift[1],
         "natural_frequency_1": freq[0],
         "natural_frequency_2": freq[1],
         "damping_ratio_1": zeta[0],
@@ -111,7 +116,8 @@ def metric_columns(metric: Any) -> list[str]:
     from tillvib.validate import names as name_list
 
     out: list[str] = []
-    for name in name_list("metric", metric, allow_one=True):
+    for given in name_list("metric", metric, allow_one=True):
+        name = metric_name(given)
         if name in METRIC_GROUPS:
             out.extend(METRIC_GROUPS[name])
         elif name in METRICS:

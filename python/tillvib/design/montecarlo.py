@@ -5,9 +5,9 @@ statistics (:meth:`tillvib.MonteCarloResult.summary`), each with its 95 % interv
 runs:
 
 - ``rms_depth_deviation``: the pooled RMS √(mean over runs of the per-run mean square);
-- ``exceedance_probability``: the pooled time fraction with |Δh| > tolerance;
-- ``liftoff_probability_front``/``_rear``: each roller's pooled lift-off time share,
-  ``liftoff_share`` the larger;
+- ``exceedance_fraction``: the pooled time fraction with |Δh| > tolerance;
+- ``liftoff_fraction_front``/``_rear``: each roller's pooled lift-off time fraction,
+  ``liftoff_fraction_max`` the larger;
 - ``natural_frequency_1``/``_2``: of the linear model (a property of the implement, not
   of the runs).
 
@@ -35,16 +35,17 @@ from tillvib.compare import SETTINGS
 from tillvib.design.paths import with_params
 from tillvib.field import as_field
 from tillvib.implement import Implement, at_speed
+from tillvib.summary import Estimate
 
 __all__ = ["MONTECARLO_METRICS", "PAIRED_METRICS", "montecarlo_point", "paired_columns"]
 
 #: The metrics the Monte-Carlo method estimates.
 MONTECARLO_METRICS = (
     "rms_depth_deviation",
-    "exceedance_probability",
-    "liftoff_share",
-    "liftoff_probability_front",
-    "liftoff_probability_rear",
+    "exceedance_fraction",
+    "liftoff_fraction_max",
+    "liftoff_fraction_front",
+    "liftoff_fraction_rear",
     "natural_frequency_1",
     "natural_frequency_2",
 )
@@ -53,9 +54,9 @@ MONTECARLO_METRICS = (
 #: :data:`tillvib.compare.FIGURES` each one is.
 PAIRED_METRICS = {
     "rms_depth_deviation": "rms_depth_deviation",
-    "exceedance_probability": "exceedance_fraction",
-    "liftoff_probability_front": "liftoff_fraction_front",
-    "liftoff_probability_rear": "liftoff_fraction_rear",
+    "exceedance_fraction": "exceedance_fraction",
+    "liftoff_fraction_front": "liftoff_fraction_front",
+    "liftoff_fraction_rear": "liftoff_fraction_rear",
 }
 #: The columns a paired metric adds, in order (suffixes of the metric's name).
 PAIRED_SUFFIXES = ("_diff", "_diff_ci_low", "_diff_ci_high", "_diff_width_ratio")
@@ -105,16 +106,16 @@ def montecarlo_point(
     summary = result.summary()
     out: dict[str, float] = {}
 
-    def put(name: str, interval: Mapping[str, float]) -> None:
-        out[name] = float(interval["estimate"])
-        out[f"{name}_ci_low"] = float(interval["low"])
-        out[f"{name}_ci_high"] = float(interval["high"])
+    def put(name: str, interval: Estimate) -> None:
+        out[name] = interval.estimate
+        out[f"{name}_ci_low"] = interval.low
+        out[f"{name}_ci_high"] = interval.high
 
-    put("rms_depth_deviation", summary["depth_deviation"]["pooled_rms"])
-    put("exceedance_probability", summary["exceedance"]["probability"])
+    put("rms_depth_deviation", summary.pooled_rms)
+    put("exceedance_fraction", summary.exceedance_fraction)
     for roller in ("front", "rear"):
-        put(f"liftoff_probability_{roller}", summary["rollers"][roller]["liftoff_share"])
-    out["liftoff_share"] = max(out["liftoff_probability_front"], out["liftoff_probability_rear"])
+        put(f"liftoff_fraction_{roller}", summary.rollers[roller].liftoff_fraction)
+    out["liftoff_fraction_max"] = max(out["liftoff_fraction_front"], out["liftoff_fraction_rear"])
     freq = [*modes, math.nan, math.nan]
     out["natural_frequency_1"], out["natural_frequency_2"] = freq[0], freq[1]
     out["runs"] = float(result.runs)

@@ -28,6 +28,7 @@ from tillvib.design.paths import get_param, with_params
 from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import Implement
+from tillvib.names import metric_name
 
 __all__ = ["OptimizationResult", "optimize"]
 
@@ -117,6 +118,7 @@ def _constraint_functions(
                 )
             continue
         kind, _, name = key.partition("_") if isinstance(key, str) else ("", "", "")
+        name = metric_name(name)
         columns = METRIC_GROUPS.get(name, (name,) if name in METRICS else ())
         if kind not in ("min", "max") or not columns:
             raise unknown(
@@ -179,6 +181,8 @@ def optimize(
         if not lo < hi:
             raise invalid(f"bounds.{path}", bounds[path], pair)
         lower[i], upper[i] = lo, hi
+    if isinstance(objective, str):
+        objective = metric_name(objective, stacklevel=3)
     if not callable(objective) and not (isinstance(objective, str) and objective in METRICS):
         raise invalid("objective", objective, f"a metric of {', '.join(METRICS)} or a callable")
     speed = check.number("speed", speed, positive=True)

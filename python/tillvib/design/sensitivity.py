@@ -25,6 +25,7 @@ from tillvib.design.paths import get_param, numeric_paths, with_params
 from tillvib.errors import invalid
 from tillvib.field import Field, FieldLike, as_field, soil_to_dict
 from tillvib.implement import Implement
+from tillvib.names import metric_name
 
 __all__ = ["SOIL_PATHS", "SensitivityResult", "sensitivity"]
 
@@ -99,6 +100,8 @@ def sensitivity(
     step = check.number("step", step)
     if not 0.0 < step < 0.1:
         raise invalid("step", step, "need 0 < step < 0.1")
+    if isinstance(metric, str):
+        metric = metric_name(metric, stacklevel=3)
     if not callable(metric) and not (isinstance(metric, str) and metric in METRICS):
         raise invalid("metric", metric, f"a metric of {', '.join(METRICS)} or a callable")
     speed = check.number("speed", speed, positive=True)

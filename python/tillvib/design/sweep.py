@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tillvib import __version__, _core
+from tillvib import _core
 from tillvib import validate as check
-from tillvib._core import ParameterError, TillvibError
-from tillvib.campaign import Campaign
+from tillvib._core import ParameterError, TillvibError, __version__
+from tillvib.campaign import CAMPAIGN_UNITS, Campaign
 from tillvib.checkpoint import canonical, parameter_hash
 from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
 from tillvib.design.paths import get_param, parameter_unit, with_params
@@ -29,14 +29,15 @@ from tillvib.errors import invalid, unknown
 from tillvib.export import require
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
+from tillvib.names import column_name
 
 __all__ = ["SweepTable", "sweep"]
 
 Metric = str | Sequence[str] | Callable[[Implement, Any, float], float | Mapping[str, float]]
 DEFAULT_METRICS = (
     "rms_depth_deviation",
-    "exceedance_probability",
-    "liftoff_share",
+    "exceedance_fraction",
+    "liftoff_fraction_max",
     "natural_frequency",
     "load_share",
 )
@@ -79,6 +80,7 @@ class SweepTable:
         return len(self.columns["valid"])
 
     def __getitem__(self, name: str) -> npt.NDArray[Any]:
+        name = column_name(name, self.columns)
         if name not in self.columns:
             raise ParameterError(
                 f"no column {name!r} in the sweep table; columns: {', '.join(self.columns)}"
@@ -108,8 +110,6 @@ class SweepTable:
         (:func:`tillvib.design.paths.parameter_unit`; ``speed`` in m/s), a metric's and
         its interval's from :data:`tillvib.design.metrics.METRICS`; ``""`` where there
         is none (``valid``, ``reason``, ``runs``, a callable metric's columns)."""
-        from tillvib.montecarlo import CAMPAIGN_UNITS
-
         out: dict[str, str] = {}
         for name in self.columns:
             if name in self.params:

@@ -10,6 +10,7 @@ import numpy as np
 
 from tillvib._core import ParameterError
 from tillvib.design.metrics import METRICS
+from tillvib.names import column_name
 
 __all__ = ["plot_sweep"]
 
@@ -44,7 +45,7 @@ def plot_sweep(
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    name = metric or table.metrics[0]
+    name = column_name(metric, table.columns) if metric else table.metrics[0]
     values = table.grid(name).astype(float)
     params = table.params
     if len(params) > 2:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import TillvibError
+from tillvib._core import TillvibError
 
 MM = 1e3  # the figure shows depths in mm
 
@@ -59,32 +59,30 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax = axes[0, 0]
     rms = result.table["rms_depth_deviation"] * MM
     ax.hist(rms, bins=bins, color="C0", alpha=0.7, label="runs")
-    pooled = s["depth_deviation"]["pooled_rms"]
+    pooled = s.pooled_rms
     ax.axvline(
-        pooled["estimate"] * MM,
+        pooled.estimate * MM,
         color="C0",
         lw=2,
-        label=f"campaign RMS {pooled['estimate'] * MM:.3g} mm",
+        label=f"campaign RMS {pooled.estimate * MM:.3g} mm",
     )
-    ax.axvspan(
-        pooled["low"] * MM, pooled["high"] * MM, color="C0", alpha=0.25, label="its 95 % interval"
-    )
+    ax.axvspan(pooled.low * MM, pooled.high * MM, color="C0", alpha=0.25, label="its 95 % interval")
     _headroom(ax)
-    controls = s.get("control_variates", {})
-    if controls.get("enabled"):
-        r = controls["rms_depth_deviation"]
+    controls = s.control_variates
+    if controls.enabled:
+        r = controls.estimates["rms_depth_deviation"]
         ax.errorbar(
-            [r["estimate"] * MM],
+            [r.estimate * MM],
             [ax.get_ylim()[1] * 0.5],
-            xerr=[[(r["estimate"] - r["low"]) * MM], [(r["high"] - r["estimate"]) * MM]],
+            xerr=[[(r.estimate - r.low) * MM], [(r.high - r.estimate) * MM]],
             fmt="s",
             color="C5",
             capsize=4,
-            label=f"control-variate RMS {r['estimate'] * MM:.4g} mm, 95 % CI "
-            f"(variance ÷{r['variance_reduction']:.3g})",
+            label=f"control-variate RMS {r.estimate * MM:.4g} mm, 95 % CI "
+            f"(variance ÷{controls.variance_reduction['rms_depth_deviation']:.3g})",
         )
-    sigma = s["linear_reference"].get("analytic_sigma")
-    if sigma is not None:
+    sigma = s.linear_reference.analytic_sigma
+    if not s.linear_reference.error:
         ax.axvline(sigma * MM, color="k", ls="--", label=f"analytic linear σ {sigma * MM:.3g} mm")
     _mark_tolerance(ax, tol, float(rms.max()))
     ax.set_xlabel("RMS depth deviation of a run [mm]")
@@ -115,7 +113,7 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
 
     # --- how often: exceedance
     ax = axes[1, 0]
-    p = s["exceedance"]["probability"]
+    p = s.exceedance_fraction
     # P(|Δh| > a) at the histogram's edges: 1 - share of samples inside [-a, a], counted
     # against runs x samples (the engine puts tails beyond ±10 tolerance in the end bins)
     levels = edges[edges >= 0]
@@ -135,21 +133,21 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     )
     if tol <= 1.5 * max(levels[keep].max() if keep.any() else 0.0, peaks.max()):
         ax.axvline(tol, color="C3", label=f"tolerance {tol:g} mm")
-        if p["estimate"] > 0:
+        if p.estimate > 0:
             ax.errorbar(
                 [tol],
-                [p["estimate"]],
-                yerr=[[p["estimate"] - p["low"]], [p["high"] - p["estimate"]]],
+                [p.estimate],
+                yerr=[[p.estimate - p.low], [p.high - p.estimate]],
                 fmt="ko",
                 capsize=4,
                 label="pooled P at the tolerance, 95 % CI",
             )
-        q = controls.get("exceedance_fraction") if controls.get("enabled") else None
-        if q is not None and q["method"] == "control variate" and q["estimate"] > 0:
+        q = controls.estimates.get("exceedance_fraction") if controls.enabled else None
+        if q is not None and q.method == "control variate" and q.estimate > 0:
             ax.errorbar(
                 [tol],
-                [q["estimate"]],
-                yerr=[[q["estimate"] - q["low"]], [q["high"] - q["estimate"]]],
+                [q.estimate],
+                yerr=[[q.estimate - q.low], [q.high - q.estimate]],
                 fmt="s",
                 color="C5",
                 capsize=4,
@@ -160,7 +158,7 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
             [],
             [],
             " ",
-            label=f"tolerance {tol:g} mm, beyond the axis: P(|Δh| > tol) < {p['high']:.2g} (95 %)",
+            label=f"tolerance {tol:g} mm, beyond the axis: P(|Δh| > tol) < {p.high:.2g} (95 %)",
         )
     shown = np.concatenate([exceed[keep], share[share > 0]])
     if shown.size and shown.min() > 0:
