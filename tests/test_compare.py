@@ -347,13 +347,13 @@ def test_montecarlo_sweep_reports_paired_differences_from_the_reference_point():
         FIELD,
         3.0,
         method="montecarlo",
-        metric=["rms_depth_deviation", "liftoff_probability_rear"],
+        metric=["rms_depth_deviation", "liftoff_fraction_rear"],
         runs=16,
         duration=4.0,
         seed=3,
     )
     assert list(table["reference"]) == [True, False]
-    for m in ("rms_depth_deviation", "liftoff_probability_rear"):
+    for m in ("rms_depth_deviation", "liftoff_fraction_rear"):
         assert (table[f"{m}_diff"][0], table[f"{m}_diff_ci_low"][0]) == (0.0, 0.0)
     # the same numbers as a paired comparison of the two points over the same runs
     c = tillvib.compare(
@@ -367,7 +367,7 @@ def test_montecarlo_sweep_reports_paired_differences_from_the_reference_point():
     )
     for m, figure in (
         ("rms_depth_deviation", "rms_depth_deviation"),
-        ("liftoff_probability_rear", "liftoff_fraction_rear"),
+        ("liftoff_fraction_rear", "liftoff_fraction_rear"),
     ):
         d = c[figure]
         assert table[m][1] == d.b.estimate and table[f"{m}_ci_high"][1] == d.b.high

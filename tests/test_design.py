@@ -145,7 +145,7 @@ def test_liftoff_probability_is_the_gaussian_tail_of_the_roller_force():
     for side in ("front", "rear"):
         load, sigma = m[f"roller_load_{side}"], m[f"rms_roller_force_{side}"]
         expected = 0.5 * (1.0 + math.erf(-load / (sigma * math.sqrt(2.0))))
-        assert m[f"liftoff_probability_{side}"] == pytest.approx(expected, rel=1e-9, abs=1e-300)
+        assert m[f"liftoff_fraction_{side}"] == pytest.approx(expected, rel=1e-9, abs=1e-300)
     assert m["liftoff_fraction_max"] == max(m["liftoff_fraction_front"], m["liftoff_fraction_rear"])
 
 

@@ -94,6 +94,16 @@ def test_old_column_names_of_a_sweep_warn_and_give_the_new_values():
         )
 
 
+def test_old_names_in_linear_metrics_warn_and_give_the_new_values():
+    m = linear_metrics(ROW, FIELD, 3.0, 0.004)
+    for old, new in RENAMED_METRICS.items():
+        if new in METRICS:
+            with pytest.warns(DeprecationWarning, match=f"'{new}'"):
+                assert m[old] == m[new]
+    with pytest.raises(KeyError):
+        m["no_such_metric"]
+
+
 def test_an_old_objective_name_warns():
     with pytest.warns(DeprecationWarning, match="'exceedance_fraction'"):
         s = tillvib.sensitivity(

@@ -14,7 +14,14 @@ from __future__ import annotations
 
 import warnings
 
-__all__ = ["RENAMED_METRICS", "RENAMED_SUMMARY_KEYS", "column_name", "deprecated", "metric_name"]
+__all__ = [
+    "RENAMED_METRICS",
+    "RENAMED_SUMMARY_KEYS",
+    "Metrics",
+    "column_name",
+    "deprecated",
+    "metric_name",
+]
 
 #: Design metric columns (and groups) renamed: old name → new name.
 RENAMED_METRICS: dict[str, str] = {
@@ -66,3 +73,14 @@ def column_name(name: str, columns: object, stacklevel: int = 4) -> str:
                 deprecated(name, new, "column", stacklevel)
                 return new
     return name
+
+
+class Metrics(dict[str, float]):
+    """A dict of design metrics by name in which a renamed metric's old name still gives
+    its value, with a :class:`DeprecationWarning` (one release)."""
+
+    def __missing__(self, key: str) -> float:
+        new = column_name(key, self, stacklevel=5)
+        if new == key:
+            raise KeyError(key)
+        return self[new]

@@ -35,7 +35,7 @@ from tillvib._core import ParameterError
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement, at_speed
-from tillvib.names import metric_name
+from tillvib.names import Metrics, metric_name
 
 __all__ = ["METRICS", "linear_metrics"]
 
@@ -93,22 +93,24 @@ def linear_metrics(
     oscillating = [m for m in lin.modes() if not m.overdamped]
     freq = [m.natural_frequency for m in oscillating] + [math.nan, math.nan]
     zeta = [m.damping_ratio for m in oscillating] + [math.nan, math.nan]
-    return {
-        "rms_depth_deviation": v.depth_rms,
-        "exceedance_fraction": v.exceedance_probability(tolerance),
-        "liftoff_fraction_max": max(p_lift),
-        "liftoff_fraction_front": p_lift[0],
-        "liftoff_fraction_rear": p_lift[1],
-        "natural_frequency_1": freq[0],
-        "natural_frequency_2": freq[1],
-        "damping_ratio_1": zeta[0],
-        "damping_ratio_2": zeta[1],
-        "roller_load_front": load[0],
-        "roller_load_rear": load[1],
-        "load_share": min(load) / sum(load),
-        "rms_roller_force_front": sigma_f[0],
-        "rms_roller_force_rear": sigma_f[1],
-    }
+    return Metrics(
+        {
+            "rms_depth_deviation": v.depth_rms,
+            "exceedance_fraction": v.exceedance_probability(tolerance),
+            "liftoff_fraction_max": max(p_lift),
+            "liftoff_fraction_front": p_lift[0],
+            "liftoff_fraction_rear": p_lift[1],
+            "natural_frequency_1": freq[0],
+            "natural_frequency_2": freq[1],
+            "damping_ratio_1": zeta[0],
+            "damping_ratio_2": zeta[1],
+            "roller_load_front": load[0],
+            "roller_load_rear": load[1],
+            "load_share": min(load) / sum(load),
+            "rms_roller_force_front": sigma_f[0],
+            "rms_roller_force_rear": sigma_f[1],
+        }
+    )
 
 
 def metric_columns(metric: Any) -> list[str]:
