@@ -130,7 +130,8 @@ def main() -> None:
                 f"{1e3 * lin['rms_depth_deviation'][i]:.3f}); "
                 f"P(|dh| > 0.02) {mc['exceedance_fraction'][i]:.2e} "
                 f"(linear {lin['exceedance_fraction'][i]:.2e}); "
-                f"lift-off {mc['liftoff_fraction_max'][i]:.3f} (linear {lin['liftoff_fraction_max'][i]:.3f})"
+                f"lift-off {mc['liftoff_fraction_max'][i]:.3f} "
+                f"(linear {lin['liftoff_fraction_max'][i]:.3f})"
             )
 
     if args.plot:

@@ -271,6 +271,14 @@ def install(monkeypatch):
     monkeypatch.setattr(tillvib, "simulate", fake_simulate, raising=False)
     monkeypatch.setattr(tillvib, "Implement", FakeImplement, raising=False)
     monkeypatch.setattr(tillvib, "Field", FakeField, raising=False)
+    # montecarlo takes them from their own modules, not from the package root
+    for name, double in (
+        ("batch", fake_batch),
+        ("simulate", fake_simulate),
+        ("Implement", FakeImplement),
+        ("Field", FakeField),
+    ):
+        monkeypatch.setattr(tillvib.montecarlo, name, double)
     # the campaign converts its field at the edge; the double's field is its own
     monkeypatch.setattr(tillvib.campaign, "as_field", lambda f, **_: f)
     monkeypatch.setattr(

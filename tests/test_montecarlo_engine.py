@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import tillvib
+import tillvib.montecarlo
 from campaign_checks import assert_identical
 from tillvib import ParameterError, campaign_stats
 from tillvib.montecarlo import MonteCarloResult, monte_carlo
@@ -127,11 +128,11 @@ def test_local_dask_lost_worker_and_resumed_runs_are_bit_identical(
             raise KeyboardInterrupt
         return real_batch(*a, **k)
 
-    monkeypatch.setattr(tillvib, "batch", interrupted)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", interrupted)
     ckpt = tmp_path / "ckpt"
     with pytest.raises(KeyboardInterrupt):
         monte_carlo(*args, shard_size=4, checkpoint=ckpt, **kw)
-    monkeypatch.setattr(tillvib, "batch", real_batch)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", real_batch)
     resumed = monte_carlo(*args, shard_size=4, checkpoint=ckpt, **kw)
     assert resumed.computed_runs == 24 - 8
     assert_identical(local, resumed)

@@ -13,6 +13,7 @@ import pytest
 
 import montecarlo_double as double
 import tillvib
+import tillvib.montecarlo
 from campaign_checks import assert_identical
 from tillvib import ParameterError
 from tillvib.checkpoint import missing_ranges, select_cover
@@ -79,13 +80,13 @@ def test_interrupted_checkpoint_resumes_without_loss_or_double_count(setup, tmp_
     reference = campaign(setup)
     ckpt = tmp_path / "ckpt"
     batch = interrupting_batch(after=3)
-    monkeypatch.setattr(tillvib, "batch", batch)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", batch)
     with pytest.raises(KeyboardInterrupt):
         campaign(setup, shard_size=4, checkpoint=ckpt)
     assert len(list(ckpt.glob("shard-*.npz"))) == 3
     assert not list(ckpt.glob(".*tmp*")), "no temporary file is left behind"
     # resume with the real engine and, on purpose, another shard size
-    monkeypatch.setattr(tillvib, "batch", double.fake_batch)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", double.fake_batch)
     resumed = campaign(setup, shard_size=5, checkpoint=ckpt)
     assert resumed.computed_runs == 23 - 12
     assert_identical(reference, resumed)
@@ -99,10 +100,10 @@ def test_interrupted_executor_campaign_resumes(setup, tmp_path, monkeypatch):
     reference = campaign(setup)
     ckpt = tmp_path / "ckpt"
     batch = interrupting_batch(after=2)
-    monkeypatch.setattr(tillvib, "batch", batch)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", batch)
     with concurrent.futures.ThreadPoolExecutor(1) as pool, pytest.raises(KeyboardInterrupt):
         campaign(setup, shard_size=3, checkpoint=ckpt, executor=pool)
-    monkeypatch.setattr(tillvib, "batch", double.fake_batch)
+    monkeypatch.setattr(tillvib.montecarlo, "batch", double.fake_batch)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         resumed = campaign(setup, shard_size=3, checkpoint=ckpt, executor=pool)
     assert 0 < resumed.computed_runs < 23

@@ -211,20 +211,24 @@ def test_to_dict_is_the_json_of_report_json(result, summary):
 
 
 def test_dict_access_warns_and_old_keys_give_the_new_values(summary):
-    with pytest.warns(DeprecationWarning, match="summary's attributes"):
+    with pytest.warns(DeprecationWarning, match="reading a summary as a dict is deprecated"):
         exceedance = summary["exceedance"]
     with pytest.warns(DeprecationWarning, match="'probability' is renamed 'exceedance_fraction'"):
         old = exceedance["probability"]
-    assert old == summary.exceedance_fraction.to_dict()
+    numbers = {k: v for k, v in summary.exceedance_fraction.to_dict().items()}
+    assert old == {k: numbers[k] for k in ("estimate", "low", "high", "stderr")}
     with pytest.warns(DeprecationWarning):
         rollers = summary["rollers"]
     for roller in ("front", "rear"):
         renamed = "'liftoff_share' is renamed 'liftoff_fraction'"
         with pytest.warns(DeprecationWarning, match=renamed):
             old = rollers[roller]["liftoff_share"]
-        assert old == summary.rollers[roller].liftoff_fraction.to_dict()
-        # the old layout: the per-run figure under liftoff_fraction, as before
-        assert rollers[roller]["liftoff_fraction"] == summary.rollers[roller].per_run.to_dict()
+        pooled = summary.rollers[roller].liftoff_fraction
+        assert old == {k: getattr(pooled, k) for k in ("estimate", "low", "high", "stderr")}
+        # the old layout, exactly: the per-run figure under liftoff_fraction, no units
+        per_run = summary.rollers[roller].per_run.to_dict()
+        del per_run["unit"]
+        assert rollers[roller]["liftoff_fraction"] == per_run
     with pytest.warns(DeprecationWarning):
         assert summary["depth_deviation"]["pooled_rms"]["estimate"] == summary.pooled_rms.estimate
     with pytest.warns(DeprecationWarning), pytest.raises(KeyError):

@@ -12,6 +12,7 @@ a dict (``summary()["exceedance"]``) still works for one release, with a
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -172,10 +173,12 @@ class RollerSummary:
     def _legacy(self) -> dict[str, Any]:
         """The section as the nested-dict summary had it: ``liftoff_fraction`` the per-run
         figure, the pooled fraction under its old name ``liftoff_share``."""
-        out = {
-            "runs_with_liftoff": self.runs_with_liftoff.to_dict(),
-            **{k: f.to_dict() for k, f in self.figures.items()},
-        }
+        out = _untyped(
+            {
+                "runs_with_liftoff": self.runs_with_liftoff.to_dict(),
+                **{k: f.to_dict() for k, f in self.figures.items()},
+            }
+        )
         return _Renamed(out, {"liftoff_share": ("liftoff_fraction", self.liftoff_fraction)})
 
 
@@ -265,6 +268,25 @@ class ControlVariates:
         return dict(self.raw)
 
 
+def _untyped(value: Any) -> Any:
+    """``value`` with the ``method`` and ``unit`` the typed intervals and figures added
+    removed (the nested-dict summary had neither)."""
+    if isinstance(value, dict):
+        typed = "estimate" in value or "quantiles" in value
+        return {k: _untyped(v) for k, v in value.items() if not (typed and k in ("method", "unit"))}
+    return value
+
+
+def _dict_access(what: str) -> None:
+    warnings.warn(
+        f"{what}: reading a summary as a dict is deprecated and goes in the next release; "
+        "use its attributes (summary().pooled_rms, .exceedance_fraction, .rollers[...]) "
+        "or summary().to_dict()",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+
+
 class _Renamed(dict):  # type: ignore[type-arg]
     """A deprecated dict view of a summary section: a renamed key (``old → (new,
     estimate)``) gives the figure under its new name with a :class:`DeprecationWarning`."""
@@ -278,7 +300,7 @@ class _Renamed(dict):  # type: ignore[type-arg]
             raise KeyError(key)
         new, value = self._renamed[key]
         deprecated(key, new, "summary key")
-        return value.to_dict()
+        return _untyped(value.to_dict())
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,7 +366,8 @@ class MonteCarloSummary:
 
     # --- the deprecated dict access of the nested-dict summary (one release)
     def _legacy(self) -> dict[str, Any]:
-        d = self.to_dict()
+        """The nested dicts :meth:`summary` returned before it was typed, exactly."""
+        d = {k: _untyped(v) if k != "control_variates" else v for k, v in self.to_dict().items()}
         e = {k: v for k, v in d["exceedance"].items() if k != "exceedance_fraction"}
         renamed = RENAMED_SUMMARY_KEYS["exceedance"]
         d["exceedance"] = _Renamed(
@@ -354,11 +377,11 @@ class MonteCarloSummary:
         return d
 
     def __getitem__(self, key: str) -> Any:
-        deprecated(f'summary()["{key}"]', "the summary's attributes (or .to_dict())", "access")
+        _dict_access(f'summary()["{key}"]')
         return self._legacy()[key]
 
     def get(self, key: str, default: Any = None) -> Any:
-        deprecated(f"summary().get({key!r})", "the summary's attributes (or .to_dict())", "access")
+        _dict_access(f"summary().get({key!r})")
         return self._legacy().get(key, default)
 
     def keys(self) -> list[str]:
@@ -368,5 +391,5 @@ class MonteCarloSummary:
         return key in self.to_dict()
 
     def __iter__(self) -> Iterator[str]:
-        deprecated("iterating a summary", "the summary's attributes (or .to_dict())", "access")
+        _dict_access("iterating a summary")
         return iter(self.to_dict())
