@@ -34,6 +34,7 @@ import numpy as np
 
 from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
+from tillvib.files import atomic_write as write_atomically
 from tillvib.npzfile import NpzError, content_hash, read_npz
 from tillvib.validate import probe_directory
 
@@ -96,7 +97,6 @@ def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
     """Write a file through `write(fh)` into a temporary sibling, then rename it into
     place: a reader sees the old file or the whole new one, never a partial one
     (:func:`tillvib.files.atomic_write`; a failure names ``path``)."""
-    from tillvib.files import atomic_write as write_atomically
 
     write_atomically(path, write)
 

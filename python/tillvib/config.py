@@ -72,7 +72,10 @@ from tillvib.errors import (
     unknown,
 )
 from tillvib.field import Field, as_field
+from tillvib.files import read_regular
 from tillvib.implement import Implement
+from tillvib.montecarlo import monte_carlo
+from tillvib.validate import path as file_path
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -173,8 +176,6 @@ class Document:
 def read_document(path: str | os.PathLike[str]) -> Document:
     """Reads a TOML file. An unreadable, binary, non-UTF-8, malformed or too deeply
     nested file is a :class:`tillvib.ParameterError` whose ``path`` is the file."""
-    from tillvib.files import read_regular
-    from tillvib.validate import path as file_path
 
     file = Path(file_path("path", path))
     if not os.path.lexists(file):
@@ -496,7 +497,6 @@ class Campaign(_Campaign):
 
     def run(self, executor: Any = None, progress: bool = True, **overrides: Any) -> Any:
         """Run the campaign (``overrides``: any :func:`tillvib.monte_carlo` argument)."""
-        from tillvib.montecarlo import monte_carlo
 
         where = {k: overrides.pop(k, getattr(self, k)) for k in ("shard_size", "checkpoint")}
         campaign = self.replace(**overrides) if overrides else self

@@ -21,7 +21,8 @@ from tillvib import _core
 from tillvib import validate as check
 from tillvib._core import Field as _CoreField
 from tillvib._core import ParameterError, SoilVariability, roller_envelope
-from tillvib.errors import _facts, invalid, missing, unknown
+from tillvib.errors import ModelWarning, _facts, invalid, missing, unknown
+from tillvib.files import read_regular
 
 #: The one default band of every field, cycles/m: wavelengths 20 m down to 0.1 m
 #: (docs/model.md §3 says why). Defined by the core (``tillvib::profile::DEFAULT_BAND``).
@@ -262,7 +263,6 @@ class Field(_CoreField):
         naming the line). The file must be a regular UTF-8 text file of at most
         :data:`tillvib.files.MAX_TEXT_BYTES` bytes (not a pipe or a device).
         """
-        from tillvib.files import read_regular
 
         xs: list[float] = []
         zs: list[float] = []
@@ -470,8 +470,6 @@ def _warn_steep(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64]) -> None:
     :data:`MAX_SURVEY_SLOPE` between two points: no field is, but a survey whose
     heights are in millimetres (or centimetres) is."""
     import warnings
-
-    from tillvib.errors import ModelWarning
 
     slope = np.abs(np.diff(z) / np.diff(x))
     if slope.size and float(slope.max()) > MAX_SURVEY_SLOPE:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from tillvib.errors import ParameterError, invalid
+from tillvib.validate import path as file_path
 
 __all__ = ["MAX_TEXT_BYTES", "atomic_write", "read_regular", "save_figure", "write_error"]
 
@@ -164,7 +165,6 @@ def atomic_write(
 def save_figure(figure: Any, path: str | os.PathLike[str], dpi: float) -> None:
     """Saves a matplotlib ``figure`` to ``path`` (the format from its suffix, PNG if it
     has none) through :func:`atomic_write`: a failure names ``path``."""
-    from tillvib.validate import path as file_path
 
     target = Path(file_path("path", path))
     fmt = target.suffix.lstrip(".").lower() or "png"

@@ -34,6 +34,7 @@ from tillvib._core import (
 )
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
+from tillvib.files import atomic_write
 
 __all__ = [
     "Coefficients",
@@ -244,8 +245,6 @@ class Implement(_core.Implement):
     def to_toml(self, path: str | PathLike[str]) -> None:
         """Writes the parameters to a TOML file that :meth:`from_toml` reads back."""
         import tomli_w
-
-        from tillvib.files import atomic_write
 
         data = tomli_w.dumps(self.to_dict()).encode()
         atomic_write(check.path("path", path), lambda fh: fh.write(data), what="the TOML file")

@@ -31,6 +31,7 @@ from tillvib import validate as check
 from tillvib._core import TillvibError, __version__
 from tillvib.campaign import CAMPAIGN_UNITS, MODELS, Campaign
 from tillvib.checkpoint import atomic_write, canonical, parameter_hash
+from tillvib.display import monte_carlo_html
 from tillvib.errors import located, warn_equilibrium
 from tillvib.export import require
 from tillvib.field import Field
@@ -408,7 +409,6 @@ class MonteCarloResult:
         )
 
     def _repr_html_(self) -> str:
-        from tillvib.display import monte_carlo_html
 
         return monte_carlo_html(self)
 

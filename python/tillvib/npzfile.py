@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib.errors import ParameterError
+from tillvib.validate import path as file_path
 
 __all__ = [
     "BOMB_BYTES",
@@ -68,7 +69,6 @@ def read_npz(
 ) -> dict[str, npt.NDArray[np.generic]]:
     """Every array of the NPZ file ``path``, after checking it is ``what`` (for the
     messages, e.g. "a saved MonteCarloResult") with the ``required`` members."""
-    from tillvib.validate import path as file_path
 
     p = Path(file_path("path", path))
     if not p.exists():

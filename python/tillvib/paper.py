@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib import _core, fitting
+from tillvib import validate as check
 from tillvib._core import PaperCharacteristicPoint as CharacteristicPoint
 from tillvib._core import PaperCharacteristicPoints as CharacteristicPoints
 from tillvib._core import PaperCoefficients as Coefficients
@@ -150,7 +151,6 @@ def _model(coeffs: object, inputs: Mapping[str, float]) -> tuple[Coefficients, f
 
 
 def _array(x: object, name: str) -> tuple[_F64, tuple[int, ...]]:
-    from tillvib import validate as check
 
     arr = check.numbers(name, x, finite=False)
     return np.ascontiguousarray(arr.ravel()), arr.shape
@@ -359,7 +359,6 @@ def published_observations(
     quantities: Iterable[str] = ("T_A", "T_B"), tables: Iterable[int] = (2, 3, 4)
 ) -> list[Observation]:
     """The published cells of Tables 2–4 as observations for :func:`identify`."""
-    from tillvib import validate as check
 
     q = set(check.names("quantities", quantities))
     if isinstance(tables, (str, bytes, Mapping)) or not isinstance(tables, Iterable):
@@ -504,7 +503,6 @@ def identify(
     observations cannot separate (a rank-deficient Jacobian) is refused with a
     :class:`tillvib.ParameterError` naming them.
     """
-    from tillvib import validate as check
 
     names = tuple(check.names("unknowns", unknowns, allow_one=True))
     absolute_sigma = check.flag("absolute_sigma", absolute_sigma)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import TillvibError, __version__
+from tillvib.files import atomic_write, write_error
 
 
 def _get(obj: Any, name: str, default: Any = None) -> Any:
@@ -379,7 +380,6 @@ def write_report(
 ) -> tuple[str, dict[str, Any]]:
     """Write ``report.json`` (and ``report.png`` when ``plot``) into ``out_dir``;
     return the readable text and the report."""
-    from tillvib.files import atomic_write, write_error
 
     out = Path(out_dir)
     try:

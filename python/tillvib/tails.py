@@ -45,6 +45,7 @@ from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
+from tillvib.validate import tail_inputs, tail_level_error
 
 #: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
 #: default.
@@ -233,7 +234,6 @@ def tail_campaign(
     ``shard_size``, ``checkpoint`` and ``progress`` as for :func:`tillvib.monte_carlo`,
     the same bits whatever they are.
     """
-    from tillvib.validate import tail_inputs, tail_level_error
 
     given_campaign = implement if isinstance(implement, Campaign) else None
     if given_campaign is not None:

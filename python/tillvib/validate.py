@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib._core import STATISTICS, Implement, check_memory
 from tillvib.errors import invalid
 
 __all__ = [
@@ -143,7 +144,6 @@ def names(name: str, value: Any, *, allow_one: bool = False) -> list[str]:
 
 def implement(name: str, value: Any) -> Any:
     """``value`` if it is a :class:`tillvib.Implement`."""
-    from tillvib._core import Implement
 
     if not isinstance(value, Implement):
         raise invalid(
@@ -237,7 +237,6 @@ def _run_list_memory(name: str, value: Any, n: int) -> None:
     """Refuses a run count whose run list and per-run statistics (the engine's
     ``STATISTICS``, two columns each per roller) would not fit the memory budget,
     before anything is allocated."""
-    from tillvib._core import STATISTICS, check_memory
 
     per_run = 8.0 * (1 + sum(2 if s.per_roller else 1 for s in STATISTICS))
     check_memory(name, value, per_run * n, "the run list and its per-run statistics")
@@ -267,7 +266,6 @@ MAX_TAIL_RUNS = 10**8
 def tail_runs(name: str, runs: Any, count: int = 5) -> int:
     """A tail campaign's run count: 2 … :data:`MAX_TAIL_RUNS`, and its table of
     ``count`` thresholds within the memory budget (checked before any run)."""
-    from tillvib._core import check_memory
 
     n = integer(name, runs, 2, MAX_TAIL_RUNS)
     # per run: a fraction per threshold, the maximum, the log weight and the level

@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from tillvib._core import TillvibError, __version__
+from tillvib._core import ParameterError, TillvibError, __version__
+from tillvib.errors import invalid
 from tillvib.validate import probe_directory
 
 #: Environment variable that makes the command line show tracebacks, like ``--debug``.
@@ -34,7 +35,6 @@ _COMMANDS: tuple[str, ...] = (
 def output_dir(path: Path) -> Path:
     """Creates ``--out`` and checks that it is writable *before* a long computation,
     so that a bad path never costs the user a finished campaign."""
-    from tillvib._core import ParameterError
 
     try:
         probe_directory(path)
@@ -52,7 +52,6 @@ def output_file(path: Path | str, option: str) -> Path:
     """Checks *before* a long computation that the output file ``path`` (given as
     ``option``, e.g. ``--output``) can be written: it is not a directory, and its
     directory exists (or can be made) and is writable. Nothing is left behind."""
-    from tillvib.errors import invalid
 
     path = Path(path)
     if path.is_dir():

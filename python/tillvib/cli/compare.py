@@ -19,7 +19,13 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tillvib.errors import invalid
+from tillvib._core import TillvibError
+from tillvib.cli import output_file
+from tillvib.compare import SETTINGS, compare
+from tillvib.config import Campaign, load_campaign
+from tillvib.design.paths import with_params
+from tillvib.errors import invalid, located
+from tillvib.field import as_field
 
 #: Override pairs of campaign settings: option → (setting, kind).
 _PAIRS = {
@@ -76,8 +82,6 @@ def _pair(option: str, text: str, kind: type) -> tuple[Any, Any]:
 
 def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """Each side's settings that the override pairs change."""
-    from tillvib.design.paths import with_params
-    from tillvib.field import as_field
 
     a: dict[str, Any] = {}
     b: dict[str, Any] = {}
@@ -108,11 +112,6 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib._core import TillvibError
-    from tillvib.cli import output_file
-    from tillvib.compare import SETTINGS, compare
-    from tillvib.config import Campaign, load_campaign
-    from tillvib.errors import located
 
     json_path = output_file(args.json, "--json") if args.json else None
     first = load_campaign(args.config)

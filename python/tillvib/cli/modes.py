@@ -10,6 +10,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from tillvib._core import ParameterError
+from tillvib.cli import output_dir
 from tillvib.errors import invalid
 from tillvib.implement import Implement
 
@@ -63,7 +64,6 @@ def _implement(args: argparse.Namespace) -> Implement:
 
 
 def run_modes(args: argparse.Namespace) -> int:
-    from tillvib.cli import output_dir
 
     imp = _implement(args)
     if args.plot is not None:
@@ -133,7 +133,6 @@ def _deg(v: complex) -> float:
 def run_frf(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from tillvib.cli import output_dir
     from tillvib.plotting.mechanism import plot_depth_frf
 
     imp = _implement(args)

@@ -10,8 +10,12 @@ import contextlib
 from pathlib import Path
 from typing import Any
 
+from tillvib._core import ParameterError
 from tillvib.campaign import MODELS
+from tillvib.cli import output_dir
+from tillvib.config import load_campaign
 from tillvib.errors import invalid
+from tillvib.report import write_report
 
 #: Seconds to wait for the ``--dask-scheduler`` to answer before giving up.
 DASK_CONNECT_TIMEOUT_S = 5.0
@@ -68,7 +72,6 @@ def executor_for(args: argparse.Namespace) -> Any:
     if args.dask_scheduler is None and args.dask_local is None:
         yield None
         return
-    from tillvib._core import ParameterError
 
     try:
         from dask.distributed import Client, LocalCluster
@@ -107,9 +110,6 @@ def executor_for(args: argparse.Namespace) -> Any:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib.cli import output_dir
-    from tillvib.config import load_campaign
-    from tillvib.report import write_report
 
     campaign = load_campaign(args.config)
     output_dir(args.out)

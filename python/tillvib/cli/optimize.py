@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import argparse
 
+from tillvib.cli import output_file
+from tillvib.design.config import load_study
+from tillvib.design.optimize import optimize
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = subparsers.add_parser(
@@ -22,10 +26,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def handler(args: argparse.Namespace) -> int:
     from pathlib import Path
-
-    from tillvib.cli import output_file
-    from tillvib.design.config import load_study
-    from tillvib.design.optimize import optimize
 
     study = load_study(args.config, "optimize")
     output = study.pop("output")

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tillvib.field import DEFAULT_BAND
+from tillvib.cli import output_dir
+from tillvib.field import DEFAULT_BAND, Field
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,8 +41,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib.cli import output_dir
-    from tillvib.field import Field
     from tillvib.plotting.profile import plot_profile
 
     output_dir(args.out)

@@ -12,7 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from tillvib import validate as check
+from tillvib.cli import output_file
+from tillvib.config import load_campaign
 from tillvib.errors import invalid
+from tillvib.montecarlo import MonteCarloResult
+from tillvib.simulate import STATISTICS
 
 #: ``--worst`` choices and the per-run statistic each ranks the runs by.
 WORST = {"rms": "rms_depth_deviation", "max": "max_abs_depth_deviation"}
@@ -52,8 +57,6 @@ def load_result(source: Path, run: int | None, progress: bool) -> Any:
     """The campaign's :class:`tillvib.MonteCarloResult`: read from ``.npz``, or computed
     from a ``.toml`` campaign file — after ``run`` (if given) is checked against the
     file's number of runs, so that a bad run costs no campaign."""
-    from tillvib.config import load_campaign
-    from tillvib.montecarlo import MonteCarloResult
 
     suffix = source.suffix.lower()
     if suffix == ".npz":
@@ -76,7 +79,6 @@ def load_result(source: Path, run: int | None, progress: bool) -> Any:
 def pick_run(runs: int, run: int | None, table: Any = None, worst: str | None = None) -> int:
     """The run asked for: ``run`` checked against the campaign's ``runs``, or the run with
     the largest ``WORST[worst]`` of ``table`` (the first of equals)."""
-    from tillvib import validate as check
 
     if worst is not None:
         return int(np.argmax(table[WORST[worst]]))
@@ -92,7 +94,6 @@ def _shown(value: Any) -> str:
 def compare(replayed: dict[str, Any], row: dict[str, Any]) -> tuple[str, bool]:
     """The statistics of the replay beside the campaign's row, and whether every one is
     equal bit for bit."""
-    from tillvib.simulate import STATISTICS
 
     width = max(len(s.name) for s in STATISTICS)
     lines = [f"{'statistic':<{width}}  {'unit':<5}  {'replay':<44}  campaign row"]
@@ -111,9 +112,6 @@ def compare(replayed: dict[str, Any], row: dict[str, Any]) -> tuple[str, bool]:
 
 def handler(args: argparse.Namespace) -> int:
     import sys
-
-    from tillvib import validate as check
-    from tillvib.cli import output_file
 
     # the outputs are checked before the campaign is read or run
     for option, path in (("--animate", args.animate), ("--plot", args.plot)):

@@ -8,6 +8,12 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from tillvib.cli import output_dir
+from tillvib.config import default_campaign, load_campaign
+from tillvib.files import atomic_write
+from tillvib.report import write_report
+from tillvib.tails import tail_campaign
+
 if TYPE_CHECKING:
     from tillvib.config import Campaign
 
@@ -45,14 +51,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def load(config: Path | None) -> Campaign:
-    from tillvib.config import default_campaign, load_campaign
 
     return default_campaign() if config is None else load_campaign(config)
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib.cli import output_dir
-    from tillvib.report import write_report
 
     campaign = load(args.config)
     if args.tails is not None:  # before the main campaign runs
@@ -78,12 +81,9 @@ def write_tails(
 
     import matplotlib.pyplot as plt
 
-    from tillvib.tails import tail_campaign
-
     tails = tail_campaign(campaign.replace(runs=runs), progress=progress)
     print("\n" + tails.summary())
     report["tails"] = tails.to_dict()
-    from tillvib.files import atomic_write
 
     for name, doc in (("report.json", report), ("tails.json", tails.to_dict())):
         data = (json.dumps(doc, indent=2) + "\n").encode("utf-8")

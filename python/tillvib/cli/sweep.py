@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import argparse
 
+from tillvib.cli import output_file
+from tillvib.design.config import load_study
+from tillvib.design.sweep import sweep
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = subparsers.add_parser(
@@ -22,10 +26,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def handler(args: argparse.Namespace) -> int:
     from pathlib import Path
-
-    from tillvib.cli import output_file
-    from tillvib.design.config import load_study
-    from tillvib.design.sweep import sweep
 
     study = load_study(args.config, "sweep")
     csv = Path(args.csv) if args.csv else study.pop("csv")

@@ -66,7 +66,11 @@ from tillvib.config import (
     string,
     too_deep,
 )
+from tillvib.design.metrics import METRICS, metric_columns
+from tillvib.design.optimize import _constraint_functions
+from tillvib.design.paths import get_param
 from tillvib.errors import TillvibError
+from tillvib.montecarlo import MODELS
 
 __all__ = ["load_study"]
 
@@ -151,7 +155,6 @@ def _output(doc: Document, key: str, table: Mapping[str, Any], name: str) -> Pat
 
 
 def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
-    from tillvib.design.paths import get_param
 
     if not isinstance(path, str) or path == "speed":
         return
@@ -162,8 +165,6 @@ def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
 
 
 def _sweep(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-    from tillvib.design.metrics import metric_columns
-    from tillvib.montecarlo import MODELS
 
     params = table.get("params")
     if not isinstance(params, Mapping) or not params:
@@ -223,8 +224,6 @@ def _values(doc: Document, key: str, spec: Any) -> list[float]:
 
 
 def _optimize(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-    from tillvib.design.metrics import METRICS
-    from tillvib.design.optimize import _constraint_functions
 
     bounds = table.get("bounds")
     if not isinstance(bounds, Mapping) or not bounds:

@@ -37,7 +37,9 @@ from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.paths import get_param, with_params
 from tillvib.errors import invalid, missing, unknown
+from tillvib.field import Field
 from tillvib.implement import Implement
+from tillvib.simulate import simulate
 
 __all__ = [
     "IdentificationResult",
@@ -182,8 +184,6 @@ def engine_depth_response(
     """Δh(t) for the measured run from the engine (:func:`tillvib.simulate`, docs/model.md
     §2.5) on the measured profile: ``model="linear"`` (its exact discretisation of the
     linear model, the same as :func:`linear_depth_response`) or ``"nonlinear"``."""
-    from tillvib.field import Field
-    from tillvib.simulate import simulate
 
     m = Measurement.coerce(measurement)
     m.validate()

@@ -36,6 +36,7 @@ from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement, at_speed
 from tillvib.names import Metrics, metric_name
+from tillvib.validate import names as name_list
 
 __all__ = ["METRICS", "linear_metrics"]
 
@@ -115,7 +116,6 @@ def linear_metrics(
 
 def metric_columns(metric: Any) -> list[str]:
     """Column names for a metric request: a name, a group name, or a list of them."""
-    from tillvib.validate import names as name_list
 
     out: list[str] = []
     for given in name_list("metric", metric, allow_one=True):

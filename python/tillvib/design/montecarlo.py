@@ -31,10 +31,11 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import ParameterError, TillvibError
-from tillvib.compare import SETTINGS
+from tillvib.compare import SETTINGS, table_difference
 from tillvib.design.paths import with_params
 from tillvib.field import as_field
 from tillvib.implement import Implement, at_speed
+from tillvib.montecarlo import monte_carlo
 from tillvib.summary import Estimate
 
 __all__ = ["MONTECARLO_METRICS", "PAIRED_METRICS", "montecarlo_point", "paired_columns"]
@@ -81,7 +82,6 @@ def montecarlo_point(
 ) -> tuple[dict[str, float], str, Mapping[str, np.ndarray] | None]:
     """One grid point of a Monte-Carlo sweep: (metrics, reason, per-run table); the
     table (:attr:`tillvib.MonteCarloResult.table`) is ``None`` for an invalid point."""
-    from tillvib.montecarlo import monte_carlo
 
     unknown = set(options) - _CAMPAIGN_KEYS
     if unknown:
@@ -129,7 +129,6 @@ def paired_columns(
     documentation) for ``metrics`` (those of :data:`PAIRED_METRICS`), from each grid
     point's per-run table (``None``: an invalid point, NaN differences); and the index of
     the reference point (the first valid one; ``None`` if no point is valid)."""
-    from tillvib.compare import table_difference
 
     ref = next((i for i, t in enumerate(tables) if t is not None), None)
     columns: dict[str, np.ndarray] = {}

@@ -25,6 +25,7 @@ from tillvib.campaign import CAMPAIGN_UNITS, Campaign
 from tillvib.checkpoint import canonical, parameter_hash
 from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
 from tillvib.design.paths import get_param, parameter_unit, with_params
+from tillvib.display import sweep_html
 from tillvib.errors import invalid, unknown
 from tillvib.export import require
 from tillvib.field import FieldLike, as_field
@@ -133,7 +134,6 @@ class SweepTable:
         }
 
     def _repr_html_(self) -> str:
-        from tillvib.display import sweep_html
 
         return sweep_html(self)
 

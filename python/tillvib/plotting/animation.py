@@ -39,6 +39,7 @@ import numpy.typing as npt
 
 from tillvib import validate as check
 from tillvib.errors import invalid
+from tillvib.files import atomic_write
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -380,7 +381,6 @@ def _write_gif(anim: Animator, out: Path, dpi: float) -> None:
     for rgba in anim.blitted(dpi):
         frame = Image.fromarray(np.asarray(rgba)).convert("RGB")  # a copy
         images.append(frame.convert("P", palette=Image.Palette.ADAPTIVE))
-    from tillvib.files import atomic_write
 
     atomic_write(
         out,

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib.implement import at_speed
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -32,7 +34,6 @@ def plot_depth_frf(
 
     f = np.geomspace(0.05, 50.0, 800) if freq_hz is None else np.asarray(freq_hz, dtype=float)
     h = implement.depth_frf(f, speed)
-    from tillvib.implement import at_speed
 
     modes = at_speed(implement, speed).modes()
     fig, (ax_mag, ax_phase) = plt.subplots(

@@ -12,6 +12,7 @@ import numpy as np
 
 from tillvib import paper
 from tillvib._core import TillvibError
+from tillvib.files import save_figure
 
 _UNITS = {"l_ab": "m", "l_be": "m", "m3": "N"}
 
@@ -135,7 +136,6 @@ def write_figures(out_dir: str | Path, inputs: Mapping[str, float]) -> list[Path
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.92)
     plot_transients("l_ab", paper.TABLES[2]["values"], inputs, ax)
     paths.append(out / "fig2_transients_l_ab.png")
-    from tillvib.files import save_figure
 
     save_figure(fig, paths[-1], dpi=110)
     plt.close(fig)
@@ -148,7 +148,6 @@ def write_figures(out_dir: str | Path, inputs: Mapping[str, float]) -> list[Path
         a.set_title(f"(a) Δz(t), Table {table} variants")
         b.set_title("(b) normalised amplitude spectrum")
         paths.append(out / f"fig{number}_{spec['variable']}.png")
-        from tillvib.files import save_figure
 
         save_figure(fig, paths[-1], dpi=100)
         plt.close(fig)

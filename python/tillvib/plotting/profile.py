@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib.field import welch_psd
+
 if TYPE_CHECKING:
     from tillvib.field import Field
 
@@ -30,8 +32,6 @@ def plot_profile(
     if path is not None:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from tillvib.field import welch_psd
 
     h = np.asarray(heights, dtype=float)
     x = np.arange(h.size) * dx
