@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +28,7 @@ from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
+from tillvib.design.paths import flatten
 from tillvib.errors import _facts, invalid, missing, unknown
 from tillvib.montecarlo import ROLLERS, MonteCarloResult, monte_carlo
 
@@ -153,21 +154,10 @@ def table_difference(
     )
 
 
-def _flatten(value: Any, prefix: str) -> Iterator[tuple[str, Any]]:
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            yield from _flatten(v, f"{prefix}.{k}" if prefix else str(k))
-    elif isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            yield from _flatten(v, f"{prefix}.{i}")
-    else:
-        yield prefix, value
-
-
 def changed_settings(a: MonteCarloResult, b: MonteCarloResult) -> dict[str, tuple[Any, Any]]:
     """Every campaign parameter (implement, field, campaign; dotted paths) whose value
     differs between the two sides, as (a's, b's); a key one side lacks shows ``None``."""
-    fa, fb = dict(_flatten(a.parameters, "")), dict(_flatten(b.parameters, ""))
+    fa, fb = flatten(a.parameters), flatten(b.parameters)
     keys = list(dict.fromkeys([*fa, *fb]))
     return {k: (fa.get(k), fb.get(k)) for k in keys if fa.get(k) != fb.get(k)}
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from collections.abc import Iterator, Mapping
 from typing import Any
 
@@ -21,7 +22,48 @@ from tillvib._core import ParameterError
 from tillvib.errors import _facts, invalid
 from tillvib.implement import Implement
 
-__all__ = ["get_param", "numeric_paths", "parameter_unit", "set_params", "with_params"]
+__all__ = [
+    "canonical_path",
+    "flatten",
+    "get_param",
+    "numeric_paths",
+    "parameter_unit",
+    "parse",
+    "set_params",
+    "with_params",
+]
+
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+def parse(path: str) -> list[str]:
+    """The parts of a parameter path, either spelling: ``"rollers.1.k"`` and
+    ``"rollers[1].k"`` both give ``["rollers", "1", "k"]``."""
+    return _INDEX.sub(r".\1", path).split(".")
+
+
+def canonical_path(path: str) -> str:
+    """A path in the canonical (dotted) spelling: ``"rollers[1].k"`` → ``"rollers.1.k"``."""
+    return ".".join(parse(path))
+
+
+def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    """Every leaf of nested mappings and lists by its canonical path
+    (``{"rollers": [{"k": 1}]}`` → ``{"rollers.0.k": 1}``), in order."""
+    out: dict[str, Any] = {}
+
+    def walk(node: Any, here: str) -> None:
+        if isinstance(node, Mapping):
+            for k, v in node.items():
+                walk(v, f"{here}.{k}" if here else str(k))
+        elif isinstance(node, (list, tuple)):
+            for i, v in enumerate(node):
+                walk(v, f"{here}.{i}" if here else str(i))
+        else:
+            out[here] = node
+
+    walk(value, prefix)
+    return out
 
 
 def _bad_path(path: Any, fix: str) -> ParameterError:
@@ -33,7 +75,7 @@ def _walk(params: Any, path: str) -> tuple[Any, str | int]:
     """The container holding the leaf named by ``path``, and the leaf's key in it."""
     if not isinstance(path, str) or not path:
         raise _bad_path(path, "give a name such as 'l_ab'")
-    parts = path.split(".")
+    parts = parse(path)
     node = params
     for depth, part in enumerate(parts):
         here = ".".join(parts[: depth + 1])
