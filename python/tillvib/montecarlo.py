@@ -409,7 +409,6 @@ class MonteCarloResult:
         )
 
     def _repr_html_(self) -> str:
-
         return monte_carlo_html(self)
 
     # --- the table

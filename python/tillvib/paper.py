@@ -151,7 +151,6 @@ def _model(coeffs: object, inputs: Mapping[str, float]) -> tuple[Coefficients, f
 
 
 def _array(x: object, name: str) -> tuple[_F64, tuple[int, ...]]:
-
     arr = check.numbers(name, x, finite=False)
     return np.ascontiguousarray(arr.ravel()), arr.shape
 

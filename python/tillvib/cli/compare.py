@@ -112,7 +112,6 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 
 
 def handler(args: argparse.Namespace) -> int:
-
     json_path = output_file(args.json, "--json") if args.json else None
     first = load_campaign(args.config)
     second = load_campaign(args.other) if args.other else first

@@ -64,7 +64,6 @@ def _implement(args: argparse.Namespace) -> Implement:
 
 
 def run_modes(args: argparse.Namespace) -> int:
-
     imp = _implement(args)
     if args.plot is not None:
         output_dir(args.plot)

@@ -110,7 +110,6 @@ def executor_for(args: argparse.Namespace) -> Any:
 
 
 def handler(args: argparse.Namespace) -> int:
-
     campaign = load_campaign(args.config)
     output_dir(args.out)
     overrides = {

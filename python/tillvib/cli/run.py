@@ -51,12 +51,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def load(config: Path | None) -> Campaign:
-
     return default_campaign() if config is None else load_campaign(config)
 
 
 def handler(args: argparse.Namespace) -> int:
-
     campaign = load(args.config)
     if args.tails is not None:  # before the main campaign runs
         from tillvib.validate import tail_runs

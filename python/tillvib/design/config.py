@@ -155,7 +155,6 @@ def _output(doc: Document, key: str, table: Mapping[str, Any], name: str) -> Pat
 
 
 def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
-
     if not isinstance(path, str) or path == "speed":
         return
     try:
@@ -165,7 +164,6 @@ def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
 
 
 def _sweep(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-
     params = table.get("params")
     if not isinstance(params, Mapping) or not params:
         raise doc.missing("sweep.params", "give [sweep.params] with path = [values, ...]")
@@ -224,7 +222,6 @@ def _values(doc: Document, key: str, spec: Any) -> list[float]:
 
 
 def _optimize(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-
     bounds = table.get("bounds")
     if not isinstance(bounds, Mapping) or not bounds:
         raise doc.missing("optimize.bounds", "give [optimize.bounds] with path = [lower, upper]")

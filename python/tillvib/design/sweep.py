@@ -134,7 +134,6 @@ class SweepTable:
         }
 
     def _repr_html_(self) -> str:
-
         return sweep_html(self)
 
     def to_pandas(self) -> Any:
