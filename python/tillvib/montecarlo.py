@@ -33,10 +33,10 @@ from tillvib.campaign import CAMPAIGN_UNITS, MODELS, Campaign
 from tillvib.checkpoint import atomic_write, canonical, parameter_hash
 from tillvib.display import monte_carlo_html
 from tillvib.errors import located, warn_equilibrium
-from tillvib.export import require
 from tillvib.field import Field
 from tillvib.implement import Implement, at_speed
 from tillvib.npzfile import NpzError, check_metadata, read_npz
+from tillvib.results import Tabular, Variable, Variables
 from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
     CONTROL_KEYS,
@@ -288,7 +288,7 @@ def as_campaign(
 # ---------------------------------------------------------------- the result
 
 
-class MonteCarloResult:
+class MonteCarloResult(Tabular):
     """The outcome of :func:`monte_carlo`: a per-run table and its statistics.
 
     ``table`` maps each docs/model.md §2.7 per-run figure (and ``"run"``, the run index) to a
@@ -446,44 +446,22 @@ class MonteCarloResult:
             "setting_units": json.dumps(CAMPAIGN_UNITS, sort_keys=True),
         }
 
-    def to_pandas(self) -> Any:
-        """The per-run table as a :class:`pandas.DataFrame` indexed by run (per-roller
-        figures as ``<name>_front`` and ``<name>_rear`` columns), the values and dtypes
-        of :attr:`table` unchanged. ``attrs["units"]`` maps each column to its unit
-        (``tillvib._core.STATISTICS``), ``attrs["descriptions"]`` to its definition, and
-        the other attrs are :meth:`provenance`. Needs pandas (``tillvib[pandas]``)."""
-        pd = require("pandas", "MonteCarloResult.to_pandas()", "pandas")
-        columns: dict[str, np.ndarray] = {}
-        units: dict[str, str] = {}
-        descriptions: dict[str, str] = {}
-        for s in STATISTICS:
-            col = self.table[s.name]
-            names = [f"{s.name}_{r}" for r in ROLLERS] if col.ndim == 2 else [s.name]
-            for j, name in enumerate(names):
-                columns[name] = col[:, j] if col.ndim == 2 else col
-                units[name], descriptions[name] = s.unit, s.description
-        frame = pd.DataFrame(columns, index=pd.Index(self.table["run"], name="run"))
-        frame.attrs.update(self.provenance(), units=units, descriptions=descriptions)
-        return frame
-
-    def to_xarray(self) -> Any:
-        """The per-run table as an :class:`xarray.Dataset` over the dimension ``run``
-        (coordinate: the run indices), the per-roller statistics over ``run`` and
-        ``roller`` (``"front"``, ``"rear"``); each variable's ``attrs`` hold its
-        ``units`` and ``description`` (``tillvib._core.STATISTICS``), the Dataset's
-        :meth:`provenance`. The values and dtypes of :attr:`table` are unchanged. Needs
-        xarray (``tillvib[xarray]``)."""
-        xr = require("xarray", "MonteCarloResult.to_xarray()", "xarray")
-        data_vars = {
-            s.name: (
+    def variables(self) -> Variables:
+        """The per-run table as variables over ``run`` (coordinate: the run indices),
+        the per-roller statistics over ``run`` and ``roller`` (``"front"``, ``"rear"``),
+        with the units and definitions of ``tillvib._core.STATISTICS``: what
+        :meth:`to_pandas` (per-roller figures as ``<name>_front``/``_rear`` columns,
+        indexed by run) and :meth:`to_xarray` give (:class:`tillvib.results.Tabular`)."""
+        data = {
+            s.name: Variable(
                 ("run", "roller") if s.per_roller else ("run",),
                 self.table[s.name],
-                {"units": s.unit, "description": s.description},
+                s.unit,
+                s.description,
             )
             for s in STATISTICS
         }
-        coords = {"run": self.table["run"], "roller": list(ROLLERS)}
-        return xr.Dataset(data_vars, coords=coords, attrs=self.provenance())
+        return Variables(data, {"run": self.table["run"], "roller": list(ROLLERS)})
 
     @property
     def mean_spectrum(self) -> np.ndarray:

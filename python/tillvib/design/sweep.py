@@ -27,10 +27,10 @@ from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
 from tillvib.design.paths import get_param, parameter_unit, with_params
 from tillvib.display import sweep_html
 from tillvib.errors import invalid, unknown
-from tillvib.export import require
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 from tillvib.names import column_name
+from tillvib.results import Tabular, Variable, Variables
 
 __all__ = ["SweepTable", "sweep"]
 
@@ -44,7 +44,7 @@ DEFAULT_METRICS = (
 )
 
 
-class SweepTable:
+class SweepTable(Tabular):
     """The result of :func:`sweep`: one row per grid point, columns as numpy arrays.
 
     ``table["l_ab"]``, ``table["rms_depth_deviation"]``, ``table["valid"]`` (bool),
@@ -136,31 +136,26 @@ class SweepTable:
     def _repr_html_(self) -> str:
         return sweep_html(self)
 
-    def to_pandas(self) -> Any:
-        """The table as a :class:`pandas.DataFrame`, one row per grid point, the columns
-        and their values unchanged; ``attrs["units"]`` maps each column to its unit
-        (:meth:`units`), the other attrs are :meth:`provenance`. Needs pandas
-        (``tillvib[pandas]``)."""
-        pd = require("pandas", "SweepTable.to_pandas()", "pandas")
-        frame = pd.DataFrame(self.columns)
-        frame.attrs.update(self.provenance(), units=self.units())
-        return frame
+    def variables(self) -> Variables:
+        """The table as variables, one row per grid point, the columns and their values
+        unchanged, each with its unit (:meth:`units`): what :meth:`to_pandas` gives
+        (:class:`tillvib.results.Tabular`)."""
+        units = self.units()
+        data = {n: Variable(("point",), v, units[n]) for n, v in self.columns.items()}
+        return Variables(data)
 
-    def to_xarray(self) -> Any:
-        """The table as an :class:`xarray.Dataset` on the grid: one dimension per swept
+    def grid_variables(self) -> Variables:
+        """The table on the grid, what :meth:`to_xarray` gives: one dimension per swept
         parameter (in the order of ``params``, its values the coordinate), every other
-        column a variable of the grid's shape (:meth:`grid`) with its ``units`` in its
-        ``attrs``; the Dataset's attrs are :meth:`provenance`. Needs xarray
-        (``tillvib[xarray]``)."""
-        xr = require("xarray", "SweepTable.to_xarray()", "xarray")
+        column a variable of the grid's shape (:meth:`grid`) with its unit."""
         units = self.units()
         coords = {p: (p, self.axes[p], {"units": units[p]}) for p in self.params}
-        data_vars = {
-            name: (self.params, self.grid(name), {"units": units[name]})
+        data = {
+            name: Variable(tuple(self.params), self.grid(name), units[name])
             for name in self.columns
             if name not in self.params
         }
-        return xr.Dataset(data_vars, coords=coords, attrs=self.provenance())
+        return Variables(data, coords)
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the table as CSV (reasons quoted), numbers at full precision (a float
