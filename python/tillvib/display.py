@@ -6,7 +6,8 @@ defined, never restated here: the engine statistics' from ``_core.STATISTICS``, 
 implement parameters' from ``_core.IMPLEMENT_PARAMETER_UNITS`` and
 ``_core.ROLLER_PARAMETER_UNITS`` (docs/model.md §2.6), the design metrics' from
 :data:`tillvib.design.metrics.METRICS`, the campaign settings' from
-:data:`tillvib.campaign.CAMPAIGN_UNITS`, and each core result class's from its
+:data:`tillvib.campaign.CAMPAIGN_UNITS` (a campaign result's ``setting_units``), and
+each core result class's from its
 ``UNITS`` class attribute (:class:`tillvib.implement.Equilibrium`, :class:`tillvib.implement.Mode`,
 :class:`tillvib.paper.CharacteristicPoints`).
 
@@ -27,7 +28,6 @@ import numpy as np
 from tillvib import _core
 from tillvib import campaign_stats as cs
 from tillvib._core import TillvibError
-from tillvib.campaign import CAMPAIGN_UNITS
 from tillvib.checkpoint import parameter_hash
 from tillvib.summary import FigureSummary
 
@@ -271,16 +271,17 @@ def monte_carlo_html(result: Any) -> str:
 
     stats = {s.name: s for s in _core.STATISTICS}
     c = result.campaign
+    units = result.setting_units
     settings: list[list[Any]] = [
         ["runs", result.runs, ""],
         ["seed", result.seed, ""],
         ["model", result.model, ""],
         ["method", c.get("method"), ""],
-        ["speed", result.speed, CAMPAIGN_UNITS["speed"]],
-        ["duration", result.duration, CAMPAIGN_UNITS["duration"]],
-        ["dt", result.dt, CAMPAIGN_UNITS["dt"]],
-        ["warmup", result.warmup, CAMPAIGN_UNITS["warmup"]],
-        ["tolerance", result.tolerance, CAMPAIGN_UNITS["tolerance"]],
+        ["speed", result.speed, units["speed"]],
+        ["duration", result.duration, units["duration"]],
+        ["dt", result.dt, units["dt"]],
+        ["warmup", result.warmup, units["warmup"]],
+        ["tolerance", result.tolerance, units["tolerance"]],
         ["field", repr(result.field), ""],
         ["implement", repr(result.implement), ""],
         ["implement sha256", parameter_hash(result.implement.to_dict())[:16] + "…", ""],
@@ -301,7 +302,7 @@ def monte_carlo_html(result: Any) -> str:
             stats["rms_depth_deviation"].unit,
         ],
         [
-            f"P(|Δh| > {number(result.tolerance)} {CAMPAIGN_UNITS['tolerance']})",
+            f"P(|Δh| > {number(result.tolerance)} {units['tolerance']})",
             exceed.estimate,
             exceed.low,
             exceed.high,

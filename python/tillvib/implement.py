@@ -32,6 +32,7 @@ from tillvib._core import (
     Pose,
     SpectralVariance,
 )
+from tillvib.display import implement_html, modes_html
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.files import atomic_write
@@ -57,8 +58,6 @@ class Modes(list[Mode]):
     notebook shows as one table (:func:`tillvib.display.modes_html`)."""
 
     def _repr_html_(self) -> str:
-        from tillvib.display import modes_html
-
         return modes_html(self)
 
 
@@ -140,8 +139,6 @@ class Implement(_core.Implement):
         return super().from_dict(dict(params))
 
     def _repr_html_(self) -> str:
-        from tillvib.display import implement_html
-
         return implement_html(self)
 
     def at_speed(self, speed: float) -> Implement:

@@ -295,6 +295,9 @@ class MonteCarloResult(Tabular):
     numpy array in run order; per-roller figures have shape (runs, 2), front then rear.
     """
 
+    #: The units of the campaign's settings (:data:`tillvib.campaign.CAMPAIGN_UNITS`).
+    setting_units: Mapping[str, str] = CAMPAIGN_UNITS
+
     def __init__(
         self,
         *,
