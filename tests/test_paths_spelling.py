@@ -49,3 +49,13 @@ def test_flatten_gives_every_leaf_by_its_canonical_path():
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             assert get_param(d, path) == value
     assert flatten({"a": [1, {"b": 2}]}, "x") == {"x.a.0": 1, "x.a.1.b": 2}
+
+
+def test_the_indexed_spelling_and_a_flattening_that_keeps_lists_whole():
+    from tillvib.design.paths import indexed_path
+
+    assert indexed_path("implement.rollers.1.k") == "implement.rollers[1].k"
+    assert indexed_path("implement.rollers[1].k") == "implement.rollers[1].k"
+    assert canonical_path(indexed_path("rollers.0.r")) == "rollers.0.r"
+    table = {"m": 1.0, "rollers": [{"k": 2.0}], "e": {"0": 0.1}}
+    assert flatten(table, lists=False) == {"m": 1.0, "rollers": [{"k": 2.0}], "e.0": 0.1}

@@ -63,6 +63,7 @@ from typing import Any, TypeVar
 from tillvib import _core
 from tillvib.campaign import MODELS
 from tillvib.campaign import Campaign as _Campaign
+from tillvib.design.paths import canonical_path, flatten, indexed_path, set_params
 from tillvib.errors import (
     ParameterError,
     TillvibError,
@@ -270,12 +271,12 @@ def _spellings(key: str) -> list[str]:
     ``[[implement.rollers]]`` table or as the dotted path ``"rollers.1.k"``;
     ``implement.e.x`` (as the core names a component) as ``"e.0"``."""
     out = [key]
-    dotted = re.sub(r"\[(\d+)\]", r".\1", key)
-    for i, name in enumerate(PAIR_COMPONENTS):
+    dotted = canonical_path(key)
+    for i, name in enumerate(PAIR_COMPONENTS):  # a component by name, as a file's index
         dotted = re.sub(rf"^(implement\.[ew])\.{name}$", rf"\g<1>.{i}", dotted)
     if dotted != key:
         out.append(dotted)
-    indexed = re.sub(r"^implement\.rollers\.(\d+)", r"implement.rollers[\1]", key)
+    indexed = indexed_path(key)
     if indexed != key:
         out.append(indexed)
     out.append(f"{key}[0]")  # an array of tables: where its first table starts
@@ -370,7 +371,10 @@ def implement_from_table(
                 "width, per_depth, vertical_ratio)",
             )
         plain["soil_force"] = dict(soil_force)
-    for name, value in _flatten(table):
+    # sub-tables as dotted paths: TOML reads an unquoted ``rollers.0.k = 7e4`` as nested
+    # tables, and means the same as ``"rollers.0.k"`` (no implement parameter but
+    # ``soil_force`` is a table, and it is taken whole; an array of tables is one entry)
+    for name, value in flatten(table, lists=False).items():
         head = name.split(".", 1)[0]
         if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
             raise doc.unknown(at(name), _IMPLEMENT_KEYS)
@@ -413,8 +417,6 @@ def implement_from_table(
         params.pop("phi0", None)  # phi0_deg replaces the preset's phi0
     params.update(plain)
     if dotted:
-        from tillvib.design.paths import set_params
-
         for name, value in dotted.items():
             try:
                 params = set_params(params, {name: value})
@@ -425,19 +427,6 @@ def implement_from_table(
     except TillvibError as err:
         named = getattr(err, "parameter", None)
         raise doc.error(err, at(str(named)) if named else key) from None
-
-
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    """The table's entries, with sub-tables as dotted paths: TOML reads an unquoted
-    ``rollers.0.k = 7e4`` as nested tables, and means the same as ``"rollers.0.k"``
-    (no implement parameter but ``soil_force`` is a table, and it is taken whole)."""
-    out: list[tuple[str, Any]] = []
-    for name, value in table.items():
-        if isinstance(value, Mapping):
-            out.extend(_flatten(value, f"{prefix}{name}."))
-        else:
-            out.append((f"{prefix}{name}", value))
-    return out
 
 
 # ---------------------------------------------------------------- the field

@@ -26,6 +26,7 @@ __all__ = [
     "canonical_path",
     "flatten",
     "get_param",
+    "indexed_path",
     "numeric_paths",
     "parameter_unit",
     "parse",
@@ -47,16 +48,26 @@ def canonical_path(path: str) -> str:
     return ".".join(parse(path))
 
 
-def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
-    """Every leaf of nested mappings and lists by its canonical path
-    (``{"rollers": [{"k": 1}]}`` → ``{"rollers.0.k": 1}``), in order."""
+def indexed_path(path: str) -> str:
+    """A path in the indexed spelling of TOML array tables and the core's messages:
+    ``"rollers.1.k"`` → ``"rollers[1].k"``."""
+    out = ""
+    for part in parse(path):
+        out += f"[{part}]" if part.isdigit() and out else (f".{part}" if out else part)
+    return out
+
+
+def flatten(value: Any, prefix: str = "", lists: bool = True) -> dict[str, Any]:
+    """Every leaf of nested mappings (and lists, unless ``lists`` is False: a list is
+    then a leaf) by its canonical path (``{"rollers": [{"k": 1}]}`` →
+    ``{"rollers.0.k": 1}``), in order."""
     out: dict[str, Any] = {}
 
     def walk(node: Any, here: str) -> None:
         if isinstance(node, Mapping):
             for k, v in node.items():
                 walk(v, f"{here}.{k}" if here else str(k))
-        elif isinstance(node, (list, tuple)):
+        elif lists and isinstance(node, (list, tuple)):
             for i, v in enumerate(node):
                 walk(v, f"{here}.{i}" if here else str(i))
         else:
