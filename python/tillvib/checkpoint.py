@@ -35,6 +35,7 @@ import numpy as np
 from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
 from tillvib.files import atomic_write as write_atomically
+from tillvib.files import read_regular
 from tillvib.npzfile import NpzError, content_hash, read_npz
 from tillvib.validate import probe_directory
 
@@ -145,8 +146,6 @@ class Checkpoint:
 
     def _check_manifest(self, manifest: Path) -> None:
         try:
-            from tillvib.files import read_regular
-
             raw = read_regular("checkpoint", manifest, f"a {MANIFEST} of tillvib", 64 * 2**20)
             stored = json.loads(raw.decode("utf-8"))
             old_params = stored["parameters"]

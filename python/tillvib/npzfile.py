@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib._core import memory_budget
 from tillvib.errors import ParameterError
 from tillvib.validate import path as file_path
 
@@ -112,7 +113,6 @@ def read_npz(
                         "files; it is not read",
                     )
                 total += nbytes
-            from tillvib._core import memory_budget
 
             limit = min(limit, memory_budget())
             if total > limit:

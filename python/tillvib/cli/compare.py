@@ -26,6 +26,7 @@ from tillvib.config import Campaign, load_campaign
 from tillvib.design.paths import with_params
 from tillvib.errors import invalid, located
 from tillvib.field import as_field
+from tillvib.files import atomic_write
 
 #: Override pairs of campaign settings: option → (setting, kind).
 _PAIRS = {
@@ -150,8 +151,6 @@ def handler(args: argparse.Namespace) -> int:
         raise
     print(result.summary())
     if json_path is not None:
-        from tillvib.files import atomic_write
-
         text = (json.dumps(result.to_dict(), indent=2, default=_plain) + "\n").encode()
         atomic_write(json_path, lambda fh: fh.write(text), parameter="--json", what="the JSON")
         print(f"\nwrote {json_path}")

@@ -8,6 +8,7 @@ import argparse
 
 from tillvib import paper
 from tillvib._core import UnstableError
+from tillvib.cli import output_dir
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -43,8 +44,6 @@ def _table1() -> str:
 def handler(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from pathlib import Path
-
-        from tillvib.cli import output_dir
 
         output_dir(Path(args.out))
     print(_table1())

@@ -13,6 +13,7 @@ from tillvib.config import default_campaign, load_campaign
 from tillvib.files import atomic_write
 from tillvib.report import write_report
 from tillvib.tails import tail_campaign
+from tillvib.validate import tail_runs
 
 if TYPE_CHECKING:
     from tillvib.config import Campaign
@@ -57,8 +58,6 @@ def load(config: Path | None) -> Campaign:
 def handler(args: argparse.Namespace) -> int:
     campaign = load(args.config)
     if args.tails is not None:  # before the main campaign runs
-        from tillvib.validate import tail_runs
-
         tail_runs("--tails", args.tails)
     output_dir(args.out)
     overrides = {"control": False} if args.no_control else {}

@@ -69,7 +69,7 @@ from tillvib.config import (
 from tillvib.design.metrics import METRICS, metric_columns
 from tillvib.design.optimize import _constraint_functions
 from tillvib.design.paths import get_param
-from tillvib.errors import TillvibError
+from tillvib.errors import TillvibError, invalid
 from tillvib.montecarlo import MODELS
 
 __all__ = ["load_study"]
@@ -108,8 +108,6 @@ def load_study(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     keyword arguments of :func:`tillvib.sweep` / :func:`tillvib.optimize` plus the output
     paths (``csv``, ``plot``, ``output``), resolved relative to the file."""
     if kind not in ("sweep", "optimize"):
-        from tillvib.errors import invalid
-
         raise invalid("kind", kind, "a study file is 'sweep' or 'optimize'")
     doc = read_document(path)
     try:
