@@ -32,8 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import ParameterError, __version__
+from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
+from tillvib.files import atomic_write as write_atomically
+from tillvib.files import read_regular
 from tillvib.npzfile import NpzError, content_hash, read_npz
 from tillvib.validate import probe_directory
 
@@ -96,7 +98,6 @@ def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
     """Write a file through `write(fh)` into a temporary sibling, then rename it into
     place: a reader sees the old file or the whole new one, never a partial one
     (:func:`tillvib.files.atomic_write`; a failure names ``path``)."""
-    from tillvib.files import atomic_write as write_atomically
 
     write_atomically(path, write)
 
@@ -145,8 +146,6 @@ class Checkpoint:
 
     def _check_manifest(self, manifest: Path) -> None:
         try:
-            from tillvib.files import read_regular
-
             raw = read_regular("checkpoint", manifest, f"a {MANIFEST} of tillvib", 64 * 2**20)
             stored = json.loads(raw.decode("utf-8"))
             old_params = stored["parameters"]

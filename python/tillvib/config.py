@@ -63,6 +63,7 @@ from typing import Any, TypeVar
 from tillvib import _core
 from tillvib.campaign import MODELS
 from tillvib.campaign import Campaign as _Campaign
+from tillvib.design.paths import canonical_path, flatten, indexed_path, set_params
 from tillvib.errors import (
     ParameterError,
     TillvibError,
@@ -71,6 +72,11 @@ from tillvib.errors import (
     missing,
     unknown,
 )
+from tillvib.field import Field, as_field
+from tillvib.files import read_regular
+from tillvib.implement import Implement
+from tillvib.montecarlo import monte_carlo
+from tillvib.validate import path as file_path
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -171,8 +177,6 @@ class Document:
 def read_document(path: str | os.PathLike[str]) -> Document:
     """Reads a TOML file. An unreadable, binary, non-UTF-8, malformed or too deeply
     nested file is a :class:`tillvib.ParameterError` whose ``path`` is the file."""
-    from tillvib.files import read_regular
-    from tillvib.validate import path as file_path
 
     file = Path(file_path("path", path))
     if not os.path.lexists(file):
@@ -267,12 +271,12 @@ def _spellings(key: str) -> list[str]:
     ``[[implement.rollers]]`` table or as the dotted path ``"rollers.1.k"``;
     ``implement.e.x`` (as the core names a component) as ``"e.0"``."""
     out = [key]
-    dotted = re.sub(r"\[(\d+)\]", r".\1", key)
-    for i, name in enumerate(PAIR_COMPONENTS):
+    dotted = canonical_path(key)
+    for i, name in enumerate(PAIR_COMPONENTS):  # a component by name, as a file's index
         dotted = re.sub(rf"^(implement\.[ew])\.{name}$", rf"\g<1>.{i}", dotted)
     if dotted != key:
         out.append(dotted)
-    indexed = re.sub(r"^implement\.rollers\.(\d+)", r"implement.rollers[\1]", key)
+    indexed = indexed_path(key)
     if indexed != key:
         out.append(indexed)
     out.append(f"{key}[0]")  # an array of tables: where its first table starts
@@ -323,7 +327,6 @@ def implement_from_table(
     ``"e.0"``) are applied last. The carrier is the table's own ``carrier`` sub-table or
     the document's ``[carrier]`` (``carrier``; not both, :func:`carrier_from_table`).
     The model validates the result; its error comes back located at the key it names."""
-    import tillvib
 
     def at(name: str) -> str:
         return f"{key}.{name}" if key else name
@@ -344,14 +347,14 @@ def implement_from_table(
     if vehicle is not None:
         bare = implement_from_table(doc, table, key=key)
         try:
-            return tillvib.Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
+            return Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
         except TillvibError as err:
             said = str(getattr(err, "parameter", None) or "carrier")
             where = carrier_key + said[len("carrier") :] if said.startswith("carrier") else key
             raise doc.error(err, where) from None
 
     if table is None:
-        return tillvib.Implement.preset(DEFAULT_PRESET)
+        return Implement.preset(DEFAULT_PRESET)
     if not isinstance(table, Mapping):
         raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
     plain: dict[str, Any] = {}
@@ -368,7 +371,10 @@ def implement_from_table(
                 "width, per_depth, vertical_ratio)",
             )
         plain["soil_force"] = dict(soil_force)
-    for name, value in _flatten(table):
+    # sub-tables as dotted paths: TOML reads an unquoted ``rollers.0.k = 7e4`` as nested
+    # tables, and means the same as ``"rollers.0.k"`` (no implement parameter but
+    # ``soil_force`` is a table, and it is taken whole; an array of tables is one entry)
+    for name, value in flatten(table, lists=False).items():
         head = name.split(".", 1)[0]
         if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
             raise doc.unknown(at(name), _IMPLEMENT_KEYS)
@@ -389,11 +395,11 @@ def implement_from_table(
     if preset is not None:
         preset = string(doc, at("preset"), preset)
         try:
-            params = tillvib.Implement.preset(preset).to_dict()
+            params = Implement.preset(preset).to_dict()
         except TillvibError as err:
             raise doc.error(err, at("preset")) from None
     elif not plain and not dotted:
-        return tillvib.Implement.preset(DEFAULT_PRESET)
+        return Implement.preset(DEFAULT_PRESET)
     if preset is not None and "rollers" in plain:
         given = plain.pop("rollers")
         if not (isinstance(given, list) and len(given) == 2):
@@ -411,31 +417,16 @@ def implement_from_table(
         params.pop("phi0", None)  # phi0_deg replaces the preset's phi0
     params.update(plain)
     if dotted:
-        from tillvib.design.paths import set_params
-
         for name, value in dotted.items():
             try:
                 params = set_params(params, {name: value})
             except TillvibError as err:
                 raise doc.error(err, at(name)) from None
     try:
-        return tillvib.Implement.from_dict(params)
+        return Implement.from_dict(params)
     except TillvibError as err:
         named = getattr(err, "parameter", None)
         raise doc.error(err, at(str(named)) if named else key) from None
-
-
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    """The table's entries, with sub-tables as dotted paths: TOML reads an unquoted
-    ``rollers.0.k = 7e4`` as nested tables, and means the same as ``"rollers.0.k"``
-    (no implement parameter but ``soil_force`` is a table, and it is taken whole)."""
-    out: list[tuple[str, Any]] = []
-    for name, value in table.items():
-        if isinstance(value, Mapping):
-            out.extend(_flatten(value, f"{prefix}{name}."))
-        else:
-            out.append((f"{prefix}{name}", value))
-    return out
 
 
 # ---------------------------------------------------------------- the field
@@ -445,7 +436,6 @@ def field_from_table(doc: Document, table: Any, *, key: str = "field") -> Any:
     """The :class:`tillvib.Field` a ``[field]`` table describes (``None``: ISO 8608
     class C), through :func:`tillvib.field.as_field` — the one meaning of a field
     spec; ``measured`` files are relative to the document's directory."""
-    from tillvib.field import as_field
 
     if table is None:
         return as_field(DEFAULT_CLASS)
@@ -496,7 +486,6 @@ class Campaign(_Campaign):
 
     def run(self, executor: Any = None, progress: bool = True, **overrides: Any) -> Any:
         """Run the campaign (``overrides``: any :func:`tillvib.monte_carlo` argument)."""
-        from tillvib.montecarlo import monte_carlo
 
         where = {k: overrides.pop(k, getattr(self, k)) for k in ("shard_size", "checkpoint")}
         campaign = self.replace(**overrides) if overrides else self
@@ -506,11 +495,9 @@ class Campaign(_Campaign):
 def default_campaign() -> Campaign:
     """The built-in campaign of ``tillvib run``: the row-unit preset over ISO 8608
     class C at 12 km/h, 1000 runs of 30 s, nonlinear model."""
-    import tillvib
-
     return Campaign(
-        implement=tillvib.Implement.preset(DEFAULT_PRESET),
-        field=tillvib.Field.iso8608(DEFAULT_CLASS),
+        implement=Implement.preset(DEFAULT_PRESET),
+        field=Field.iso8608(DEFAULT_CLASS),
     )
 
 

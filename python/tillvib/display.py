@@ -6,7 +6,8 @@ defined, never restated here: the engine statistics' from ``_core.STATISTICS``, 
 implement parameters' from ``_core.IMPLEMENT_PARAMETER_UNITS`` and
 ``_core.ROLLER_PARAMETER_UNITS`` (docs/model.md §2.6), the design metrics' from
 :data:`tillvib.design.metrics.METRICS`, the campaign settings' from
-:data:`tillvib.montecarlo.CAMPAIGN_UNITS`, and each core result class's from its
+:data:`tillvib.campaign.CAMPAIGN_UNITS` (a campaign result's ``setting_units``), and
+each core result class's from its
 ``UNITS`` class attribute (:class:`tillvib.implement.Equilibrium`, :class:`tillvib.implement.Mode`,
 :class:`tillvib.paper.CharacteristicPoints`).
 
@@ -25,6 +26,10 @@ from typing import Any
 import numpy as np
 
 from tillvib import _core
+from tillvib import campaign_stats as cs
+from tillvib._core import TillvibError
+from tillvib.checkpoint import parameter_hash
+from tillvib.summary import FigureSummary
 
 __all__ = [
     "MAX_ROWS",
@@ -133,7 +138,6 @@ def _shorten(rows: list[list[Any]], limit: int = MAX_ROWS) -> list[list[Any]]:
 def implement_html(implement: Any) -> str:
     """The implement's parameters (docs/model.md §2.6 names with units), its rollers side
     by side, and its flat-soil equilibrium and modes (or why there are none)."""
-    from tillvib import TillvibError
 
     params = implement.to_dict()
     units = _core.IMPLEMENT_PARAMETER_UNITS
@@ -264,22 +268,20 @@ def characteristic_points_html(points: Any) -> str:
 def monte_carlo_html(result: Any) -> str:
     """A campaign: its settings and provenance, the pooled figures with 95 % intervals,
     and every per-run statistic (mean with its interval, std, min, max over runs)."""
-    from tillvib import campaign_stats as cs
-    from tillvib.checkpoint import parameter_hash
-    from tillvib.montecarlo import CAMPAIGN_UNITS
 
     stats = {s.name: s for s in _core.STATISTICS}
     c = result.campaign
+    units = result.setting_units
     settings: list[list[Any]] = [
         ["runs", result.runs, ""],
         ["seed", result.seed, ""],
         ["model", result.model, ""],
         ["method", c.get("method"), ""],
-        ["speed", result.speed, CAMPAIGN_UNITS["speed"]],
-        ["duration", result.duration, CAMPAIGN_UNITS["duration"]],
-        ["dt", result.dt, CAMPAIGN_UNITS["dt"]],
-        ["warmup", result.warmup, CAMPAIGN_UNITS["warmup"]],
-        ["tolerance", result.tolerance, CAMPAIGN_UNITS["tolerance"]],
+        ["speed", result.speed, units["speed"]],
+        ["duration", result.duration, units["duration"]],
+        ["dt", result.dt, units["dt"]],
+        ["warmup", result.warmup, units["warmup"]],
+        ["tolerance", result.tolerance, units["tolerance"]],
         ["field", repr(result.field), ""],
         ["implement", repr(result.implement), ""],
         ["implement sha256", parameter_hash(result.implement.to_dict())[:16] + "…", ""],
@@ -300,7 +302,7 @@ def monte_carlo_html(result: Any) -> str:
             stats["rms_depth_deviation"].unit,
         ],
         [
-            f"P(|Δh| > {number(result.tolerance)} {CAMPAIGN_UNITS['tolerance']})",
+            f"P(|Δh| > {number(result.tolerance)} {units['tolerance']})",
             exceed.estimate,
             exceed.low,
             exceed.high,
@@ -316,10 +318,9 @@ def monte_carlo_html(result: Any) -> str:
             if s.per_roller
             else [(name, column)]
         ):
-            f = cs.figure_summary(values)
-            rows.append(
-                [label, f["mean"], f["ci_low"], f["ci_high"], f["std"], f["min"], f["max"], s.unit]
-            )
+            f = FigureSummary.of(name, values)
+            m = f.mean
+            rows.append([label, m.estimate, m.low, m.high, f.std, f.min, f.max, f.unit])
             titles.append(s.description)
     return _block(
         _table("Monte-Carlo campaign", ["setting", "value", "unit"], settings),

@@ -32,8 +32,10 @@ from tillvib._core import (
     Pose,
     SpectralVariance,
 )
+from tillvib.display import implement_html, modes_html
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
+from tillvib.files import atomic_write
 
 __all__ = [
     "Coefficients",
@@ -56,8 +58,6 @@ class Modes(list[Mode]):
     notebook shows as one table (:func:`tillvib.display.modes_html`)."""
 
     def _repr_html_(self) -> str:
-        from tillvib.display import modes_html
-
         return modes_html(self)
 
 
@@ -139,8 +139,6 @@ class Implement(_core.Implement):
         return super().from_dict(dict(params))
 
     def _repr_html_(self) -> str:
-        from tillvib.display import implement_html
-
         return implement_html(self)
 
     def at_speed(self, speed: float) -> Implement:
@@ -244,8 +242,6 @@ class Implement(_core.Implement):
     def to_toml(self, path: str | PathLike[str]) -> None:
         """Writes the parameters to a TOML file that :meth:`from_toml` reads back."""
         import tomli_w
-
-        from tillvib.files import atomic_write
 
         data = tomli_w.dumps(self.to_dict()).encode()
         atomic_write(check.path("path", path), lambda fh: fh.write(data), what="the TOML file")

@@ -19,7 +19,14 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tillvib.errors import invalid
+from tillvib._core import TillvibError
+from tillvib.cli import output_file
+from tillvib.compare import SETTINGS, compare
+from tillvib.config import Campaign, load_campaign
+from tillvib.design.paths import with_params
+from tillvib.errors import invalid, located
+from tillvib.field import as_field
+from tillvib.files import atomic_write
 
 #: Override pairs of campaign settings: option → (setting, kind).
 _PAIRS = {
@@ -76,8 +83,6 @@ def _pair(option: str, text: str, kind: type) -> tuple[Any, Any]:
 
 def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """Each side's settings that the override pairs change."""
-    from tillvib.design.paths import with_params
-    from tillvib.field import as_field
 
     a: dict[str, Any] = {}
     b: dict[str, Any] = {}
@@ -108,12 +113,6 @@ def _sides(args: argparse.Namespace, campaign: Any) -> tuple[dict[str, Any], dic
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib import TillvibError
-    from tillvib.cli import output_file
-    from tillvib.compare import SETTINGS, compare
-    from tillvib.config import Campaign, load_campaign
-    from tillvib.errors import located
-
     json_path = output_file(args.json, "--json") if args.json else None
     first = load_campaign(args.config)
     second = load_campaign(args.other) if args.other else first
@@ -152,8 +151,6 @@ def handler(args: argparse.Namespace) -> int:
         raise
     print(result.summary())
     if json_path is not None:
-        from tillvib.files import atomic_write
-
         text = (json.dumps(result.to_dict(), indent=2, default=_plain) + "\n").encode()
         atomic_write(json_path, lambda fh: fh.write(text), parameter="--json", what="the JSON")
         print(f"\nwrote {json_path}")

@@ -9,7 +9,8 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from tillvib import ParameterError
+from tillvib._core import ParameterError
+from tillvib.cli import output_dir
 from tillvib.errors import invalid
 from tillvib.implement import Implement
 
@@ -63,8 +64,6 @@ def _implement(args: argparse.Namespace) -> Implement:
 
 
 def run_modes(args: argparse.Namespace) -> int:
-    from tillvib.cli import output_dir
-
     imp = _implement(args)
     if args.plot is not None:
         output_dir(args.plot)
@@ -133,7 +132,6 @@ def _deg(v: complex) -> float:
 def run_frf(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from tillvib.cli import output_dir
     from tillvib.plotting.mechanism import plot_depth_frf
 
     imp = _implement(args)

@@ -16,7 +16,7 @@ l_ab = 0.5
 class = "C"
 [sweep]
 speed = 2.0              # m/s (or speed_kmh)
-metric = ["rms_depth_deviation", "exceedance_probability"]
+metric = ["rms_depth_deviation", "exceedance_fraction"]
 tolerance = 0.02         # m
 workers = 2
 # method = "montecarlo"  # with runs = 64, duration = 30.0 (s), seed, model, dt
@@ -66,7 +66,11 @@ from tillvib.config import (
     string,
     too_deep,
 )
-from tillvib.errors import TillvibError
+from tillvib.design.metrics import METRICS, metric_columns
+from tillvib.design.optimize import _constraint_functions
+from tillvib.design.paths import get_param
+from tillvib.errors import TillvibError, invalid
+from tillvib.montecarlo import MODELS
 
 __all__ = ["load_study"]
 
@@ -104,8 +108,6 @@ def load_study(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     keyword arguments of :func:`tillvib.sweep` / :func:`tillvib.optimize` plus the output
     paths (``csv``, ``plot``, ``output``), resolved relative to the file."""
     if kind not in ("sweep", "optimize"):
-        from tillvib.errors import invalid
-
         raise invalid("kind", kind, "a study file is 'sweep' or 'optimize'")
     doc = read_document(path)
     try:
@@ -151,8 +153,6 @@ def _output(doc: Document, key: str, table: Mapping[str, Any], name: str) -> Pat
 
 
 def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
-    from tillvib.design.paths import get_param
-
     if not isinstance(path, str) or path == "speed":
         return
     try:
@@ -162,9 +162,6 @@ def _check_path(doc: Document, implement: Any, path: str, key: str) -> None:
 
 
 def _sweep(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-    from tillvib.design.metrics import metric_columns
-    from tillvib.montecarlo import MODELS
-
     params = table.get("params")
     if not isinstance(params, Mapping) or not params:
         raise doc.missing("sweep.params", "give [sweep.params] with path = [values, ...]")
@@ -223,9 +220,6 @@ def _values(doc: Document, key: str, spec: Any) -> list[float]:
 
 
 def _optimize(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[str, Any]) -> None:
-    from tillvib.design.metrics import METRICS
-    from tillvib.design.optimize import _constraint_functions
-
     bounds = table.get("bounds")
     if not isinstance(bounds, Mapping) or not bounds:
         raise doc.missing("optimize.bounds", "give [optimize.bounds] with path = [lower, upper]")
