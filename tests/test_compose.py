@@ -157,7 +157,7 @@ def test_every_combination_runs(cell: tuple[Any, ...], tmp_path: Path, dask_exec
 
     plain = tv.monte_carlo(c, progress=False)
     if estimator == "control":
-        controls = plain.summary()["control_variates"]
+        controls = plain.summary().to_dict()["control_variates"]
         if model == "linear":
             # no meaning: a linear campaign's statistics are the controls' themselves
             assert not controls["enabled"] and "linear" in controls["reason"]
@@ -194,16 +194,17 @@ SYSTEMS = list(itertools.product(BASES, SOILS, FORCES))
 def test_linear_campaigns_agree_with_the_analytic_sigma(base: str, soil: str, force: str) -> None:
     c = campaign(base, soil, force, "linear", "rk4", runs=160, duration=20.0, dt=1e-3)
     r = tv.monte_carlo(c, progress=False)
-    pooled = r.summary()["depth_deviation"]["pooled_rms"]
+    pooled = r.summary().pooled_rms
     sigma = r.analytic_sigma()
-    assert abs(pooled["estimate"] - sigma) <= 3.0 * pooled["stderr"], (pooled, sigma)
+    assert abs(pooled.estimate - sigma) <= 3.0 * pooled.stderr, (pooled, sigma)
 
 
 @pytest.mark.parametrize(("base", "soil", "force"), SYSTEMS)
 def test_control_expectations_agree_with_the_controls_over_many_runs(
     base: str, soil: str, force: str
 ) -> None:
-    c = campaign(base, soil, force, "nonlinear", "rk4", runs=160, duration=12.0)
+    # a tolerance of about 1.5 σ: its exceedance is common enough to be measured here
+    c = campaign(base, soil, force, "nonlinear", "rk4", runs=160, duration=12.0, tolerance=0.003)
     r = tv.monte_carlo(c, progress=False)
     e = r.control_expectations()
     t = r.table
@@ -223,7 +224,9 @@ def test_control_expectations_agree_with_the_controls_over_many_runs(
 def test_importance_sampling_of_the_linear_model_covers_the_gaussian_probability(
     base: str,
 ) -> None:
-    c = campaign(base, "uniform", "constant", "linear", "rk4", runs=400, duration=20.0)
+    # the weights need 20 time constants of warm-up: 26 s on the tractor
+    duration = 20.0 if base == "fixed" else 40.0
+    c = campaign(base, "uniform", "constant", "linear", "rk4", runs=400, duration=duration)
     r = tail_campaign(c, probabilities=[1e-4], progress=False)
     (point,) = r.points
     assert point.exceedance.contains(point.linear_exact), point
