@@ -372,6 +372,7 @@ impl<T: Real> Stepped<T> for Lanes<'_, T> {
     /// Step n from state `x` at t_n: the outputs at t_n and the state at t_{n+1}, the
     /// step of a linear run on the carrier and of a nonlinear run's control on it.
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // the input coefficients by index
     fn sample_and_step(&mut self, x: &[T; STATE], n: usize) -> (Sample<T>, [T; STATE]) {
         let u1 = Self::inputs(self.heights, self.tyres, n + 1);
         let sample = self.sample(x, &u1);
