@@ -43,7 +43,7 @@ pub struct Evaluation<T> {
 
 /// How the implement's base moves (docs/model.md §2.11): held still (A fixed, the
 /// model of §2.3) or moved by the carrying vehicle ([`crate::mechanism::BaseMotion`]).
-/// The implement's equations ([`Implement::evaluate_on`]) are written once, generic
+/// The implement's equations (`Implement::evaluate_on`) are written once, generic
 /// over it; a still base adds nothing (its terms are the identity, not `+ 0`), so the
 /// fixed hitch keeps its bits.
 pub trait Base<T: Real> {

@@ -12,7 +12,7 @@
 //!
 //! The grid is set by L alone, not by the step or the speed, so a run's factor is a
 //! property of (field, seed, run): the same along the row whatever dt and V₀ read it.
-//! The normals come from their own stream of (seed, run) ([`rng::Stream::Soil`]),
+//! The normals come from their own stream of (seed, run) ([`crate::profile::rng::Stream::Soil`]),
 //! independent of the surface's; the surface's draws are unchanged by it.
 //!
 //! Spectrum (two-sided, in the angular wavenumber ω = 2πn, rad/m; σ² = (1/2π)∫S dω):
