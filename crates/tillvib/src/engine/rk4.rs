@@ -56,14 +56,28 @@ where
     let half = T::splat(0.5 * dt);
     let sixth = T::splat(dt / 6.0);
     let two = T::splat(2.0);
+    // the closures inlined by force: one left out of line loses the caller's
+    // instruction set, and every lane operation in it becomes a call (lanes::each)
     let k1 = f.eval(Stage::Start, x);
-    let x2: [T; N] = each(|i| x[i] + half * k1[i]);
+    let x2: [T; N] = each(
+        #[inline(always)]
+        |i| x[i] + half * k1[i],
+    );
     let k2 = f.eval(Stage::Mid, &x2);
-    let x3: [T; N] = each(|i| x[i] + half * k2[i]);
+    let x3: [T; N] = each(
+        #[inline(always)]
+        |i| x[i] + half * k2[i],
+    );
     let k3 = f.eval(Stage::Mid, &x3);
-    let x4: [T; N] = each(|i| x[i] + h * k3[i]);
+    let x4: [T; N] = each(
+        #[inline(always)]
+        |i| x[i] + h * k3[i],
+    );
     let k4 = f.eval(Stage::End, &x4);
-    each(|i| x[i] + sixth * (k1[i] + two * (k2[i] + k3[i]) + k4[i]))
+    each(
+        #[inline(always)]
+        |i| x[i] + sixth * (k1[i] + two * (k2[i] + k3[i]) + k4[i]),
+    )
 }
 
 /// The largest step for which RK4 is stable on a linear system whose fastest

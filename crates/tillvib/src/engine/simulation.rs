@@ -573,7 +573,15 @@ impl Simulation {
         runs: &[u64],
         keep: &[Keep],
     ) -> Result<Vec<RunOutput>> {
-        dispatch::run(simd, Group { sim: self, scratch, seed, runs, keep })
+        // one kernel per base, so that each instruction set's copy of a lane group holds
+        // only the integrators of its plan (one kernel with every path inlined optimised
+        // the fixed hitch's RK4 loop worse: measured 40 % slower)
+        match self.plan {
+            Plan::Fixed(_) => dispatch::run(simd, Group::<FIXED> { sim: self, scratch, seed, runs, keep }),
+            Plan::Carried { .. } => {
+                dispatch::run(simd, Group::<CARRIED> { sim: self, scratch, seed, runs, keep })
+            }
+        }
     }
 
     fn sampling(&self) -> Sampling {
@@ -628,8 +636,22 @@ impl Simulation {
 
     /// Up to `T::WIDTH` runs side by side in the lanes of `T`. Inlined into each
     /// instruction-set entry point, with everything it calls in the step loops.
+    #[cfg(test)]
     #[inline(always)]
     fn group_in<T: Real>(
+        &self,
+        scratch: &mut Scratch,
+        seed: u64,
+        runs: &[u64],
+        keep: &[Keep],
+    ) -> Result<Vec<RunOutput>> {
+        self.group_of::<T, ANY>(scratch, seed, runs, keep)
+    }
+
+    /// Up to `T::WIDTH` runs side by side, compiled for the plans of `BASE` only
+    /// ([`FIXED`], [`CARRIED`], or either in the tests).
+    #[inline(always)]
+    fn group_of<T: Real, const BASE: u8>(
         &self,
         scratch: &mut Scratch,
         seed: u64,
@@ -698,8 +720,15 @@ impl Simulation {
             cancel,
         };
         let mut outputs = match &self.plan {
-            Plan::Fixed(solver) => self.fixed::<T>(solver, group)?,
-            Plan::Carried { tyres, solver } => self.carried::<T>(tyres, solver, group)?,
+            Plan::Fixed(solver) if BASE != CARRIED => self.fixed::<T>(solver, group)?,
+            Plan::Carried { tyres, solver } if BASE != FIXED => self.carried::<T>(tyres, solver, group)?,
+            _ => {
+                return Err(Error::invalid(
+                    "plan",
+                    BASE,
+                    "a lane group was compiled for another base (an engine bug: please report it)",
+                ));
+            }
         };
         for (o, &(lw, level)) in outputs.iter_mut().zip(&weights) {
             (o.log_weight, o.level) = (lw, level);
@@ -926,7 +955,8 @@ impl Simulation {
 }
 
 /// A lane group of a simulation as a [`Kernel`], compiled once per instruction set.
-struct Group<'a> {
+/// for the plans of one base (`BASE`: [`FIXED`] or [`CARRIED`]).
+struct Group<'a, const BASE: u8> {
     sim: &'a Simulation,
     scratch: &'a mut Scratch,
     seed: u64,
@@ -934,11 +964,17 @@ struct Group<'a> {
     keep: &'a [Keep],
 }
 
-impl Kernel for Group<'_> {
+/// Lane-group kernels for A fixed, for A carried, or for either.
+const FIXED: u8 = 1;
+const CARRIED: u8 = 2;
+#[cfg(test)]
+const ANY: u8 = 0;
+
+impl<const BASE: u8> Kernel for Group<'_, BASE> {
     type Output = Result<Vec<RunOutput>>;
     #[inline(always)]
     fn run<T: Real>(self) -> Self::Output {
-        self.sim.group_in::<T>(self.scratch, self.seed, self.runs, self.keep)
+        self.sim.group_of::<T, BASE>(self.scratch, self.seed, self.runs, self.keep)
     }
 }
 

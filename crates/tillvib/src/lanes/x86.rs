@@ -432,7 +432,12 @@ impl Real for F64x8 {
         unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), _mm512_cvttpd_epu64(self.0)) };
         let first = a[0];
         a[8..].fill(first);
-        a.map(|v| v as usize)
+        let mut out = [0usize; MAX_LANES];
+        for (o, &v) in out.iter_mut().zip(&a) {
+            // a loop, not an array map, whose closure may be left out of line
+            *o = v as usize;
+        }
+        out
     }
 }
 
