@@ -589,17 +589,19 @@ def test_the_notebook_view_shows_the_carrier_and_its_modes():
     assert "Carrier modes" not in tillvib.Implement.preset("row-unit")._repr_html_()
 
 
-def test_identification_refuses_a_carrier():
-    """The filter forward model has no carrier: refused, not silently without it."""
+def test_identification_takes_the_carrier():
+    """The filter forward model steps the implement on its carrier (issue 20; the
+    recovery and the cross-checks are tests/test_identify_carrier.py): not silently the
+    model with A fixed."""
     from tillvib.design.identify import linear_depth_response
 
     imp = tillvib.Implement.preset("row-unit", carrier=TRACTOR)
     t = np.arange(0.0, 1.0, 0.01)
     x = np.linspace(-3.0, 20.0, 1000)
-    m = dict(t=t, depth_deviation=0 * t, speed=2.0, x=x, z=0 * x)
-    with pytest.raises(tillvib.ParameterError) as info:
-        linear_depth_response(imp, m)
-    assert info.value.parameter == "carrier"
+    m = dict(t=t, depth_deviation=0 * t, speed=2.0, x=x, z=0.01 * np.sin(x))
+    carried = linear_depth_response(imp, m)
+    fixed = linear_depth_response(tillvib.Implement.preset("row-unit"), m)
+    assert np.max(np.abs(carried - fixed)) > 1e-2 * np.max(np.abs(fixed))
 
 
 def test_the_moving_hitch_takes_the_speed_dependent_soil_force():

@@ -615,6 +615,12 @@ class LinearModel:
     @property
     def equilibrium(self) -> Equilibrium:
         """The equilibrium linearised about."""
+    def carrier_system(self) -> tuple[_F64, _F64, _F64, _F64, _F64, _F64, _F64] | None:
+        """The implement on its carrier as the engine assembles it (docs/model.md §2.11):
+        `(M, C, K, B, B_d, depth, roller)` of M s̈ + C ṡ + K s = B u + B_d u̇ in
+        s = (Δq, z_c, θ_c) with u = (ξ_O, ξ_O₁, ξ_W, ξ_f, ξ_r), Δh = u_W − depth · s and
+        each roller axle's height deviations roller · s; None without a carrier.
+        """
     def state_matrix(self) -> _F64:
         """[[0, I], [−M⁻¹K, −M⁻¹C]] of the state (Δq, Δq̇)."""
     def modes(self) -> list[Mode]:

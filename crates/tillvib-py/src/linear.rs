@@ -399,6 +399,41 @@ impl PyLinearModel {
     fn equilibrium(&self) -> PyEquilibrium {
         PyEquilibrium { inner: self.inner.equilibrium.clone(), dof: self.inner.dof }
     }
+    /// The implement on its carrier as the engine assembles it (docs/model.md §2.11):
+    /// `(M, C, K, B, B_d, depth, roller)` of M s̈ + C ṡ + K s = B u + B_d u̇ in
+    /// s = (Δq, z_c, θ_c) with u = (ξ_O, ξ_O₁, ξ_W, ξ_f, ξ_r), Δh = u_W − depth · s and
+    /// each roller axle's height deviations roller · s; None without a carrier.
+    #[allow(clippy::type_complexity)] // the seven arrays of one system
+    fn carrier_system<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<
+        Option<(
+            Bound<'py, PyArray2<f64>>,
+            Bound<'py, PyArray2<f64>>,
+            Bound<'py, PyArray2<f64>>,
+            Bound<'py, PyArray2<f64>>,
+            Bound<'py, PyArray2<f64>>,
+            Bound<'py, PyArray1<f64>>,
+            Bound<'py, PyArray2<f64>>,
+        )>,
+    > {
+        if self.inner.carrier.is_none() {
+            return Ok(None);
+        }
+        let s = tillvib::engine::assembled(&self.inner).py()?;
+        let n = s.depth.len();
+        let roller = Array2::from_shape_fn((2, n), |(i, j)| s.roller[i][j]).into_pyarray(py);
+        Ok(Some((
+            matrix(py, &s.m),
+            matrix(py, &s.c),
+            matrix(py, &s.k),
+            matrix(py, &s.b),
+            matrix(py, &s.bd),
+            PyArray1::from_slice(py, &s.depth),
+            roller,
+        )))
+    }
     /// [[0, I], [−M⁻¹K, −M⁻¹C]] of the state (Δq, Δq̇).
     fn state_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         matrix(py, &self.inner.state_matrix())

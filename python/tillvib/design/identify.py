@@ -12,6 +12,11 @@ heights (docs/model.md §2.5). The points O, O₁, W read the profile at
 X_P(t) = V₀ t + X_P,ref. To avoid differentiating the measured profile, the filter's
 state is (Δq, Δq̇ − M₀⁻¹B_d u), in which the input-rate term B_d u̇ disappears.
 
+On a carrier (docs/model.md §2.11) both forward models are the implement and its vehicle
+together: the filter steps the combined linear system the engine assembles
+(:meth:`tillvib.LinearModel.carrier_system`, s = (Δq, z_c, θ_c)), with two more inputs,
+the heights under the front and rear tyres, read at V₀ t + X_f and V₀ t + X_r.
+
 Standard errors come from the Jacobian J (central differences) and the residual
 variance s² = RSS/(N − p): cov = s² (JᵀJ)⁻¹, valid for independent measurement noise.
 A request is refused (:class:`tillvib.ParameterError`, naming the parameters) when a
@@ -64,7 +69,8 @@ class Measurement:
     """A measured run: times ``t`` (s, uniform), the depth deviation Δh(t) (m), the
     travel ``speed`` (m/s), and either the measured profile ``x``, ``z`` (m; X the ground
     coordinate along travel with the hitch point A at X = V₀ t) or the soil heights under
-    O, O₁ and W at each time, ``heights`` (n, 3)."""
+    O, O₁ and W at each time, ``heights`` (n, 3) — (n, 5) on a carrier, the front and
+    rear tyres' heights after them."""
 
     t: FloatArray
     """Sample times, s (uniform, at least 8)."""
@@ -77,7 +83,8 @@ class Measurement:
     z: FloatArray | None = None
     """Measured profile heights at ``x``, m."""
     heights: FloatArray | None = None
-    """Or the soil heights under O, O₁ and W at each time, m; shape (n, 3)."""
+    """Or the soil heights under O, O₁ and W at each time, m; shape (n, 3), or (n, 5) with
+    the front and rear tyres' after them for an implement on a carrier."""
 
     @classmethod
     def coerce(cls, m: Any) -> Measurement:
@@ -134,24 +141,47 @@ class Measurement:
             raise invalid("measurement.speed", self.speed, "must be > 0 m/s")
         if (self.heights is None) == (self.x is None or self.z is None):
             raise missing("measurement.x", "give either x and z (a profile) or heights")
-        if self.heights is not None and np.shape(self.heights) != (t.size, 3):
+        if self.heights is not None and np.shape(self.heights) not in ((t.size, 3), (t.size, 5)):
             raise invalid(
                 "measurement.heights",
                 f"shape {np.shape(self.heights)}",
-                f"need ({t.size}, 3) (O, O1, W at each time)",
+                f"need ({t.size}, 3) (O, O1, W at each time), or ({t.size}, 5) on a carrier "
+                "(and the front and rear tyres)",
             )
 
 
+def reading_offsets(implement: Implement) -> FloatArray:
+    """X relative to A of every point that reads the soil: O, O₁, W, and on a carrier
+    (docs/model.md §2.11) the front and rear tyres after them, m."""
+    offsets = list(implement.track_offsets())
+    if implement.carrier is not None:
+        offsets += list(implement.tyre_offsets())
+    return np.asarray(offsets, dtype=float)
+
+
 def track_heights(implement: Implement, measurement: Measurement) -> FloatArray:
-    """Soil heights under O, O₁, W at the measured times, (n, 3)."""
+    """Soil heights under O, O₁, W (and on a carrier the front and rear tyres) at the
+    measured times, (n, 3) or (n, 5)."""
+    offsets = reading_offsets(implement)
     if measurement.heights is not None:
-        return np.asarray(measurement.heights, dtype=float)
+        heights = np.asarray(measurement.heights, dtype=float)
+        if heights.shape[1] != offsets.size:
+            raise invalid(
+                "measurement.heights",
+                f"shape {heights.shape}",
+                f"this implement reads the soil at {offsets.size} points "
+                + (
+                    "(O, O1, W and the carrier's front and rear tyres): give (n, 5)"
+                    if offsets.size == 5
+                    else "(O, O1, W; it has no carrier): give (n, 3)"
+                ),
+            )
+        return heights
     x, z = np.asarray(measurement.x, dtype=float), np.asarray(measurement.z, dtype=float)
     if x.shape != z.shape or x.ndim != 1 or np.any(np.diff(x) <= 0):
         raise invalid(
             "measurement.x", f"shape {x.shape}", "must increase and have the shape of `z`"
         )
-    offsets = np.asarray(implement.track_offsets())
     at = measurement.speed * np.asarray(measurement.t)[:, None] + offsets[None, :]
     if at.min() < x[0] or at.max() > x[-1]:
         raise invalid(
@@ -160,22 +190,40 @@ def track_heights(implement: Implement, measurement: Measurement) -> FloatArray:
             f"the run reads X = [{at.min():.3f}, {at.max():.3f}] m (A at X = speed * t): "
             "extend the profile",
         )
-    return np.stack([np.interp(at[:, j], x, z) for j in range(3)], axis=1)
+    return np.stack([np.interp(at[:, j], x, z) for j in range(offsets.size)], axis=1)
+
+
+def second_order(
+    lin: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(M, C, K, B, B_d, depth) of M s̈ + C ṡ + K s = B u + B_d u̇, Δh = u_W − depth · s:
+    the implement's linear model (s = Δq, u = (ξ_O, ξ_O₁, ξ_W)), or on a carrier the
+    combined system the engine assembles (s = (Δq, z_c, θ_c), u with the front and rear
+    tyres' heights after them; docs/model.md §2.11)."""
+    combined = lin.carrier_system()
+    if combined is not None:
+        m, c, k, b, bd, depth, _ = combined
+        return m, c, k, b, bd, depth
+    return lin.m, lin.c, lin.k, lin.b, lin.bd, np.asarray(lin.depth_q)
 
 
 def state_space(lin: Any) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(A, B, C, D, M₀⁻¹B_d) of the linear model in the state x = (Δq, Δq̇ − M₀⁻¹B_d u)
-    with input u = (ξ_O, ξ_O₁, ξ_W) and output Δh: ẋ = A x + B u, Δh = C x + D u."""
-    n = lin.dof
-    minv_bd = np.linalg.solve(lin.m, lin.bd)
+    """(A, B, C, D, M₀⁻¹B_d) of the linear model in the state x = (s, ṡ − M₀⁻¹B_d u)
+    with input u and output Δh: ẋ = A x + B u, Δh = C x + D u. Without a carrier
+    s = Δq and u = (ξ_O, ξ_O₁, ξ_W); on a carrier s = (Δq, z_c, θ_c) and u has the front
+    and rear tyres' heights after them (:func:`second_order`)."""
+    m, c, k, b, bd, depth = (np.asarray(x, dtype=np.float64) for x in second_order(lin))
+    n = m.shape[0]
+    minv_bd = np.asarray(np.linalg.solve(m, bd), dtype=np.float64)
     a = np.zeros((2 * n, 2 * n))
     a[:n, n:] = np.eye(n)
-    a[n:, :n] = -np.linalg.solve(lin.m, lin.k)
-    a[n:, n:] = -np.linalg.solve(lin.m, lin.c)
-    b = np.vstack([minv_bd, np.linalg.solve(lin.m, lin.b - lin.c @ minv_bd)])
-    c = np.hstack([-np.asarray(lin.depth_q)[None, :], np.zeros((1, n))])
-    d = np.array([[0.0, 0.0, 1.0]])
-    return a, b, c, d, minv_bd
+    a[n:, :n] = -np.linalg.solve(m, k)
+    a[n:, n:] = -np.linalg.solve(m, c)
+    bb: FloatArray = np.vstack([minv_bd, np.linalg.solve(m, b - c @ minv_bd)])
+    cc: FloatArray = np.hstack([-depth[None, :], np.zeros((1, n))])
+    d = np.zeros((1, b.shape[1]))
+    d[0, 2] = 1.0  # Δh = u_W − depth · s
+    return a, bb, cc, d, minv_bd
 
 
 def engine_depth_response(
@@ -195,7 +243,8 @@ def engine_depth_response(
     track_heights(implement, m)  # checks that the profile covers the run
     t = np.asarray(m.t, dtype=float)
     dt = float(t[1] - t[0])
-    offsets = np.asarray(implement.track_offsets())
+    # on a carrier the tyres read ahead of the implement: the run's profile reaches them
+    offsets = reading_offsets(implement)
     # The engine's profile starts under the rearmost point at the run's start and is
     # read every V dt: resample the measurement onto exactly that grid.
     x0 = m.speed * t[0] + offsets.min()
@@ -231,13 +280,6 @@ def linear_depth_response(
 
     m = Measurement.coerce(measurement)
     m.validate()
-    if implement.carrier is not None:
-        raise invalid(
-            "carrier",
-            "a carrying vehicle",
-            "the filter forward model does not include a carrier yet (docs/model.md §2.11): "
-            "identify the implement with A held fixed (remove the carrier)",
-        )
     lin = implement.linearize()
     if not all(lin.equilibrium.in_contact):
         raise ParameterError(
@@ -245,7 +287,8 @@ def linear_depth_response(
         )
     u = track_heights(implement, m)
     a, b, c, d, minv_bd = state_space(lin)
-    q0 = np.linalg.solve(lin.k, lin.b @ u[0])
+    _, _, k, bu, _, _ = second_order(lin)
+    q0 = np.linalg.solve(k, bu @ u[0])
     x0 = np.concatenate([q0, -minv_bd @ u[0]])
     t = np.asarray(m.t, dtype=float)
     if exact_loop:
@@ -256,9 +299,43 @@ def linear_depth_response(
     ad, bd, cd, dd, _ = cont2discrete((a, b, c, d), float(t[1] - t[0]), method="foh")
     out = np.full(t.size, float((c @ x0 + d @ u[0])[0]))
     du = u - u[0]
-    for j in range(3):
+    if implement.carrier is not None:
+        # the combined system's transfer-function polynomials (degree 6-8, poles near 1)
+        # lose digits at small steps: filter each mode of Φ instead
+        modal = _modal_response(ad, bd, cd, dd, du)
+        if modal is None:  # eigenvectors too ill-conditioned: step the state
+            _, y, _ = lsim((a, b, c, d), u, t - t[0], X0=x0, interp=True)
+            return np.asarray(y, dtype=float).reshape(-1)
+        carried: FloatArray = out + modal
+        return carried
+    for j in range(u.shape[1]):
         num, den = ss2tf(ad, bd, cd, dd, input=j)
         out += lfilter(num[0], den, du[:, j])
+    return out
+
+
+#: Largest condition number of Φ's eigenvector matrix the modal filter accepts.
+MODAL_CONDITION = 1e6
+
+
+def _modal_response(
+    ad: FloatArray, bd: FloatArray, cd: FloatArray, dd: FloatArray, du: FloatArray
+) -> FloatArray | None:
+    """The zero-state response y_k = C x_k + D u_k of x_{k+1} = Φ x_k + Γ u_k as one
+    first-order recursive filter per eigenvalue λ of Φ = V Λ V⁻¹ (w_{k+1} = λ w_k +
+    (V⁻¹Γ u_k)), at C speed; None when V's condition number exceeds
+    :data:`MODAL_CONDITION`."""
+    from scipy.signal import lfilter
+
+    lam, v = np.linalg.eig(ad)
+    if not np.linalg.cond(v) <= MODAL_CONDITION:
+        return None
+    drive = du @ np.linalg.solve(v, bd.astype(complex)).T  # (n, modes)
+    weights = (cd @ v)[0]
+    y = np.zeros(du.shape[0], dtype=complex)
+    for i, li in enumerate(lam):
+        y += weights[i] * lfilter([0.0, 1.0], [1.0, -li], drive[:, i])
+    out: FloatArray = y.real + du @ dd[0]
     return out
 
 

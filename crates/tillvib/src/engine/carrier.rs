@@ -42,6 +42,7 @@ pub(crate) struct System {
     c: DMatrix<f64>,
     pub(crate) k: DMatrix<f64>,
     pub(crate) b: DMatrix<f64>,
+    bd: DMatrix<f64>,
     pub(crate) a: DMatrix<f64>,
     pub(crate) e: DMatrix<f64>,
     pub(crate) f: DMatrix<f64>,
@@ -110,7 +111,7 @@ impl System {
             roller[0][n + y] = feed(&carrier.roller_w[0], y);
             roller[1][n + y] = feed(&carrier.roller_w[1], y);
         }
-        Ok(System { m, c, k, b, a, e, f, depth, roller, dof: n })
+        Ok(System { m, c, k, b, bd, a, e, f, depth, roller, dof: n })
     }
 
     /// Where the tyres read the profile that starts under the implement's rearmost point
@@ -120,6 +121,44 @@ impl System {
         let rear = lin.track_offsets.iter().copied().fold(f64::INFINITY, f64::min);
         Layout { offset: [x[0] - rear, x[1] - rear, x[1] - rear], span: x[0] - rear }
     }
+}
+
+/// The combined second-order system of an implement on its carrier, as the engine
+/// assembles and steps it: M s̈ + C ṡ + K s = B u + B_d u̇ in s = (Δq, z_c, θ_c) with
+/// u = (ξ_O, ξ_O₁, ξ_W, ξ_f, ξ_r), the depth deviation Δh = u_W − depth · s and each
+/// roller axle's height deviation roller\[r\] · s (docs/model.md §2.11). The
+/// identification's forward model on a carrier reads it (docs/model.md §2.10).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assembled {
+    /// M, (dof + 2) square.
+    pub m: DMatrix<f64>,
+    /// C.
+    pub c: DMatrix<f64>,
+    /// K.
+    pub k: DMatrix<f64>,
+    /// B, (dof + 2) × 5.
+    pub b: DMatrix<f64>,
+    /// B_d, (dof + 2) × 5.
+    pub bd: DMatrix<f64>,
+    /// ∂Z_W/∂s: Δh = u_W − depth · s.
+    pub depth: Vec<f64>,
+    /// ∂Z_i/∂s of each roller axle, front then rear.
+    pub roller: [Vec<f64>; 2],
+}
+
+/// The combined system of `lin` (which must have a carrier), the one the engine steps.
+pub fn assembled(lin: &LinearModel) -> Result<Assembled> {
+    let s = System::new(lin)?;
+    let size = s.m.nrows();
+    Ok(Assembled {
+        m: s.m,
+        c: s.c,
+        k: s.k,
+        b: s.b,
+        bd: s.bd,
+        depth: s.depth[..size].to_vec(),
+        roller: [s.roller[0][..size].to_vec(), s.roller[1][..size].to_vec()],
+    })
 }
 
 /// The system discretised for one step and its outputs.

@@ -35,6 +35,7 @@ pub mod stats;
 pub mod step;
 pub mod track;
 
+pub use carrier::{Assembled, assembled};
 pub use expectation::ControlExpectations;
 pub use importance::Importance;
 pub use outputs::{Keep, RunOutput, Trace};
