@@ -110,20 +110,28 @@ def test_the_engine_is_set_up_once_per_campaign_not_once_per_shard(monkeypatch):
         made.append(kwargs)
         return real(*args, **kwargs)
 
+    def builds() -> tuple[int, int]:
+        """The campaign's set-ups and its step check's (tillvib.step_check: the first
+        runs at half the step, a campaign of its own, set up once too)."""
+        main = [k for k in made if k["dt"] is None]
+        return len(main), len(made) - len(main)
+
     tillvib.campaign._ENGINES.clear()
     monkeypatch.setattr(_core, "Simulation", counting)
     c = base(runs=20, seed=41)
     r = monte_carlo(c, shard_size=3, progress=False)  # 7 shards
-    assert len(made) == 1
+    assert builds() == (1, 1)
     again = monte_carlo(c.replace(runs=9), shard_size=2, progress=False)  # 5 shards
-    assert len(made) == 1  # other runs, the same set-up
+    assert builds() == (1, 1)  # other runs, the same set-up
     assert np.array_equal(again.table["rms_depth_deviation"], r.table["rms_depth_deviation"][:9])
     with concurrent.futures.ThreadPoolExecutor(3) as pool:
         threaded = monte_carlo(c, shard_size=4, executor=pool, progress=False)
-    assert len(made) == 1
+    assert builds() == (1, 1)
     assert_identical(r, threaded)
     monte_carlo(c.replace(tolerance=0.03), shard_size=5, progress=False)
-    assert len(made) == 2
+    assert builds() == (2, 2)
+    monte_carlo(c.replace(tolerance=0.04, step_error=False), shard_size=5, progress=False)
+    assert builds() == (3, 2)
 
 
 # ---------------------------------------------------------------- threshold crossings

@@ -102,6 +102,10 @@ class Campaign:
     these levels β (σ units, docs/model.md §4.10); None: the plain surface."""
     importance_defensive: float = 0.1
     """The defensive share of the importance-sampling mixture (the plain surface)."""
+    step_error: bool = True
+    """After a Monte-Carlo campaign, rerun its first runs at half the step and report the
+    discretisation error of each headline figure (:mod:`tillvib.step_check`). It decides
+    none of the campaign's own runs: the engine's set-up and a checkpoint ignore it."""
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -133,6 +137,7 @@ class Campaign:
             "importance_defensive",
             check.number("importance_defensive", self.importance_defensive, minimum=0.0),
         )
+        put(self, "step_error", check.flag("step_error", self.step_error))
         put(self, "_key", None)
         put(self, "_engine_key", None)
 
@@ -185,6 +190,7 @@ class Campaign:
         if key is None:
             params = self.parameters()
             del params["campaign"]["runs"], params["campaign"]["seed"]
+            del params["campaign"]["step_error"]
             key = parameter_hash(params)
             object.__setattr__(self, "_engine_key", key)
         return key
@@ -215,6 +221,7 @@ class Campaign:
     def engine_settings(self) -> dict[str, Any]:
         """The keyword arguments of ``_core.Simulation`` this campaign sets."""
         out = self.settings()
+        del out["step_error"]  # a report's, not the engine's
         if self.thresholds:
             out["thresholds"] = list(self.thresholds)
         else:

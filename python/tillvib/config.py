@@ -31,6 +31,7 @@ seed = 0
 model = "nonlinear"    # or "linear"
 tolerance = 0.02       # m
 control = true         # control variates from the linear model (nonlinear model only)
+step_error = true      # the step's error: the first runs again at dt/2 (tillvib.step_check)
 # dt = 0.001, shard_size = 64, checkpoint = "ckpt" (relative to this file)
 ```
 
@@ -129,6 +130,7 @@ _CAMPAIGN_KEYS = (
     "dt",
     "tolerance",
     "control",
+    "step_error",
     "shard_size",
     "checkpoint",
 )
@@ -565,7 +567,7 @@ def _campaign(doc: Document, section: Mapping[str, Any]) -> dict[str, Any]:
             out[key] = string(doc, full, value, MODELS)
         elif key in ("dt", "tolerance"):
             out[key] = number(doc, full, value, positive=True)
-        elif key == "control":
+        elif key in ("control", "step_error"):
             if not isinstance(value, bool):
                 raise doc.invalid(full, value, "must be true or false")
             out[key] = value

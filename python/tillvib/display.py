@@ -29,6 +29,7 @@ from tillvib import _core
 from tillvib import campaign_stats as cs
 from tillvib._core import TillvibError
 from tillvib.checkpoint import parameter_hash
+from tillvib.step_check import LABELS
 from tillvib.summary import FigureSummary
 
 __all__ = [
@@ -335,6 +336,40 @@ def monte_carlo_html(result: Any) -> str:
             rows,
             titles,
         ),
+        _step_error_table(result),
+    )
+
+
+def _step_error_table(result: Any) -> str:
+    """The step error of the headline figures (:mod:`tillvib.step_check`), or why not."""
+    half = getattr(result, "half_step", None)
+    if half is None:
+        reason = getattr(result, "step_error_reason", "not computed")
+        return _table(f"step error: not checked ({reason})", ["figure"], [])
+    se = result.summary().step_error
+    rows = [
+        [
+            LABELS.get(name, name),
+            f.bias,
+            f.low,
+            f.high,
+            f.share,
+            f.order,
+            "" if f.step is None else f.step,
+            f.unit,
+        ]
+        for name, f in se.figures.items()
+    ]
+    caption = (
+        f"step error at dt = {number(se.dt)} s (against dt/2 on the first {se.runs} runs, "
+        f"{se.order_source} order; {number(100 * se.cost)} % of the wall time)"
+    )
+    if se.warnings:
+        caption += ": " + "; ".join(se.warnings)
+    return _table(
+        caption,
+        ["figure", "bias", "low", "high", "of half-width", "order", "step that would do", "unit"],
+        rows,
     )
 
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib import _core, runner
+from tillvib import _core, runner, step_check
 from tillvib import campaign_stats as cs
 from tillvib import control_variates as cv
 from tillvib import validate as check
@@ -170,6 +170,7 @@ def campaign_parameters(campaign: Campaign, spectrum_runs: int = SPECTRUM_RUNS) 
     any other where it differs from its default, and ``spectrum_runs``."""
     params = campaign.parameters()
     settings = params["campaign"]
+    del settings["step_error"]  # decides none of the campaign's runs (tillvib.step_check)
     kept = {
         name: value
         for name, value in settings.items()
@@ -253,14 +254,45 @@ def monte_carlo(
         checkpoint=checkpoint,
         progress=progress,
     )
+    merged = _merge(out.shards)
+    half_step, reason = None, "turned off (step_error=False)"
+    if campaign.step_error:
+        half_step, reason = _half_step(campaign, merged, out.wall_time, executor, shard_size)
     return MonteCarloResult(
         implement=campaign.implement,
         field=campaign.field,
         parameters=out.parameters,
         wall_time=out.wall_time,
         computed_runs=out.computed_runs,
-        **_merge(out.shards),
+        half_step=half_step,
+        step_error_reason=reason,
+        **merged,
     )
+
+
+def _half_step(
+    campaign: Campaign,
+    merged: Mapping[str, Any],
+    wall_time: float,
+    executor: concurrent.futures.Executor | None,
+    shard_size: int | None,
+) -> tuple[step_check.HalfStep | None, str]:
+    """The campaign's first runs again at half its step (:mod:`tillvib.step_check`), on
+    the same executor, or why not."""
+    check = step_check.half_step_campaign(campaign, merged["dt"], merged["warmup"])
+    if isinstance(check, str):
+        return None, check
+    out = runner.run(
+        check,
+        StatisticsTable(spectrum_runs=0, name="step check (dt/2)"),
+        executor=executor,
+        shard_size=shard_size,
+        progress=False,
+    )
+    table = {
+        key: np.concatenate([s[key] for _, _, s in out.shards]) for key in step_check.STATISTICS
+    }
+    return step_check.HalfStep(merged["dt"], table, out.wall_time, wall_time), ""
 
 
 def as_campaign(
@@ -311,6 +343,8 @@ class MonteCarloResult(Tabular):
         wall_time: float = float("nan"),
         computed_runs: int = 0,
         version: str = __version__,
+        half_step: step_check.HalfStep | None = None,
+        step_error_reason: str = "not computed",
     ):
         self.implement = implement
         """The implement of the campaign (an :class:`tillvib.Implement`)."""
@@ -345,6 +379,10 @@ class MonteCarloResult(Tabular):
         """Runs this call computed (the others were resumed from a checkpoint)."""
         self.version = version
         """The tillvib version that computed it."""
+        self.half_step = half_step
+        """The campaign's first runs at half the step (:mod:`tillvib.step_check`), or None."""
+        self.step_error_reason = step_error_reason
+        """Why there is no :attr:`half_step` (when there is none)."""
 
     # --- campaign parameters
     @property
@@ -551,7 +589,7 @@ class MonteCarloResult(Tabular):
             "exceedance_fraction": unit("exceedance_fraction"),
             "liftoff_fraction": unit("liftoff_fraction"),
         }
-        return MonteCarloSummary(
+        summary = MonteCarloSummary(
             tillvib_version=self.version,
             interval=cs.INTERVAL_NAME,
             campaign=self.campaign,
@@ -582,6 +620,28 @@ class MonteCarloResult(Tabular):
             histogram_counts=self.histogram_counts,
             wall_time=self.wall_time,
             throughput=self.throughput,
+        )
+        return dataclasses.replace(summary, step_error=self.step_error(summary))
+
+    def step_error(self, summary: MonteCarloSummary) -> step_check.StepError:
+        """The discretisation error of ``summary``'s headline figures
+        (:mod:`tillvib.step_check`): each against its control-variate interval where the
+        campaign has one, else its plain one."""
+        cvs = summary.control_variates
+        headline: dict[str, Estimate] = {
+            "rms_depth_deviation": summary.pooled_rms,
+            "exceedance_fraction": summary.exceedance_fraction,
+        }
+        for roller, r in summary.rollers.items():
+            headline[f"liftoff_fraction_{roller}"] = r.liftoff_fraction
+        if cvs.enabled:
+            headline["rms_depth_deviation"] = cvs.estimates["rms_depth_deviation"]
+            headline["exceedance_fraction"] = cvs.estimates["exceedance_fraction"]
+            for roller, e in cvs.liftoff_fraction.items():
+                headline[f"liftoff_fraction_{roller}"] = e
+        units = {k: unit_of(k) for k in step_check.STATISTICS}
+        return step_check.step_error(
+            self.half_step, self.table, headline, units, self.step_error_reason
         )
 
     def control_expectations(self) -> _core.ControlExpectations:
@@ -706,7 +766,13 @@ class MonteCarloResult(Tabular):
             "wall_time": self.wall_time,
             "computed_runs": self.computed_runs,
         }
+        if self.half_step is not None:
+            meta["half_step"] = self.half_step.metadata()
+        else:
+            meta["step_error_reason"] = self.step_error_reason
         arrays: dict[str, Any] = {f"table.{key}": value for key, value in self.table.items()}
+        if self.half_step is not None:
+            arrays.update(self.half_step.arrays())
         arrays.update(
             histogram_edges=self.histogram_edges,
             histogram_counts=self.histogram_counts,
@@ -742,6 +808,10 @@ class MonteCarloResult(Tabular):
             raise bad(f"its metadata is not a campaign's ({type(err).__name__}: {err})") from None
         if missing:
             raise bad(f"its metadata lacks {', '.join(missing)}")
+        try:
+            half_step = step_check.HalfStep.from_saved(meta.get("half_step"), arrays)
+        except (ValueError, KeyError, TypeError) as err:
+            raise bad(f"its half-step check is not readable ({err})") from None
         table = {
             key.removeprefix("table."): value
             for key, value in arrays.items()
@@ -790,6 +860,8 @@ class MonteCarloResult(Tabular):
             wall_time=meta["wall_time"],
             computed_runs=meta["computed_runs"],
             version=meta["tillvib_version"],
+            half_step=half_step,
+            step_error_reason=str(meta.get("step_error_reason", "not computed")),
         )
 
     # --- plots

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from tillvib import step_check
 from tillvib._core import TillvibError, __version__
 from tillvib.files import atomic_write, write_error
 
@@ -222,6 +223,37 @@ def _control_lines(cv: Mapping[str, Any] | None, tolerance: float) -> list[str]:
     return lines
 
 
+def _step_error_lines(se: Mapping[str, Any] | None) -> list[str]:
+    """The discretisation error of each headline figure (:mod:`tillvib.step_check`) and
+    a warning, with a step that would do, where it exceeds a fifth of the half-width."""
+    if not se:
+        return []
+    if not se.get("enabled"):
+        return ["", f"Step error: not checked ({se.get('reason', 'not computed')})"]
+    cost = se.get("cost")
+    lines = [
+        "",
+        f"Step error (dt = {1e3 * se['dt']:.4g} ms against dt/2 on the first {se['runs']} runs; "
+        f"Richardson, the order {se['order']}: the estimate's per figure, the interval's "
+        f"any order >= {se['min_order']}"
+        + (f"; {100 * cost:.3g} % of the campaign's wall time" if cost is not None else "")
+        + ")",
+    ]
+    for name, f in se["figures"].items():
+        scale, unit, least = (1e3, "mm", 4) if f["unit"] == "m" else (100.0, "%", 3)
+        label = step_check.LABELS.get(name, name)
+        share = f.get("share_of_half_width")
+        lines.append(
+            f"  {label + ':':29s} bias {_span(f['bias'], f['low'], f['high'], scale, unit, least)}"
+            f"  (order {f['order']}; "
+            + (f"{share:.2g} of the half-width" if share is not None else "no half-width")
+            + ")"
+        )
+    for w in se.get("warnings") or []:
+        lines.append(f"  warning: {w}")
+    return lines
+
+
 def _pct_value(x: Any) -> str:
     return "n/a" if x is None else f"{100 * float(x):.3g} %"
 
@@ -350,6 +382,7 @@ def format_report(report: Mapping[str, Any]) -> str:
             f"{r['min_roller_force']['mean']:.1f} N (mean over runs)"
         )
     out.extend(_control_lines(s.get("control_variates"), e["tolerance"]))
+    out.extend(_step_error_lines(s.get("step_error")))
     lin = s["linear_reference"]
     add("")
     if "error" in lin:

@@ -22,6 +22,7 @@ import numpy as np
 from tillvib import _core
 from tillvib import campaign_stats as cs
 from tillvib.names import RENAMED_SUMMARY_KEYS, deprecated
+from tillvib.step_check import StepError
 
 __all__ = [
     "BOUNDED",
@@ -329,6 +330,8 @@ class MonteCarloSummary:
     histogram_counts: np.ndarray
     wall_time: float
     throughput: float
+    step_error: StepError = field(default_factory=lambda: StepError(False, "not computed"))
+    """The discretisation error of the headline figures (:mod:`tillvib.step_check`)."""
 
     @property
     def exceedance_fraction(self) -> Estimate:
@@ -362,6 +365,7 @@ class MonteCarloSummary:
             "histogram": {"edges": self.histogram_edges, "counts": self.histogram_counts},
             "wall_time": self.wall_time,
             "throughput": self.throughput,
+            "step_error": self.step_error.to_dict(),
         }
 
     # --- the deprecated dict access of the nested-dict summary (one release)

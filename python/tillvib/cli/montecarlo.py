@@ -62,6 +62,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         action="store_true",
         help="no control variates (the linear model beside each nonlinear run)",
     )
+    p.add_argument(
+        "--no-step-error",
+        action="store_true",
+        help="no step-error check (the first runs again at half the step, tillvib.step_check)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
@@ -121,6 +126,7 @@ def handler(args: argparse.Namespace) -> int:
             ("shard_size", args.shard_size),
             ("checkpoint", args.checkpoint),
             ("control", False if args.no_control else None),
+            ("step_error", False if args.no_step_error else None),
         )
         if value is not None
     }

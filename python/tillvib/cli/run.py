@@ -48,6 +48,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         action="store_true",
         help="no control variates (the linear model beside each nonlinear run)",
     )
+    p.add_argument(
+        "--no-step-error",
+        action="store_true",
+        help="no step-error check (the first runs again at half the step, tillvib.step_check)",
+    )
     p.set_defaults(func=handler)
 
 
@@ -60,7 +65,9 @@ def handler(args: argparse.Namespace) -> int:
     if args.tails is not None:  # before the main campaign runs
         tail_runs("--tails", args.tails)
     output_dir(args.out)
-    overrides = {"control": False} if args.no_control else {}
+    overrides: dict[str, Any] = {"control": False} if args.no_control else {}
+    if args.no_step_error:
+        overrides["step_error"] = False
     result = campaign.run(progress=not args.no_progress, **overrides)
     text, report = write_report(result, args.out, source=campaign.source)
     print(text)

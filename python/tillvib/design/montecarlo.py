@@ -97,8 +97,14 @@ def montecarlo_point(
         eq = imp.equilibrium()
         if not all(eq.in_contact):
             raise ParameterError("roller lifted at equilibrium: " + "; ".join(eq.warnings))
+        # a sweep's point reports no step error: no half-step check (tillvib.step_check)
         result = monte_carlo(
-            imp, as_field(field), speed, tolerance=tolerance, progress=False, **options
+            imp,
+            as_field(field),
+            speed,
+            tolerance=tolerance,
+            progress=False,
+            **{"step_error": False, **options},
         )
         modes = [m.natural_frequency for m in imp.modes() if not m.overdamped]
     except TillvibError as err:
