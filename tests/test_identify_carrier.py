@@ -174,3 +174,23 @@ def test_the_profile_must_reach_the_tyres():
     assert x[keep][-1] > SPEED * T[-1] + max(ROW.track_offsets())
     with pytest.raises(ParameterError, match="extend the profile"):
         linear_depth_response(ROW, blank(x[keep], z[keep]))
+
+
+def test_standard_errors_on_a_carrier_are_calibrated():
+    """Over independent noise draws (estimate − truth)/SE is ~N(0, 1): the reported
+    intervals of a carried fit mean what they say (the filter, for speed)."""
+    params = ["rollers.1.k", "carrier.c_r"]
+    truth = {p: tillvib.design.get_param(CULT, p) for p in params}
+    start = with_params(CULT, {p: 0.8 * v for p, v in truth.items()})
+    x, z = profile()
+    clean = engine_depth_response(CULT, blank(x, z))
+    z_scores = []
+    for seed in range(12):
+        rng = np.random.default_rng(100 + seed)
+        m = dict(blank(x, z), depth_deviation=clean + rng.normal(0.0, 2e-3, T.size))
+        r = identify(start, m, params, forward="filter")
+        z_scores += [(r.estimate[p] - truth[p]) / r.standard_error[p] for p in params]
+    z_scores = np.asarray(z_scores)
+    # 24 draws: the sample RMS of N(0, 1) lies in [0.6, 1.4] with probability > 0.99
+    assert 0.6 < np.sqrt(np.mean(z_scores**2)) < 1.4
+    assert np.mean(np.abs(z_scores) < 1.96) > 0.8
