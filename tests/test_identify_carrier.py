@@ -61,7 +61,7 @@ def test_carried_filter_equals_the_engine_linear_run(name):
     imp = tillvib.Implement.preset(name, carrier=TRACTOR)
     # the survey on the engine's own grid (spacing V dt from the rearmost point): the
     # tyres read between its samples, and both interpolate the same samples linearly
-    # (off it, the engine's resampling adds its interpolation error, ~1e-5 here)
+    # (off it, the engine's resampling adds its interpolation error, 2e-4 of the largest)
     dx = SPEED * (T[1] - T[0])
     x = min(reading_offsets(imp)) + dx * np.arange(4600)
     z = tillvib.Field.iso8608("E").sample(46.0, dx, seed=3)[: x.size]
