@@ -213,6 +213,15 @@ def test_the_setting_in_the_campaign_the_file_and_the_command_line(tmp_path, cap
     assert main(["montecarlo", str(config), "--out", str(out), "--no-plot", "--no-step-error"]) == 0
     assert "Step error: not checked (turned off (step_error=False))" in capsys.readouterr().out
     assert MonteCarloResult.load(out / "result.npz").half_step is None
+    for flags, shown in (([], "Step error (dt = "), (["--no-step-error"], "not checked")):
+        out = tmp_path / f"run{len(flags)}"
+        assert main(["run", str(config), "--out", str(out), "--no-progress", *flags]) == 0
+        assert shown in capsys.readouterr().out
+        report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+        assert report["statistics"]["step_error"]["enabled"] is (not flags)
+    config.write_text(config.read_text(encoding="utf-8") + "step_error = false\n", "utf-8")
+    assert main(["run", str(config), "--out", str(tmp_path / "file"), "--no-progress"]) == 0
+    assert "Step error: not checked" in capsys.readouterr().out
 
 
 def test_save_and_load_keep_the_check(tmp_path):
