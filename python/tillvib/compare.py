@@ -30,9 +30,9 @@ from tillvib import campaign_stats as cs
 from tillvib import validate as check
 from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
-from tillvib.design.paths import flatten
 from tillvib.errors import _facts, invalid, missing, unknown
 from tillvib.montecarlo import ROLLERS, MonteCarloResult, monte_carlo
+from tillvib.paths import flatten
 
 __all__ = ["FIGURES", "Comparison", "Difference", "compare", "paired"]
 

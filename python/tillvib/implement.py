@@ -33,9 +33,11 @@ from tillvib._core import (
     SpectralVariance,
 )
 from tillvib.display import implement_html, modes_html
-from tillvib.errors import invalid
+from tillvib.document import Document, file_error, number, read_document, string
+from tillvib.errors import TillvibError, invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.files import atomic_write
+from tillvib.paths import flatten, set_params
 
 __all__ = [
     "Coefficients",
@@ -47,7 +49,25 @@ __all__ = [
     "Pose",
     "SpectralVariance",
     "VarianceSplit",
+    "carrier_from_table",
+    "implement_from_table",
 ]
+
+#: docs/model.md §2.6: the implement's parameter names, as the core defines them
+#: (``tillvib::mechanism::PARAMETER_NAMES``), and the aliases it accepts (``phi0_deg``).
+IMPLEMENT_PARAMETERS: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETERS)
+IMPLEMENT_ALIASES: tuple[str, ...] = tuple(_core.IMPLEMENT_PARAMETER_ALIASES)
+#: A roller's parameter names (``tillvib::mechanism::ROLLER_PARAMETER_NAMES``).
+ROLLER_PARAMETERS: tuple[str, ...] = tuple(_core.ROLLER_PARAMETERS)
+#: The carrying vehicle's parameter names and presets (docs/model.md §2.11,
+#: ``tillvib::mechanism::CARRIER_PARAMETER_NAMES``).
+CARRIER_PARAMETERS: tuple[str, ...] = tuple(_core.CARRIER_PARAMETERS)
+CARRIER_PRESETS: tuple[str, ...] = tuple(_core.CARRIER_PRESETS)
+_CARRIER_KEYS = ("preset", *CARRIER_PARAMETERS)
+
+_IMPLEMENT_KEYS = ("preset", *IMPLEMENT_PARAMETERS, *IMPLEMENT_ALIASES)
+#: The preset of a file that names none (docs/model.md §2.6).
+DEFAULT_PRESET = "row-unit"
 
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
@@ -219,8 +239,6 @@ class Implement(_core.Implement):
         :meth:`to_toml` writes) or an ``[implement]`` table, in the one schema of
         campaign and study files (a ``preset``, parameters, roller tables, dotted
         paths; :mod:`tillvib.config`). Errors name the file, line and key."""
-        from tillvib.config import file_error, implement_from_table, read_document
-
         doc = read_document(path)
         if not doc.data:
             raise file_error(
@@ -357,3 +375,143 @@ def at_speed(implement: Any, speed: float) -> Any:
     if getattr(implement, "soil_force", None) is None or implement.speed == speed:
         return implement
     return implement.at_speed(speed)
+
+
+# ---------------------------------------------------------------- the implement's TOML schema
+
+
+def carrier_from_table(doc: Document, table: Any, *, key: str = "carrier") -> dict[str, Any] | None:
+    """The carrying vehicle a ``[carrier]`` table describes (docs/model.md §2.11): a
+    ``preset`` (``"row-crop-tractor"``) and/or its parameters, as the dict
+    :class:`tillvib.Implement` takes for ``carrier``; ``None`` without one. A bare
+    string is a preset name."""
+    if table is None:
+        return None
+    if isinstance(table, str):
+        table = {"preset": table}
+    if not isinstance(table, Mapping):
+        raise doc.invalid(
+            key,
+            table,
+            "must be a table [carrier]: a preset and/or the docs/model.md §2.11 parameters",
+        )
+    out: dict[str, Any] = {}
+    for name, value in table.items():
+        if name not in _CARRIER_KEYS:
+            raise doc.unknown(f"{key}.{name}", _CARRIER_KEYS)
+        if name == "preset":
+            out[name] = string(doc, f"{key}.preset", value, CARRIER_PRESETS)
+        else:
+            out[name] = number(doc, f"{key}.{name}", value)
+    return out
+
+
+def implement_from_table(
+    doc: Document, table: Any, *, key: str = "implement", carrier: Any = None
+) -> Any:
+    """The :class:`tillvib.Implement` an ``[implement]`` table describes (``None``: the
+    default preset). Parameters replace the preset's; ``[[implement.rollers]]`` tables
+    change the preset's rollers entry by entry; dotted paths (``"rollers.0.k"``,
+    ``"e.0"``) are applied last. The carrier is the table's own ``carrier`` sub-table or
+    the document's ``[carrier]`` (``carrier``; not both, :func:`carrier_from_table`).
+    The model validates the result; its error comes back located at the key it names."""
+
+    def at(name: str) -> str:
+        return f"{key}.{name}" if key else name
+
+    if isinstance(table, Mapping) and "carrier" in table:
+        if carrier is not None:
+            raise doc.invalid(
+                at("carrier"),
+                table["carrier"],
+                "give the carrier once: [carrier] or [implement.carrier]",
+            )
+        vehicle = carrier_from_table(doc, table["carrier"], key=at("carrier"))
+        carrier_key = at("carrier")
+        table = {k: v for k, v in table.items() if k != "carrier"}
+    else:
+        vehicle = carrier_from_table(doc, carrier)
+        carrier_key = "carrier"
+    if vehicle is not None:
+        bare = implement_from_table(doc, table, key=key)
+        try:
+            return Implement.from_dict({**bare.to_dict(), "carrier": vehicle})
+        except TillvibError as err:
+            said = str(getattr(err, "parameter", None) or "carrier")
+            where = carrier_key + said[len("carrier") :] if said.startswith("carrier") else key
+            raise doc.error(err, where) from None
+
+    if table is None:
+        return Implement.preset(DEFAULT_PRESET)
+    if not isinstance(table, Mapping):
+        raise doc.invalid(key, table, "must be a table [implement]: a preset and/or parameters")
+    plain: dict[str, Any] = {}
+    dotted: dict[str, Any] = {}
+    table = dict(table)
+    if "soil_force" in table:  # one parameter that is a table (docs/model.md §2.12)
+        soil_force = table.pop("soil_force")
+        if not isinstance(soil_force, Mapping):
+            raise doc.invalid(
+                at("soil_force"),
+                soil_force,
+                'must be a table [implement.soil_force]: implement = "chisel-plow", '
+                'texture = "medium", width, vertical_ratio (or a, b, c, texture_factor, '
+                "width, per_depth, vertical_ratio)",
+            )
+        plain["soil_force"] = dict(soil_force)
+    # sub-tables as dotted paths: TOML reads an unquoted ``rollers.0.k = 7e4`` as nested
+    # tables, and means the same as ``"rollers.0.k"`` (no implement parameter but
+    # ``soil_force`` is a table, and it is taken whole; an array of tables is one entry)
+    for name, value in flatten(table, lists=False).items():
+        head = name.split(".", 1)[0]
+        if head not in _IMPLEMENT_KEYS or (name != head and head == "preset"):
+            raise doc.unknown(at(name), _IMPLEMENT_KEYS)
+        if name == head:
+            plain[name] = value
+        else:
+            dotted[name] = value
+    rollers = plain.get("rollers")
+    if isinstance(rollers, list):
+        for i, roller in enumerate(rollers):
+            if isinstance(roller, Mapping):
+                for name in roller:
+                    if name not in ROLLER_PARAMETERS:
+                        raise doc.unknown(at(f"rollers[{i}].{name}"), ROLLER_PARAMETERS)
+
+    preset = plain.pop("preset", None)
+    params: dict[str, Any] = {}
+    if preset is not None:
+        preset = string(doc, at("preset"), preset)
+        try:
+            params = Implement.preset(preset).to_dict()
+        except TillvibError as err:
+            raise doc.error(err, at("preset")) from None
+    elif not plain and not dotted:
+        return Implement.preset(DEFAULT_PRESET)
+    if preset is not None and "rollers" in plain:
+        given = plain.pop("rollers")
+        if not (isinstance(given, list) and len(given) == 2):
+            raise doc.invalid(
+                at("rollers"),
+                given,
+                "give two [[implement.rollers]] tables (front, then rear); an empty one "
+                "keeps the preset's roller",
+            )
+        params["rollers"] = [
+            {**base, **change} if isinstance(change, Mapping) else change
+            for base, change in zip(params["rollers"], given, strict=True)
+        ]
+    if any(alias in plain for alias in IMPLEMENT_ALIASES):
+        params.pop("phi0", None)  # phi0_deg replaces the preset's phi0
+    params.update(plain)
+    if dotted:
+        for name, value in dotted.items():
+            try:
+                params = set_params(params, {name: value})
+            except TillvibError as err:
+                raise doc.error(err, at(name)) from None
+    try:
+        return Implement.from_dict(params)
+    except TillvibError as err:
+        named = getattr(err, "parameter", None)
+        raise doc.error(err, at(str(named)) if named else key) from None

@@ -36,6 +36,7 @@ from tillvib.errors import located, warn_equilibrium
 from tillvib.field import Field
 from tillvib.implement import Implement, at_speed
 from tillvib.npzfile import NpzError, check_metadata, read_npz
+from tillvib.plotting.montecarlo import plot_campaign
 from tillvib.results import Tabular, Variable, Variables
 from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
@@ -795,6 +796,5 @@ class MonteCarloResult(Tabular):
     # --- plots
     def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
         """The campaign figure (:func:`tillvib.plotting.montecarlo.plot_campaign`)."""
-        from tillvib.plotting.montecarlo import plot_campaign
 
         return plot_campaign(self, path)

@@ -29,6 +29,8 @@ from tillvib import validate as check
 from tillvib.campaign import Campaign
 from tillvib.errors import invalid, warn_equilibrium
 from tillvib.field import FieldLike, as_field
+from tillvib.plotting.animation import animate
+from tillvib.plotting.simulation import plot_trace
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -138,7 +140,6 @@ class Trace:
     def plot(self, path: str | None = None, ax: Axes | None = None) -> Any:
         """Depth deviation and roller forces against time (see
         :func:`tillvib.plotting.simulation.plot_trace`)."""
-        from tillvib.plotting.simulation import plot_trace
 
         return plot_trace(self, path=path, ax=ax)
 
@@ -166,7 +167,6 @@ class Trace:
         second from ``start`` (default: the end of the warm-up) over ``duration`` s
         (default 10 s, ``None``: to the end); ``stride`` (samples per frame) overrides
         ``fps``. See :mod:`tillvib.plotting.animation`."""
-        from tillvib.plotting.animation import animate
 
         return animate(
             self,

@@ -45,6 +45,7 @@ from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
+from tillvib.plotting.tails import plot_tails
 from tillvib.validate import tail_inputs, tail_level_error
 
 #: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
@@ -157,7 +158,6 @@ class TailResult:
     def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
         """The exceedance curve: P(|Δh| > a) and P(max |Δh| > a) against a, with intervals,
         beside the plain estimates and the linear model's exact answer."""
-        from tillvib.plotting.tails import plot_tails
 
         return plot_tails(self, None if path is None else Path(path))
 

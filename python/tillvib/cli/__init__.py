@@ -7,68 +7,30 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import NoReturn
 
-from tillvib._core import ParameterError, TillvibError, __version__
-from tillvib.errors import invalid
-from tillvib.validate import probe_directory
+from tillvib._core import TillvibError, __version__
+from tillvib.cli import (
+    compare,
+    modes,
+    montecarlo,
+    optimize,
+    paper,
+    profile,
+    replay,
+    run,
+    sweep,
+)
+from tillvib.cli.outputs import output_dir, output_file
+
+__all__ = ["DEBUG_ENV", "build_parser", "main", "output_dir", "output_file"]
 
 #: Environment variable that makes the command line show tracebacks, like ``--debug``.
 DEBUG_ENV = "TILLVIB_DEBUG"
 
 # Subcommand modules, in the order ``tillvib --help`` lists them.
 # modes also registers frf
-_COMMANDS: tuple[str, ...] = (
-    "run",
-    "montecarlo",
-    "compare",
-    "replay",
-    "sweep",
-    "optimize",
-    "paper",
-    "modes",
-    "profile",
-)
-
-
-def output_dir(path: Path) -> Path:
-    """Creates ``--out`` and checks that it is writable *before* a long computation,
-    so that a bad path never costs the user a finished campaign."""
-
-    try:
-        probe_directory(path)
-    except OSError as err:
-        exc = ParameterError(
-            f"--out {str(path)!r} is not a writable directory ({err.strerror or err}); "
-            "give a directory you can write to"
-        )
-        exc.parameter, exc.value, exc.fix = "--out", str(path), "give a directory you can write to"
-        raise exc from err
-    return path
-
-
-def output_file(path: Path | str, option: str) -> Path:
-    """Checks *before* a long computation that the output file ``path`` (given as
-    ``option``, e.g. ``--output``) can be written: it is not a directory, and its
-    directory exists (or can be made) and is writable. Nothing is left behind."""
-
-    path = Path(path)
-    if path.is_dir():
-        raise invalid(option, str(path), "is a directory: give a file name")
-    parent = path.parent
-    try:
-        probe_directory(parent)
-    except OSError as err:
-        raise invalid(
-            option,
-            str(path),
-            f"its directory {str(parent)!r} is not writable ({err.strerror or err}); "
-            "give a path you can write to",
-        ) from err
-    if path.exists() and not os.access(path, os.W_OK):
-        raise invalid(option, str(path), "the file exists and is not writable")
-    return path
+_COMMANDS = (run, montecarlo, compare, replay, sweep, optimize, paper, modes, profile)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,8 +42,6 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    import importlib
-
     parser = _Parser(
         prog="tillvib",
         description="Vertical oscillations and depth deviation of towed tillage and seeding "
@@ -94,8 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"show the Python traceback of an error (or set {DEBUG_ENV}=1)",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _COMMANDS:
-        importlib.import_module(f"tillvib.cli.{name}").register(sub)
+    for command in _COMMANDS:
+        command.register(sub)
     return parser
 
 

@@ -20,13 +20,13 @@ from pathlib import Path
 from typing import Any
 
 from tillvib._core import TillvibError
-from tillvib.cli import output_file
+from tillvib.cli.outputs import output_file
 from tillvib.compare import SETTINGS, compare
 from tillvib.config import Campaign, load_campaign
-from tillvib.design.paths import with_params
 from tillvib.errors import invalid, located
 from tillvib.field import as_field
 from tillvib.files import atomic_write
+from tillvib.paths import with_params
 
 #: Override pairs of campaign settings: option → (setting, kind).
 _PAIRS = {

@@ -10,9 +10,10 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from tillvib._core import ParameterError
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import output_dir
 from tillvib.errors import invalid
 from tillvib.implement import Implement
+from tillvib.plotting.mechanism import plot_depth_frf, plot_implement
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -107,8 +108,6 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.plot is not None:
         import matplotlib.pyplot as plt
 
-        from tillvib.plotting.mechanism import plot_implement
-
         args.plot.mkdir(parents=True, exist_ok=True)
         path = args.plot / "implement.png"
         plt.close(plot_implement(imp, path=path))
@@ -131,8 +130,6 @@ def _deg(v: complex) -> float:
 
 def run_frf(args: argparse.Namespace) -> int:
     import numpy as np
-
-    from tillvib.plotting.mechanism import plot_depth_frf
 
     imp = _implement(args)
     if not (0.0 < args.fmin < args.fmax):

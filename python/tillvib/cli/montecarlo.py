@@ -12,7 +12,7 @@ from typing import Any
 
 from tillvib._core import ParameterError
 from tillvib.campaign import MODELS
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import output_dir
 from tillvib.config import load_campaign
 from tillvib.errors import invalid
 from tillvib.report import write_report

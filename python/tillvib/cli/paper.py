@@ -8,7 +8,8 @@ import argparse
 
 from tillvib import paper
 from tillvib._core import UnstableError
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import output_dir
+from tillvib.plotting.paper import write_figures
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -85,8 +86,6 @@ def handler(args: argparse.Namespace) -> int:
         "matches every cell; H also depends on d of (10), whose units are mixed as printed."
     )
     if not args.no_figures:
-        from tillvib.plotting.paper import write_figures
-
         for path in write_figures(args.out, inputs):
             print(f"wrote {path}")
     return 0

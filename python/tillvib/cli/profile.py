@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import output_dir
 from tillvib.field import DEFAULT_BAND, Field
+from tillvib.plotting.profile import plot_profile
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -41,7 +42,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def handler(args: argparse.Namespace) -> int:
-    from tillvib.plotting.profile import plot_profile
 
     output_dir(args.out)
     field = Field.iso8608(args.iso_class, w=args.w, band=args.band)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from tillvib import validate as check
-from tillvib.cli import output_file
+from tillvib.cli.outputs import output_file
 from tillvib.config import load_campaign
 from tillvib.errors import invalid
 from tillvib.montecarlo import MonteCarloResult

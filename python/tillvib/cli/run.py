@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import output_dir
 from tillvib.config import default_campaign, load_campaign
 from tillvib.files import atomic_write
 from tillvib.report import write_report

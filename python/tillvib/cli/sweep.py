@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from tillvib.cli import output_file
+from tillvib.cli.outputs import output_file
 from tillvib.design.config import load_study
 from tillvib.design.sweep import sweep
 

@@ -6,9 +6,9 @@ path (:mod:`tillvib.design.paths`); the metrics are in :mod:`tillvib.design.metr
 from tillvib.design.identify import IdentificationResult, Measurement, identify
 from tillvib.design.metrics import METRICS, linear_metrics
 from tillvib.design.optimize import OptimizationResult, optimize
-from tillvib.design.paths import get_param, numeric_paths, with_params
 from tillvib.design.sensitivity import SensitivityResult, sensitivity
 from tillvib.design.sweep import SweepTable, sweep
+from tillvib.paths import get_param, numeric_paths, with_params
 
 __all__ = [
     "METRICS",

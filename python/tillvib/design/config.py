@@ -54,23 +54,22 @@ from typing import Any
 
 import numpy as np
 
-from tillvib.config import (
+from tillvib.config import field_from_table, speed
+from tillvib.design.metrics import METRICS, metric_columns
+from tillvib.design.optimize import _constraint_functions
+from tillvib.document import (
     Document,
     check_sections,
-    field_from_table,
-    implement_from_table,
     integer,
     number,
     read_document,
-    speed,
     string,
     too_deep,
 )
-from tillvib.design.metrics import METRICS, metric_columns
-from tillvib.design.optimize import _constraint_functions
-from tillvib.design.paths import get_param
 from tillvib.errors import TillvibError, invalid
+from tillvib.implement import implement_from_table
 from tillvib.montecarlo import MODELS
+from tillvib.paths import get_param
 
 __all__ = ["load_study"]
 

@@ -35,10 +35,10 @@ import numpy.typing as npt
 from tillvib import fitting
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.paths import get_param, with_params
 from tillvib.errors import invalid, missing, unknown
 from tillvib.field import Field
 from tillvib.implement import Implement
+from tillvib.paths import get_param, with_params
 from tillvib.simulate import simulate
 
 __all__ = [

@@ -32,10 +32,10 @@ import numpy as np
 
 from tillvib._core import ParameterError, TillvibError
 from tillvib.compare import SETTINGS, table_difference
-from tillvib.design.paths import with_params
 from tillvib.field import as_field
 from tillvib.implement import Implement, at_speed
 from tillvib.montecarlo import monte_carlo
+from tillvib.paths import with_params
 from tillvib.summary import Estimate
 
 __all__ = ["MONTECARLO_METRICS", "PAIRED_METRICS", "montecarlo_point", "paired_columns"]

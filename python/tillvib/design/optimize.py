@@ -24,11 +24,11 @@ import numpy as np
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics
-from tillvib.design.paths import get_param, with_params
 from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import Implement
 from tillvib.names import metric_name
+from tillvib.paths import get_param, with_params
 
 __all__ = ["OptimizationResult", "optimize"]
 

@@ -21,11 +21,11 @@ from typing import Any
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRICS, linear_metrics
-from tillvib.design.paths import get_param, numeric_paths, with_params
 from tillvib.errors import invalid
 from tillvib.field import Field, FieldLike, as_field, soil_to_dict
 from tillvib.implement import Implement
 from tillvib.names import metric_name
+from tillvib.paths import get_param, numeric_paths, with_params
 
 __all__ = ["SOIL_PATHS", "SensitivityResult", "sensitivity"]
 

@@ -24,12 +24,20 @@ from tillvib._core import ParameterError, TillvibError, __version__
 from tillvib.campaign import CAMPAIGN_UNITS, Campaign
 from tillvib.checkpoint import canonical, parameter_hash
 from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
-from tillvib.design.paths import get_param, parameter_unit, with_params
+from tillvib.design.montecarlo import (
+    MONTECARLO_METRICS,
+    PAIRED_METRICS,
+    PAIRED_SUFFIXES,
+    montecarlo_point,
+    paired_columns,
+)
 from tillvib.display import sweep_html
 from tillvib.errors import invalid, unknown
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 from tillvib.names import column_name
+from tillvib.paths import get_param, parameter_unit, with_params
+from tillvib.plotting.design import plot_sweep
 from tillvib.results import Tabular, Variable, Variables
 
 __all__ = ["SweepTable", "sweep"]
@@ -187,7 +195,6 @@ class SweepTable(Tabular):
     def plot(self, metric: str | None = None, path: str | os.PathLike[str] | None = None) -> Any:
         """Line plot (one parameter, or lines per value of the others) or heat map (two
         parameters); see :func:`tillvib.plotting.design.plot_sweep`."""
-        from tillvib.plotting.design import plot_sweep
 
         return plot_sweep(self, metric=metric, path=path)
 
@@ -340,8 +347,6 @@ def sweep(
     points = [dict(zip(names, map(float, p), strict=True)) for p in grid]
     tables: list[Mapping[str, npt.NDArray[Any]] | None] = []  # Monte-Carlo: per-run tables
     if method == "montecarlo":
-        from tillvib.design.montecarlo import MONTECARLO_METRICS, montecarlo_point
-
         if callable(metric):
             raise ParameterError("method='montecarlo' takes metric names, not a callable")
         if metric is DEFAULT_METRICS:
@@ -375,8 +380,6 @@ def sweep(
     metric_names = columns_wanted or list(dict.fromkeys(found))
     paired: dict[str, npt.NDArray[Any]] = {}
     if method == "montecarlo":
-        from tillvib.design.montecarlo import PAIRED_METRICS, PAIRED_SUFFIXES, paired_columns
-
         # each metric with its confidence interval, its paired difference from the
         # reference point with that difference's interval, and the runs
         with_diff = [m for m in metric_names if m in PAIRED_METRICS]

@@ -39,7 +39,7 @@ import numpy.typing as npt
 
 from tillvib import validate as check
 from tillvib.errors import invalid
-from tillvib.files import atomic_write
+from tillvib.files import atomic_write, write_error
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -350,8 +350,6 @@ def animate(
             "dpi", dpi, f"must be from {DPI_RANGE[0]:g} to {DPI_RANGE[1]:g} dots per inch"
         )
     if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
-        from tillvib.files import write_error
-
         code = errno.ENOENT if not out.parent.is_dir() else errno.EACCES
         raise write_error("path", out, OSError(code, os.strerror(code)), "the animation")
     anim = build(trace, fps=fps, start=start, duration=duration, stride=stride, figsize=figsize)

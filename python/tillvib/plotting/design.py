@@ -9,20 +9,15 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import ParameterError
-from tillvib.design.metrics import METRICS
+from tillvib.files import save_figure
 from tillvib.names import column_name
 
 __all__ = ["plot_sweep"]
 
 
-def _label(name: str) -> str:
-    unit = METRICS.get(name)
-    if name == "speed":
-        unit = "m/s"
-    elif unit is None and (
-        name.startswith(("l_", "h_a", "e.", "w.")) or name.endswith((".x", ".z", ".r"))
-    ):
-        unit = "m"
+def _label(name: str, units: dict[str, str]) -> str:
+    """An axis label: the column's name and its unit (the table's :meth:`units`)."""
+    unit = units.get(name, "")
     return f"{name} ({unit})" if unit and unit != "1" else name
 
 
@@ -46,6 +41,7 @@ def plot_sweep(
     import matplotlib.pyplot as plt
 
     name = column_name(metric, table.columns) if metric else table.metrics[0]
+    units = table.units()
     values = table.grid(name).astype(float)
     params = table.params
     if len(params) > 2:
@@ -69,7 +65,7 @@ def plot_sweep(
     else:
         y = table.axes[params[1]]
         mesh = ax.pcolormesh(x, y, values.T, shading="nearest", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, label=_label(name))
+        fig.colorbar(mesh, ax=ax, label=_label(name, units))
         finite = np.where(np.isfinite(values), values, np.inf)
         if np.isfinite(finite).any():
             best = np.unravel_index(int(np.argmin(finite)), finite.shape)
@@ -83,18 +79,16 @@ def plot_sweep(
                 label="minimum",
             )
             ax.legend(fontsize="small", loc="best")
-        ax.set_ylabel(_label(params[1]))
-    ax.set_xlabel(_label(params[0]))
+        ax.set_ylabel(_label(params[1], units))
+    ax.set_xlabel(_label(params[0], units))
     if len(params) == 1 or kind == "lines":
-        ax.set_ylabel(_label(name))
+        ax.set_ylabel(_label(name, units))
         ax.grid(True, alpha=0.3)
     title = f"{name} ({table.method})"
     if not np.all(np.isfinite(values)):
         title += " — gaps: invalid implement"
     ax.set_title(title, fontsize="medium")
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=110)
         plt.close(fig)
     return fig

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from tillvib.files import save_figure
 from tillvib.implement import at_speed
 
 if TYPE_CHECKING:
@@ -57,8 +58,6 @@ def plot_depth_frf(
         title or f"Depth frequency response, {implement.hitch} hitch, V₀ = {speed:g} m/s"
     )
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=120)
     return fig
 
@@ -146,7 +145,5 @@ def plot_implement(
     ax.set_title(title or default)
     ax.legend(loc="lower left", fontsize=8)
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=120)
     return fig

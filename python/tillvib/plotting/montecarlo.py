@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from tillvib._core import TillvibError
+from tillvib.files import save_figure
 
 MM = 1e3  # the figure shows depths in mm
 
@@ -207,7 +208,5 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.xaxis.set_minor_formatter(NullFormatter())
 
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=120)
     return fig

@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tillvib.field import welch_psd
+from tillvib.files import save_figure
 
 if TYPE_CHECKING:
     from tillvib.field import Field
@@ -78,7 +79,5 @@ def plot_profile(
         f"RMS: this profile {1e3 * rms:.2f} mm, expected √∫G_d dn = {1e3 * field.rms():.2f} mm"
     )
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=120)
     return fig

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from tillvib.files import save_figure
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
@@ -56,7 +58,5 @@ def plot_trace(trace: Trace, path: str | None = None, ax: Axes | None = None) ->
     else:
         a0.set_xlabel("time t [s]")
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig.figure, path, dpi=120)
     return fig

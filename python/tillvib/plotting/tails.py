@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from tillvib.files import save_figure
+
 MM = 1e3
 
 
@@ -71,7 +73,5 @@ def plot_tails(result: Any, path: Path | None = None) -> Any:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     if path is not None:
-        from tillvib.files import save_figure
-
         save_figure(fig, path, dpi=120)
     return fig
