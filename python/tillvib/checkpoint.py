@@ -37,6 +37,7 @@ from tillvib.errors import invalid
 from tillvib.files import atomic_write as write_atomically
 from tillvib.files import read_regular
 from tillvib.npzfile import NpzError, content_hash, read_npz
+from tillvib.paths import flatten
 from tillvib.validate import probe_directory
 
 MANIFEST = "manifest.json"
@@ -67,23 +68,11 @@ def parameter_hash(parameters: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
-    if isinstance(value, dict):
-        for key, item in value.items():
-            _flatten(item, f"{prefix}.{key}" if prefix else str(key), out)
-    elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-        for i, item in enumerate(value):
-            _flatten(item, f"{prefix}[{i}]", out)
-    else:
-        out[prefix] = value
-
-
 def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
-    """Dotted names of the parameters that differ, each with both values."""
-    a: dict[str, Any] = {}
-    b: dict[str, Any] = {}
-    _flatten(canonical(old), "", a)
-    _flatten(canonical(new), "", b)
+    """The parameters that differ, by their path (:func:`tillvib.paths.flatten`, the one
+    spelling: ``implement.rollers.1.k``), each with both values."""
+    a = flatten(canonical(old))
+    b = flatten(canonical(new))
     lines = []
     for key in sorted(set(a) | set(b)):
         if a.get(key, "<absent>") != b.get(key, "<absent>"):

@@ -178,8 +178,9 @@ def _spellings(key: str) -> list[str]:
     ``implement.e.x`` (as the core names a component) as ``"e.0"``."""
     out = [key]
     dotted = canonical_path(key)
-    for i, name in enumerate(PAIR_COMPONENTS):  # a component by name, as a file's index
-        dotted = re.sub(rf"^(implement\.[ew])\.{name}$", rf"\g<1>.{i}", dotted)
+    pair, _, component = dotted.rpartition(".")
+    if pair in ("implement.e", "implement.w") and component in PAIR_COMPONENTS:
+        dotted = f"{pair}.{PAIR_COMPONENTS.index(component)}"  # as a file's index
     if dotted != key:
         out.append(dotted)
     indexed = indexed_path(key)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import math
-import re
 from collections.abc import Iterator, Mapping
 from typing import Any, TypeVar
 
@@ -36,13 +35,21 @@ __all__ = [
 ]
 
 
-_INDEX = re.compile(r"\[(\d+)\]")
-
-
 def parse(path: str) -> list[str]:
     """The parts of a parameter path, either spelling: ``"rollers.1.k"`` and
-    ``"rollers[1].k"`` both give ``["rollers", "1", "k"]``."""
-    return _INDEX.sub(r".\1", path).split(".")
+    ``"rollers[1].k"`` both give ``["rollers", "1", "k"]`` (a bracketed number is an
+    index, ``[1]`` read as ``.1``; any other bracket is part of a name)."""
+    out = ""
+    i = 0
+    while i < len(path):
+        close = path.find("]", i + 1) if path[i] == "[" else -1
+        if close > i + 1 and path[i + 1 : close].isdecimal():
+            out += "." + path[i + 1 : close]
+            i = close + 1
+        else:
+            out += path[i]
+            i += 1
+    return out.split(".")
 
 
 def canonical_path(path: str) -> str:
