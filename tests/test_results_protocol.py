@@ -7,19 +7,40 @@ import numpy as np
 import pytest
 
 import tillvib
+from tillvib.design.identify import IdentificationResult
+from tillvib.design.optimize import OptimizationResult
+from tillvib.design.sensitivity import SensitivityResult
 from tillvib.design.sweep import SweepTable
 from tillvib.montecarlo import MonteCarloResult
-from tillvib.results import Tabular
+from tillvib.results import Result, Tabular
+from tillvib.tails import TailResult
 
 ROW = tillvib.Implement.preset("row-unit")
 FIELD = tillvib.Field.iso8608("C")
 
 
-@pytest.mark.parametrize("cls", [MonteCarloResult, SweepTable])
+RESULTS = [
+    MonteCarloResult,
+    SweepTable,
+    tillvib.Comparison,
+    tillvib.BatchResult,
+    tillvib.Trace,
+    TailResult,
+    OptimizationResult,
+    SensitivityResult,
+    IdentificationResult,
+]
+
+
+@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
 def test_every_result_table_exports_through_the_one_protocol(cls):
-    assert issubclass(cls, Tabular)
-    for name in ("to_pandas", "to_xarray"):
-        assert getattr(cls, name) is getattr(Tabular, name), (cls, name)
+    assert issubclass(cls, Tabular) and issubclass(cls, Result)
+    for name in ("to_pandas", "to_xarray", "save", "load", "_repr_html_"):
+        own, shared = getattr(cls, name), getattr(Result, name)
+        assert getattr(own, "__func__", own) is getattr(shared, "__func__", shared), (cls, name)
+    # a result without a figure or a table says why, in its documentation too
+    if cls.no_plot:
+        assert "no plot" in (cls.__doc__ or ""), cls
 
 
 def test_pandas_and_xarray_hold_the_same_numbers():

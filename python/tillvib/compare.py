@@ -31,8 +31,10 @@ from tillvib import validate as check
 from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
 from tillvib.errors import _facts, invalid, missing, unknown
-from tillvib.montecarlo import ROLLERS, MonteCarloResult, monte_carlo
+from tillvib.montecarlo import MonteCarloResult, monte_carlo
 from tillvib.paths import flatten
+from tillvib.results import Result, Table, Variable, Variables, facts
+from tillvib.simulate import ROLLERS
 
 __all__ = ["FIGURES", "Comparison", "Difference", "compare", "paired"]
 
@@ -165,10 +167,18 @@ def changed_settings(a: MonteCarloResult, b: MonteCarloResult) -> dict[str, tupl
 
 
 @dataclass(frozen=True)
-class Comparison:
+class Comparison(Result):
     """The outcome of :func:`compare` (or :func:`paired`): two campaigns over the same
     ``runs`` of ``seed``, the settings where they differ, and a :class:`Difference` per
-    figure (``comparison["rms_depth_deviation"]``). Differences are ``b − a``."""
+    figure (``comparison["rms_depth_deviation"]``). Differences are ``b − a``.
+
+    Its table (``to_pandas``, ``to_xarray``) has one row per figure; ``save`` keeps both
+    campaigns whole. It has no plot of its own: each side's campaign figure is
+    ``comparison.a.plot()`` / ``comparison.b.plot()``, and the differences are a table."""
+
+    no_plot = (
+        "plot a side (comparison.a.plot(), comparison.b.plot()); the differences are its table"
+    )
 
     a: MonteCarloResult = field(repr=False)
     b: MonteCarloResult = field(repr=False)
@@ -217,6 +227,36 @@ class Comparison:
             "wall_time": self.a.wall_time + self.b.wall_time,
             "figures": {name: d.to_dict() for name, d in self.differences.items()},
         }
+
+    def variables(self) -> Variables:
+        """One row per figure: a's, b's and the paired difference's estimate and
+        interval, the unpaired interval, the correlation, the widths' ratio."""
+        diffs = list(self.differences.values())
+        data: dict[str, Variable] = {}
+        for side in ("a", "b", "difference", "unpaired"):
+            for part in ("estimate", "low", "high", "stderr"):
+                values = np.array([getattr(getattr(d, side), part) for d in diffs])
+                data[f"{side}_{part}"] = Variable(("figure",), values)
+        for name in ("correlation", "width_ratio", "significant"):
+            data[name] = Variable(("figure",), np.array([getattr(d, name) for d in diffs]))
+        data["unit"] = Variable(("figure",), np.array([d.unit for d in diffs]))
+        return Variables(data, {"figure": np.array(self.figures)})
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {**super().provenance(), "runs": self.runs, "seed": self.seed}
+
+    def html_tables(self) -> list[Table]:
+        def iv(i: cs.Interval) -> str:
+            return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
+
+        changed = [[k, f"a = {va!r}, b = {vb!r}", ""] for k, (va, vb) in self.changed.items()]
+        head = [["runs", self.runs, ""], ["seed", self.seed, ""], *changed]
+        rows = [
+            [d.figure, iv(d.a), iv(d.b), iv(d.difference), d.width_ratio, d.unit]
+            for d in self.differences.values()
+        ]
+        header = ["figure", "a", "b", "b − a (paired)", "width ratio", "unit"]
+        return [facts("paired comparison", head), Table("differences (95 %)", header, rows)]
 
     def summary(self) -> str:
         """A plain-text report: what differs, then per figure a's and b's estimates with

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from html import escape
 from typing import Any
 
@@ -33,6 +34,7 @@ from tillvib.summary import FigureSummary
 
 __all__ = [
     "MAX_ROWS",
+    "Table",
     "characteristic_point_html",
     "characteristic_points_html",
     "equilibrium_html",
@@ -42,6 +44,7 @@ __all__ = [
     "monte_carlo_html",
     "number",
     "sweep_html",
+    "tables_html",
 ]
 
 #: Rows of a long table shown: the first and last MAX_ROWS // 2, with a gap between.
@@ -108,6 +111,30 @@ def _table(
         f'<table class="tillvib" style="{_STYLE}">'
         f'<caption style="text-align:left;font-weight:bold">{escape(caption)}</caption>'
         f"<thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+    )
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table of a result's HTML (:meth:`tillvib.results.Result.html_tables`): a
+    caption, the column headings, the rows (a long table shortened to :data:`MAX_ROWS`
+    unless ``titles``, a tooltip per row, are given: those tables are shown whole)."""
+
+    caption: str
+    header: Sequence[str]
+    rows: Sequence[Sequence[Any]]
+    titles: Sequence[str | None] | None = None
+
+
+def tables_html(tables: Iterable[Table]) -> str:
+    """A result's tables as the one HTML block a notebook shows."""
+    return _block(
+        *(
+            _table(t.caption, t.header, t.rows, t.titles)
+            if t.titles is not None
+            else _table(t.caption, t.header, _shorten([list(r) for r in t.rows]))
+            for t in tables
+        )
     )
 
 
@@ -268,6 +295,11 @@ def characteristic_points_html(points: Any) -> str:
 def monte_carlo_html(result: Any) -> str:
     """A campaign: its settings and provenance, the pooled figures with 95 % intervals,
     and every per-run statistic (mean with its interval, std, min, max over runs)."""
+    return tables_html(monte_carlo_tables(result))
+
+
+def monte_carlo_tables(result: Any) -> list[Table]:
+    """The tables of :func:`monte_carlo_html`."""
 
     stats = {s.name: s for s in _core.STATISTICS}
     c = result.campaign
@@ -322,25 +354,30 @@ def monte_carlo_html(result: Any) -> str:
             m = f.mean
             rows.append([label, m.estimate, m.low, m.high, f.std, f.min, f.max, f.unit])
             titles.append(s.description)
-    return _block(
-        _table("Monte-Carlo campaign", ["setting", "value", "unit"], settings),
-        _table(
+    return [
+        Table("Monte-Carlo campaign", ["setting", "value", "unit"], settings),
+        Table(
             f"pooled over runs ({cs.INTERVAL_NAME.split(' of ')[0]})",
             ["figure", "estimate", "low", "high", "unit"],
             pooled,
         ),
-        _table(
+        Table(
             "per-run statistics over runs",
             ["statistic", "mean", "low", "high", "std", "min", "max", "unit"],
             rows,
             titles,
         ),
-    )
+    ]
 
 
 def sweep_html(table: Any) -> str:
     """A sweep: one row per grid point (the first and last :data:`MAX_ROWS` // 2 of a
     long one), each column headed by its name and unit."""
+    return tables_html(sweep_tables(table))
+
+
+def sweep_tables(table: Any) -> list[Table]:
+    """The table of :func:`sweep_html`."""
     names = list(table.keys())
     units = table.units()
     header = [_heading(n, units.get(n, "")) for n in names]
@@ -350,4 +387,4 @@ def sweep_html(table: Any) -> str:
         f"Sweep over {', '.join(table.params)}: {len(table)} points, {valid} valid "
         f"(method {table.method})"
     )
-    return _table(caption, header, _shorten(rows))
+    return [Table(caption, header, rows)]

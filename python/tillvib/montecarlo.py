@@ -30,24 +30,25 @@ from tillvib import control_variates as cv
 from tillvib import validate as check
 from tillvib._core import TillvibError, __version__
 from tillvib.campaign import CAMPAIGN_UNITS, MODELS, Campaign
-from tillvib.checkpoint import atomic_write, canonical, parameter_hash
-from tillvib.display import monte_carlo_html
+from tillvib.checkpoint import canonical, parameter_hash
+from tillvib.display import monte_carlo_tables
 from tillvib.errors import located, warn_equilibrium
 from tillvib.field import Field
 from tillvib.implement import Implement, at_speed
-from tillvib.npzfile import NpzError, check_metadata, read_npz
+from tillvib.npzfile import NpzError, check_metadata, refuse
 from tillvib.plotting.montecarlo import plot_campaign
-from tillvib.results import Tabular, Variable, Variables
+from tillvib.results import Result, Table, Variables
 from tillvib.runner import SHARD_RETRIES, default_shard_size
 from tillvib.simulate import (
     CONTROL_KEYS,
     ROLLER_KEYS,
+    ROLLERS,
     ROW_BYTES,
     STAT_KEYS,
-    STATISTICS,
     Trace,
     batch,
     simulate,
+    statistics_variables,
 )  # per-run figures (docs/model.md §2.7)
 from tillvib.summary import (
     DELTA_RMS,
@@ -71,7 +72,6 @@ __all__ = [
     "monte_carlo",
 ]
 
-ROLLERS = ("front", "rear")
 #: The mean response spectrum averages the spectra of the first min(runs, 256) runs.
 SPECTRUM_RUNS = 256
 FORMAT = "tillvib.MonteCarloResult/1"
@@ -285,7 +285,7 @@ def as_campaign(
 # ---------------------------------------------------------------- the result
 
 
-class MonteCarloResult(Tabular):
+class MonteCarloResult(Result):
     """The outcome of :func:`monte_carlo`: a per-run table and its statistics.
 
     ``table`` maps each docs/model.md §2.7 per-run figure (and ``"run"``, the run index) to a
@@ -408,8 +408,8 @@ class MonteCarloResult(Tabular):
             f"rms_depth_deviation={rms.estimate:.4g} m [{rms.low:.4g}, {rms.high:.4g}])"
         )
 
-    def _repr_html_(self) -> str:
-        return monte_carlo_html(self)
+    def html_tables(self) -> list[Table]:
+        return monte_carlo_tables(self)
 
     # --- the table
     def __getitem__(self, name: str) -> np.ndarray:
@@ -452,16 +452,7 @@ class MonteCarloResult(Tabular):
         with the units and definitions of ``tillvib._core.STATISTICS``: what
         :meth:`to_pandas` (per-roller figures as ``<name>_front``/``_rear`` columns,
         indexed by run) and :meth:`to_xarray` give (:class:`tillvib.results.Tabular`)."""
-        data = {
-            s.name: Variable(
-                ("run", "roller") if s.per_roller else ("run",),
-                self.table[s.name],
-                s.unit,
-                s.description,
-            )
-            for s in STATISTICS
-        }
-        return Variables(data, {"run": self.table["run"], "roller": list(ROLLERS)})
+        return statistics_variables(self.table, self.table["run"])
 
     @property
     def mean_spectrum(self) -> np.ndarray:
@@ -691,12 +682,14 @@ class MonteCarloResult(Tabular):
         """Row ``i`` of the table (the statistics of run ``i``)."""
         return {key: self.table[key][i] for key in STAT_KEYS}
 
-    # --- files
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write one NPZ file: the table, histogram and spectra as arrays, and a JSON
-        ``metadata`` entry (tillvib version, every implement, field and campaign
-        parameter, seed, dt and warm-up as used). :meth:`load` reads it back exactly."""
-        path = Path(path)
+    # --- files (the format: :class:`tillvib.results.Result`)
+    #: Files of tillvib before the checksum (``tillvib.MonteCarloResult/1``) are read.
+    _unchecked_files = True
+
+    def saved(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The file's contents: the table, histogram and spectra as arrays, and the JSON
+        metadata (tillvib version, every implement, field and campaign parameter, seed,
+        dt and warm-up as used)."""
         meta = {
             "format": FORMAT,
             "tillvib_version": self.version,
@@ -713,28 +706,28 @@ class MonteCarloResult(Tabular):
             histogram_counts=self.histogram_counts,
             spectrum_freq=self.spectrum_freq,
             spectra=self.spectra,
-            metadata=np.array(json.dumps(meta, sort_keys=True)),
         )
-        # written beside and then renamed, so a crash never destroys an earlier file
-        atomic_write(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
-        return path
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> MonteCarloResult:
-        """Read a file written by :meth:`save`."""
-        required = ("metadata", "histogram_edges", "histogram_counts", "spectrum_freq", "spectra")
-        arrays = read_npz(path, required, "a saved MonteCarloResult")
+    def _check_format(cls, path: Path, meta: Mapping[str, Any]) -> None:
+        if meta.get("format") != FORMAT:
+            raise refuse(path, f"unknown format {meta.get('format')!r}, expected {FORMAT}")
+
+    @classmethod
+    def from_saved(
+        cls, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], path: Path
+    ) -> MonteCarloResult:
+        """The campaign a file's metadata and arrays describe, checked against each other."""
+        required = ("histogram_edges", "histogram_counts", "spectrum_freq", "spectra")
+        absent = [k for k in required if k not in arrays]
+        if absent:
+            raise refuse(path, f"not a saved MonteCarloResult: it lacks {', '.join(absent)}")
 
         def bad(problem: str) -> NpzError:
-            err = NpzError(f"{path}: {problem}")
-            err.path = os.fspath(path)
-            err.parameter = "path"
-            return err
+            return refuse(path, problem)
 
         try:
-            meta = json.loads(str(arrays.pop("metadata")))
-            if meta.get("format") != FORMAT:
-                raise bad(f"unknown format {meta.get('format')!r}, expected {FORMAT}")
             params = meta["parameters"]
             runs = int(params["campaign"]["runs"])
             fields = ("samples_per_run", "dt", "warmup", "wall_time", "computed_runs")
@@ -794,7 +787,6 @@ class MonteCarloResult(Tabular):
         )
 
     # --- plots
-    def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
+    def _figure(self, path: str | os.PathLike[str] | None, **options: Any) -> Any:
         """The campaign figure (:func:`tillvib.plotting.montecarlo.plot_campaign`)."""
-
-        return plot_campaign(self, path)
+        return plot_campaign(self, path, **options)

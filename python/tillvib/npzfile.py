@@ -34,6 +34,7 @@ __all__ = [
     "check_metadata",
     "content_hash",
     "read_npz",
+    "refuse",
 ]
 
 #: Largest total of declared array sizes :func:`read_npz` inflates, bytes (8 GiB): a
@@ -54,7 +55,8 @@ class NpzError(ParameterError):
     """A tillvib NPZ file that cannot be used; ``path`` names it."""
 
 
-def _fail(path: Path, problem: str) -> NpzError:
+def refuse(path: str | os.PathLike[str], problem: str) -> NpzError:
+    """The error of a file that is not what it should be: names the file."""
     err = NpzError(f"{path}: {problem}")
     err.path = os.fspath(path)
     err.parameter = "path"
@@ -73,19 +75,19 @@ def read_npz(
 
     p = Path(file_path("path", path))
     if not p.exists():
-        raise _fail(p, f"no such file (expected {what})")
+        raise refuse(p, f"no such file (expected {what})")
     if not p.is_file():
-        raise _fail(p, f"not a file (expected {what})")
+        raise refuse(p, f"not a file (expected {what})")
     if p.stat().st_size == 0:
-        raise _fail(p, f"the file is empty (expected {what})")
+        raise refuse(p, f"the file is empty (expected {what})")
     if not zipfile.is_zipfile(p):
-        raise _fail(p, f"not a zip/NPZ archive, so not {what} (truncated or another file?)")
+        raise refuse(p, f"not a zip/NPZ archive, so not {what} (truncated or another file?)")
     try:
         with zipfile.ZipFile(p) as archive:
             members = {info.filename.removesuffix(".npy"): info for info in archive.infolist()}
             missing = [name for name in required if name not in members]
             if missing:
-                raise _fail(p, f"not {what}: it lacks {', '.join(sorted(missing))}")
+                raise refuse(p, f"not {what}: it lacks {', '.join(sorted(missing))}")
             total = 0
             for name, info in members.items():
                 with archive.open(info) as fh:
@@ -97,16 +99,16 @@ def read_npz(
                     )
                     shape, _, dtype = header(fh, max_header_size=10_000)
                 if dtype.hasobject:
-                    raise _fail(
+                    raise refuse(
                         p, f"member {name!r} holds Python objects; tillvib never reads those"
                     )
                 nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
                 if nbytes > info.file_size:
-                    raise _fail(
+                    raise refuse(
                         p, f"member {name!r} is truncated ({info.file_size} of {nbytes} bytes)"
                     )
                 if nbytes > BOMB_BYTES and nbytes > BOMB_RATIO * max(info.compress_size, 1):
-                    raise _fail(
+                    raise refuse(
                         p,
                         f"member {name!r} would inflate {info.compress_size} stored bytes to "
                         f"{nbytes} (over {BOMB_RATIO}:1): a zip bomb or not one of tillvib's "
@@ -116,13 +118,15 @@ def read_npz(
 
             limit = min(limit, memory_budget())
             if total > limit:
-                raise _fail(p, f"its arrays would take {total} bytes, over the {limit}-byte budget")
+                raise refuse(
+                    p, f"its arrays would take {total} bytes, over the {limit}-byte budget"
+                )
         with np.load(p, allow_pickle=False) as data:
             return {key: data[key] for key in data.files}
     except NpzError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, zlib.error) as err:
-        raise _fail(p, f"damaged ({type(err).__name__}: {err}); not readable as {what}") from None
+        raise refuse(p, f"damaged ({type(err).__name__}: {err}); not readable as {what}") from None
 
 
 def check_metadata(
@@ -144,18 +148,18 @@ def check_metadata(
     }
     campaign = meta.get("parameters", {}).get("campaign", {})
     if not isinstance(campaign, Mapping):
-        raise _fail(p, "its metadata's campaign parameters are not a table")
+        raise refuse(p, "its metadata's campaign parameters are not a table")
     numeric["parameters.campaign.speed"] = campaign.get("speed")
     for key, value in numeric.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(p, f"its metadata's {key} is {value!r}, not a number: damaged or foreign")
+            raise refuse(p, f"its metadata's {key} is {value!r}, not a number: damaged or foreign")
     model = campaign.get("model", "nonlinear")
     known = tuple(models)
     if model not in known:
-        raise _fail(p, f"its metadata's model is {model!r}, not one of {', '.join(known)}")
+        raise refuse(p, f"its metadata's model is {model!r}, not one of {', '.join(known)}")
     for key, column in table.items():
         if column.dtype.kind not in "biuf":
-            raise _fail(
+            raise refuse(
                 p,
                 f"its column {key!r} holds {column.dtype} values, not numbers: damaged or foreign",
             )

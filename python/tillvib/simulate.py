@@ -31,6 +31,7 @@ from tillvib.errors import invalid, warn_equilibrium
 from tillvib.field import FieldLike, as_field
 from tillvib.plotting.animation import animate
 from tillvib.plotting.simulation import plot_trace
+from tillvib.results import Result, Table, Variable, Variables, facts
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -52,6 +53,8 @@ ROLLER_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.per_roller)
 #: beside a nonlinear run (NaN in a linear run's row, or with ``control=False``).
 CONTROL_KEYS: tuple[str, ...] = tuple(s.name for s in STATISTICS if s.name.startswith("control_"))
 #: Bytes one run's statistics take in a table (its run index included).
+#: The rollers of a per-roller statistic's columns, in order.
+ROLLERS: tuple[str, ...] = ("front", "rear")
 ROW_BYTES: int = 8 * (1 + sum(2 if s.per_roller else 1 for s in STATISTICS))
 
 
@@ -59,9 +62,41 @@ def _columns(raw: _core.RunStatistics) -> dict[str, np.ndarray]:
     return {key: raw[key] for key in STAT_KEYS}
 
 
+def statistics_variables(stats: Mapping[str, np.ndarray], runs: np.ndarray) -> Variables:
+    """Per-run statistics as variables over ``run`` (coordinate: ``runs``), the
+    per-roller ones over ``run`` and ``roller``, with the units and definitions of
+    :data:`STATISTICS`: the table of a :class:`BatchResult` and of a
+    :class:`tillvib.MonteCarloResult`."""
+    data = {
+        s.name: Variable(
+            ("run", "roller") if s.per_roller else ("run",), stats[s.name], s.unit, s.description
+        )
+        for s in STATISTICS
+    }
+    return Variables(data, {"run": runs, "roller": list(ROLLERS)})
+
+
+def statistics_table(stats: Mapping[str, np.ndarray]) -> Table:
+    """Each per-run statistic's mean, min and max over the runs (or the one run)."""
+    rows: list[list[Any]] = []
+    for s in STATISTICS:
+        column = np.asarray(stats[s.name], dtype=np.float64)
+        parts = (
+            [(f"{s.name} ({r})", column[..., j]) for j, r in enumerate(ROLLERS)]
+            if s.per_roller
+            else [(s.name, column)]
+        )
+        for label, values in parts:
+            rows.append([label, np.mean(values), np.min(values), np.max(values), s.unit])
+    return Table("statistics", ["statistic", "mean", "min", "max", "unit"], rows)
+
+
 @dataclass(frozen=True, eq=False)
-class Trace:
+class Trace(Result):
     """The time series of one run (every ``decimate``-th step) and its statistics.
+
+    Its table (``to_pandas``, ``to_xarray``) has one row per sample, over ``time``;
+    ``save``/``load``, ``_repr_html_`` and ``plot`` are :class:`tillvib.results.Result`'s.
 
     ``q`` holds (φ, γ) in rad (γ = 0 for a parallelogram hitch), ``qd`` their rates,
     ``depth_deviation`` Δh = h_W − h_W* in m, ``roller_force`` (front, rear) in N and
@@ -137,11 +172,47 @@ class Trace:
         step, so they do not depend on ``decimate``."""
         return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._stats.items()}
 
-    def plot(self, path: str | None = None, ax: Axes | None = None) -> Any:
+    def plot(self, path: str | None = None, ax: Axes | None = None) -> Any:  # type: ignore[override]
         """Depth deviation and roller forces against time (see
         :func:`tillvib.plotting.simulation.plot_trace`)."""
+        return super().plot(path, ax=ax)
 
-        return plot_trace(self, path=path, ax=ax)
+    def _figure(self, path: str | os.PathLike[str] | None, **options: Any) -> Any:
+        return plot_trace(self, path=None if path is None else os.fspath(path), **options)
+
+    def variables(self) -> Variables:
+        """One row per sample over ``time`` (s): the coordinates and their rates, Δh, the
+        roller forces and contact, and the soil heights under O, O₁ and W."""
+        time = ("time",)
+        data = {
+            "q": Variable(("time", "coordinate"), self.q, "rad"),
+            "qd": Variable(("time", "coordinate"), self.qd, "rad/s"),
+            "depth_deviation": Variable(time, self.depth_deviation, "m"),
+            "roller_force": Variable(("time", "roller"), self.roller_force, "N"),
+            "in_contact": Variable(("time", "roller"), self.in_contact),
+            "soil": Variable(("time", "point"), self.soil, "m"),
+        }
+        coords = {
+            "time": ("time", self.t, {"units": "s"}),
+            "coordinate": ["phi", "gamma"],
+            "roller": list(ROLLERS),
+            "point": ["O", "O1", "W"],
+        }
+        return Variables(data, coords)
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {
+            **super().provenance(),
+            **{k: getattr(self, k) for k in ("run", "seed", "model", "method", "dt", "speed")},
+        }
+
+    def html_tables(self) -> list[Table]:
+        head = [["run", self.run, ""], ["seed", self.seed, ""], ["model", self.model, ""],
+                ["method", self.method, ""], ["speed", self.speed, "m/s"],
+                ["dt", self.dt, "s"], ["warmup", self.warmup, "s"],
+                ["samples", len(self.t), ""]]  # fmt: skip
+        stats = {k: np.asarray(v)[None] for k, v in self._stats.items()}
+        return [facts("trace", head), statistics_table(stats)]
 
     def pose(self, i: int) -> _core.Pose:
         """The implement's pose at sample ``i`` (:meth:`tillvib.Implement.pose` of the
@@ -181,8 +252,12 @@ class Trace:
 
 
 @dataclass(frozen=True, eq=False)
-class BatchResult:
+class BatchResult(Result):
     """Per-run statistics of a campaign, its pooled histogram, spectra and traces.
+
+    Its table (``to_pandas``, ``to_xarray``) is the per-run statistics; it has no plot of
+    its own (a recorded run's is ``traces[i].plot()``, a campaign's figure
+    :meth:`tillvib.MonteCarloResult.plot`).
 
     ``stats[key]`` has one row per run of ``runs`` (two columns for the roller
     figures). ``histogram_counts`` pools the counted Δh samples of every run over the
@@ -221,6 +296,19 @@ class BatchResult:
     """The integrator of the nonlinear model, ``"rk4"`` or ``"dopri5"``."""
     tolerance: float
     """The depth-deviation band of the exceedance statistics, m."""
+
+    no_plot = "plot a recorded run (traces[i].plot()) or run monte_carlo for a campaign figure"
+
+    def variables(self) -> Variables:
+        """The per-run statistics (:func:`statistics_variables`)."""
+        return statistics_variables(self.stats, self.runs)
+
+    def html_tables(self) -> list[Table]:
+        head = [["runs", len(self.runs), ""], ["model", self.model, ""],
+                ["method", self.method, ""], ["dt", self.dt, "s"],
+                ["warmup", self.warmup, "s"], ["tolerance", self.tolerance, "m"],
+                ["recorded traces", len(self.traces), ""]]  # fmt: skip
+        return [facts("batch", head), statistics_table(self.stats)]
 
 
 def _prepare(

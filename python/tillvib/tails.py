@@ -46,6 +46,7 @@ from tillvib.campaign import Campaign
 from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
 from tillvib.errors import invalid
 from tillvib.plotting.tails import plot_tails
+from tillvib.results import Result, Table, Variable, Variables, facts
 from tillvib.validate import tail_inputs, tail_level_error
 
 #: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
@@ -92,8 +93,11 @@ class TailPoint:
 
 
 @dataclass
-class TailResult:
-    """A tail campaign: the exceedance curve with intervals and how it was sampled."""
+class TailResult(Result):
+    """A tail campaign: the exceedance curve with intervals and how it was sampled.
+
+    Its table (``to_pandas``, ``to_xarray``) has one row per threshold; ``save``/``load``,
+    ``_repr_html_`` and ``plot`` are :class:`tillvib.results.Result`'s."""
 
     points: list[TailPoint]
     runs: int
@@ -155,11 +159,50 @@ class TailResult:
             f"{[round(p.threshold * 1e3, 3) for p in self.points]} mm)"
         )
 
-    def plot(self, path: str | os.PathLike[str] | None = None) -> Any:
+    def _figure(self, path: str | os.PathLike[str] | None, **options: Any) -> Any:
         """The exceedance curve: P(|Δh| > a) and P(max |Δh| > a) against a, with intervals,
         beside the plain estimates and the linear model's exact answer."""
+        return plot_tails(self, None if path is None else Path(path), **options)
 
-        return plot_tails(self, None if path is None else Path(path))
+    def variables(self) -> Variables:
+        """One row per threshold (m): each estimate with its interval, and the linear
+        model's exact probability."""
+        data = {
+            "linear_exact": Variable(
+                ("threshold",), np.array([p.linear_exact for p in self.points]), "1"
+            )
+        }
+        for name in ("exceedance", "max_exceedance", "plain_exceedance", "plain_max_exceedance"):
+            for part in ("estimate", "low", "high", "stderr"):
+                values = np.array([getattr(getattr(p, name), part) for p in self.points])
+                data[f"{name}_{part}"] = Variable(("threshold",), values, "1")
+        thresholds = np.array([p.threshold for p in self.points])
+        return Variables(data, {"threshold": ("threshold", thresholds, {"units": "m"})})
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {
+            **super().provenance(),
+            **{k: v for k, v in self.to_dict().items() if isinstance(v, (str, int, float))},
+        }
+
+    def html_tables(self) -> list[Table]:
+        def iv(i: Interval) -> str:
+            return f"{i.estimate:.4g} [{i.low:.4g}, {i.high:.4g}]"
+
+        settings = [
+            ["runs", self.runs, ""], ["plain runs", self.plain_runs, ""],
+            ["seed", self.seed, ""], ["model", self.model, ""],
+            ["speed", self.speed, "m/s"], ["duration", self.duration, "s"],
+            ["σ of the linear Δh", self.sigma, "m"],
+            ["effective sample size", self.effective_sample_size, ""],
+        ]  # fmt: skip
+        rows = [
+            [p.threshold, iv(p.exceedance), iv(p.plain_exceedance), p.linear_exact,
+             iv(p.max_exceedance)]
+            for p in self.points
+        ]  # fmt: skip
+        header = ["a [m]", "P(|Δh|>a)", "plain", "linear exact", "P(max|Δh|>a)"]
+        return [facts("tail campaign", settings), Table("exceedance (95 %)", header, rows)]
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ from tillvib._core import ParameterError, TillvibError
 from tillvib.errors import invalid, missing, unknown
 from tillvib.field import Field
 from tillvib.implement import Implement
-from tillvib.paths import get_param, with_params
+from tillvib.paths import get_param, parameter_unit, with_params
+from tillvib.results import Result, Table, Variable, Variables, facts
 from tillvib.simulate import simulate
 
 __all__ = [
@@ -263,8 +264,14 @@ def linear_depth_response(
 
 
 @dataclass(frozen=True)
-class IdentificationResult:
-    """Estimates with standard errors (from the Jacobian and the residual variance)."""
+class IdentificationResult(Result):
+    """Estimates with standard errors (from the Jacobian and the residual variance).
+    Its table (``to_pandas``, ``to_xarray``) has one row per parameter, the correlation
+    matrix as ``correlation_<path>`` columns; it has no plot of its own (the fit's
+    residual is ``residual``, one number a sample, to plot against the measurement's
+    times)."""
+
+    no_plot = "plot its residual against the measurement's times (result.residual)"
 
     params: list[str]
     """The identified parameter paths."""
@@ -284,6 +291,38 @@ class IdentificationResult:
     """Condition number of the column-normalised Jacobian at the estimate."""
     implement: Implement
     """The implement with the estimates."""
+
+    def variables(self) -> Variables:
+        """One row per parameter: estimate, standard error, start, unit, and the
+        correlation with every other estimate (dimension ``with``)."""
+        dims = ("parameter",)
+        units = [parameter_unit(p) for p in self.params]
+        data = {
+            name: Variable(dims, np.array([getattr(self, name)[p] for p in self.params]))
+            for name in ("estimate", "standard_error", "start")
+        }
+        data["unit"] = Variable(dims, np.array(units))
+        data["correlation"] = Variable(("parameter", "with"), np.asarray(self.correlation), "1")
+        names = np.array(self.params)
+        return Variables(data, {"parameter": names, "with": names})
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {
+            **super().provenance(),
+            "residual_rms": self.residual_rms,
+            "condition": self.condition,
+        }
+
+    def html_tables(self) -> list[Table]:
+        head = [["fit residual RMS", self.residual_rms, "m"],
+                ["condition number", self.condition, ""],
+                ["samples", len(self.residual), ""]]  # fmt: skip
+        rows = [
+            [p, self.estimate[p], self.standard_error[p], self.start[p], parameter_unit(p)]
+            for p in self.params
+        ]
+        header = ["parameter", "estimate", "standard error", "start", "unit"]
+        return [facts("identification", head), Table("estimates", header, rows)]
 
     def __str__(self) -> str:
         lines = [f"identified (fit residual RMS {self.residual_rms:.4g} m):"]

@@ -28,7 +28,8 @@ from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import Implement
 from tillvib.names import metric_name
-from tillvib.paths import get_param, with_params
+from tillvib.paths import get_param, parameter_unit, with_params
+from tillvib.results import Result, Table, Variable, Variables, facts
 
 __all__ = ["OptimizationResult", "optimize"]
 
@@ -38,8 +39,13 @@ _FD_STEP = 1e-5
 
 
 @dataclass
-class OptimizationResult:
-    """What :func:`optimize` found."""
+class OptimizationResult(Result):
+    """What :func:`optimize` found. Its table (``to_pandas``, ``to_xarray``) is the
+    optimum, one row per parameter, with the start's value and the bounds it reached;
+    it has no plot (a point in the parameter space: its metrics are a table, the
+    landscape around it a :func:`tillvib.design.sweep`)."""
+
+    no_plot = "the optimum is a point: sweep the parameters around it to plot them"
 
     params: dict[str, float]
     """The optimum, path → value."""
@@ -67,6 +73,42 @@ class OptimizationResult:
     """The local optimiser's message for the best start."""
     starts: list[dict[str, Any]] = dc_field(default_factory=list)
     """Each start: its point, the local optimum's objective, feasibility, message."""
+
+    def variables(self) -> Variables:
+        """One row per optimised parameter: its value at the optimum (and its unit)."""
+        names = list(self.params)
+        data = {
+            "value": Variable(("parameter",), np.array([self.params[n] for n in names])),
+            "unit": Variable(("parameter",), np.array([parameter_unit(n) for n in names])),
+        }
+        return Variables(data, {"parameter": np.array(names)})
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {
+            **super().provenance(),
+            "objective": self.objective,
+            "start_objective": self.start_objective,
+            "feasible": int(self.feasible),
+            "success": int(self.success),
+        }
+
+    def html_tables(self) -> list[Table]:
+        head = [
+            ["objective", self.objective, ""],
+            ["start objective", self.start_objective, ""],
+            ["improvement", self.improvement, ""],
+            ["feasible", self.feasible, ""],
+            ["active constraints", ", ".join(self.active_constraints) or "none", ""],
+            ["active bounds", ", ".join(self.active_bounds) or "none", ""],
+            ["optimiser", self.message, ""],
+        ]
+        optimum = [[p, v, parameter_unit(p)] for p, v in self.params.items()]
+        metrics = [[m, v, METRICS.get(m, "")] for m, v in self.metrics.items()]
+        return [
+            facts("optimisation", head),
+            Table("optimum", ["parameter", "value", "unit"], optimum),
+            Table("metrics at the optimum", ["metric", "value", "unit"], metrics),
+        ]
 
     def __str__(self) -> str:
         lines = ["optimum:"]

@@ -18,6 +18,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
 from tillvib.design.metrics import METRICS, linear_metrics
@@ -25,7 +27,8 @@ from tillvib.errors import invalid
 from tillvib.field import Field, FieldLike, as_field, soil_to_dict
 from tillvib.implement import Implement
 from tillvib.names import metric_name
-from tillvib.paths import get_param, numeric_paths, with_params
+from tillvib.paths import get_param, numeric_paths, parameter_unit, with_params
+from tillvib.results import Result, Table, Variable, Variables, facts
 
 __all__ = ["SOIL_PATHS", "SensitivityResult", "sensitivity"]
 
@@ -41,8 +44,12 @@ def _with_soil_value(field: Field, path: str, value: float) -> Field:
 
 
 @dataclass(frozen=True)
-class SensitivityResult:
-    """Sensitivities ranked by magnitude (NaN entries last)."""
+class SensitivityResult(Result):
+    """Sensitivities ranked by magnitude (NaN entries last). Its table (``to_pandas``,
+    ``to_xarray``) has one row per parameter, in rank order; it has no plot (a ranked
+    list reads best as its table)."""
+
+    no_plot = "the ranked sensitivities are a table (to_pandas(), or its HTML)"
 
     metric: str
     """The metric differentiated."""
@@ -70,6 +77,33 @@ class SensitivityResult:
             raise ParameterError(
                 f"no sensitivity for {path!r}; have {', '.join(self.params)}"
             ) from None
+
+    def variables(self) -> Variables:
+        """One row per parameter, ranked: its nominal value, unit, sensitivity, note."""
+        dims = ("parameter",)
+        data = {
+            "value": Variable(dims, np.array(self.values, dtype=np.float64)),
+            "unit": Variable(dims, np.array([parameter_unit(p) for p in self.params])),
+            "sensitivity": Variable(dims, np.array(self.sensitivity, dtype=np.float64), "1"),
+            "note": Variable(dims, np.array(self.note)),
+        }
+        return Variables(data, {"parameter": np.array(self.params)})
+
+    def provenance(self) -> dict[str, str | int | float]:
+        return {**super().provenance(), "metric": self.metric, "nominal": self.nominal}
+
+    def html_tables(self) -> list[Table]:
+        head = [["metric", self.metric, METRICS.get(self.metric, "")],
+                ["nominal", self.nominal, METRICS.get(self.metric, "")],
+                ["step (in ln p)", self.step, ""]]  # fmt: skip
+        rows = [
+            [p, v, parameter_unit(p), s, n]
+            for p, v, s, n in zip(
+                self.params, self.values, self.sensitivity, self.note, strict=True
+            )
+        ]
+        header = ["parameter", "value", "unit", "d ln M / d ln p", "note"]
+        return [facts("sensitivity", head), Table("ranked", header, rows)]
 
     def to_text(self) -> str:
         """A ranked text table: path, nominal value, sensitivity, note."""

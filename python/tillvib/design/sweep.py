@@ -31,14 +31,14 @@ from tillvib.design.montecarlo import (
     montecarlo_point,
     paired_columns,
 )
-from tillvib.display import sweep_html
+from tillvib.display import sweep_tables
 from tillvib.errors import invalid, unknown
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 from tillvib.names import column_name
 from tillvib.paths import get_param, parameter_unit, with_params
 from tillvib.plotting.design import plot_sweep
-from tillvib.results import Tabular, Variable, Variables
+from tillvib.results import Result, Table, Variable, Variables
 
 __all__ = ["SweepTable", "sweep"]
 
@@ -52,7 +52,7 @@ DEFAULT_METRICS = (
 )
 
 
-class SweepTable(Tabular):
+class SweepTable(Result):
     """The result of :func:`sweep`: one row per grid point, columns as numpy arrays.
 
     ``table["l_ab"]``, ``table["rms_depth_deviation"]``, ``table["valid"]`` (bool),
@@ -141,8 +141,18 @@ class SweepTable(Tabular):
             **self._provenance,
         }
 
-    def _repr_html_(self) -> str:
-        return sweep_html(self)
+    def html_tables(self) -> list[Table]:
+        return sweep_tables(self)
+
+    def saved_fields(self) -> dict[str, Any]:
+        return {
+            "columns": self.columns,
+            "params": self.params,
+            "axes": self.axes,
+            "metrics": self.metrics,
+            "method": self.method,
+            "provenance": self._provenance,
+        }
 
     def variables(self) -> Variables:
         """The table as variables, one row per grid point, the columns and their values
@@ -192,11 +202,15 @@ class SweepTable(Tabular):
 
         return "\n".join([line(names), *(line(r) for r in rows)])
 
-    def plot(self, metric: str | None = None, path: str | os.PathLike[str] | None = None) -> Any:
+    def plot(  # type: ignore[override]  # the metric first, as before the protocol
+        self, metric: str | None = None, path: str | os.PathLike[str] | None = None
+    ) -> Any:
         """Line plot (one parameter, or lines per value of the others) or heat map (two
         parameters); see :func:`tillvib.plotting.design.plot_sweep`."""
+        return super().plot(path, metric=metric)
 
-        return plot_sweep(self, metric=metric, path=path)
+    def _figure(self, path: str | os.PathLike[str] | None, **options: Any) -> Any:
+        return plot_sweep(self, path=path, **options)
 
     def __repr__(self) -> str:
         valid = int(np.count_nonzero(self["valid"]))
