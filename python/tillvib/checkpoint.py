@@ -26,7 +26,7 @@ import os
 import re
 import warnings
 import weakref
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +34,7 @@ import numpy as np
 
 from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
-from tillvib.files import atomic_write as write_atomically
-from tillvib.files import read_regular
+from tillvib.files import atomic_write, read_regular
 from tillvib.npzfile import NpzError, content_hash, read_npz
 from tillvib.paths import flatten
 from tillvib.validate import probe_directory
@@ -81,14 +80,6 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
                 f"this call has {b.get(key, '<absent>')!r}"
             )
     return lines
-
-
-def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
-    """Write a file through `write(fh)` into a temporary sibling, then rename it into
-    place: a reader sees the old file or the whole new one, never a partial one
-    (:func:`tillvib.files.atomic_write`; a failure names ``path``)."""
-
-    write_atomically(path, write)
 
 
 class Checkpoint:

@@ -199,30 +199,33 @@ def _campaign(doc: Document, section: Mapping[str, Any]) -> dict[str, Any]:
     if v is not None:
         out["speed"] = v
     for key, value in section.items():
-        full = f"campaign.{key}"
-        if key == "duration":
-            out[key] = number(doc, full, value, positive=True)
-        elif key in ("runs", "shard_size"):
-            out[key] = integer(doc, full, value, 1)
-        elif key == "seed":
-            out[key] = integer(doc, full, value, 0)
-        elif key == "model":
-            out[key] = string(doc, full, value, MODELS)
-        elif key in ("dt", "tolerance"):
-            out[key] = number(doc, full, value, positive=True)
-        elif key == "control":
-            if not isinstance(value, bool):
-                raise doc.invalid(full, value, "must be true or false")
-            out[key] = value
-        elif key == "checkpoint":
-            text = string(doc, full, value)
-            if not text.strip():
-                raise doc.invalid(
-                    full, value, "give a directory path (created if missing), or leave it out"
-                )
-            p = Path(text)
-            out[key] = p if p.is_absolute() else doc.base_dir / p
+        if key not in ("speed", "speed_kmh"):
+            out[key] = setting(doc, f"campaign.{key}", key, value)
     return out
+
+
+def setting(doc: Document, full: str, key: str, value: Any) -> Any:
+    """One campaign setting ``key`` as a file writes it at ``full`` (``campaign.runs``,
+    ``sweep.seed``), checked there: the one reading of a setting in every file."""
+    if key in ("runs", "shard_size"):
+        return integer(doc, full, value, 1)
+    if key == "seed":
+        return integer(doc, full, value, 0)
+    if key == "model":
+        return string(doc, full, value, MODELS)
+    if key == "control":
+        if not isinstance(value, bool):
+            raise doc.invalid(full, value, "must be true or false")
+        return value
+    if key == "checkpoint":
+        text = string(doc, full, value)
+        if not text.strip():
+            raise doc.invalid(
+                full, value, "give a directory path (created if missing), or leave it out"
+            )
+        p = Path(text)
+        return p if p.is_absolute() else doc.base_dir / p
+    return number(doc, full, value, positive=True)  # duration, dt, tolerance
 
 
 def campaign_from_document(doc: Document) -> Campaign:

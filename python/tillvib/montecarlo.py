@@ -35,7 +35,7 @@ from tillvib.display import monte_carlo_tables
 from tillvib.errors import located, warn_equilibrium
 from tillvib.field import Field
 from tillvib.implement import Implement, at_speed
-from tillvib.npzfile import NpzError, check_metadata, refuse
+from tillvib.npzfile import check_metadata, refuse
 from tillvib.plotting.montecarlo import plot_campaign
 from tillvib.results import Result, Table, Variables
 from tillvib.runner import SHARD_RETRIES, default_shard_size
@@ -683,6 +683,7 @@ class MonteCarloResult(Result):
         return {key: self.table[key][i] for key in STAT_KEYS}
 
     # --- files (the format: :class:`tillvib.results.Result`)
+    file_format = FORMAT
     #: Files of tillvib before the checksum (``tillvib.MonteCarloResult/1``) are read.
     _unchecked_files = True
 
@@ -710,11 +711,6 @@ class MonteCarloResult(Result):
         return meta, arrays
 
     @classmethod
-    def _check_format(cls, path: Path, meta: Mapping[str, Any]) -> None:
-        if meta.get("format") != FORMAT:
-            raise refuse(path, f"unknown format {meta.get('format')!r}, expected {FORMAT}")
-
-    @classmethod
     def from_saved(
         cls, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], path: Path
     ) -> MonteCarloResult:
@@ -724,18 +720,17 @@ class MonteCarloResult(Result):
         if absent:
             raise refuse(path, f"not a saved MonteCarloResult: it lacks {', '.join(absent)}")
 
-        def bad(problem: str) -> NpzError:
-            return refuse(path, problem)
-
         try:
             params = meta["parameters"]
             runs = int(params["campaign"]["runs"])
             fields = ("samples_per_run", "dt", "warmup", "wall_time", "computed_runs")
             missing = [k for k in (*fields, "tillvib_version") if k not in meta]
         except (ValueError, KeyError, TypeError, AttributeError) as err:
-            raise bad(f"its metadata is not a campaign's ({type(err).__name__}: {err})") from None
+            raise refuse(
+                path, f"its metadata is not a campaign's ({type(err).__name__}: {err})"
+            ) from None
         if missing:
-            raise bad(f"its metadata lacks {', '.join(missing)}")
+            raise refuse(path, f"its metadata lacks {', '.join(missing)}")
         table = {
             key.removeprefix("table."): value
             for key, value in arrays.items()
@@ -748,17 +743,18 @@ class MonteCarloResult(Result):
                 table[key] = np.full(shape, np.nan)
         absent = [k for k in ("run", *STAT_KEYS) if k not in table]
         if absent:
-            raise bad(f"its table lacks the column(s) {', '.join(absent)}")
+            raise refuse(path, f"its table lacks the column(s) {', '.join(absent)}")
         check_metadata(path, meta, table, MODELS)
         short = [k for k, v in table.items() if v.ndim == 0 or v.shape[0] != runs]
         if short:
-            raise bad(
-                f"the metadata says {runs} runs, but the column(s) {', '.join(short)} disagree"
+            raise refuse(
+                path,
+                f"the metadata says {runs} runs, but the column(s) {', '.join(short)} disagree",
             )
         if not np.array_equal(table["run"], np.arange(runs)):
-            raise bad(f"its run column is not 0..{runs - 1}")
+            raise refuse(path, f"its run column is not 0..{runs - 1}")
         if arrays["histogram_counts"].size != arrays["histogram_edges"].size - 1:
-            raise bad("its histogram counts do not match its bin edges")
+            raise refuse(path, "its histogram counts do not match its bin edges")
         try:
             implement = at_speed(
                 Implement.from_dict(params["implement"]),
@@ -768,7 +764,7 @@ class MonteCarloResult(Result):
         except TillvibError as err:
             raise located(err, path, None) from None
         except (KeyError, TypeError) as err:
-            raise bad(f"its metadata has no valid implement and field ({err})") from None
+            raise refuse(path, f"its metadata has no valid implement and field ({err})") from None
         return cls(
             implement=implement,
             field=field,

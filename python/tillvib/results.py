@@ -162,6 +162,8 @@ class Result(Tabular):
     result with no meaningful table or figure says why in ``no_table`` / ``no_plot``,
     and ``to_pandas``/``plot`` then raise a :class:`tillvib.ParameterError` saying it."""
 
+    #: The format its files are written in (``metadata.format``) and the one it reads.
+    file_format: ClassVar[int | str] = FORMAT
     #: Why the result has no table (``to_pandas``/``to_xarray``), where it has none.
     no_table: ClassVar[str] = ""
     #: Why the result has no figure (``plot``), where it has none.
@@ -187,7 +189,8 @@ class Result(Tabular):
         :meth:`saved_fields`, encoded generically (see the module's documentation)."""
         arrays: dict[str, np.ndarray] = {}
         fields = {k: encode(v, arrays) for k, v in self.saved_fields().items()}
-        return {"format": FORMAT, "tillvib_version": __version__, "fields": fields}, arrays
+        meta = {"format": self.file_format, "tillvib_version": __version__, "fields": fields}
+        return meta, arrays
 
     @classmethod
     def from_saved(
@@ -256,8 +259,8 @@ class Result(Tabular):
 
     @classmethod
     def _check_format(cls, path: Path, meta: Mapping[str, Any]) -> None:
-        if meta.get("format") != FORMAT:
-            raise refuse(path, f"unknown format {meta.get('format')!r}, expected {FORMAT}")
+        if meta.get("format") != cls.file_format:
+            raise refuse(path, f"unknown format {meta.get('format')!r}, expected {cls.file_format}")
 
     def _repr_html_(self) -> str:
         return tables_html(self.html_tables())

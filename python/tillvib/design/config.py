@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from tillvib.config import field_from_table, speed
+from tillvib.config import field_from_table, setting, speed
 from tillvib.design.metrics import METRICS, metric_columns
 from tillvib.design.optimize import _constraint_functions
 from tillvib.document import (
@@ -68,7 +68,6 @@ from tillvib.document import (
 )
 from tillvib.errors import TillvibError, invalid
 from tillvib.implement import implement_from_table
-from tillvib.montecarlo import MODELS
 from tillvib.paths import get_param
 
 __all__ = ["load_study"]
@@ -190,14 +189,7 @@ def _sweep(doc: Document, table: Mapping[str, Any], implement: Any, out: dict[st
         full, value = f"sweep.{key}", table[key]
         if method != "montecarlo":
             raise doc.invalid(full, value, 'only with method = "montecarlo"')
-        if key in ("runs", "shard_size"):
-            out[key] = integer(doc, full, value, 1)
-        elif key == "seed":
-            out[key] = integer(doc, full, value, 0)
-        elif key == "model":
-            out[key] = string(doc, full, value, MODELS)
-        else:
-            out[key] = number(doc, full, value, positive=True)
+        out[key] = setting(doc, full, key, value)
     out["csv"] = _output(doc, "sweep.csv", table, "csv")
     out["plot"] = _output(doc, "sweep.plot", table, "plot")
 

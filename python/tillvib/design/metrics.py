@@ -131,3 +131,15 @@ def metric_columns(metric: Any) -> list[str]:
                 f"choose from {', '.join([*METRICS, *METRIC_GROUPS])} or pass a callable",
             )
     return out
+
+
+def metric_or_callable(parameter: str, metric: Any) -> Any:
+    """What a design tool takes as its ``parameter`` (``objective``, ``metric``): a
+    column of :data:`METRICS` (an old name warns, :func:`tillvib.names.metric_name`) or
+    a callable ``(implement, field, speed) -> float``; anything else is a
+    :class:`tillvib.ParameterError` naming ``parameter``."""
+    if isinstance(metric, str):
+        metric = metric_name(metric, stacklevel=4)  # the design tool's caller
+    if not callable(metric) and not (isinstance(metric, str) and metric in METRICS):
+        raise invalid(parameter, metric, f"a metric of {', '.join(METRICS)} or a callable")
+    return metric

@@ -23,7 +23,7 @@ import numpy as np
 
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics
+from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics, metric_or_callable
 from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
 from tillvib.implement import Implement
@@ -223,10 +223,7 @@ def optimize(
         if not lo < hi:
             raise invalid(f"bounds.{path}", bounds[path], pair)
         lower[i], upper[i] = lo, hi
-    if isinstance(objective, str):
-        objective = metric_name(objective, stacklevel=3)
-    if not callable(objective) and not (isinstance(objective, str) and objective in METRICS):
-        raise invalid("objective", objective, f"a metric of {', '.join(METRICS)} or a callable")
+    objective = metric_or_callable("objective", objective)
     speed = check.number("speed", speed, positive=True)
     tolerance = check.number("tolerance", tolerance, positive=True)
     starts = check.integer("starts", starts, 0, 10_000)

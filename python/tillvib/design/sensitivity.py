@@ -22,11 +22,10 @@ import numpy as np
 
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
-from tillvib.design.metrics import METRICS, linear_metrics
+from tillvib.design.metrics import METRICS, linear_metrics, metric_or_callable
 from tillvib.errors import invalid
 from tillvib.field import Field, FieldLike, as_field, soil_to_dict
 from tillvib.implement import Implement
-from tillvib.names import metric_name
 from tillvib.paths import get_param, numeric_paths, parameter_unit, with_params
 from tillvib.results import Result, Table, Variable, Variables, facts
 
@@ -134,10 +133,7 @@ def sensitivity(
     step = check.number("step", step)
     if not 0.0 < step < 0.1:
         raise invalid("step", step, "need 0 < step < 0.1")
-    if isinstance(metric, str):
-        metric = metric_name(metric, stacklevel=3)
-    if not callable(metric) and not (isinstance(metric, str) and metric in METRICS):
-        raise invalid("metric", metric, f"a metric of {', '.join(METRICS)} or a callable")
+    metric = metric_or_callable("metric", metric)
     speed = check.number("speed", speed, positive=True)
     tolerance = check.number("tolerance", tolerance, positive=True)
     field = as_field(field)
