@@ -172,3 +172,36 @@ def test_plot_or_a_reason(result, tmp_path):
     out = tmp_path / "figure.png"
     result.plot(path=out)
     assert out.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "entry",
+    [
+        {"$dataclass": "tillvib.plotting.animation:shutil.rmtree", "fields": {"path": "x"}},
+        {"$dataclass": "os:system", "fields": {}},
+        {"$object": "tillvib.files:Path", "dict": {"$dict": []}, "speed": None},
+        {"$result": "tillvib.campaign_stats:Interval", "meta": {}, "arrays": []},
+    ],
+)
+def test_a_file_naming_something_else_than_a_tillvib_class_is_refused(entry, tmp_path):
+    """A forged file cannot make load() call anything: only tillvib's own classes, of
+    the kind the entry says, are built (with a checksum that matches: the forger can
+    compute one)."""
+    from tillvib.npzfile import content_hash
+
+    victim = tmp_path / "x"
+    victim.mkdir()
+    members = {
+        METADATA: np.array(
+            json.dumps(
+                {"kind": "SensitivityResult", "format": 1, "fields": {"metric": entry}},
+                sort_keys=True,
+            )
+        )
+    }
+    members[CHECKSUM] = np.array(content_hash(members))
+    forged = tmp_path / "forged.npz"
+    np.savez_compressed(forged, **members)
+    with pytest.raises(ParameterError, match=r"forged\.npz.*not one of tillvib's classes"):
+        tillvib.design.SensitivityResult.load(forged)
+    assert victim.exists()

@@ -282,15 +282,24 @@ def _qualname(value: Any) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
-def _resolve(name: str) -> Any:
-    """The tillvib class a file names (``module:qualname``); only a loaded tillvib
-    module's class (a result's field types are imported by its module)."""
+def _resolve(name: str, kind: str) -> Any:
+    """The tillvib class a file names (``module:qualname``): a class defined in a loaded
+    tillvib module (a result's field types are imported by its module) and of the kind
+    its entry says (``$dataclass``, ``$result``, ``$object``: with ``from_dict``). Nothing
+    else a file names is ever called."""
     module, _, qualname = name.partition(":")
-    if module.split(".")[0] != "tillvib" or module not in sys.modules:
-        raise ValueError(f"{name!r} is not one of tillvib's classes")
-    out: Any = sys.modules[module]
+    out: Any = sys.modules.get(module) if module.split(".")[0] == "tillvib" else None
     for part in qualname.split("."):
-        out = getattr(out, part)
+        out = getattr(out, part, None)
+    ok = isinstance(out, type) and (out.__module__, out.__qualname__) == (module, qualname)
+    if ok and kind == "$dataclass":
+        ok = dataclasses.is_dataclass(out)
+    elif ok and kind == "$result":
+        ok = issubclass(out, Result)
+    elif ok:
+        ok = callable(getattr(out, "from_dict", None))
+    if not ok:
+        raise ValueError(f"{name!r} is not one of tillvib's classes ({kind})")
     return out
 
 
@@ -352,14 +361,14 @@ def decode(tree: Any, arrays: Mapping[str, np.ndarray]) -> Any:
         return {decode(k, arrays): decode(v, arrays) for k, v in tree["$dict"]}
     if "$result" in tree:
         inner = {key: arrays[name] for key, name in tree["arrays"]}
-        cls = _resolve(tree["$result"])
+        cls = _resolve(tree["$result"], "$result")
         cls._check_format(Path("<nested>"), tree["meta"])
         return cls.from_saved(tree["meta"], inner, Path("<nested>"))
     if "$dataclass" in tree:
-        cls = _resolve(tree["$dataclass"])
+        cls = _resolve(tree["$dataclass"], "$dataclass")
         return cls(**{k: decode(v, arrays) for k, v in tree["fields"].items()})
     if "$object" in tree:
-        obj = _resolve(tree["$object"]).from_dict(decode(tree["dict"], arrays))
+        obj = _resolve(tree["$object"], "$object").from_dict(decode(tree["dict"], arrays))
         speed = tree.get("speed")
         if speed is not None and getattr(obj, "soil_force", None) is not None:
             obj = obj.at_speed(speed)
