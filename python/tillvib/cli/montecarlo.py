@@ -12,7 +12,7 @@ from typing import Any
 
 from tillvib._core import ParameterError
 from tillvib.campaign import MODELS
-from tillvib.cli.outputs import output_dir
+from tillvib.cli.outputs import campaign_outputs, output_dir
 from tillvib.config import load_campaign
 from tillvib.errors import invalid
 from tillvib.report import write_report
@@ -50,19 +50,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="N",
         help="start a local dask.distributed cluster of N worker processes",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("tillvib-out"),
-        help="output directory (default: tillvib-out)",
-    )
+    campaign_outputs(p)
     p.add_argument("--no-plot", action="store_true", help="skip report.png")
     p.add_argument(
         "--no-control",
         action="store_true",
         help="no control variates (the linear model beside each nonlinear run)",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
 

@@ -3,6 +3,7 @@ path never costs the user a finished campaign."""
 
 from __future__ import annotations
 
+import argparse
 import os
 from pathlib import Path
 
@@ -10,7 +11,7 @@ from tillvib._core import ParameterError
 from tillvib.errors import invalid
 from tillvib.validate import probe_directory
 
-__all__ = ["output_dir", "output_file"]
+__all__ = ["campaign_outputs", "output_dir", "output_file"]
 
 
 def output_dir(path: Path) -> Path:
@@ -50,3 +51,15 @@ def output_file(path: Path | str, option: str) -> Path:
     if path.exists() and not os.access(path, os.W_OK):
         raise invalid(option, str(path), "the file exists and is not writable")
     return path
+
+
+def campaign_outputs(p: argparse.ArgumentParser) -> None:
+    """The options of a command that runs a campaign and writes its report: ``--out``
+    (default ``tillvib-out``) and ``--no-progress``."""
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("tillvib-out"),
+        help="output directory (default: tillvib-out)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")

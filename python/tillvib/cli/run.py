@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tillvib.cli.outputs import output_dir
+from tillvib.cli.outputs import campaign_outputs, output_dir
 from tillvib.config import default_campaign, load_campaign
 from tillvib.files import atomic_write
 from tillvib.report import write_report
@@ -26,13 +26,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=__doc__,
     )
     p.add_argument("config", nargs="?", type=Path, help="campaign TOML (default: built-in)")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("tillvib-out"),
-        help="output directory (default: tillvib-out)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    campaign_outputs(p)
     p.add_argument(
         "--tails",
         type=int,
