@@ -26,7 +26,7 @@ import os
 import re
 import warnings
 import weakref
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,9 +34,9 @@ import numpy as np
 
 from tillvib._core import ParameterError, __version__
 from tillvib.errors import invalid
-from tillvib.files import atomic_write as write_atomically
-from tillvib.files import read_regular
+from tillvib.files import atomic_write, read_regular
 from tillvib.npzfile import NpzError, content_hash, read_npz
+from tillvib.paths import flatten
 from tillvib.validate import probe_directory
 
 MANIFEST = "manifest.json"
@@ -67,23 +67,11 @@ def parameter_hash(parameters: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
-    if isinstance(value, dict):
-        for key, item in value.items():
-            _flatten(item, f"{prefix}.{key}" if prefix else str(key), out)
-    elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-        for i, item in enumerate(value):
-            _flatten(item, f"{prefix}[{i}]", out)
-    else:
-        out[prefix] = value
-
-
 def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
-    """Dotted names of the parameters that differ, each with both values."""
-    a: dict[str, Any] = {}
-    b: dict[str, Any] = {}
-    _flatten(canonical(old), "", a)
-    _flatten(canonical(new), "", b)
+    """The parameters that differ, by their path (:func:`tillvib.paths.flatten`, the one
+    spelling: ``implement.rollers.1.k``), each with both values."""
+    a = flatten(canonical(old))
+    b = flatten(canonical(new))
     lines = []
     for key in sorted(set(a) | set(b)):
         if a.get(key, "<absent>") != b.get(key, "<absent>"):
@@ -92,14 +80,6 @@ def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
                 f"this call has {b.get(key, '<absent>')!r}"
             )
     return lines
-
-
-def atomic_write(path: Path, write: Callable[[Any], object]) -> None:
-    """Write a file through `write(fh)` into a temporary sibling, then rename it into
-    place: a reader sees the old file or the whole new one, never a partial one
-    (:func:`tillvib.files.atomic_write`; a failure names ``path``)."""
-
-    write_atomically(path, write)
 
 
 class Checkpoint:

@@ -12,7 +12,7 @@ from typing import Any
 
 from tillvib._core import ParameterError
 from tillvib.campaign import MODELS
-from tillvib.cli import output_dir
+from tillvib.cli.outputs import campaign_outputs, output_dir
 from tillvib.config import load_campaign
 from tillvib.errors import invalid
 from tillvib.report import write_report
@@ -50,12 +50,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="N",
         help="start a local dask.distributed cluster of N worker processes",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("tillvib-out"),
-        help="output directory (default: tillvib-out)",
-    )
+    campaign_outputs(p)
     p.add_argument("--no-plot", action="store_true", help="skip report.png")
     p.add_argument(
         "--no-control",
@@ -67,7 +62,6 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         action="store_true",
         help="no step-error check (the first runs again at half the step, tillvib.step_check)",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
 

@@ -24,13 +24,21 @@ from tillvib._core import ParameterError, TillvibError, __version__
 from tillvib.campaign import CAMPAIGN_UNITS, Campaign
 from tillvib.checkpoint import canonical, parameter_hash
 from tillvib.design.metrics import METRICS, linear_metrics, metric_columns
-from tillvib.design.paths import get_param, parameter_unit, with_params
-from tillvib.display import sweep_html
+from tillvib.design.montecarlo import (
+    MONTECARLO_METRICS,
+    PAIRED_METRICS,
+    PAIRED_SUFFIXES,
+    montecarlo_point,
+    paired_columns,
+)
+from tillvib.display import sweep_tables
 from tillvib.errors import invalid, unknown
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement
 from tillvib.names import column_name
-from tillvib.results import Tabular, Variable, Variables
+from tillvib.paths import get_param, parameter_unit, with_params
+from tillvib.plotting.design import plot_sweep
+from tillvib.results import Result, Table, Variable, Variables
 
 __all__ = ["SweepTable", "sweep"]
 
@@ -44,7 +52,7 @@ DEFAULT_METRICS = (
 )
 
 
-class SweepTable(Tabular):
+class SweepTable(Result):
     """The result of :func:`sweep`: one row per grid point, columns as numpy arrays.
 
     ``table["l_ab"]``, ``table["rms_depth_deviation"]``, ``table["valid"]`` (bool),
@@ -133,8 +141,18 @@ class SweepTable(Tabular):
             **self._provenance,
         }
 
-    def _repr_html_(self) -> str:
-        return sweep_html(self)
+    def html_tables(self) -> list[Table]:
+        return sweep_tables(self)
+
+    def saved_fields(self) -> dict[str, Any]:
+        return {
+            "columns": self.columns,
+            "params": self.params,
+            "axes": self.axes,
+            "metrics": self.metrics,
+            "method": self.method,
+            "provenance": self._provenance,
+        }
 
     def variables(self) -> Variables:
         """The table as variables, one row per grid point, the columns and their values
@@ -184,12 +202,15 @@ class SweepTable(Tabular):
 
         return "\n".join([line(names), *(line(r) for r in rows)])
 
-    def plot(self, metric: str | None = None, path: str | os.PathLike[str] | None = None) -> Any:
+    def plot(  # type: ignore[override]  # the metric first, as before the protocol
+        self, metric: str | None = None, path: str | os.PathLike[str] | None = None
+    ) -> Any:
         """Line plot (one parameter, or lines per value of the others) or heat map (two
         parameters); see :func:`tillvib.plotting.design.plot_sweep`."""
-        from tillvib.plotting.design import plot_sweep
+        return super().plot(path, metric=metric)
 
-        return plot_sweep(self, metric=metric, path=path)
+    def _figure(self, path: str | os.PathLike[str] | None, **options: Any) -> Any:
+        return plot_sweep(self, path=path, **options)
 
     def __repr__(self) -> str:
         valid = int(np.count_nonzero(self["valid"]))
@@ -340,8 +361,6 @@ def sweep(
     points = [dict(zip(names, map(float, p), strict=True)) for p in grid]
     tables: list[Mapping[str, npt.NDArray[Any]] | None] = []  # Monte-Carlo: per-run tables
     if method == "montecarlo":
-        from tillvib.design.montecarlo import MONTECARLO_METRICS, montecarlo_point
-
         if callable(metric):
             raise ParameterError("method='montecarlo' takes metric names, not a callable")
         if metric is DEFAULT_METRICS:
@@ -375,8 +394,6 @@ def sweep(
     metric_names = columns_wanted or list(dict.fromkeys(found))
     paired: dict[str, npt.NDArray[Any]] = {}
     if method == "montecarlo":
-        from tillvib.design.montecarlo import PAIRED_METRICS, PAIRED_SUFFIXES, paired_columns
-
         # each metric with its confidence interval, its paired difference from the
         # reference point with that difference's interval, and the runs
         with_diff = [m for m in metric_names if m in PAIRED_METRICS]
