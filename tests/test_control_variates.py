@@ -57,9 +57,10 @@ def test_a_figure_equal_to_its_control_is_its_expectation():
 
 
 def test_without_spread_in_the_control_the_plain_estimate_stands():
-    y = np.array([0.0, 0.1, 0.0, 0.2])
+    # every run sees the event (fewer that did would take the few-events rule first)
+    y = np.array([0.05, 0.1, 0.02, 0.2])
     e = cv.estimate(y, np.zeros(4), 1e-9)
-    assert e.method == "plain" and e.estimate == pytest.approx(0.075) and e.variance_reduction == 1
+    assert e.method == "plain" and e.estimate == pytest.approx(0.0925) and e.variance_reduction == 1
     assert cv.estimate(y[:2], y[:2], 0.0).method == "plain"  # fewer than 3 runs
 
 

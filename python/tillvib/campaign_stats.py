@@ -88,6 +88,43 @@ def fraction_with_bound(fractions: np.ndarray, runs_with_any: Interval) -> Inter
     return iv
 
 
+def gamma_interval(values: np.ndarray, level: float = LEVEL) -> Interval:
+    """The mean of non-negative per-run values that few runs make non-zero (the share of
+    time of a rare event): Fay & Feuer's gamma interval (Statistics in Medicine 16 (1997)
+    791–801) for a weighted sum of Poisson counts, the runs that see the event being the
+    counts and their values the weights.
+
+    With mean y = Σ v_i / n, v = Σ v_i² / n² and w = max v_i / n, the ends are the
+    α/2 quantile of a gamma law with mean y and variance v, and the 1 − α/2 quantile of
+    one with mean y + w and variance v + w² (the upper end as if one more run of the
+    largest size had been seen, which makes it exact, Garwood's, when every value is the
+    same). It needs no normal approximation, so it keeps its coverage with a handful of
+    non-zero runs, where the t interval undercovers (docs/montecarlo.md, "Control
+    variates"). With no non-zero run it is [0, 0]: give the share-of-runs bound then
+    (:func:`fraction_with_bound`).
+    """
+    x = np.asarray(values, dtype=np.float64).ravel()
+    n = x.size
+    if n == 0:
+        nan = float("nan")
+        return Interval(nan, nan, nan, nan)
+    if np.any(x < 0):
+        raise ValueError("gamma_interval needs non-negative values")
+    y = float(np.sum(x)) / n
+    stderr = float(np.std(x, ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
+    if not y > 0.0:
+        return Interval(0.0, 0.0, 0.0, stderr)
+    from scipy.special import gammaincinv
+
+    v = float(x @ x) / (n * n)
+    w = float(np.max(x)) / n
+    alpha = 1.0 - level
+    low = float(gammaincinv(y * y / v, alpha / 2.0)) * v / y
+    up_mean, up_var = y + w, v + w * w
+    high = float(gammaincinv(up_mean * up_mean / up_var, 1.0 - alpha / 2.0)) * up_var / up_mean
+    return Interval(y, low, high, stderr)
+
+
 def rms_interval(rms_per_run: np.ndarray, level: float = LEVEL) -> Interval:
     """The campaign's RMS, sqrt(mean over runs of each run's mean square), with interval.
 

@@ -22,6 +22,27 @@ error of μ adds |β̂|·bound to the half-width.
 The variance-reduction factor is the plain estimator's variance s_Y²/n over se²: how
 many times more runs plain Monte-Carlo needs for the same half-width (about
 1/(1 − ρ²) for correlation ρ).
+
+**Few runs see the event** (issue 21). For a figure that is the share of time of an
+event (non-negative, zero in the runs that never see it) the residual variance s² rests
+on the m runs whose figure is non-zero, not on all n: with a handful of them it is
+itself a poor estimate and, over such skewed values, the t interval on n − 2 degrees of
+freedom undercovers (87–88 % at a true P of 3e-6 from 1000 runs of 30 s); with none it
+has no width at all (β̂ = 0, s = 0) while the control saw the event. So:
+
+- fewer than :data:`MIN_EVENTS` runs with a non-zero figure (and not all of them
+  non-zero): the control is not used, and the interval is the plain small-count one,
+  Fay & Feuer's gamma interval (:func:`tillvib.campaign_stats.gamma_interval`), or,
+  with no run seeing the event, the plain bound given (the share of runs that see it);
+  ``method`` is ``"plain (few events)"``;
+- otherwise the regression estimate with the t quantile on min(n − 2, m − 1) degrees
+  of freedom (for a figure every run makes non-zero, the mean square, m = n and nothing
+  changes).
+
+Ten is the usual count from which a Poisson count's normal approximation is trusted.
+Measured on repeated linear campaigns with a known truth (docs/montecarlo.md, "Control
+variates"): coverage 93–97 % from a true P of 3e-6 with 1000 runs of 30 s (96.0 % of 300
+campaigns; the t interval on n − 2 dof: 86.7 %) to a median of 18 runs seeing the event.
 """
 
 from __future__ import annotations
@@ -42,6 +63,11 @@ ESTIMATOR_NAME = (
 )
 
 
+#: Below this many runs with a non-zero figure, the control-variate figure is the plain
+#: small-count interval (module docstring, "Few runs see the event").
+MIN_EVENTS = 10
+
+
 @dataclass(frozen=True)
 class ControlVariateEstimate:
     """A control-variate estimate of a figure's mean over runs, and the plain one.
@@ -53,7 +79,10 @@ class ControlVariateEstimate:
     the control's exact expectation used; ``bias_allowance``: what its error bound
     added to the half-width (0 when the bound is unknown or zero); ``method``:
     ``"control variate"``, or ``"plain"`` where the control cannot help (fewer than
-    three runs, or a control without spread): the interval is then the plain one.
+    three runs, or a control without spread): the interval is then the plain one; or
+    ``"plain (few events)"`` where fewer than :data:`MIN_EVENTS` runs see the event
+    (the plain small-count interval); ``events``: the runs with a non-zero figure,
+    whose number sets the t quantile's degrees of freedom, min(n − 2, events − 1).
     """
 
     estimate: float
@@ -67,6 +96,7 @@ class ControlVariateEstimate:
     expectation: float
     bias_allowance: float
     method: str
+    events: int = -1
 
     @property
     def interval(self) -> cs.Interval:
@@ -102,21 +132,30 @@ def estimate(
     base = cs.mean_interval(y, level) if plain is None else plain
     n = y.size
     nan = float("nan")
+    events = int(np.count_nonzero(y))
     if n < 3 or not np.all(np.isfinite(x)) or not math.isfinite(expectation):
-        return _plain(base, expectation)
+        return _plain(base, expectation, events)
+    if events < min(MIN_EVENTS, n) and np.all(y >= 0.0):
+        # few runs see the event: the plain small-count interval (module docstring)
+        if events == 0:
+            return _plain(base, expectation, events, "plain (few events)")
+        g = cs.gamma_interval(y, level)
+        few = cs.Interval(g.estimate, g.low, g.high, base.stderr)
+        return _plain(few, expectation, events, "plain (few events)", base)
     dx = x - x.mean()
     dy = y - y.mean()
     sxx = float(dx @ dx)
     syy = float(dy @ dy)
     if not sxx > 0.0:
-        return _plain(base, expectation)
+        return _plain(base, expectation, events)
     beta = float(dx @ dy) / sxx
     theta = float(y.mean()) - beta * (float(x.mean()) - expectation)
     resid = dy - beta * dx
     s2 = float(resid @ resid) / (n - 2)
     se = math.sqrt(s2 * (1.0 / n + (float(x.mean()) - expectation) ** 2 / sxx))
     allowance = abs(beta) * bound if math.isfinite(bound) else 0.0
-    half = cs._t_quantile(n - 2, level) * se + allowance
+    dof = min(n - 2, events - 1) if np.all(y >= 0.0) else n - 2
+    half = cs._t_quantile(max(1, dof), level) * se + allowance
     plain_var = syy / (n - 1) / n
     reduction = plain_var / (se * se) if se > 0 else (math.inf if plain_var > 0 else nan)
     rho = float(dx @ dy) / math.sqrt(sxx * syy) if syy > 0 else nan
@@ -132,32 +171,52 @@ def estimate(
         expectation=float(expectation),
         bias_allowance=allowance,
         method="control variate",
+        events=events,
     )
 
 
-def _plain(base: cs.Interval, expectation: float) -> ControlVariateEstimate:
+def _plain(
+    base: cs.Interval,
+    expectation: float,
+    events: int,
+    method: str = "plain",
+    plain: cs.Interval | None = None,
+) -> ControlVariateEstimate:
     nan = float("nan")
     return ControlVariateEstimate(
         estimate=base.estimate,
         low=base.low,
         high=base.high,
         stderr=base.stderr,
-        plain=base,
+        plain=base if plain is None else plain,
         beta=nan,
         correlation=nan,
         variance_reduction=1.0,
         expectation=float(expectation),
         bias_allowance=0.0,
-        method="plain",
+        method=method,
+        events=events,
     )
 
 
 def clipped(
     e: ControlVariateEstimate, low: float = 0.0, high: float = 1.0
 ) -> ControlVariateEstimate:
-    """``e`` with its interval clipped to [low, high] (a fraction cannot leave [0, 1])."""
+    """``e`` with its estimate and interval clipped to [low, high] (a fraction cannot
+    leave [0, 1]): one monotone map for all three, so the estimate stays inside its
+    interval (θ̂ = Ȳ − β̂ (X̄ − μ) can fall below 0 when few runs see the event)."""
+
+    def clip(x: float) -> float:
+        return min(high, max(low, x))
+
     return ControlVariateEstimate(
-        **{**asdict(e), "plain": e.plain, "low": max(low, e.low), "high": min(high, e.high)}
+        **{
+            **asdict(e),
+            "plain": e.plain,
+            "estimate": clip(e.estimate),
+            "low": clip(e.low),
+            "high": clip(e.high),
+        }
     )
 
 

@@ -210,7 +210,11 @@ def _control_lines(cv: Mapping[str, Any] | None, tolerance: float) -> list[str]:
     )
 
     def fraction(label: str, d: Mapping[str, Any]) -> str:
-        how = "control variate" if d["method"] == "control variate" else "plain (control idle)"
+        how = {
+            "control variate": "control variate",
+            # fewer than control_variates.MIN_EVENTS runs saw the event
+            "plain (few events)": f"plain, {d.get('events', 0)} runs saw it (small-count interval)",
+        }.get(d["method"], "plain (control idle)")
         return (
             f"  {label}  {how} {_pct(d)}   plain {_pct(d['plain'])}"
             f"   variance reduction x{_factor(d['variance_reduction'])}"
