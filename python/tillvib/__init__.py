@@ -19,7 +19,7 @@ from tillvib._core import (
 from tillvib.campaign import Campaign  # one campaign description (docs/montecarlo.md)
 from tillvib.compare import Comparison, compare  # paired comparisons (common random numbers)
 from tillvib.design import identify, optimize, sensitivity, sweep  # design studies
-from tillvib.errors import ModelWarning
+from tillvib.errors import EstimatorWarning, ModelWarning
 from tillvib.field import Field  # profile (docs/model.md §3)
 from tillvib.implement import Implement
 from tillvib.montecarlo import MonteCarloResult, monte_carlo  # montecarlo (docs/model.md §2.7)
@@ -32,6 +32,7 @@ __all__ = [
     "Campaign",
     "Comparison",
     "ConvergenceError",
+    "EstimatorWarning",
     "Field",
     "Implement",
     "IntegrationError",

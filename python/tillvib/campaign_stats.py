@@ -74,6 +74,21 @@ def fraction_interval(fractions: np.ndarray, level: float = LEVEL) -> Interval:
     return Interval(iv.estimate, max(0.0, iv.low), min(1.0, iv.high), iv.stderr)
 
 
+def projected(iv: Interval, low: float = 0.0, high: float = 1.0) -> Interval:
+    """``iv`` for a quantity known to lie in [low, high] (a probability, a fraction):
+    the estimate projected onto [low, high] and the interval re-centred on it with its
+    own half-widths, then clipped to [low, high]. The estimate stays inside its interval,
+    and since the projection moves the estimate towards every admissible value
+    (|proj(θ̂) − θ| ≤ |θ̂ − θ| for θ in [low, high]) the interval covers whenever the
+    unprojected one did. (Clipping the ends alone could leave the estimate outside them,
+    1.029 beside [0.976, 1], or collapse the interval to a point, [1, 1].)"""
+    est = min(high, max(low, iv.estimate))
+    below, above = iv.estimate - iv.low, iv.high - iv.estimate
+    return Interval(
+        est, min(high, max(low, est - below)), min(high, max(low, est + above)), iv.stderr
+    )
+
+
 def fraction_with_bound(fractions: np.ndarray, runs_with_any: Interval) -> Interval:
     """:func:`fraction_interval`, but honest when no run ever showed the event.
 

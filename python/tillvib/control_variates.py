@@ -202,21 +202,14 @@ def _plain(
 def clipped(
     e: ControlVariateEstimate, low: float = 0.0, high: float = 1.0
 ) -> ControlVariateEstimate:
-    """``e`` with its estimate and interval clipped to [low, high] (a fraction cannot
-    leave [0, 1]): one monotone map for all three, so the estimate stays inside its
-    interval (θ̂ = Ȳ − β̂ (X̄ − μ) can fall below 0 when few runs see the event)."""
-
-    def clip(x: float) -> float:
-        return min(high, max(low, x))
-
+    """``e`` for a figure in [low, high] (a fraction cannot leave [0, 1]): the estimate
+    projected onto it and the interval re-centred and clipped
+    (:func:`tillvib.campaign_stats.projected`), so the estimate stays inside its interval
+    (θ̂ = Ȳ − β̂ (X̄ − μ) can fall below 0 when few runs see the event) and the coverage
+    is kept."""
+    iv = cs.projected(cs.Interval(e.estimate, e.low, e.high, e.stderr), low, high)
     return ControlVariateEstimate(
-        **{
-            **asdict(e),
-            "plain": e.plain,
-            "estimate": clip(e.estimate),
-            "low": clip(e.low),
-            "high": clip(e.high),
-        }
+        **{**asdict(e), "plain": e.plain, "estimate": iv.estimate, "low": iv.low, "high": iv.high}
     )
 
 

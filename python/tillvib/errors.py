@@ -25,6 +25,7 @@ from tillvib._core import (
 
 __all__ = [
     "ConvergenceError",
+    "EstimatorWarning",
     "IntegrationError",
     "ModelWarning",
     "ParameterError",
@@ -44,6 +45,14 @@ class ModelWarning(UserWarning):
     static equilibrium (it carries no load and the linear model ignores it). Results are
     computed; the warning says what to look at. Filter it like any warning
     (``warnings.simplefilter("error", tillvib.ModelWarning)`` makes it an error)."""
+
+
+class EstimatorWarning(UserWarning):
+    """An estimator does worse than the plain one it is meant to improve on: importance
+    sampling whose variance at some threshold is not below plain Monte-Carlo's from the
+    same number of runs (``TailPoint.efficiency`` ≤ 1, docs/model.md §4.10). The
+    estimate stays unbiased and its interval honest; the warning says that plain runs
+    would have done as well. Filter it like any warning."""
 
 
 def warn_equilibrium(warnings_list: Any, stacklevel: int = 3) -> None:

@@ -33,6 +33,7 @@ from __future__ import annotations
 import concurrent.futures
 import math
 import os
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,8 +44,14 @@ import numpy as np
 from tillvib import runner
 from tillvib._core import TillvibError
 from tillvib.campaign import Campaign
-from tillvib.campaign_stats import Interval, fraction_with_bound, mean_interval, share_interval
-from tillvib.errors import invalid
+from tillvib.campaign_stats import (
+    Interval,
+    fraction_with_bound,
+    mean_interval,
+    projected,
+    share_interval,
+)
+from tillvib.errors import EstimatorWarning, invalid
 from tillvib.validate import tail_inputs, tail_level_error
 
 #: The Gaussian two-sided probabilities whose thresholds a = σ z(p) are estimated by
@@ -78,6 +85,13 @@ class TailPoint:
     plain_max_exceedance: Interval
     #: The linear model's exact P(|Δh_lin| > a) at the same set-up.
     linear_exact: float
+    #: How many plain runs one importance-sampled run is worth for ``exceedance``: the
+    #: plain estimator's per-run variance E[f²] − E[f]² over the weighted one's
+    #: Var(w f), both estimated from the same runs (:func:`efficiency`); < 1: plain
+    #: sampling would have done better. NaN when neither varies.
+    efficiency: float = float("nan")
+    #: The same for ``max_exceedance`` (plain variance p(1 − p) at the estimate p).
+    max_efficiency: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -87,6 +101,8 @@ class TailPoint:
             "plain_exceedance": self.plain_exceedance.to_dict(),
             "plain_max_exceedance": self.plain_max_exceedance.to_dict(),
             "linear_exact": self.linear_exact,
+            "efficiency": self.efficiency,
+            "max_efficiency": self.max_efficiency,
         }
 
 
@@ -136,17 +152,26 @@ class TailResult:
             f"{self.model}, {self.speed:g} m/s, {self.duration:g} s; "
             f"σ_lin = {self.sigma * 1e3:.4f} mm, "
             f"levels β = {', '.join(f'{b:.2f}' for b in self.levels)}, "
-            f"effective sample size {self.effective_sample_size:.1f}",
-            f"{'a (mm)':>8}  {'a/σ':>5}  {'P(|Δh|>a), importance':>36}  {'plain':>36}  "
-            f"{'linear exact':>12}  {'P(max|Δh|>a), importance':>36}",
+            f"effective sample size {self.effective_sample_size:.1f} (of the weights alone; "
+            "'vs plain': the variance plain sampling would have from as many runs over "
+            "importance sampling's, from the same runs)",
+            f"{'a (mm)':>8}  {'a/σ':>5}  {'P(|Δh|>a), importance':>36}  {'vs plain':>8}  "
+            f"{'plain':>36}  {'linear exact':>12}  {'P(max|Δh|>a), importance':>36}  "
+            f"{'vs plain':>8}",
         ]
         for p in self.points:
             lines.append(
                 f"{p.threshold * 1e3:8.3f}  {p.threshold / self.sigma:5.2f}  "
-                f"{iv(p.exceedance):>36}  "
-                f"{iv(p.plain_exceedance):>36}  {p.linear_exact:12.3e}  {iv(p.max_exceedance):>36}"
+                f"{iv(p.exceedance):>36}  {_times(p.efficiency):>8}  "
+                f"{iv(p.plain_exceedance):>36}  {p.linear_exact:12.3e}  "
+                f"{iv(p.max_exceedance):>36}  {_times(p.max_efficiency):>8}"
             )
         return "\n".join(lines)
+
+    def inefficient(self) -> list[float]:
+        """The thresholds (m) at which importance sampling's P(|Δh| > a) is not better
+        than plain sampling from as many runs (``efficiency`` ≤ 1)."""
+        return [p.threshold for p in self.points if p.efficiency <= 1.0]
 
     def __repr__(self) -> str:
         return (
@@ -160,6 +185,39 @@ class TailResult:
         from tillvib.plotting.tails import plot_tails
 
         return plot_tails(self, None if path is None else Path(path))
+
+
+def _times(x: float) -> str:
+    return f"{x:.3g}×" if math.isfinite(x) else ("∞" if x > 0 else "—")
+
+
+def probability(iv: Interval) -> Interval:
+    """``iv`` of a probability: the estimate projected onto [0, 1], the interval
+    re-centred on it and clipped (:func:`tillvib.campaign_stats.projected`: the estimate
+    stays inside its interval, the coverage is kept). An importance-sampling mean of
+    w·1{max > a} exceeds 1 when the runs' weights happen to average above 1."""
+    return projected(iv, 0.0, 1.0)
+
+
+def efficiency(weighted: np.ndarray, w: np.ndarray, f: np.ndarray) -> float:
+    """Importance sampling's efficiency against plain sampling for E[f], from the same
+    runs: the plain estimator's per-run variance under the field's own surface,
+    E[f²] − E[f]², estimated by the weighted means of w·f² and w·f, over the weighted
+    estimator's per-run variance, the sample variance of ``weighted`` = w·f. Both
+    estimators average as many runs, so the ratio is how many plain runs one weighted run
+    is worth (the runs cost the same: the weight is one scalar linear pass). It uses the
+    figure itself, unlike the effective sample size of the weights alone, which depends
+    only on the linear response and cannot see the nonlinear model leave it. For an
+    indicator (f² = f) the plain variance is p(1 − p) at the estimate p. NaN when
+    neither estimator varies; infinite when only the plain one does."""
+    if weighted.size < 2:
+        return float("nan")
+    p = float(np.mean(weighted))
+    plain = max(0.0, float(np.mean(w * f * f)) - p * p)
+    var = float(np.var(weighted, ddof=1))
+    if var > 0.0:
+        return plain / var
+    return math.inf if plain > 0.0 else float("nan")
 
 
 @dataclass(frozen=True)
@@ -326,8 +384,10 @@ def tail_campaign(
     plain = level == 0.0
     points = []
     for j, x in enumerate(a):
-        exc = mean_interval(w * fractions[:, j])
-        mx = mean_interval(w * (maxima > x))
+        f_j = fractions[:, j]
+        above = (maxima > x).astype(np.float64)
+        exc = mean_interval(w * f_j)
+        mx = mean_interval(w * above)
         any_plain = int(np.sum(maxima[plain] > x))
         plain_runs = int(plain.sum())
         share = share_interval(any_plain, plain_runs)
@@ -340,17 +400,17 @@ def tail_campaign(
         points.append(
             TailPoint(
                 threshold=x,
-                exceedance=Interval(exc.estimate, max(0.0, exc.low), exc.high, exc.stderr),
-                max_exceedance=Interval(
-                    mx.estimate, max(0.0, mx.low), min(1.0, mx.high), mx.stderr
-                ),
+                exceedance=probability(exc),
+                max_exceedance=probability(mx),
                 plain_exceedance=plain_exc,
                 plain_max_exceedance=share,
                 linear_exact=lin.exceedance_fraction,
+                efficiency=efficiency(w * f_j, w, f_j),
+                max_efficiency=efficiency(w * above, w, above),
             )
         )
     ess = float(w.sum() ** 2 / np.square(w).sum())
-    return TailResult(
+    result = TailResult(
         points=points,
         runs=runs,
         seed=campaign.seed,
@@ -374,3 +434,23 @@ def tail_campaign(
             "computed_runs": out.computed_runs,
         },
     )
+    worse = result.inefficient()
+    if worse:
+        warnings.warn(
+            "importance sampling is not better than plain sampling from as many runs for "
+            "P(|Δh| > a) at a = "
+            + ", ".join(
+                f"{p.threshold * 1e3:.3g} mm ({_times(p.efficiency)})"
+                for p in result.points
+                if p.threshold in worse
+            )
+            + ": the proposal, the linear model's design points at the levels "
+            f"{', '.join(f'{b:.2f}' for b in result.levels)} σ, does not fit there (on a "
+            "rough field the nonlinear response leaves the linear one; at a level the "
+            "depth often leaves, plain runs see it anyway). The estimates stay unbiased "
+            "and their intervals honest; plain runs (tillvib.monte_carlo) would have done "
+            "as well there",
+            EstimatorWarning,
+            stacklevel=2,
+        )
+    return result
