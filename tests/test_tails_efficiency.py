@@ -119,3 +119,27 @@ def test_p_max_at_a_level_every_run_reaches_stays_in_its_interval():
     assert raw > 1.0  # the weighted mean overshoots here (seed 8)
     assert 0.0 <= mx.low <= mx.estimate <= mx.high <= 1.0, mx
     assert mx.estimate == 1.0 and mx.low < 1.0  # a width, not the point [1, 1]
+
+
+def test_adapted_levels_make_class_e_gain():
+    """The pilot (adapt=True) lowers the level on class E, where the nonlinear response
+    exceeds a with a smaller linear one, and importance sampling becomes better than
+    plain there (measured at seed 1: 0.53 → 1.48; 1000 runs of 30 s, seed 0, at the five
+    default thresholds: 0.053–0.78 → 0.71–1.35); the estimate agrees with the
+    unadapted one (both unbiased: within 4 combined standard errors)."""
+    plain = _tails("E", 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        adapted = tail_campaign(
+            ROW, "E", 2.0, duration=DURATION, runs=RUNS, seed=1, probabilities=(1e-4,), adapt=True
+        )
+    p, q = plain.points[0], adapted.points[0]
+    print(f"efficiency {p.efficiency:.3g} -> {q.efficiency:.3g}, levels {adapted.levels}")
+    assert adapted.extra["adaptation"]["best_scale"][0] < 1.0
+    assert adapted.levels[0] < plain.levels[0]
+    assert q.efficiency > 1.0 > p.efficiency
+    assert not [w for w in caught if issubclass(w.category, tillvib.EstimatorWarning)]
+    se = (p.exceedance.stderr**2 + q.exceedance.stderr**2) ** 0.5
+    assert abs(p.exceedance.estimate - q.exceedance.estimate) < 4 * se
+    with pytest.raises(tillvib.ParameterError, match="adapt"):
+        tail_campaign(ROW, "E", 2.0, duration=4.0, runs=4, adapt="yes")

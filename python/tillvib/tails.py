@@ -65,6 +65,13 @@ ESTIMATOR = (
 )
 
 
+#: The scales of the levels an adaptive tail campaign's pilot tries (``adapt=True``,
+#: docs/model.md §4.10): each level β becomes c·β, the design points move towards the
+#: plain surface, where a nonlinear response that exceeds a at a smaller linear one
+#: (rollers lifting on a rough field) is found.
+ADAPT_SCALES: tuple[float, ...] = (0.5, 0.65, 0.8, 1.0)
+
+
 def _z(p: float) -> float:
     from scipy.special import ndtri
 
@@ -278,6 +285,7 @@ def tail_campaign(
     executor: concurrent.futures.Executor | None = None,
     shard_size: int | None = None,
     checkpoint: str | os.PathLike[str] | None = None,
+    adapt: bool = False,
 ) -> TailResult:
     """Estimate P(|Δh| > a) and P(max |Δh| > a) over ``runs`` importance-sampled runs
     of ``implement`` over ``field_spec`` at ``speed``; or of a :class:`tillvib.Campaign`
@@ -291,6 +299,13 @@ def tail_campaign(
     The runs go through the one runner (:mod:`tillvib.runner`): ``executor``,
     ``shard_size``, ``checkpoint`` and ``progress`` as for :func:`tillvib.monte_carlo`,
     the same bits whatever they are.
+
+    ``adapt``: first a pilot of max(50, runs/10) runs per scale c of
+    :data:`ADAPT_SCALES` (runs ``runs`` … of the same seed, independent of the
+    campaign's own and not part of its estimates) measures each threshold's efficiency
+    against plain sampling with the levels c·β; each level then takes the scale that did
+    best for the threshold nearest to it in a/σ (``extra["adaptation"]`` keeps the
+    pilot's figures). It costs 4·max(50, runs/10) runs more.
     """
 
     given_campaign = implement if isinstance(implement, Campaign) else None
@@ -354,6 +369,14 @@ def tail_campaign(
     lv = tuple(levels) if levels is not None else tuple(x / sigma for x in a if x / sigma >= 2.5)
     if not lv:
         lv = (a[-1] / sigma,)
+    if not isinstance(adapt, bool):
+        raise invalid("adapt", adapt, "give True (a pilot chooses the levels) or False")
+    adaptation: dict[str, Any] | None = None
+    if adapt:
+        try:
+            lv, adaptation = _adapt(base, lv, defensive, a, sigma, runs, threads)
+        except TillvibError as err:
+            raise tail_level_error(err, levels is not None, a, sigma) from None
     try:
         campaign = base.replace(
             importance_levels=lv, importance_defensive=defensive, thresholds=tuple(a)
@@ -432,6 +455,7 @@ def tail_campaign(
             "maxima": maxima,
             "wall_time": out.wall_time,
             "computed_runs": out.computed_runs,
+            **({} if adaptation is None else {"adaptation": adaptation}),
         },
     )
     worse = result.inefficient()
@@ -454,3 +478,43 @@ def tail_campaign(
             stacklevel=2,
         )
     return result
+
+
+def _adapt(
+    base: Campaign,
+    levels: tuple[float, ...],
+    defensive: float,
+    thresholds: list[float],
+    sigma: float,
+    runs: int,
+    threads: int | None,
+) -> tuple[tuple[float, ...], dict[str, Any]]:
+    """The pilot of ``tail_campaign(adapt=True)``: the levels scaled by each of
+    :data:`ADAPT_SCALES`, max(50, runs/10) runs each (run indices from ``runs`` on),
+    each threshold's :func:`efficiency` of P(|Δh| > a). Each level β then takes the
+    scale that did best for the threshold nearest to it in a/σ."""
+    pilot = max(50, runs // 10)
+    table: list[list[float]] = []
+    for c in ADAPT_SCALES:
+        campaign = base.replace(
+            importance_levels=tuple(c * b for b in levels),
+            importance_defensive=defensive,
+            thresholds=tuple(thresholds),
+        )
+        sim = campaign.engine(threads)
+        b = sim.batch(campaign.seed, list(range(runs, runs + pilot)))
+        w = np.exp(np.asarray(b.log_weights))
+        fr = np.asarray(b.threshold_crossings) / sim.counted_samples
+        table.append([efficiency(w * fr[:, j], w, fr[:, j]) for j in range(fr.shape[1])])
+    effs = np.nan_to_num(np.asarray(table), nan=0.0, posinf=1e300)
+    best = [ADAPT_SCALES[int(np.argmax(effs[:, j]))] for j in range(len(thresholds))]
+    z = np.asarray(thresholds) / sigma
+    scales = [best[int(np.argmin(np.abs(z - b)))] for b in levels]
+    chosen = tuple(c * b for c, b in zip(scales, levels, strict=True))
+    return chosen, {
+        "scales": list(ADAPT_SCALES),
+        "pilot_runs": pilot,
+        "efficiencies": table,
+        "best_scale": best,
+        "levels": list(chosen),
+    }
