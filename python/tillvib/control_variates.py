@@ -59,7 +59,9 @@ from tillvib import campaign_stats as cs
 ESTIMATOR_NAME = (
     "control-variate (regression) estimator with the linear model as control: "
     "beta estimated by least squares from the runs, 95 % Student t interval with "
-    "n - 2 degrees of freedom (Lavenberg & Welch 1981; Glasserman 2004, sec. 4.1)"
+    "n - 2 degrees of freedom (Lavenberg & Welch 1981; Glasserman 2004, sec. 4.1); for "
+    "an event m runs see, min(n - 2, m - 1), and below 10 such runs the plain "
+    "small-count interval (Fay & Feuer 1997)"
 )
 
 
