@@ -81,17 +81,13 @@ impl Scratch {
             self.roller_track
                 .resize_with(self.roller_track.len().max(lanes), || [vec![0.0; n], vec![0.0; n]]);
         }
+        // the lanes' runs side by side (a lane repeating an earlier lane's run gets the
+        // same bits)
+        self.synth.generate_lanes(seed, runs, &mut self.profile[..lanes]);
         for l in 0..lanes {
-            let (done, rest) = self.profile.split_at_mut(l);
-            let prof = &mut rest[0];
-            match (0..l).find(|&k| runs[k] == runs[l]) {
-                Some(k) => prof.copy_from_slice(&done[k]),
-                None => {
-                    self.synth.generate(seed, runs[l], prof);
-                    if let Some(p) = shape.proposal {
-                        p.shift(seed, runs[l], prof);
-                    }
-                }
+            let prof = &mut self.profile[l];
+            if let Some(p) = shape.proposal {
+                p.shift(seed, runs[l], prof);
             }
             if let Some(radius) = shape.envelope_radius {
                 for (r, track) in radius.iter().zip(self.roller_track[l].iter_mut()) {

@@ -449,6 +449,16 @@ impl Synthesizer {
         }
     }
 
+    /// [`Synthesizer::generate`] of runs `runs` of `seed` into `outs` (one buffer per run,
+    /// all of one length, at most [`crate::lanes::MAX_LANES`]): the same bits, with a
+    /// spectral field's runs interpolated side by side.
+    pub fn generate_lanes(&mut self, seed: u64, runs: &[u64], outs: &mut [Vec<f64>]) {
+        match &mut self.inner {
+            Inner::Spectral(s) => s.generate_lanes(seed, runs, 0.0, self.dx, outs),
+            Inner::Measured(m) => outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out)),
+        }
+    }
+
     /// The heights of the same surface at x = `start` + i·dx, i < `out.len()` (a
     /// spectral field; `start` ≥ 0): for a reader sitting at its own offset. A measured
     /// field is refused (its survey is resampled from x = 0 only).

@@ -96,7 +96,7 @@ use super::rng::NoiseReader;
 use super::spectrum::IsoSpectrum;
 use crate::dispatch::{self, Kernel as SimdKernel, Simd};
 use crate::error::{Error, Result};
-use crate::lanes::Real;
+use crate::lanes::{MAX_LANES, Real};
 
 /// The kernel covers at least this many of the longest waves of the band.
 pub const KERNEL_WAVES: f64 = 8.0;
@@ -510,6 +510,70 @@ impl Heights<'_> {
     }
 }
 
+/// The heights at x₀ + i·dx, i = from..end, of up to [`MAX_LANES`] runs at once, from a
+/// window of coarse samples interleaved by lane (sample k of lane l at k·MAX_LANES + l),
+/// as a [`SimdKernel`]. Every run reads the same positions, so the phase, the table row
+/// and the window offset are found once for all lanes, and each lane performs the
+/// operations of [`Interpolator::height_at`] in its order: the bits of
+/// [`Surface::generate`], run by run. Returns where it stopped.
+struct LaneHeights<'a> {
+    interp: &'a Interpolator,
+    window: &'a [f64],
+    base: usize,
+    per_metre: f64,
+    start: f64,
+    dx: f64,
+    from: usize,
+    lanes: usize,
+    outs: &'a mut [Vec<f64>],
+}
+
+impl SimdKernel for LaneHeights<'_> {
+    type Output = usize;
+    #[inline(always)]
+    fn run<T: Real>(self) -> usize {
+        let scale = self.per_metre * INTERP_PHASES as f64;
+        let lead = (LEAD * INTERP_PHASES) as f64;
+        let first = ((LEAD + self.base) << PHASE_BITS) as i64;
+        let (window, outs, lanes) = (self.window, self.outs, self.lanes);
+        let end = outs.first().map_or(0, Vec::len);
+        let mut i = self.from;
+        while i < end {
+            let v = (self.start + i as f64 * self.dx) * scale + lead;
+            let k = v as i64;
+            let a = v - k as f64;
+            let c = k
+                .checked_sub(first)
+                .and_then(|o| window.get(((o >> PHASE_BITS) as usize) * MAX_LANES..))
+                .and_then(|w| w.first_chunk::<{ INTERP_TAPS * MAX_LANES }>());
+            let Some(chunk) = c else { break };
+            let p = (k as usize) & (INTERP_PHASES - 1);
+            match self.interp.phases.get(p) {
+                Some(row) => {
+                    let (r, a) = (&row.groups, T::splat(a));
+                    let w = |j: usize| T::splat(r[j]);
+                    let mut lane = 0;
+                    while lane < lanes {
+                        let c = |j: usize| T::load(&chunk[j * MAX_LANES + lane..]);
+                        let sum = |o: usize, l: usize| (w(o + l) * c(l) + w(o + 4 + l) * c(4 + l)) + w(o + 8 + l) * c(8 + l);
+                        let (s0, s1, s2, s3) = (sum(0, 0), sum(0, 1), sum(0, 2), sum(0, 3));
+                        let (d0, d1, d2, d3) = (sum(12, 0), sum(12, 1), sum(12, 2), sum(12, 3));
+                        let h = ((s0 + s1) + (s2 + s3)) + a * ((d0 + d1) + (d2 + d3));
+                        let h = h.unpack();
+                        for (l, out) in outs.iter_mut().enumerate().skip(lane).take(T::WIDTH) {
+                            out[i] = h[l - lane];
+                        }
+                        lane += T::WIDTH;
+                    }
+                }
+                None => outs.iter_mut().for_each(|out| out[i] = 0.0),
+            }
+            i += 1;
+        }
+        i
+    }
+}
+
 /// A synthesizer of the surface: the coarse profile streamed through a window of
 /// T − 1 + B samples and interpolated to the positions asked for.
 #[derive(Debug, Clone)]
@@ -520,6 +584,10 @@ pub(crate) struct Surface {
     per_metre: f64,
     n_max: f64,
     window: Vec<f64>,
+    /// [`Surface::generate_lanes`]'s coarse streams, one per lane (copies of `coarse`).
+    lane_coarse: Vec<Spectral>,
+    /// Its window, the lanes' coarse samples interleaved.
+    lane_window: Vec<f64>,
 }
 
 impl Surface {
@@ -535,6 +603,8 @@ impl Surface {
             per_metre,
             n_max,
             window,
+            lane_coarse: Vec::new(),
+            lane_window: Vec::new(),
         })
     }
 
@@ -589,6 +659,79 @@ impl Surface {
         // not reached (the blocks cover the reach): zeros rather than stale heights
         let n = out.len();
         out[i.min(n)..].fill(0.0);
+    }
+}
+
+impl Surface {
+    /// Fills each of `outs` (all of one length) with y(start + i·dx) of run `runs[l]`
+    /// of `seed`, up to [`MAX_LANES`] runs at once: the bits of [`Surface::generate`]
+    /// run by run, at a fraction of its cost (the positions' phases and table rows are
+    /// found once for all runs, and the lanes' weighted sums run side by side).
+    pub(crate) fn generate_lanes(&mut self, seed: u64, runs: &[u64], start: f64, dx: f64, outs: &mut [Vec<f64>]) {
+        self.generate_lanes_on(Simd::current(), seed, runs, start, dx, outs);
+    }
+
+    /// [`Surface::generate_lanes`] on level `simd`.
+    fn generate_lanes_on(
+        &mut self,
+        simd: Simd,
+        seed: u64,
+        runs: &[u64],
+        start: f64,
+        dx: f64,
+        outs: &mut [Vec<f64>],
+    ) {
+        let lanes = runs.len().min(outs.len()).min(MAX_LANES);
+        let (runs, outs) = (&runs[..lanes], &mut outs[..lanes]);
+        let Some(last) = outs.first().map_or(0, Vec::len).checked_sub(1) else { return };
+        let reach = start + last as f64 * dx;
+        let b = self.coarse.kernel.block;
+        let blocks = coarse_len(self.per_metre, reach).div_ceil(b);
+        let lane_window = (INTERP_TAPS - 1 + b) * MAX_LANES;
+        if self.lane_window.len() != lane_window {
+            self.lane_window = vec![0.0; lane_window];
+        }
+        self.lane_coarse.resize_with(lanes.max(self.lane_coarse.len()), || self.coarse.clone());
+        for (coarse, &run) in self.lane_coarse.iter_mut().zip(runs) {
+            coarse.start(seed, run);
+        }
+        let (mut base, mut held, mut block, mut i) = (0, 0, 0, 0);
+        loop {
+            let heights = LaneHeights {
+                interp: &self.interpolator,
+                window: &self.lane_window[..held * MAX_LANES],
+                base,
+                per_metre: self.per_metre,
+                start,
+                dx,
+                from: i,
+                lanes,
+                outs,
+            };
+            i = dispatch::run(simd, heights);
+            if i > last || block >= blocks {
+                break;
+            }
+            let v = (start + i as f64 * dx) * (self.per_metre * INTERP_PHASES as f64)
+                + (LEAD * INTERP_PHASES) as f64;
+            let q = (v as usize) >> PHASE_BITS;
+            let drop = q.saturating_sub(LEAD + base).min(held);
+            self.lane_window.copy_within(drop * MAX_LANES..held * MAX_LANES, 0);
+            held -= drop;
+            base += drop;
+            for (l, coarse) in self.lane_coarse.iter_mut().take(lanes).enumerate() {
+                let fresh = coarse.next_block(block, block + 1 < blocks);
+                for (k, &y) in fresh.iter().enumerate() {
+                    self.lane_window[(held + k) * MAX_LANES + l] = y;
+                }
+            }
+            held += b;
+            block += 1;
+        }
+        for out in outs.iter_mut() {
+            let n = out.len();
+            out[i.min(n)..].fill(0.0);
+        }
     }
 }
 
@@ -1076,6 +1219,51 @@ mod tests {
     fn the_avx512_heights_give_the_baseline_bits() {
         let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
         heights_give_the_baseline_bits(Simd::Avx512(token));
+    }
+
+    /// Runs side by side on level `simd` give each run's own bits, for every lane count,
+    /// repeated runs, starts and spacings, lengths of one and several coarse blocks.
+    fn lanes_give_each_run_s_bits(simd: Simd) {
+        let spec = IsoSpectrum::new(256e-6, 2.0, (0.5, 10.0)).unwrap();
+        for (dx, n, start) in [(0.003_3, 20_000, 0.0), (0.0071, 3000, 0.37), (0.05, 900, 0.0)] {
+            let mut s = Surface::new(&spec, start + n as f64 * dx).unwrap();
+            for runs in [&[7u64][..], &[0, 1, 2], &[5, 5, 9, 11, 12], &[0, 1, 2, 3, 4, 5, 6, 7]] {
+                let want: Vec<Vec<f64>> = runs
+                    .iter()
+                    .map(|&r| {
+                        let mut one = vec![0.0; n];
+                        s.generate(3, r, start, dx, &mut one);
+                        one
+                    })
+                    .collect();
+                let mut got = vec![vec![f64::NAN; n]; runs.len()];
+                s.generate_lanes_on(simd, 3, runs, start, dx, &mut got);
+                for (l, (g, w)) in got.iter().zip(&want).enumerate() {
+                    let same = g.iter().zip(w).all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{simd:?}, dx {dx}, runs {runs:?}, lane {l}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_dispatched_lanes_give_each_run_s_bits() {
+        lanes_give_each_run_s_bits(Simd::current());
+        lanes_give_each_run_s_bits(Simd::Baseline);
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
+    fn the_avx2_lanes_give_each_run_s_bits() {
+        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
+        lanes_give_each_run_s_bits(Simd::Avx2(token));
+    }
+
+    #[test]
+    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
+    fn the_avx512_lanes_give_each_run_s_bits() {
+        let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
+        lanes_give_each_run_s_bits(Simd::Avx512(token));
     }
 
     #[test]
