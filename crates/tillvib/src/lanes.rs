@@ -405,10 +405,12 @@ pub(crate) fn sin_cos_kernel<T: Bits>(x: T) -> (T, T) {
     let z = r * r;
     // each constant splat by hand: `array::map` is a function LLVM may leave out of
     // line, compiled without the caller's instruction set (each splat then a call)
-    let [s1, s2, s3, s4, s5, s6] = [c(k.sin[0]), c(k.sin[1]), c(k.sin[2]), c(k.sin[3]), c(k.sin[4]), c(k.sin[5])];
+    let [s1, s2, s3, s4, s5, s6] =
+        [c(k.sin[0]), c(k.sin[1]), c(k.sin[2]), c(k.sin[3]), c(k.sin[4]), c(k.sin[5])];
     let sin_poly = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
     let s = r + r * z * (s1 + z * sin_poly);
-    let [c1, c2, c3, c4, c5, c6] = [c(k.cos[0]), c(k.cos[1]), c(k.cos[2]), c(k.cos[3]), c(k.cos[4]), c(k.cos[5])];
+    let [c1, c2, c3, c4, c5, c6] =
+        [c(k.cos[0]), c(k.cos[1]), c(k.cos[2]), c(k.cos[3]), c(k.cos[4]), c(k.cos[5])];
     let cos_poly = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
     let hz = c(0.5) * z;
     let w = c(1.0) - hz;

@@ -157,6 +157,9 @@ impl<'a> StepReader<'a> {
     }
 }
 
+/// Rows interleaved at a time by [`LaneHeights::new`]: 256 rows of 8 lanes, 16 KiB.
+const BLOCK_ROWS: usize = 256;
+
 /// The heights under O, O₁, W of up to [`crate::lanes::MAX_LANES`] runs at the step
 /// times, read from lane-interleaved copies of the runs' profiles: sample i of lane l
 /// at `i·T::WIDTH + l`, so a point's height at a step is two packed loads and
@@ -209,9 +212,16 @@ impl<T: Real> LaneHeights<T> {
             let rows_held = needed.min(len(leader));
             let src: [&[f64]; MAX_LANES] =
                 std::array::from_fn(|l| lane(l)[leader].heights.get(..rows_held).unwrap_or(&[]));
-            let mut buf = Vec::with_capacity(rows_held * stride);
-            for i in 0..rows_held {
-                buf.extend(src[..stride].iter().map(|s| s.get(i).copied().unwrap_or(0.0)));
+            // interleaved in blocks of rows that stay in the L1 cache, one lane's
+            // contiguous run of samples at a time (a plain strided copy)
+            let mut buf = vec![0.0; rows_held * stride];
+            for (b, rows) in buf.chunks_mut(BLOCK_ROWS * stride).enumerate() {
+                for (l, s) in src[..stride].iter().enumerate() {
+                    let part = s.get(b * BLOCK_ROWS..).unwrap_or(&[]);
+                    for (row, &v) in rows.chunks_exact_mut(stride).zip(part) {
+                        row[l] = v;
+                    }
+                }
             }
             for m in members() {
                 rows[m] = (sources.len(), len(leader) - len(m));

@@ -455,7 +455,9 @@ impl Synthesizer {
     pub fn generate_lanes(&mut self, seed: u64, runs: &[u64], outs: &mut [Vec<f64>]) {
         match &mut self.inner {
             Inner::Spectral(s) => s.generate_lanes(seed, runs, 0.0, self.dx, outs),
-            Inner::Measured(m) => outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out)),
+            Inner::Measured(m) => {
+                outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out))
+            }
         }
     }
 

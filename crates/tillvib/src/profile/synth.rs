@@ -96,7 +96,7 @@ use super::rng::NoiseReader;
 use super::spectrum::IsoSpectrum;
 use crate::dispatch::{self, Kernel as SimdKernel, Simd};
 use crate::error::{Error, Result};
-use crate::lanes::{MAX_LANES, Real};
+use crate::lanes::{MAX_LANES, Real, each};
 
 /// The kernel covers at least this many of the longest waves of the band.
 pub const KERNEL_WAVES: f64 = 8.0;
@@ -551,13 +551,18 @@ impl SimdKernel for LaneHeights<'_> {
             match self.interp.phases.get(p) {
                 Some(row) => {
                     let (r, a) = (&row.groups, T::splat(a));
-                    let w = |j: usize| T::splat(r[j]);
                     let mut lane = 0;
                     while lane < lanes {
-                        let c = |j: usize| T::load(&chunk[j * MAX_LANES + lane..]);
-                        let sum = |o: usize, l: usize| (w(o + l) * c(l) + w(o + 4 + l) * c(4 + l)) + w(o + 8 + l) * c(8 + l);
-                        let (s0, s1, s2, s3) = (sum(0, 0), sum(0, 1), sum(0, 2), sum(0, 3));
-                        let (d0, d1, d2, d3) = (sum(12, 0), sum(12, 1), sum(12, 2), sum(12, 3));
+                        // the closure inlined by force: one LLVM leaves out of line loses the kernel's
+                        // instruction set, and each lane operation in it is a call
+                        let c: [T; INTERP_TAPS] = each(
+                            #[inline(always)]
+                            |j| T::load(&chunk[j * MAX_LANES + lane..]),
+                        );
+                        let (s0, s1) = (three(r, 0, 0, &c), three(r, 0, 1, &c));
+                        let (s2, s3) = (three(r, 0, 2, &c), three(r, 0, 3, &c));
+                        let (d0, d1) = (three(r, 12, 0, &c), three(r, 12, 1, &c));
+                        let (d2, d3) = (three(r, 12, 2, &c), three(r, 12, 3, &c));
                         let h = ((s0 + s1) + (s2 + s3)) + a * ((d0 + d1) + (d2 + d3));
                         let h = h.unpack();
                         for (l, out) in outs.iter_mut().enumerate().skip(lane).take(T::WIDTH) {
@@ -572,6 +577,13 @@ impl SimdKernel for LaneHeights<'_> {
         }
         i
     }
+}
+
+/// Lane `l` of [`Interpolator::height_at`]'s four-lane sum over the row's group at `o`
+/// (0: the weights A, 12: their steps D): (r_l c_l + r_{4+l} c_{4+l}) + r_{8+l} c_{8+l}.
+#[inline(always)]
+fn three<T: Real>(r: &[f64; 2 * INTERP_TAPS], o: usize, l: usize, c: &[T; INTERP_TAPS]) -> T {
+    (T::splat(r[o + l]) * c[l] + T::splat(r[o + 4 + l]) * c[4 + l]) + T::splat(r[o + 8 + l]) * c[8 + l]
 }
 
 /// A synthesizer of the surface: the coarse profile streamed through a window of
@@ -667,7 +679,14 @@ impl Surface {
     /// of `seed`, up to [`MAX_LANES`] runs at once: the bits of [`Surface::generate`]
     /// run by run, at a fraction of its cost (the positions' phases and table rows are
     /// found once for all runs, and the lanes' weighted sums run side by side).
-    pub(crate) fn generate_lanes(&mut self, seed: u64, runs: &[u64], start: f64, dx: f64, outs: &mut [Vec<f64>]) {
+    pub(crate) fn generate_lanes(
+        &mut self,
+        seed: u64,
+        runs: &[u64],
+        start: f64,
+        dx: f64,
+        outs: &mut [Vec<f64>],
+    ) {
         self.generate_lanes_on(Simd::current(), seed, runs, start, dx, outs);
     }
 
