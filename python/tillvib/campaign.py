@@ -58,6 +58,11 @@ METHODS = ("rk4", "dopri5")
 ENGINE_CACHE = 4
 
 
+DEFAULT_TOLERANCE = 0.02
+"""The depth-deviation band every campaign and design metric counts by default, m (the
+one spelling of it: the design tools take it from here)."""
+
+
 @dataclass(frozen=True, eq=False)
 class Campaign:
     """A campaign: ``runs`` runs (profiles ``(seed, 0) … (seed, runs − 1)``) of
@@ -86,7 +91,7 @@ class Campaign:
     """Time step, s (None: 40 steps per period of the fastest mode, see docs/model.md §2.5)."""
     warmup: float | None = None
     """Time not counted in the statistics, s (None: 5 time constants of the slowest mode)."""
-    tolerance: float = 0.02
+    tolerance: float = DEFAULT_TOLERANCE
     """The depth-deviation band of the exceedance statistics and the histogram, m."""
     control: bool = True
     """A nonlinear run also steps the exact linear model and keeps its control statistics."""

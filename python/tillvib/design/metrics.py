@@ -32,6 +32,7 @@ import math
 from typing import Any
 
 from tillvib._core import ParameterError
+from tillvib.campaign import DEFAULT_TOLERANCE
 from tillvib.errors import invalid
 from tillvib.field import FieldLike, as_field
 from tillvib.implement import Implement, at_speed
@@ -68,7 +69,7 @@ METRIC_GROUPS: dict[str, tuple[str, ...]] = {
 
 
 def linear_metrics(
-    implement: Implement, field: FieldLike, speed: float, tolerance: float = 0.02
+    implement: Implement, field: FieldLike, speed: float, tolerance: float = DEFAULT_TOLERANCE
 ) -> dict[str, float]:
     """Every column of :data:`METRICS` for one implement, from its linear model (one
     quadrature in the core for σ_h and both σ_F: :meth:`Implement.variance`).

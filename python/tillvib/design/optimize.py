@@ -23,6 +23,7 @@ import numpy as np
 
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
+from tillvib.campaign import DEFAULT_TOLERANCE
 from tillvib.design.metrics import METRIC_GROUPS, METRICS, linear_metrics, metric_or_callable
 from tillvib.errors import invalid, unknown
 from tillvib.field import as_field
@@ -191,7 +192,7 @@ def optimize(
     speed: float,
     objective: str | Callable[[Implement, Any, float], float] = "rms_depth_deviation",
     constraints: Mapping[str, Any] | None = None,
-    tolerance: float = 0.02,
+    tolerance: float = DEFAULT_TOLERANCE,
     starts: int = 4,
     seed: int = 0,
     maxiter: int = 100,

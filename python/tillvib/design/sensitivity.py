@@ -22,6 +22,7 @@ import numpy as np
 
 from tillvib import validate as check
 from tillvib._core import ParameterError, TillvibError
+from tillvib.campaign import DEFAULT_TOLERANCE
 from tillvib.design.metrics import METRICS, linear_metrics, metric_or_callable
 from tillvib.errors import invalid
 from tillvib.field import Field, FieldLike, as_field, soil_to_dict
@@ -123,7 +124,7 @@ def sensitivity(
     metric: str | Callable[[Implement, Any, float], float] = "rms_depth_deviation",
     params: Sequence[str] | None = None,
     step: float = 1e-3,
-    tolerance: float = 0.02,
+    tolerance: float = DEFAULT_TOLERANCE,
 ) -> SensitivityResult:
     """Normalised sensitivities of ``metric`` (a column of
     :data:`tillvib.design.metrics.METRICS` or a callable ``(implement, field, speed) ->
