@@ -99,8 +99,10 @@ def study(name: str, cls: str, speed: float, runs: int, duration: float, dt: flo
             parts["integrator"].append(got - dp)
             parts["input"].append(dp - sub)
             parts["counting"].append(sub - fine)
-        print(f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, {model}, dt = {dt * 1e3:g} ms, {runs} runs")
-        print("  half-width (1000 runs): " + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half)))
+        print(
+            f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, {model}, dt = {dt * 1e3:g} ms, {runs} runs"
+        )
+        print("  half-width (1000 runs): " + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half, strict=True)))
         print(f"  {'part':<11}" + "".join(f"{s:>26}" for s in STATS))
         for part, rows in parts.items():
             e = np.array(rows)
@@ -112,7 +114,9 @@ def study(name: str, cls: str, speed: float, runs: int, duration: float, dt: flo
             print(f"  {part:<11}" + "".join(f"{c:>26}" for c in cells))
 
 
-def convergence(name: str, cls: str, speed: float, runs: int, duration: float, steps: list[float]) -> None:
+def convergence(
+    name: str, cls: str, speed: float, runs: int, duration: float, steps: list[float]
+) -> None:
     """Each headline figure's bias at each step against the step/16 reference on the same
     runs (the campaign mean's bias is the mean of the paired per-run differences), in
     1000-run half-widths 1.96 σ_run/√1000, and the observed order between steps."""
@@ -123,23 +127,37 @@ def convergence(name: str, cls: str, speed: float, runs: int, duration: float, s
     def figures(dt: float) -> np.ndarray:
         st = tv.batch(imp, field, speed, duration, runs=runs, seed=0, dt=dt, warmup=warmup).stats
         lift = st["liftoff_fraction"]
-        return np.column_stack([st["rms_depth_deviation"], st["exceedance_fraction"], lift[:, 0], lift[:, 1]])
+        return np.column_stack(
+            [st["rms_depth_deviation"], st["exceedance_fraction"], lift[:, 0], lift[:, 1]]
+        )
 
     ref = figures(min(steps) / 16)
     half = 1.96 * ref.std(axis=0, ddof=1) / np.sqrt(1000.0)
-    print(f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, nonlinear RK4, {runs} runs of {duration:g} s")
-    print("  reference dt = %g ms; half-width (1000 runs): " % (min(steps) / 16 * 1e3)
-          + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half)))
+    print(
+        f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, nonlinear RK4, {runs} runs of {duration:g} s"
+    )
+    print(
+        "  reference dt = %g ms; half-width (1000 runs): " % (min(steps) / 16 * 1e3)
+        + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half, strict=True))
+    )
     print(f"  {'dt, ms':<8}" + "".join(f"{s:>30}" for s in STATS))
     previous = None
     for dt in sorted(steps, reverse=True):
-        d = figures(dt) - ref
+        try:
+            d = figures(dt) - ref
+        except tv.TillvibError as e:
+            print(f"  {dt * 1e3:<8g} refused: {str(e).splitlines()[0][:100]}")
+            continue
         bias, se = d.mean(axis=0), d.std(axis=0, ddof=1) / np.sqrt(runs)
         size = np.sqrt(np.mean(d**2, axis=0))
         cells = []
         for k in range(len(STATS)):
             hw = bias[k] / half[k] if half[k] > 0 else float("nan")
-            order = np.log2(previous[k] / size[k]) if previous is not None and size[k] > 0 else float("nan")
+            order = (
+                np.log2(previous[k] / size[k])
+                if previous is not None and size[k] > 0
+                else float("nan")
+            )
             cells.append(f"{bias[k]:+.2e}±{se[k]:.0e} {hw:+6.2f}h p{order:4.1f}")
         previous = size
         print(f"  {dt * 1e3:<8g}" + "".join(f"{c:>30}" for c in cells))
@@ -154,7 +172,9 @@ def main() -> None:
     ap.add_argument("--classes", default="C,E")
     ap.add_argument("--speeds", default="12")
     ap.add_argument(
-        "--convergence", default="", help="steps in s, e.g. 4e-3,2e-3,1e-3: the bias-vs-dt table instead"
+        "--convergence",
+        default="",
+        help="steps in s, e.g. 4e-3,2e-3,1e-3: the bias-vs-dt table instead",
     )
     a = ap.parse_args()
     for name in a.presets.split(","):

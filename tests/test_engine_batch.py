@@ -73,15 +73,40 @@ def test_trace_statistics_recomputed_with_numpy(row_unit):
     f = tr.roller_force[counted]
     c = tr.in_contact[counted]
     assert dh.size == round((4.0 - tr.warmup) / tr.dt) + 1
-    assert st["mean_depth_deviation"] == pytest.approx(dh.mean(), rel=1e-10, abs=1e-15)
-    assert st["rms_depth_deviation"] == pytest.approx(np.sqrt(np.mean(dh**2)), rel=1e-12)
+
+    # a nonlinear run's time means are by the trapezoid rule (docs/model.md §4.4)
+    def tmean(v):
+        return (np.sum(v, axis=0) - 0.5 * (v[0] + v[-1])) / (len(v) - 1)
+
+    assert st["mean_depth_deviation"] == pytest.approx(tmean(dh), rel=1e-10, abs=1e-15)
+    assert st["rms_depth_deviation"] == pytest.approx(np.sqrt(tmean(dh**2)), rel=1e-12)
     assert st["max_abs_depth_deviation"] == np.abs(dh).max()
-    assert st["exceedance_fraction"] == np.mean(np.abs(dh) > 0.005)
+    # a nonlinear run's time fractions locate each crossing within its step
+    # (docs/model.md §4.4): the share of each step the linear interpolant spends beyond
+    e = np.abs(dh) - 0.005
+    a, b = e[:-1], e[1:]
+    cross = a * b < 0
+    share = np.where(
+        cross,
+        (np.maximum(a, 0) + np.maximum(b, 0)) / np.where(cross, np.abs(a) + np.abs(b), 1.0),
+        0.5 * ((a > 0).astype(float) + (b > 0)),
+    )
+    assert st["exceedance_fraction"] == pytest.approx(share.mean(), rel=1e-12)
     assert st["exceedance_fraction"] > 0.0
-    np.testing.assert_array_equal(st["liftoff_fraction"], np.mean(~c, axis=0))
+    # it differs from the sample count by less than a step per crossing
+    crossings = np.sum(cross)
+    assert abs(st["exceedance_fraction"] - np.mean(np.abs(dh) > 0.005)) <= (crossings + 2) / (
+        dh.size - 1
+    )
+    # the lift-off fractions locate the zeros of the contact measure (not in the trace):
+    # within a step per lift-off and landing of the sample count
+    events = np.sum(c[:-1] != c[1:], axis=0)
+    assert np.all(
+        np.abs(st["liftoff_fraction"] - np.mean(~c, axis=0)) <= (events + 2) / (dh.size - 1)
+    )
     np.testing.assert_array_equal(st["liftoff_count"], np.sum(c[:-1] & ~c[1:], axis=0))
     np.testing.assert_array_equal(st["min_roller_force"], f.min(axis=0))
-    np.testing.assert_allclose(st["rms_roller_force"], np.sqrt(np.mean(f**2, axis=0)), rtol=1e-12)
+    np.testing.assert_allclose(st["rms_roller_force"], np.sqrt(tmean(f**2)), rtol=1e-12)
 
 
 def test_liftoff_reported_and_force_never_negative(row_unit):

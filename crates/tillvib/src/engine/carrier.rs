@@ -24,7 +24,9 @@ use crate::engine::expectation::View;
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::rk4::{Rhs, Stage, step};
-use crate::engine::track::{LaneHeights, Layout, Soil, StepReader, Track};
+use crate::engine::track::{
+    LaneHeights, Layout, Soil, StepReader, Track, cubic_mid, cubic_rates, extrapolated_before,
+};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
 use crate::{Error, Result};
@@ -346,7 +348,13 @@ impl<'a, T: Real> Lanes<'a, T> {
         // the implement's part of the state, in the layout of the linear model's runs
         let state =
             if run.dof == 2 { [x[0], x[1], x[nc], x[nc + 1]] } else { [x[0], x[nc], T::zero(), T::zero()] };
-        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, penetration: [T::zero(); 2], state }
+        Sample {
+            depth_deviation: u0[2] - dz_w,
+            roller_force: force,
+            penetration: [T::zero(); 2],
+            contact: force,
+            state,
+        }
     }
 
     #[allow(clippy::needless_range_loop)]
@@ -512,8 +520,9 @@ impl<T: Real> Rhs<T, STATE> for &mut MovingRhs<'_, T> {
 }
 
 /// The nonlinear implement on its carrier stepped by RK4 over up to `T::WIDTH` runs,
-/// the soil under the implement and under the tyres held linearly over each step
-/// (first-order hold), as for [`crate::engine::rk4::NonlinearLanes`].
+/// each stage reading the soil under the implement and under the tyres at its own time
+/// (the cubic through the heights at t_{n−1} … t_{n+2}), as for
+/// [`crate::engine::rk4::NonlinearLanes`].
 pub(crate) struct MovingLanes<'a, T> {
     imp: &'a Implement,
     carrier: &'a CarrierParams,
@@ -521,14 +530,39 @@ pub(crate) struct MovingLanes<'a, T> {
     tyres: &'a LaneHeights<T>,
     /// The soil factors at the step times (docs/model.md §3.8), if the soil varies.
     factors: Option<&'a LaneHeights<T>>,
-    /// The factors at the current step (1 over uniform soil).
-    f0: [T; 3],
+    /// The factors at the steps n − 1, n, n + 1 of the current step n (1 over uniform
+    /// soil).
+    f: [[T; 3]; 3],
     x: [T; STATE],
-    u0: [T; 3],
-    t0: [T; 3],
+    /// The heights under O, O₁, W and under the tyres at the steps n − 1, n, n + 1.
+    u: [[T; 3]; 3],
+    t: [[T; 3]; 3],
     dt: f64,
-    inv_dt: T,
+    /// 1/(6 dt), the cubic's rates' scale.
+    inv_6dt: T,
     depth_star: T,
+}
+
+/// The first three of the heights at steps 0, 1, 2 of `h`: those at the steps −1
+/// (extrapolated), 0 and 1.
+#[inline(always)]
+fn opening<T: Real>(h: &LaneHeights<T>) -> [[T; 3]; 3] {
+    let (u0, u1, u2) = (h.surface_at(0), h.surface_at(1), h.surface_at(2));
+    [each(|p| extrapolated_before(u0[p], u1[p], u2[p])), u0, u1]
+}
+
+/// The heights at t_n, t_n + dt/2, t_{n+1} and the rates then of the cubic through
+/// `u` (steps n − 1 … n + 1) and `u2` (step n + 2), per point.
+#[inline(always)]
+fn stages<T: Real>(u: &[[T; 3]; 3], u2: &[T; 3], inv_6dt: T) -> ([[T; 3]; 3], [[T; 3]; 3]) {
+    let [um, u0, u1] = *u;
+    let r = [
+        cubic_rates(um[0], u0[0], u1[0], u2[0], inv_6dt),
+        cubic_rates(um[1], u0[1], u1[1], u2[1], inv_6dt),
+        cubic_rates(um[2], u0[2], u1[2], u2[2], inv_6dt),
+    ];
+    let mid = each(|p| cubic_mid(um[p], u0[p], u1[p], u2[p]));
+    ([u0, mid, u1], [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]])
 }
 
 impl<'a, T: Real> MovingLanes<'a, T> {
@@ -565,22 +599,22 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             heights,
             tyres,
             factors: None,
-            f0: [T::one(); 3],
+            f: [[T::one(); 3]; 3],
             x: start.map(T::pack),
-            u0: heights.at(0),
-            t0: tyres.at(0),
+            u: opening(heights),
+            t: opening(tyres),
             dt,
-            inv_dt: T::splat(1.0 / dt),
+            inv_6dt: T::splat(1.0 / (6.0 * dt)),
             depth_star: T::splat(depth_star),
         })
     }
 
-    /// The same lanes with the soil factors `factors` at O, O₁, W held linearly over
-    /// each step like the heights (docs/model.md §3.8); None: uniform soil.
+    /// The same lanes with the soil factors `factors` at O, O₁, W read at each stage's
+    /// time like the heights (docs/model.md §3.8); None: uniform soil.
     #[inline(always)]
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {
-            self.f0 = f.at(0);
+            self.f = opening(f);
         }
         self.factors = factors;
         self
@@ -592,6 +626,7 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
             penetration: ev.penetration,
+            contact: ev.contact,
             state: [x[0], x[1], x[2], x[3]],
         }
     }
@@ -607,47 +642,58 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
-        let half = T::splat(0.5);
-        let (u0, t0) = (self.u0, self.t0);
-        let (u1, t1): ([T; 3], [T; 3]) = (self.heights.at(n + 1), self.tyres.at(n + 1));
-        let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
+        // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
+        let (u2, t2): ([T; 3], [T; 3]) = (self.heights.surface_at(n + 2), self.tyres.surface_at(n + 2));
+        let (h, r) = stages(&self.u, &u2, self.inv_6dt);
         let soil = [
-            SoilInput { height: u0, rate },
-            SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
-            SoilInput { height: u1, rate },
+            SoilInput { height: h[0], rate: r[0] },
+            SoilInput { height: h[1], rate: r[1] },
+            SoilInput { height: h[2], rate: r[2] },
         ];
-        let tyre_rate = [(t1[0] - t0[0]) * self.inv_dt, (t1[1] - t0[1]) * self.inv_dt];
-        let tyre_mid = [half * (t0[0] + t1[0]), half * (t0[1] + t1[1])];
-        let tyres = [([t0[0], t0[1]], tyre_rate), (tyre_mid, tyre_rate), ([t1[0], t1[1]], tyre_rate)];
-        let (f0, f1) = match self.factors {
-            Some(f) => (self.f0, f.at(n + 1)),
-            None => (self.f0, self.f0),
+        let (th, tr) = stages(&self.t, &t2, self.inv_6dt);
+        let two = |v: [T; 3]| [v[0], v[1]];
+        let tyres = [(two(th[0]), two(tr[0])), (two(th[1]), two(tr[1])), (two(th[2]), two(tr[2]))];
+        let [fm, f0, f1] = self.f;
+        let (factor, f2) = match self.factors {
+            Some(f) => {
+                let f2 = f.surface_at(n + 2);
+                ([f0, each(|p| cubic_mid(fm[p], f0[p], f1[p], f2[p])), f1], f2)
+            }
+            None => ([f0; 3], f0),
         };
-        let factor = [f0, each(|p| half * (f0[p] + f1[p])), f1];
         let zero = T::zero();
-        let blank =
-            Evaluation { qdd: [zero; 2], roller_force: [zero; 2], penetration: [zero; 2], depth: zero };
+        let blank = Evaluation {
+            qdd: [zero; 2],
+            roller_force: [zero; 2],
+            penetration: [zero; 2],
+            contact: [zero; 2],
+            depth: zero,
+        };
         let mut rhs = MovingRhs { imp: self.imp, carrier: self.carrier, soil, factor, tyres, start: blank };
         let next = step(x, self.dt, &mut rhs);
         let sample = self.sample(&rhs.start, x);
         out.push(n, &sample, self);
-        self.u0 = u1;
-        self.t0 = t1;
-        self.f0 = f1;
+        self.u = [self.u[1], self.u[2], u2];
+        self.t = [self.t[1], self.t[2], t2];
+        self.f = [f0, f1, f2];
         Ok(next)
     }
 
     #[inline(always)]
     fn last(&mut self, x: &[T; STATE], steps: usize) -> Sample<T> {
-        let (before, at) = (self.heights.at(steps - 1), self.u0);
-        let (tyre_before, tyre_at) = (self.tyres.at(steps - 1), self.t0);
-        let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
-        let tyre_rate =
-            [(tyre_at[0] - tyre_before[0]) * self.inv_dt, (tyre_at[1] - tyre_before[1]) * self.inv_dt];
+        // the rates at the end of the last step's cubic (steps N − 2 … N + 1)
+        let k = self.inv_6dt;
+        let end = |b: [T; 3], u: &[[T; 3]; 3]| -> [T; 3] {
+            each(|p| cubic_rates(b[p], u[0][p], u[1][p], u[2][p], k)[2])
+        };
+        let (at, tyre_at) = (self.u[1], self.t[1]);
+        let soil = SoilInput { height: at, rate: end(self.heights.surface_at(steps - 2), &self.u) };
+        let tr = end(self.tyres.surface_at(steps - 2), &self.t);
+        let tyre_rate = [tr[0], tr[1]];
         let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
         let ydd = self.carrier.accelerations(y, yd, [tyre_at[0], tyre_at[1]], tyre_rate);
         let base = self.carrier.base_motion(y, yd, ydd);
-        let ev = self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &soil, &base, self.f0);
+        let ev = self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &soil, &base, self.f[1]);
         self.sample(&ev, x)
     }
 
@@ -708,7 +754,7 @@ impl<'a, 't> MovingRun<'a, 't> {
         self
     }
 
-    /// The factors at t_n + frac·dt, held linearly over the step (1 over uniform soil).
+    /// The factors at t_n + frac·dt, the cubic of [`Track::at`] (1 over uniform soil).
     fn factor(factors: Option<&Track<'_>>, n: usize, frac: f64) -> [f64; 3] {
         factors.map_or([1.0; 3], |f| f.at(n, frac).height)
     }
@@ -741,6 +787,7 @@ impl<'a, 't> MovingRun<'a, 't> {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
             penetration: ev.penetration,
+            contact: ev.contact,
             state: [x[0], x[1], x[2], x[3]],
         }
     }

@@ -163,8 +163,10 @@ impl<const N: usize> Dopri5<N> {
 }
 
 /// The nonlinear model (docs/model.md §2.3) over one run by Dormand–Prince, from rest in
-/// the equilibrium on the heights at t = 0, restarted at every step time (where the
-/// first-order-hold input has its kinks), so it only sees a smooth right-hand side.
+/// the equilibrium on the heights at t = 0, each stage reading the soil at its own time
+/// ([`Track::at`]: the cubic through the heights at t_{n−1} … t_{n+2}), restarted at
+/// every step time (where one step's cubic gives way to the next), so it only sees a
+/// smooth input.
 pub(crate) struct NonlinearRun<'a, 't> {
     imp: &'a Implement,
     track: &'a Track<'t>,
@@ -198,7 +200,7 @@ impl<'a, 't> NonlinearRun<'a, 't> {
         self
     }
 
-    /// The factors at t_n + frac·dt, held linearly over the step (1 without variability).
+    /// The factors at t_n + frac·dt, the cubic of [`Track::at`] (1 without variability).
     fn factor(factors: Option<&Track<'_>>, n: usize, frac: f64) -> [f64; 3] {
         factors.map_or([1.0; 3], |f| f.at(n, frac).height)
     }
@@ -215,6 +217,7 @@ impl<'a, 't> NonlinearRun<'a, 't> {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
             penetration: ev.penetration,
+            contact: ev.contact,
             state: x,
         }
     }

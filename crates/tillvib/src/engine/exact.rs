@@ -319,7 +319,13 @@ impl<'a, T: Real> LinearLanes<'a, T> {
             }
         }
         // the linear model has no domain to leave: its penetrations are not followed
-        Sample { depth_deviation: u0[2] - dz_w, roller_force: force, penetration: [T::zero(); 2], state: *x }
+        Sample {
+            depth_deviation: u0[2] - dz_w,
+            roller_force: force,
+            penetration: [T::zero(); 2],
+            contact: force,
+            state: *x,
+        }
     }
 
     /// Roller r's force over the input piece ending at `u1`, given the roller points'

@@ -23,6 +23,9 @@ pub(crate) struct Sample<T> {
     pub roller_force: [T; 2],
     /// Roller penetrations, front and rear, m (nonlinear runs; zero for the linear).
     pub penetration: [T; 2],
+    /// Each roller's contact measure ([`crate::mechanism::Evaluation::contact`]; the
+    /// signed force of the linear model), whose zeros the statistics locate.
+    pub contact: [T; 2],
     /// The integrator's state at that time.
     pub state: [T; 4],
 }

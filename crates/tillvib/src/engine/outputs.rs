@@ -97,6 +97,9 @@ pub(crate) struct Sampling {
     pub control: bool,
     /// The depth deviations whose crossings each run counts.
     pub thresholds: Thresholds,
+    /// Whether the time fractions are located within the steps (nonlinear runs) or
+    /// counted per sample (linear runs, docs/model.md §4.4).
+    pub located: bool,
 }
 
 /// A lane group's outputs: the statistics accumulated in SIMD lanes, the histogram,
@@ -128,7 +131,7 @@ impl<T: Real> Outputs<T> {
     pub(crate) fn new(sampling: Sampling, keep: &[Keep], cancel: Option<Arc<AtomicBool>>) -> Outputs<T> {
         let tol = sampling.tolerance;
         Outputs {
-            stats: LaneStats::new(tol).with_thresholds(sampling.thresholds),
+            stats: LaneStats::new(tol).with_thresholds(sampling.thresholds).with_located(sampling.located),
             controls: sampling.control.then(|| LaneControls::new(tol)),
             histograms: LaneHistograms::new(tol, keep.len()),
             lanes: keep
@@ -201,7 +204,7 @@ impl<T: Real> Outputs<T> {
             }
         }
         if n >= self.warmup_steps {
-            self.stats.push(dh, force);
+            self.stats.push(dh, force, sample.contact);
             self.histograms.push(dh);
             if self.spectra {
                 let d = dh.unpack();

@@ -8,7 +8,7 @@
 use crate::Result;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
-use crate::engine::track::{LaneHeights, StepReader};
+use crate::engine::track::{LaneHeights, StepReader, cubic_mid, cubic_rates, extrapolated_before};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
 
@@ -127,8 +127,9 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
 }
 
 /// The nonlinear model (docs/model.md §2.3) stepped by RK4 over up to `T::WIDTH` runs at
-/// once, each lane starting at rest in the equilibrium on its heights at t = 0, the
-/// soil held linearly over each step (first-order hold).
+/// once, each lane starting at rest in the equilibrium on its heights at t = 0, each
+/// stage reading the soil at its own time: the cubic through the heights at
+/// t_{n−1} … t_{n+2} (docs/model.md §4.2; [`crate::engine::track::cubic_mid`]).
 ///
 /// It borrows the lane heights rather than owning them (a struct with a destructor has
 /// its address taken by the drop call), and builds the right-hand side afresh each step
@@ -139,8 +140,11 @@ pub(crate) struct NonlinearLanes<'a, T> {
     heights: &'a LaneHeights<T>,
     /// The soil factors at the step times (docs/model.md §3.8), if the soil varies.
     factors: Option<&'a LaneHeights<T>>,
-    /// The factors at the current step (1 without soil variability).
+    /// The factors at the steps n − 1, n, n + 1 of the current step n (1 without soil
+    /// variability).
+    fm: [T; 3],
     f0: [T; 3],
+    f1: [T; 3],
     /// The start posture, the right-hand side's initial `base` (overwritten by each
     /// step's first stage before it is read).
     base: Posture<T>,
@@ -148,10 +152,13 @@ pub(crate) struct NonlinearLanes<'a, T> {
     blank: Evaluation<T>,
     /// The state at t = 0.
     x: [T; 4],
+    /// The heights at the steps n − 1, n, n + 1 of the current step n.
+    um: [T; 3],
     u0: [T; 3],
+    u1: [T; 3],
     dt: f64,
-    inv_dt: T,
-    half: T,
+    /// 1/(6 dt), the cubic's rates' scale.
+    inv_6dt: T,
     depth_star: T,
 }
 
@@ -179,33 +186,45 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         dt: f64,
         depth_star: f64,
     ) -> Self {
-        let u0 = heights.at(0);
+        let (u0, u1, u2) = (heights.surface_at(0), heights.surface_at(1), heights.surface_at(2));
+        let um = each(|p| extrapolated_before(u0[p], u1[p], u2[p]));
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
-        let blank =
-            Evaluation { qdd: [zero; 2], roller_force: [zero; 2], penetration: [zero; 2], depth: zero };
+        let blank = Evaluation {
+            qdd: [zero; 2],
+            roller_force: [zero; 2],
+            penetration: [zero; 2],
+            contact: [zero; 2],
+            depth: zero,
+        };
         NonlinearLanes {
             imp,
             heights,
             factors: None,
+            fm: [T::one(); 3],
             f0: [T::one(); 3],
+            f1: [T::one(); 3],
             base,
             blank,
             x,
+            um,
             u0,
+            u1,
             dt,
-            inv_dt: T::splat(1.0 / dt),
-            half: T::splat(0.5),
+            inv_6dt: T::splat(1.0 / (6.0 * dt)),
             depth_star: T::splat(depth_star),
         }
     }
 
-    /// The same lanes with the soil factors `factors` at O, O₁, W held linearly over
-    /// each step like the heights (docs/model.md §3.8); None: uniform soil.
+    /// The same lanes with the soil factors `factors` at O, O₁, W read at each stage's
+    /// time like the heights (docs/model.md §3.8); None: uniform soil.
     #[inline(always)]
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {
-            self.f0 = f.at(0);
+            let (f0, f1, f2) = (f.surface_at(0), f.surface_at(1), f.surface_at(2));
+            self.fm = each(|p| extrapolated_before(f0[p], f1[p], f2[p]));
+            self.f0 = f0;
+            self.f1 = f1;
         }
         self.factors = factors;
         self
@@ -222,20 +241,32 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
-        let (u0, half) = (self.u0, self.half);
-        // first-order hold over the step: linear heights, constant rates
-        let u1: [T; 3] = self.heights.at(n + 1);
-        let rate = each(|p| (u1[p] - u0[p]) * self.inv_dt);
-        let soil = [
-            SoilInput { height: u0, rate },
-            SoilInput { height: each(|p| half * (u0[p] + u1[p])), rate },
-            SoilInput { height: u1, rate },
+        let (um, u0, u1) = (self.um, self.u0, self.u1);
+        // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
+        let u2: [T; 3] = self.heights.surface_at(n + 2);
+        // spelled out, not an array map (which LLVM may leave out of line)
+        let k = self.inv_6dt;
+        let r = [
+            cubic_rates(um[0], u0[0], u1[0], u2[0], k),
+            cubic_rates(um[1], u0[1], u1[1], u2[1], k),
+            cubic_rates(um[2], u0[2], u1[2], u2[2], k),
         ];
-        let (f0, f1) = match self.factors {
-            Some(f) => (self.f0, f.at(n + 1)),
-            None => (self.f0, self.f0),
+        let soil = [
+            SoilInput { height: u0, rate: [r[0][0], r[1][0], r[2][0]] },
+            SoilInput {
+                height: each(|p| cubic_mid(um[p], u0[p], u1[p], u2[p])),
+                rate: [r[0][1], r[1][1], r[2][1]],
+            },
+            SoilInput { height: u1, rate: [r[0][2], r[1][2], r[2][2]] },
+        ];
+        let (fm, f0, f1) = (self.fm, self.f0, self.f1);
+        let (factor, f2) = match self.factors {
+            Some(f) => {
+                let f2 = f.surface_at(n + 2);
+                ([f0, each(|p| cubic_mid(fm[p], f0[p], f1[p], f2[p])), f1], f2)
+            }
+            None => ([f0; 3], f0),
         };
-        let factor = [f0, each(|p| half * (f0[p] + f1[p])), f1];
         let mut rhs = Nonlinear { imp: self.imp, soil, factor, start: self.blank, base: self.base };
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
@@ -244,25 +275,29 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
             penetration: ev.penetration,
+            contact: ev.contact,
             state: *x,
         };
         out.push(n, &sample, self);
-        self.u0 = u1;
-        self.f0 = f1;
+        (self.um, self.u0, self.u1) = (u0, u1, u2);
+        (self.fm, self.f0, self.f1) = (f0, f1, f2);
         Ok(next)
     }
 
     #[inline(always)]
     fn last(&mut self, x: &[T; 4], steps: usize) -> Sample<T> {
-        // the last sample keeps the last step's rate (recomputed: the same operations)
+        // the last sample: the rate at the end of the last step's cubic (recomputed: the
+        // same operations)
         let x = *x;
-        let (before, at) = (self.heights.at(steps - 1), self.u0);
-        let soil = SoilInput { height: at, rate: each(|p| (at[p] - before[p]) * self.inv_dt) };
+        let (before, um, at, u1) = (self.heights.surface_at(steps - 2), self.um, self.u0, self.u1);
+        let rate = each(|p| cubic_rates(before[p], um[p], at[p], u1[p], self.inv_6dt)[2]);
+        let soil = SoilInput { height: at, rate };
         let ev = self.imp.evaluate_scaled([x[0], x[1]], [x[2], x[3]], &soil, self.f0);
         Sample {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,
             penetration: ev.penetration,
+            contact: ev.contact,
             state: x,
         }
     }

@@ -596,6 +596,7 @@ impl Simulation {
                 && self.implement.params().rollers.iter().any(|r| r.p > 1.0),
             control: self.plan.has_control(),
             thresholds: self.settings.thresholds,
+            located: self.settings.model == Model::Nonlinear,
         }
     }
 

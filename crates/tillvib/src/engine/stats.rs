@@ -92,6 +92,17 @@ pub struct RunStats {
     pub max_abs_depth_deviation: f64,
     exceed: u64,
     lifted: [u64; 2],
+    /// The time outside the tolerance and each roller's time lifted, in steps, with the
+    /// crossings located within the steps ([`LaneStats::push`]).
+    exceed_time: f64,
+    lifted_time: [f64; 2],
+    /// Whether the fractions are the located times (nonlinear runs) rather than the
+    /// sample counts (linear runs, whose exact expectations are of the counts).
+    located: bool,
+    previous_located: Option<(f64, [f64; 2])>,
+    /// Δh, Δh², F₀², F₁² of the first and of the last counted sample: the trapezoid
+    /// rule's end corrections of the located runs' time means.
+    ends: [[f64; 4]; 2],
     /// Number of lift-offs (contact → no contact between consecutive samples), per roller.
     pub liftoff_count: [u64; 2],
     /// Smallest roller force, N.
@@ -147,6 +158,11 @@ impl RunStats {
             max_abs_depth_deviation: 0.0,
             exceed: 0,
             lifted: [0; 2],
+            exceed_time: 0.0,
+            lifted_time: [0.0; 2],
+            located: false,
+            previous_located: None,
+            ends: [[0.0; 4]; 2],
             liftoff_count: [0; 2],
             min_roller_force: [f64::INFINITY; 2],
             force_sq: [0.0; 2],
@@ -181,6 +197,23 @@ impl RunStats {
         for (c, &a) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
             *c += u64::from(dh.abs() > a);
         }
+        // the located times, with the forces as the contact measures (the operations of
+        // LaneStats::push)
+        let excess = dh.abs() - self.tolerance;
+        let (outside, force) = (f64::from(u8::from(dh.abs() > self.tolerance)), s.roller_force);
+        let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
+        match self.previous_located {
+            Some((e, c)) => {
+                self.exceed_time += share_above(e, excess, f64::from(u8::from(e > 0.0)), outside);
+                for i in 0..2 {
+                    let (was, now) = (f64::from(u8::from(c[i] <= 0.0)), f64::from(u8::from(force[i] <= 0.0)));
+                    self.lifted_time[i] += share_above(-c[i], -force[i], was, now);
+                }
+            }
+            None => self.ends[0] = v,
+        }
+        self.ends[1] = v;
+        self.previous_located = Some((excess, force));
         let contact = s.in_contact();
         for i in 0..2 {
             let f = s.roller_force[i];
@@ -199,29 +232,53 @@ impl RunStats {
         RunStats { control, ..self }
     }
 
-    /// Mean Δh, m.
+    /// The time mean of the samples whose sum is `sum` and whose first and last are
+    /// `ends[·][k]`: of a nonlinear run, by the trapezoid rule over the N_c − 1 steps
+    /// between the first and the last counted sample (O(dt²), docs/model.md §4.4); of a
+    /// linear run, the mean over the samples (whose two ends weigh a whole step each,
+    /// an O(dt/T) difference per run, and whose exact expectations §4.9 gives).
+    fn time_mean(&self, sum: f64, k: usize) -> f64 {
+        match self.located {
+            true => (sum - 0.5 * (self.ends[0][k] + self.ends[1][k])) / self.intervals(),
+            false => sum / self.count as f64,
+        }
+    }
+    /// Mean Δh, m (a time mean, [`RunStats::time_mean`]).
     pub fn mean_depth_deviation(&self) -> f64 {
-        self.sum / self.count as f64
+        self.time_mean(self.sum, 0)
     }
     /// Mean square of Δh (about zero, the set depth), m².
     pub fn mean_square_depth_deviation(&self) -> f64 {
-        self.sum_sq / self.count as f64
+        self.time_mean(self.sum_sq, 1)
     }
     /// RMS of Δh (about zero, the set depth), m.
     pub fn rms_depth_deviation(&self) -> f64 {
         self.mean_square_depth_deviation().sqrt()
     }
-    /// Fraction of samples with |Δh| > tolerance.
+    /// Fraction of the time with |Δh| > tolerance: of a nonlinear run, the time between
+    /// the first and the last counted sample with each crossing located within its
+    /// step (docs/model.md §4.4); of a linear run, the fraction of samples.
     pub fn exceedance_fraction(&self) -> f64 {
-        self.exceed as f64 / self.count as f64
+        match self.located {
+            true => self.exceed_time / self.intervals(),
+            false => self.exceed as f64 / self.count as f64,
+        }
     }
-    /// Fraction of samples each roller carries no positive force.
+    /// Fraction of the time each roller carries no positive force, counted as
+    /// [`RunStats::exceedance_fraction`] is.
     pub fn liftoff_fraction(&self) -> [f64; 2] {
-        [self.lifted[0] as f64 / self.count as f64, self.lifted[1] as f64 / self.count as f64]
+        match self.located {
+            true => [self.lifted_time[0] / self.intervals(), self.lifted_time[1] / self.intervals()],
+            false => [self.lifted[0] as f64 / self.count as f64, self.lifted[1] as f64 / self.count as f64],
+        }
+    }
+    /// Steps between the first and the last counted sample.
+    fn intervals(&self) -> f64 {
+        self.count.saturating_sub(1) as f64
     }
     /// RMS roller force (about zero), N.
     pub fn rms_roller_force(&self) -> [f64; 2] {
-        [(self.force_sq[0] / self.count as f64).sqrt(), (self.force_sq[1] / self.count as f64).sqrt()]
+        [self.time_mean(self.force_sq[0], 2).sqrt(), self.time_mean(self.force_sq[1], 3).sqrt()]
     }
 }
 
@@ -240,10 +297,33 @@ pub struct LaneStats<T> {
     min_force: [T; 2],
     force_sq: [T; 2],
     previous_contact: Option<[T; 2]>,
+    /// The previous sample's |Δh| − tolerance and contact measures.
+    previous_located: Option<(T, [T; 2])>,
+    /// Δh, Δh², F₀², F₁² of the first and the last sample ([`RunStats::time_mean`]).
+    ends: [[T; 4]; 2],
+    exceed_time: T,
+    lifted_time: [T; 2],
+    located: bool,
     tolerance: T,
     tol: f64,
     thresholds: Thresholds,
     crossings: [T; MAX_THRESHOLDS],
+}
+
+/// The share of the step from a sample where a quantity is `a` to the next, where it
+/// is `b`, that the quantity spends above 0, given `ia`, `ib` = 1 where a, b count as
+/// above (else 0): the linear interpolant's share a⁺/(|a| + |b|) where a and b have
+/// opposite signs (the crossing located within the step, O(dt²)), else the mean of the
+/// two (1 or 0 on a step without a crossing). Branch-free: both are computed and one
+/// selected.
+#[inline(always)]
+fn share_above<T: Real>(a: T, b: T, ia: T, ib: T) -> T {
+    let zero = T::zero();
+    let located = a.max(zero) + b.max(zero);
+    let span = a.abs() + b.abs();
+    // the ratio's denominator is never zero where it is selected (opposite signs)
+    let ratio = located / span.max(T::splat(f64::MIN_POSITIVE));
+    zero.select_gt(a * b, ratio, T::splat(0.5) * (ia + ib))
 }
 
 impl<T: Real> LaneStats<T> {
@@ -261,6 +341,11 @@ impl<T: Real> LaneStats<T> {
             min_force: [T::splat(f64::INFINITY); 2],
             force_sq: [z; 2],
             previous_contact: None,
+            previous_located: None,
+            ends: [[z; 4]; 2],
+            exceed_time: z,
+            lifted_time: [z; 2],
+            located: false,
             tolerance: T::splat(tolerance),
             tol: tolerance,
             thresholds: Thresholds::default(),
@@ -268,14 +353,23 @@ impl<T: Real> LaneStats<T> {
         }
     }
 
+    /// These (empty) statistics reporting the located fractions (`located`, nonlinear
+    /// runs) or the sample counts ([`RunStats::exceedance_fraction`]).
+    pub fn with_located(self, located: bool) -> Self {
+        LaneStats { located, ..self }
+    }
+
     /// These (empty) statistics also counting the crossings of `thresholds`.
     pub fn with_thresholds(self, thresholds: Thresholds) -> Self {
         LaneStats { thresholds, ..self }
     }
 
-    /// Adds one sample per lane.
+    /// Adds one sample per lane: Δh, the roller forces and each roller's contact
+    /// measure `contact`, positive exactly where the force is and continuous through
+    /// lift-off and landing (the nonlinear model's min(k δ, k δ^p + c δ̇); the signed
+    /// linear force), whose crossings of zero are located within the steps.
     #[inline(always)]
-    pub fn push(&mut self, dh: T, force: [T; 2]) {
+    pub fn push(&mut self, dh: T, force: [T; 2], contact: [T; 2]) {
         let (one, zero) = (T::splat(1.0), T::zero());
         self.count += 1;
         self.sum += dh;
@@ -286,6 +380,23 @@ impl<T: Real> LaneStats<T> {
         for (c, &level) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
             *c += a.select_gt(T::splat(level), one, zero);
         }
+        let excess = a - self.tolerance;
+        let outside = a.select_gt(self.tolerance, one, zero);
+        let lifted: [T; 2] = each(|i| one - contact[i].select_gt(zero, one, zero));
+        let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
+        match self.previous_located {
+            Some((e, c)) => {
+                let was_outside = e.select_gt(zero, one, zero);
+                self.exceed_time += share_above(e, excess, was_outside, outside);
+                for i in 0..2 {
+                    let was_lifted = one - c[i].select_gt(zero, one, zero);
+                    self.lifted_time[i] += share_above(-c[i], -contact[i], was_lifted, lifted[i]);
+                }
+            }
+            None => self.ends[0] = v,
+        }
+        self.ends[1] = v;
+        self.previous_located = Some((excess, contact));
         let contact: [T; 2] = each(|i| force[i].select_gt(zero, one, zero));
         for i in 0..2 {
             let f = force[i];
@@ -313,6 +424,11 @@ impl<T: Real> LaneStats<T> {
             max_abs_depth_deviation: pick(self.max_abs),
             exceed: pick(self.exceed) as u64,
             lifted: counts(self.lifted),
+            exceed_time: pick(self.exceed_time),
+            lifted_time: pick2(self.lifted_time),
+            located: self.located,
+            previous_located: self.previous_located.map(|(e, c)| (pick(e), pick2(c))),
+            ends: self.ends.map(|e| e.map(pick)),
             liftoff_count: counts(self.liftoffs),
             min_roller_force: pick2(self.min_force),
             force_sq: pick2(self.force_sq),
@@ -619,7 +735,7 @@ mod tests {
             let dh: [f64; 4] = std::array::from_fn(|l| 0.03 * (t * (1.0 + l as f64)).sin());
             let f0: [f64; 4] = std::array::from_fn(|l| (100.0 * (t * 0.7 + l as f64).cos()).max(0.0));
             let f1: [f64; 4] = std::array::from_fn(|l| 50.0 * (t * 1.3 - l as f64).sin());
-            lanes.push(Pack(dh), [Pack(f0), Pack(f1)]);
+            lanes.push(Pack(dh), [Pack(f0), Pack(f1)], [Pack(f0), Pack(f1)]);
             for l in 0..4 {
                 scalar[l].push(&Sample { depth_deviation: dh[l], roller_force: [f0[l], f1[l]] });
             }
@@ -628,6 +744,53 @@ mod tests {
             assert_eq!(&lanes.lane(l), s);
             assert!(s.liftoff_count[0] > 0 && s.exceed > 0);
         }
+    }
+
+    #[test]
+    fn located_fractions_converge_at_second_order_and_sample_counts_do_not() {
+        // Δh = 0.03 sin(2π t/T) over whole periods with tolerance 0.02: outside the band
+        // a time fraction 1 − (2/π) asin(2/3) exactly; a force 50 + 80 sin(ω t + 0.3),
+        // lifted (≤ 0) a fraction (1/2 − asin(5/8)/π) of whole periods. The located
+        // fractions' errors fall by 4 per halving of the step (second order, measured
+        // 3.8–4.2); the sample counts' errors do not fall steadily.
+        use crate::lanes::Pack;
+        let (period, span) = (1.0, 7.0);
+        let exact_outside = 1.0 - 2.0 / std::f64::consts::PI * (2.0f64 / 3.0).asin();
+        let exact_lifted = 0.5 - (5.0f64 / 8.0).asin() / std::f64::consts::PI;
+        let errors = |steps: usize| {
+            let dt = span / steps as f64;
+            let mut located = LaneStats::<Pack<4>>::new(0.02).with_located(true);
+            for n in 0..=steps {
+                // each lane a different phase of the grid against the signal
+                let t: [f64; 4] = std::array::from_fn(|l| n as f64 * dt + 0.013 * l as f64 * period);
+                let w = 2.0 * std::f64::consts::PI / period;
+                let dh = Pack(t.map(|t| 0.03 * (w * t).sin()));
+                let f = Pack(t.map(|t| 50.0 + 80.0 * (w * t + 0.3).sin()));
+                located.push(dh, [f, f], [f, f]);
+            }
+            let s = located.lane(1);
+            let counted = RunStats { located: false, ..s };
+            (
+                [
+                    (s.exceedance_fraction() - exact_outside).abs(),
+                    (s.liftoff_fraction()[0] - exact_lifted).abs(),
+                ],
+                [
+                    (counted.exceedance_fraction() - exact_outside).abs(),
+                    (counted.liftoff_fraction()[0] - exact_lifted).abs(),
+                ],
+            )
+        };
+        let runs: Vec<_> = [700, 1400, 2800, 5600].iter().map(|&n| errors(n)).collect();
+        for w in runs.windows(2) {
+            for k in 0..2 {
+                let ratio = w[0].0[k] / w[1].0[k];
+                assert!((3.5..4.5).contains(&ratio), "located {k}: ratio {ratio}, {runs:?}");
+            }
+        }
+        // the counts: their error is at least 10 times the located one at the finest step
+        let last = runs.last().unwrap();
+        assert!(last.1[0] > 10.0 * last.0[0] || last.1[1] > 10.0 * last.0[1], "{runs:?}");
     }
 
     #[test]
@@ -642,7 +805,7 @@ mod tests {
             let tt = n as f64 * 0.011;
             let dh: [f64; 4] = std::array::from_fn(|l| 0.03 * (tt * (1.0 + l as f64)).sin());
             let f = [Pack([1.0; 4]), Pack([1.0; 4])];
-            lanes.push(Pack(dh), f);
+            lanes.push(Pack(dh), f, f);
             for l in 0..4 {
                 scalar[l].push(&Sample { depth_deviation: dh[l], roller_force: [1.0, 1.0] });
                 for (k, a) in levels.iter().enumerate() {
@@ -676,7 +839,7 @@ mod tests {
             let dh = Pack(std::array::from_fn(|l| 0.03 * (t * (1.0 + l as f64)).sin()));
             let f0 = Pack(std::array::from_fn(|l| 80.0 * (t * 0.9 + l as f64).cos()));
             let f1 = Pack(std::array::from_fn(|l| if l == 2 { 0.0 } else { 40.0 * (t * 1.3).sin() }));
-            stats.push(dh, [f0, f1]);
+            stats.push(dh, [f0, f1], [f0, f1]);
             controls.push(dh, [f0, f1]);
         }
         for l in 0..4 {

@@ -107,7 +107,16 @@ fn liftoff_is_counted_and_the_force_is_never_negative() {
         tr.roller_force.iter().skip(sim.steps() + 1 - sim.counted_samples()).filter(|f| f[0] == 0.0).count();
     assert!(lifted > 0, "expected lift-off of the front roller");
     let st = out.stats;
-    assert_eq!(st.liftoff_fraction()[0], lifted as f64 / st.count as f64);
+    // the lift-off time locates each lift-off and landing within its step (docs/model.md
+    // §4.4): it differs from the sample count by less than a step per event
+    let per_sample = lifted as f64 / st.count as f64;
+    let events = 2.0 * st.liftoff_count[0] as f64 + 2.0;
+    assert!(
+        (st.liftoff_fraction()[0] - per_sample).abs() <= events / (st.count - 1) as f64,
+        "{} vs {per_sample}",
+        st.liftoff_fraction()[0]
+    );
+    assert!(st.liftoff_fraction()[0] > 0.0);
     assert!(st.liftoff_count[0] >= 1);
     assert_eq!(st.min_roller_force[0], 0.0);
 }

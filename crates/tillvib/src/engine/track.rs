@@ -6,13 +6,15 @@
 //! than the rear ones (delay τ_P = (X_front − X_P,ref)/V₀). Between samples the
 //! profile is linear.
 //!
-//! The input the integrators see is each point's height at the step times t_n, held
-//! linearly in between (first-order hold), with the rate (u_{n+1} − u_n)/dt constant
-//! over the step. The same input drives the exact linear discretisation, RK4 and
-//! Dormand–Prince, so they differ only by their truncation errors, and RK4 keeps its
-//! fourth order (no kink inside a step). With dx = V₀·dt and a point offset that is a
-//! multiple of dx this is exactly the piecewise-linear profile; otherwise each corner
-//! is cut within one step, an O(dx²) change of the input.
+//! The heights are read at the step times t_n. Within step n the nonlinear integrators
+//! (RK4, on a fixed hitch and on the carrier, and Dormand–Prince) see the cubic through
+//! the heights at t_{n−1}, t_n, t_{n+1}, t_{n+2} ([`cubic_mid`], [`cubic_rates`],
+//! [`cubic_at`]): each stage reads the height and the rate of the surface at its own
+//! time to O(dt⁴) (the height at t_n exactly, the rates at the step times to O(dt³)),
+//! instead of the first-order hold's O(dt²) mid heights and O(dt) rates
+//! (docs/model.md §4.2). The exact linear discretisation (and a nonlinear run's linear
+//! control) keeps the first-order hold: its map and its exact expectations are exact
+//! for that input.
 
 use crate::lanes::{MAX_LANES, Real};
 
@@ -112,14 +114,101 @@ impl<'a> Track<'a> {
         })
     }
 
-    /// Soil at t_n + frac·dt of the first-order-hold input of step n.
-    pub fn at(&self, n: usize, frac: f64) -> Soil {
+    /// Heights under O, O₁, W at t_n from the cubic through the four samples around
+    /// each point ([`offset_weights`]; the samples before the first and after the last
+    /// repeat those), the nonlinear integrators' reading of the surface.
+    #[inline(always)]
+    pub fn surface_at_step(&self, n: usize) -> [f64; POINTS] {
+        std::array::from_fn(|p| {
+            let (i, f) = self.piece(p, self.position(p, n, 0.0));
+            let h = self.heights[p];
+            let last = h.len().saturating_sub(1);
+            let at = |k: usize| h.get(k.min(last)).copied().unwrap_or(0.0);
+            let w = offset_weights(f);
+            (w[0] * at(i.saturating_sub(1)) + w[1] * at(i)) + (w[2] * at(i + 1) + w[3] * at(i + 2))
+        })
+    }
+
+    /// Soil at t_n + frac·dt of the first-order-hold input of step n (the linear
+    /// models' input).
+    pub fn held(&self, n: usize, frac: f64) -> Soil {
         let (u0, u1) = (self.heights_at_step(n), self.heights_at_step(n + 1));
         Soil {
             height: std::array::from_fn(|p| u0[p] + frac * (u1[p] - u0[p])),
             rate: std::array::from_fn(|p| (u1[p] - u0[p]) * self.rate_scale / self.per_step),
         }
     }
+
+    /// Soil at t_n + frac·dt, 0 ≤ frac ≤ 1, of the nonlinear integrators' input of step n:
+    /// the cubic through the heights at steps n − 1 … n + 2 ([`cubic_at`]; at n = 0 the
+    /// height before the start is extrapolated, [`extrapolated_before`]).
+    pub fn at(&self, n: usize, frac: f64) -> Soil {
+        let (u0, u1, u2) =
+            (self.surface_at_step(n), self.surface_at_step(n + 1), self.surface_at_step(n + 2));
+        let um = match n.checked_sub(1) {
+            Some(m) => self.surface_at_step(m),
+            None => std::array::from_fn(|p| extrapolated_before(u0[p], u1[p], u2[p])),
+        };
+        let dt = self.per_step / self.rate_scale;
+        let mut soil = Soil::default();
+        for p in 0..POINTS {
+            let (h, r) = cubic_at(frac, [um[p], u0[p], u1[p], u2[p]]);
+            soil.height[p] = h;
+            soil.rate[p] = r / dt;
+        }
+        soil
+    }
+}
+
+/// The weights of the samples i − 1, i, i + 1, i + 2 in the height a fraction `f` of a
+/// sample past sample i: the cubic through the four (Lagrange), O(dx⁴) on a smooth
+/// surface, where the linear interpolation between two samples is O(dx²). At f = 0
+/// they are exactly (0, 1, 0, 0): the sample itself.
+pub fn offset_weights(f: f64) -> [f64; 4] {
+    let (fm, f1, f2) = (f + 1.0, f - 1.0, f - 2.0);
+    [-f * f1 * f2 / 6.0, fm * f1 * f2 / 2.0, -fm * f * f2 / 2.0, fm * f * f1 / 6.0]
+}
+
+/// The height before the first step time that the cubic input of step 0 reads: the
+/// quadratic through u₀, u₁, u₂ extrapolated one step back, 3u₀ − 3u₁ + u₂ (so step 0
+/// sees that quadratic, still O(dt³); the step lies in the warm-up).
+#[inline(always)]
+pub fn extrapolated_before<T: Real>(u0: T, u1: T, u2: T) -> T {
+    T::splat(3.0) * (u0 - u1) + u2
+}
+
+/// The height at mid-step t_n + dt/2 of the cubic through the heights `um`, `u0`, `u1`,
+/// `u2` at t_{n−1} … t_{n+2}: (9(u₀ + u₁) − (u₋₁ + u₂))/16, O(dt⁴).
+#[inline(always)]
+pub fn cubic_mid<T: Real>(um: T, u0: T, u1: T, u2: T) -> T {
+    T::splat(0.0625) * (T::splat(9.0) * (u0 + u1) - (um + u2))
+}
+
+/// The rates at t_n, t_n + dt/2 and t_{n+1} of the cubic through the heights `um`, `u0`,
+/// `u1`, `u2` at t_{n−1} … t_{n+2}, with `inv_6dt` = 1/(6 dt):
+/// (6u₁ − 3u₀ − 2u₋₁ − u₂)/(6dt) (O(dt³)), (27(u₁ − u₀) + u₋₁ − u₂)/(24dt) (O(dt⁴)) and
+/// (3u₁ − 6u₀ + u₋₁ + 2u₂)/(6dt) (O(dt³)).
+#[inline(always)]
+pub fn cubic_rates<T: Real>(um: T, u0: T, u1: T, u2: T, inv_6dt: T) -> [T; 3] {
+    let (two, three, six) = (T::splat(2.0), T::splat(3.0), T::splat(6.0));
+    let start = ((six * u1 - three * u0) - (two * um + u2)) * inv_6dt;
+    let mid = (T::splat(27.0) * (u1 - u0) + (um - u2)) * (T::splat(0.25) * inv_6dt);
+    let end = ((three * u1 - six * u0) + (um + two * u2)) * inv_6dt;
+    [start, mid, end]
+}
+
+/// The cubic through the heights `u` = [u₋₁, u₀, u₁, u₂] at s = −1, 0, 1, 2 (in steps):
+/// its value and its slope per step at s (Lagrange weights), for Dormand–Prince's
+/// stages anywhere in the step. At s = 1/2 and s = 0, 1 these are the numbers of
+/// [`cubic_mid`] and [`cubic_rates`] (to rounding: a different order of operations).
+pub fn cubic_at(s: f64, u: [f64; 4]) -> (f64, f64) {
+    let (sm, s1, s2) = (s + 1.0, s - 1.0, s - 2.0);
+    let w = [-s * s1 * s2 / 6.0, sm * s1 * s2 / 2.0, -sm * s * s2 / 2.0, sm * s * s1 / 6.0];
+    let q = 3.0 * s * s;
+    let d =
+        [-(q - 6.0 * s + 2.0) / 6.0, (q - 4.0 * s - 1.0) / 2.0, -(q - 2.0 * s - 2.0) / 2.0, (q - 1.0) / 6.0];
+    let dot = |c: [f64; 4]| (c[0] * u[0] + c[1] * u[1]) + (c[2] * u[2] + c[3] * u[3]);
+    (dot(w), dot(d))
 }
 
 /// The heights under one point at the step times, for the engine's sampling of one
@@ -178,6 +267,10 @@ pub struct LaneHeights<T> {
     /// Per point: each lane's fraction past the sample (lanes beyond the runs repeat
     /// the last).
     frac: [T; POINTS],
+    /// Per point: each lane's [`offset_weights`] of its fraction.
+    weights: [[T; 4]; POINTS],
+    /// Per point: the last row its source holds.
+    last_row: [usize; POINTS],
 }
 
 impl<T: Real> LaneHeights<T> {
@@ -219,7 +312,37 @@ impl<T: Real> LaneHeights<T> {
             sources.push(buf);
         }
         let frac = std::array::from_fn(|p| T::pack(std::array::from_fn(|l| lane(l)[p].frac)));
-        LaneHeights { stride, sources, rows, frac }
+        let weights = std::array::from_fn(|p| {
+            let w: [[f64; 4]; MAX_LANES] = std::array::from_fn(|l| offset_weights(lane(l)[p].frac));
+            std::array::from_fn(|k| T::pack(std::array::from_fn(|l| w[l][k])))
+        });
+        let last_row = std::array::from_fn(|p| {
+            let (s, _) = rows[p];
+            sources.get(s).map_or(0, |v: &Vec<f64>| (v.len() / stride).saturating_sub(1))
+        });
+        LaneHeights { stride, sources, rows, frac, weights, last_row }
+    }
+
+    /// The three heights at step `n` from the cubic through the four samples around
+    /// each point ([`offset_weights`]): the nonlinear integrators' reading of the
+    /// surface at the points' own positions, O(dx⁴) where [`LaneHeights::at`]'s linear
+    /// interpolation between two samples is O(dx²). The rows before the first and
+    /// after the last held repeat those (the steps 0 and N + 1, in the warm-up and
+    /// beyond the last sample's step, where a point's offset is not a whole number of
+    /// samples).
+    #[inline(always)]
+    pub fn surface_at(&self, n: usize) -> [T; POINTS] {
+        [self.surface_point(0, n), self.surface_point(1, n), self.surface_point(2, n)]
+    }
+
+    #[inline(always)]
+    fn surface_point(&self, p: usize, n: usize) -> T {
+        let (s, r) = self.rows[p];
+        let (i, last) = (r + n, self.last_row[p]);
+        let w = &self.weights[p];
+        let (a, b) = (self.row(s, i.saturating_sub(1).min(last)), self.row(s, i.min(last)));
+        let (c, d) = (self.row(s, (i + 1).min(last)), self.row(s, (i + 2).min(last)));
+        (w[0] * a + w[1] * b) + (w[2] * c + w[3] * d)
     }
 
     /// The three heights at step `n` as packs of the lanes' width (0 beyond the steps
@@ -354,6 +477,34 @@ mod tests {
     }
 
     #[test]
+    fn the_surface_at_a_point_s_own_position_is_the_cubic_through_four_samples() {
+        // a cubic profile: read at fractional offsets, the four-sample cubic is exact
+        // (to rounding) where the two-sample line is not; the lanes read what the track
+        // reads
+        let c = |x: f64| 0.02 + 0.3 * x - 0.8 * x * x + 0.5 * x * x * x;
+        let (speed, dt) = (3.0, 1e-3);
+        let dx = speed * dt;
+        let prof: Vec<f64> = (0..400).map(|i| c(i as f64 * dx)).collect();
+        let layout = Layout::new([0.4123, -0.3, 0.0771]);
+        let tr = Track::new([&prof, &prof, &prof], &layout, speed, dt, dx);
+        let readers = [std::array::from_fn(|p| StepReader::new(&tr, p, 200).unwrap())];
+        let lanes = LaneHeights::<crate::lanes::Pack<4>>::new(&readers, 200);
+        let mut linear_error = 0.0f64;
+        for n in 1..=200 {
+            let (cubic, line, lane) = (tr.surface_at_step(n), tr.heights_at_step(n), lanes.surface_at(n));
+            for p in 0..POINTS {
+                let want = c(n as f64 * dx + layout.offset[p]);
+                assert!((cubic[p] - want).abs() < 1e-13, "step {n} point {p}: {} vs {want}", cubic[p]);
+                assert!((lane[p].unpack()[0] - want).abs() < 1e-13, "lanes, step {n} point {p}");
+                linear_error = linear_error.max((line[p] - want).abs());
+            }
+        }
+        assert!(linear_error > 1e-7, "{linear_error}");
+        // a point on a sample reads the sample itself
+        assert_eq!(offset_weights(0.0), [0.0, 1.0, 0.0, 0.0]);
+    }
+
+    #[test]
     fn lane_heights_read_what_each_run_s_readers_read() {
         lane_heights_agree::<crate::lanes::Pack<4>>();
         lane_heights_agree::<crate::lanes::Pack<8>>();
@@ -368,8 +519,50 @@ mod tests {
         let tr = Track::new([&prof, &prof, &prof], &layout, 1.0, 0.01, 0.01);
         assert_eq!(tr.heights_at_step(0), [0.5, 0.0, 0.0]);
         assert_eq!(tr.heights_at_step(1), [0.5, 1.0, 1.0]);
-        let s = tr.at(0, 0.5);
+        let s = tr.held(0, 0.5);
         assert_eq!(s.height, [0.5, 0.5, 0.5]);
         assert_eq!(s.rate, [0.0, 100.0, 100.0]);
+    }
+
+    #[test]
+    fn the_stage_inputs_are_the_cubic_through_four_step_heights() {
+        // a cubic is reproduced exactly (to rounding) at every stage, by both spellings
+        let c = |s: f64| 0.3 - 1.7 * s + 0.9 * s * s - 0.45 * s * s * s;
+        let dc = |s: f64| -1.7 + 1.8 * s - 1.35 * s * s;
+        let u = [c(-1.0), c(0.0), c(1.0), c(2.0)];
+        let dt = 0.004;
+        let mid = cubic_mid(u[0], u[1], u[2], u[3]);
+        let rates = cubic_rates(u[0], u[1], u[2], u[3], 1.0 / (6.0 * dt));
+        assert!((mid - c(0.5)).abs() < 1e-15, "{mid}");
+        for (r, s) in rates.iter().zip([0.0, 0.5, 1.0]) {
+            assert!((r * dt - dc(s)).abs() < 1e-14, "rate at {s}: {} vs {}", r * dt, dc(s));
+        }
+        for s in [0.0, 0.2, 0.3, 0.5, 0.8, 8.0 / 9.0, 1.0] {
+            let (h, r) = cubic_at(s, u);
+            assert!((h - c(s)).abs() < 1e-14 && (r - dc(s)).abs() < 1e-14, "s = {s}");
+        }
+        // the quadratic extrapolated before the start: exact for a quadratic
+        let q = |s: f64| 0.7 + 0.2 * s - 1.1 * s * s;
+        assert!((extrapolated_before(q(0.0), q(1.0), q(2.0)) - q(-1.0)).abs() < 1e-15);
+        // on a smooth input, the mid height's error falls by 16 per halving (fourth
+        // order), the step-time rates' by 8 (third order), the mid rate's by 16
+        let f = |x: f64| (3.0 * x).sin() + 0.4 * (7.0 * x).cos();
+        let df = |x: f64| 3.0 * (3.0 * x).cos() - 2.8 * (7.0 * x).sin();
+        let errors = |h: f64| {
+            let x0 = 0.37;
+            let u = [-1.0, 0.0, 1.0, 2.0].map(|k| f(x0 + k * h));
+            let r = cubic_rates(u[0], u[1], u[2], u[3], 1.0 / (6.0 * h));
+            [
+                (cubic_mid(u[0], u[1], u[2], u[3]) - f(x0 + 0.5 * h)).abs(),
+                (r[0] - df(x0)).abs(),
+                (r[1] - df(x0 + 0.5 * h)).abs(),
+                (r[2] - df(x0 + h)).abs(),
+            ]
+        };
+        let (e1, e2) = (errors(0.02), errors(0.01));
+        for (k, want) in [4.0, 3.0, 4.0, 3.0].iter().enumerate() {
+            let order = (e1[k] / e2[k]).log2();
+            assert!((order - want).abs() < 0.15, "stage value {k}: order {order}, errors {e1:?} {e2:?}");
+        }
     }
 }

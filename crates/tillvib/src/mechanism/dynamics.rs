@@ -37,6 +37,12 @@ pub struct Evaluation<T> {
     pub roller_force: [T; 2],
     /// Roller penetrations δ_i = ξ_i − Z_i + r_i, m (negative: clear of the soil).
     pub penetration: [T; 2],
+    /// Each roller's contact measure min(k δ, k δ^p + c δ̇), N (the raw force beside
+    /// the spring's linear term): positive exactly where F_i is, and continuous through
+    /// lift-off (the raw force's zero) and landing (δ's), so that the statistics can
+    /// locate them within a step (docs/model.md §4.4). The raw force itself where
+    /// `bilateral`.
+    pub contact: [T; 2],
     /// Working depth h_W = ξ_W − Z_W, m.
     pub depth: T,
 }
@@ -156,6 +162,7 @@ impl Implement {
     /// Roller `i`'s normal force at penetration δ and rate δ̇ (docs/model.md §2.2):
     /// k δ^p + c δ̇, clipped at 0 and 0 clear of the soil (unless `bilateral`), with the
     /// contact stiffness scaled by the soil factor `k_factor` (§3.8; 1 for uniform soil).
+    /// With it, the contact measure of [`Evaluation::contact`].
     #[inline(always)]
     pub(crate) fn contact_force<T: Real>(
         &self,
@@ -164,7 +171,7 @@ impl Implement {
         delta_rate: T,
         k_factor: T,
         bilateral: bool,
-    ) -> T {
+    ) -> (T, T) {
         let roller = &self.params.rollers[i];
         let zero = T::zero();
         let k = T::splat(roller.k) * k_factor;
@@ -176,7 +183,11 @@ impl Implement {
             k * delta.max(zero).powf(roller.p)
         };
         let raw = spring + T::splat(roller.c) * delta_rate;
-        if bilateral { raw } else { delta.select_gt(zero, raw.max(zero), zero) }
+        if bilateral {
+            (raw, raw)
+        } else {
+            (delta.select_gt(zero, raw.max(zero), zero), (k * delta).min(raw))
+        }
     }
 
     /// The working body's soil force at depth h and rate ḣ (docs/model.md §2.2, §2.12):
@@ -235,17 +246,19 @@ impl Implement {
 
         let mut roller_force = [zero; 2];
         let mut penetration = [zero; 2];
+        let mut contact = [zero; 2];
         for (i, roller) in p.rollers.iter().enumerate() {
             let axle = frame.point(d.roller_offsets[i]);
             let (z, z_rate) = base.raise(axle.z, axle.z_rate(rate, turns));
             let delta = soil.height[i] - z + T::splat(roller.r);
             let delta_rate = soil.rate[i] - z_rate;
-            let force = self.contact_force(i, delta, delta_rate, factor[i], bilateral);
+            let (force, contact_measure) = self.contact_force(i, delta, delta_rate, factor[i], bilateral);
             let g = axle.generalized(-(T::splat(roller.f) * force), force);
             gf[0] += g[0];
             gf[1] += g[1];
             roller_force[i] = force;
             penetration[i] = delta;
+            contact[i] = contact_measure;
         }
 
         // Working body: vertical soil force and draft at W.
@@ -276,6 +289,6 @@ impl Implement {
         } else {
             [base.parallelogram(gf[0], h0, m12, m11), zero]
         };
-        Evaluation { qdd, roller_force, penetration, depth }
+        Evaluation { qdd, roller_force, penetration, contact, depth }
     }
 }
