@@ -99,10 +99,10 @@ def study(name: str, cls: str, speed: float, runs: int, duration: float, dt: flo
             parts["integrator"].append(got - dp)
             parts["input"].append(dp - sub)
             parts["counting"].append(sub - fine)
-        print(
-            f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, {model}, dt = {dt * 1e3:g} ms, {runs} runs"
-        )
-        print("  half-width (1000 runs): " + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half, strict=True)))
+        kmh, ms = speed * 3.6, dt * 1e3
+        print(f"\n{name}, class {cls}, {kmh:.1f} km/h, {model}, dt = {ms:g} ms, {runs} runs")
+        widths = ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half, strict=True))
+        print("  half-width (1000 runs): " + widths)
         print(f"  {'part':<11}" + "".join(f"{s:>26}" for s in STATS))
         for part, rows in parts.items():
             e = np.array(rows)
@@ -133,9 +133,8 @@ def convergence(
 
     ref = figures(min(steps) / 16)
     half = 1.96 * ref.std(axis=0, ddof=1) / np.sqrt(1000.0)
-    print(
-        f"\n{name}, class {cls}, {speed * 3.6:.1f} km/h, nonlinear RK4, {runs} runs of {duration:g} s"
-    )
+    kmh = speed * 3.6
+    print(f"\n{name}, class {cls}, {kmh:.1f} km/h, nonlinear RK4, {runs} runs of {duration:g} s")
     print(
         "  reference dt = %g ms; half-width (1000 runs): " % (min(steps) / 16 * 1e3)
         + ", ".join(f"{s} {h:.3g}" for s, h in zip(STATS, half, strict=True))
