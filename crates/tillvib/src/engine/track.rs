@@ -115,8 +115,9 @@ impl<'a> Track<'a> {
     }
 
     /// Heights under O, O₁, W at t_n from the cubic through the four samples around
-    /// each point ([`offset_weights`]; the samples before the first and after the last
-    /// repeat those), the nonlinear integrators' reading of the surface.
+    /// each point ([`offset_weights`]; before the first sample the quadratic through
+    /// the next three is extrapolated, after the last the last repeats), the nonlinear
+    /// integrators' reading of the surface.
     #[inline(always)]
     pub fn surface_at_step(&self, n: usize) -> [f64; POINTS] {
         std::array::from_fn(|p| {
@@ -125,7 +126,10 @@ impl<'a> Track<'a> {
             let last = h.len().saturating_sub(1);
             let at = |k: usize| h.get(k.min(last)).copied().unwrap_or(0.0);
             let w = offset_weights(f);
-            (w[0] * at(i.saturating_sub(1)) + w[1] * at(i)) + (w[2] * at(i + 1) + w[3] * at(i + 2))
+            let (b, c, d) = (at(i), at(i + 1), at(i + 2));
+            // before the first sample, the quadratic through the next three extrapolated
+            let a = if i == 0 { extrapolated_before(b, c, d) } else { at(i - 1) };
+            (w[0] * a + w[1] * b) + (w[2] * c + w[3] * d)
         })
     }
 
@@ -296,9 +300,13 @@ impl<T: Real> LaneHeights<T> {
         let mut rows = [(0, 0); POINTS];
         for g in (0..POINTS).filter(|&g| group[g] == g) {
             let members = || (0..POINTS).filter(move |&m| group[m] == g);
-            // the longest suffix holds every member's step 0
+            // the longest suffix holds every member's step 0; each member's rows up to
+            // step `last_step` + 2 where the profile has them: the sample after the last
+            // step's pair, which the cubic of `surface_at` reads at `last_step` (a point
+            // whose offset is a whole number of samples gives it weight 0, and only then
+            // may the profile end before it)
             let leader = members().max_by_key(|&m| len(m)).unwrap_or(g);
-            let needed = members().map(|m| len(leader) - len(m) + last_step + 2).max().unwrap_or(0);
+            let needed = members().map(|m| len(leader) - len(m) + last_step + 3).max().unwrap_or(0);
             let rows_held = needed.min(len(leader));
             let src: [&[f64]; MAX_LANES] =
                 std::array::from_fn(|l| lane(l)[leader].heights.get(..rows_held).unwrap_or(&[]));
@@ -326,10 +334,10 @@ impl<T: Real> LaneHeights<T> {
     /// The three heights at step `n` from the cubic through the four samples around
     /// each point ([`offset_weights`]): the nonlinear integrators' reading of the
     /// surface at the points' own positions, O(dx⁴) where [`LaneHeights::at`]'s linear
-    /// interpolation between two samples is O(dx²). The rows before the first and
-    /// after the last held repeat those (the steps 0 and N + 1, in the warm-up and
-    /// beyond the last sample's step, where a point's offset is not a whole number of
-    /// samples).
+    /// interpolation between two samples is O(dx²). Before the first row held (step 0
+    /// of the points that read a group's first sample), the quadratic through the next
+    /// three is extrapolated ([`extrapolated_before`]), as [`Track::surface_at_step`]
+    /// does before a profile's first sample.
     #[inline(always)]
     pub fn surface_at(&self, n: usize) -> [T; POINTS] {
         [self.surface_point(0, n), self.surface_point(1, n), self.surface_point(2, n)]
@@ -342,6 +350,10 @@ impl<T: Real> LaneHeights<T> {
         let w = &self.weights[p];
         let (a, b) = (self.row(s, i.saturating_sub(1).min(last)), self.row(s, i.min(last)));
         let (c, d) = (self.row(s, (i + 1).min(last)), self.row(s, (i + 2).min(last)));
+        // before the first row held, the quadratic through the next three extrapolated
+        // (blended in without a branch: a + 0·(…) is a, bit for bit)
+        let before = T::splat(f64::from(u8::from(i == 0)));
+        let a = a + before * (extrapolated_before(b, c, d) - a);
         (w[0] * a + w[1] * b) + (w[2] * c + w[3] * d)
     }
 
