@@ -848,11 +848,16 @@ impl Simulation {
     /// the run ([`crate::mechanism::Implement::pose`]).
     fn with_soil(&self, mut outputs: Vec<RunOutput>, tracks: &[Track<'_>]) -> Vec<RunOutput> {
         let origin = self.layout_origin();
+        let nonlinear = self.settings.model == Model::Nonlinear;
         for (o, track) in outputs.iter_mut().zip(tracks) {
             if let Some(trace) = o.trace.as_mut() {
-                // t = n·dt exactly, so the step index comes back exactly
-                trace.soil =
-                    trace.t.iter().map(|&t| track.heights_at_step((t / self.dt).round() as usize)).collect();
+                // t = n·dt exactly, so the step index comes back exactly; a nonlinear run
+                // reads the cubic through four samples at each point (docs/model.md §4.2)
+                let at = |t: f64| {
+                    let n = (t / self.dt).round() as usize;
+                    if nonlinear { track.surface_at_step(n) } else { track.heights_at_step(n) }
+                };
+                trace.soil = trace.t.iter().map(|&t| at(t)).collect();
                 trace.surface = track.heights[2].to_vec();
                 trace.surface_dx = self.dx;
                 trace.surface_origin = origin;
@@ -1312,8 +1317,11 @@ mod tests {
             match err {
                 Error::Diverged { run, time, .. } => {
                     assert_eq!(run, 8);
+                    // the nonlinear stages read two steps ahead (the cubic through the
+                    // heights at t_{n−1} … t_{n+2}), each height one sample further (the
+                    // cubic through four samples): up to three steps before it
                     assert!(
-                        (time - t_front).abs() <= 2.0 * sim.dt + 1e-12,
+                        (time - t_front).abs() <= 3.0 * sim.dt + 1e-12,
                         "{model:?} {method:?}: t = {time} vs {t_front}"
                     );
                 }

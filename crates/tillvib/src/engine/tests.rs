@@ -192,11 +192,14 @@ fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
         let scale = tr.surface.iter().fold(0.0_f64, |m, z| m.max(z.abs()));
         let mut lifted = 0;
         for (n, &t) in tr.t.iter().enumerate() {
-            // the profile under reference X `x` at time t, linear between samples
+            // the profile under reference X `x` at time t: the nonlinear runs read the
+            // cubic through the four samples around it (docs/model.md §4.2)
             let under = |x: f64| {
                 let pos = (x - tr.surface_origin + 3.0 * t) / tr.surface_dx;
                 let i = pos.floor() as usize;
-                tr.surface[i] + (pos - i as f64) * (tr.surface[i + 1] - tr.surface[i])
+                let w = crate::engine::track::offset_weights(pos - i as f64);
+                let h = |k: usize| tr.surface[k];
+                (w[0] * h(i - 1) + w[1] * h(i)) + (w[2] * h(i + 1) + w[3] * h(i + 2))
             };
             let soil = tr.soil[n];
             assert!((soil[2] - under(x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");

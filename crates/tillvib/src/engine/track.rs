@@ -496,7 +496,7 @@ mod tests {
         let c = |x: f64| 0.02 + 0.3 * x - 0.8 * x * x + 0.5 * x * x * x;
         let (speed, dt) = (3.0, 1e-3);
         let dx = speed * dt;
-        let prof: Vec<f64> = (0..400).map(|i| c(i as f64 * dx)).collect();
+        let prof: Vec<f64> = (0..600).map(|i| c(i as f64 * dx)).collect();
         let layout = Layout::new([0.4123, -0.3, 0.0771]);
         let tr = Track::new([&prof, &prof, &prof], &layout, speed, dt, dx);
         let readers = [std::array::from_fn(|p| StepReader::new(&tr, p, 200).unwrap())];
