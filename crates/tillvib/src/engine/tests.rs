@@ -107,7 +107,16 @@ fn liftoff_is_counted_and_the_force_is_never_negative() {
         tr.roller_force.iter().skip(sim.steps() + 1 - sim.counted_samples()).filter(|f| f[0] == 0.0).count();
     assert!(lifted > 0, "expected lift-off of the front roller");
     let st = out.stats;
-    assert_eq!(st.liftoff_fraction()[0], lifted as f64 / st.count as f64);
+    // the lift-off time locates each lift-off and landing within its step (docs/model.md
+    // §4.4): it differs from the sample count by less than a step per event
+    let per_sample = lifted as f64 / st.count as f64;
+    let events = 2.0 * st.liftoff_count[0] as f64 + 2.0;
+    assert!(
+        (st.liftoff_fraction()[0] - per_sample).abs() <= events / (st.count - 1) as f64,
+        "{} vs {per_sample}",
+        st.liftoff_fraction()[0]
+    );
+    assert!(st.liftoff_fraction()[0] > 0.0);
     assert!(st.liftoff_count[0] >= 1);
     assert_eq!(st.min_roller_force[0], 0.0);
 }
@@ -183,11 +192,14 @@ fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
         let scale = tr.surface.iter().fold(0.0_f64, |m, z| m.max(z.abs()));
         let mut lifted = 0;
         for (n, &t) in tr.t.iter().enumerate() {
-            // the profile under reference X `x` at time t, linear between samples
+            // the profile under reference X `x` at time t: the nonlinear runs read the
+            // cubic through the four samples around it (docs/model.md §4.2)
             let under = |x: f64| {
                 let pos = (x - tr.surface_origin + 3.0 * t) / tr.surface_dx;
                 let i = pos.floor() as usize;
-                tr.surface[i] + (pos - i as f64) * (tr.surface[i + 1] - tr.surface[i])
+                let w = crate::engine::track::offset_weights(pos - i as f64);
+                let h = |k: usize| tr.surface[k];
+                (w[0] * h(i - 1) + w[1] * h(i)) + (w[2] * h(i + 1) + w[3] * h(i + 2))
             };
             let soil = tr.soil[n];
             assert!((soil[2] - under(x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");
