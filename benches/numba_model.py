@@ -14,8 +14,11 @@ parallel fixed-step RK4 over it, as a user would write the baseline for
 - :func:`check_against_tillvib` compares :func:`evaluate` with
   ``Implement.accelerations`` at random states.
 - :func:`rk4_nonlinear` integrates many runs in parallel (``prange``) with the
-  first-order-hold input of ``engine/track.rs`` and the RK4 step of ``engine/rk4.rs``,
-  streaming the per-run statistics of ``engine/stats.rs`` (no per-step allocation).
+  nonlinear integrators' input of ``engine/track.rs`` (each stage at its own time: the
+  cubic through the heights at t_{n−1} … t_{n+2}, a point's height the cubic through the
+  four samples around it) and the RK4 step of ``engine/rk4.rs``, streaming the per-run
+  statistics of ``engine/stats.rs`` (the mean square by the trapezoid rule; no per-step
+  allocation).
 """
 
 from __future__ import annotations
@@ -44,7 +47,9 @@ STAT_COLUMNS = (
     "min_force1",
     "force_sq0",
     "force_sq1",
-    "diverged_at",  # first step whose state was not finite, -1 if none
+    "diverged_at",
+    "first_sq",
+    "last_sq",  # first step whose state was not finite, -1 if none
 )
 _NSTAT = len(STAT_COLUMNS)
 
@@ -286,38 +291,68 @@ def check_against_tillvib(implement, n=200, seed=0, rel=1e-10):
 
 
 @numba.njit(inline="always")
-def _heights_at_step(prof, last, n, per_step, off_o, off_o1, off_w):
-    """Heights under O, O₁, W at t_n, linear between profile samples (track.rs)."""
-    pos = (n + 0.0) * per_step + off_o
-    i = min(int(pos), last)
+def _cubic_point(prof, pos):
+    """The height a fraction past sample i = ⌊pos⌋: the cubic through samples i − 1 … i + 2
+    (Lagrange weights; before the first sample the quadratic through the next three
+    extrapolated, beyond the last the last repeated), as track.rs reads a point."""
+    top = prof.shape[0] - 1
+    i = int(pos)
     f = pos - i
-    a = prof[i] + f * (prof[i + 1] - prof[i])
-    pos = (n + 0.0) * per_step + off_o1
-    i = min(int(pos), last)
-    f = pos - i
-    b = prof[i] + f * (prof[i + 1] - prof[i])
-    pos = (n + 0.0) * per_step + off_w
-    i = min(int(pos), last)
-    f = pos - i
-    c = prof[i] + f * (prof[i + 1] - prof[i])
-    return a, b, c
+    b = prof[min(i, top)]
+    c = prof[min(i + 1, top)]
+    d = prof[min(i + 2, top)]
+    a = 3.0 * (b - c) + d if i == 0 else prof[min(i - 1, top)]
+    fm, f1, f2 = f + 1.0, f - 1.0, f - 2.0
+    w0 = -f * f1 * f2 / 6.0
+    w1 = fm * f1 * f2 / 2.0
+    w2 = -fm * f * f2 / 2.0
+    w3 = fm * f * f1 / 6.0
+    return (w0 * a + w1 * b) + (w2 * c + w3 * d)
+
+
+@numba.njit(inline="always")
+def _heights_at_step(prof, n, per_step, off_o, off_o1, off_w):
+    """Heights under O, O₁, W at t_n (the four-sample cubic at each point, track.rs)."""
+    base = (n + 0.0) * per_step
+    return (
+        _cubic_point(prof, base + off_o),
+        _cubic_point(prof, base + off_o1),
+        _cubic_point(prof, base + off_w),
+    )
+
+
+@numba.njit(inline="always")
+def _rates(um, u0, u1, u2, inv_6dt):
+    """The rates at t_n, t_n + dt/2, t_{n+1} of the cubic through the heights at
+    t_{n−1} … t_{n+2} (track.rs cubic_rates)."""
+    start = ((6.0 * u1 - 3.0 * u0) - (2.0 * um + u2)) * inv_6dt
+    mid = (27.0 * (u1 - u0) + (um - u2)) * (0.25 * inv_6dt)
+    end = ((3.0 * u1 - 6.0 * u0) + (um + 2.0 * u2)) * inv_6dt
+    return start, mid, end
+
+
+@numba.njit(inline="always")
+def _mid(um, u0, u1, u2):
+    """The cubic's height at mid-step (track.rs cubic_mid)."""
+    return 0.0625 * (9.0 * (u0 + u1) - (um + u2))
 
 
 @numba.njit(parallel=True, cache=True)
 def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, depth_star, tol, q0):
     """Fixed-step RK4 of the nonlinear model over ``profiles`` (one row per run, all three
     points reading the same track), run r from rest at ``q0[r]``. The input is the
-    first-order hold of engine/track.rs: heights at the step times under O, O₁, W
-    (``offsets`` in samples from the start of the track), linear in between, the rate
-    constant over the step. Statistics (``STAT_COLUMNS``) count samples n ≥
-    ``warmup_steps``, n = 0..steps, as engine/stats.rs does."""
+    nonlinear integrators' of engine/track.rs: each point's height at the step times the
+    cubic through the four samples around it (``offsets`` in samples from the start of the
+    track), each stage reading the height and rate of the cubic through the heights at
+    t_{n−1} … t_{n+2}. Statistics (``STAT_COLUMNS``) count samples n ≥ ``warmup_steps``,
+    n = 0..steps, as engine/stats.rs does; the first and last counted Δh² give its
+    trapezoid mean square."""
     runs = profiles.shape[0]
     out = np.empty((runs, _NSTAT))
-    last = profiles.shape[1] - 2
     off_o = offsets[0]
     off_o1 = offsets[1]
     off_w = offsets[2]
-    inv_dt = 1.0 / dt
+    inv_6dt = 1.0 / (6.0 * dt)
     half = 0.5 * dt
     sixth = dt / 6.0
     for r in numba.prange(runs):
@@ -339,25 +374,38 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
         min_f1 = np.inf
         fsq0 = 0.0
         fsq1 = 0.0
+        first_sq = 0.0
+        last_sq = 0.0
         prev0 = False
         prev1 = False
         diverged = -1
-        u0o, u0o1, u0w = _heights_at_step(prof, last, 0, per_step, off_o, off_o1, off_w)
-        ro = 0.0
-        ro1 = 0.0
-        rw = 0.0
+        u0o, u0o1, u0w = _heights_at_step(prof, 0, per_step, off_o, off_o1, off_w)
+        u1o, u1o1, u1w = _heights_at_step(prof, 1, per_step, off_o, off_o1, off_w)
+        u2o, u2o1, u2w = _heights_at_step(prof, 2, per_step, off_o, off_o1, off_w)
+        umo = 3.0 * (u0o - u1o) + u2o
+        umo1 = 3.0 * (u0o1 - u1o1) + u2o1
+        umw = 3.0 * (u0w - u1w) + u2w
         for n in range(steps + 1):
             if n < steps:
-                u1o, u1o1, u1w = _heights_at_step(prof, last, n + 1, per_step, off_o, off_o1, off_w)
-                ro = (u1o - u0o) * inv_dt
-                ro1 = (u1o1 - u0o1) * inv_dt
-                rw = (u1w - u0w) * inv_dt
-            # k1, which is also the output sample at t_n (the last keeps the last rate)
-            a0, a1, f0, f1, depth = evaluate(par, x0, x1, x2, x3, u0o, u0o1, u0w, ro, ro1, rw)
+                u2o, u2o1, u2w = _heights_at_step(prof, n + 2, per_step, off_o, off_o1, off_w)
+                so, mro, eo = _rates(umo, u0o, u1o, u2o, inv_6dt)
+                so1, mro1, eo1 = _rates(umo1, u0o1, u1o1, u2o1, inv_6dt)
+                sw, mrw, ew = _rates(umw, u0w, u1w, u2w, inv_6dt)
+            else:
+                # the last sample: the end rate of the last step's cubic
+                bo, bo1, bw = _heights_at_step(prof, steps - 2, per_step, off_o, off_o1, off_w)
+                so = _rates(bo, umo, u0o, u1o, inv_6dt)[2]
+                so1 = _rates(bo1, umo1, u0o1, u1o1, inv_6dt)[2]
+                sw = _rates(bw, umw, u0w, u1w, inv_6dt)[2]
+            # k1, which is also the output sample at t_n
+            a0, a1, f0, f1, depth = evaluate(par, x0, x1, x2, x3, u0o, u0o1, u0w, so, so1, sw)
             if n >= warmup_steps:
                 dh = depth - depth_star
                 s_sum += dh
                 s_sq += dh * dh
+                if cnt == 0:
+                    first_sq = dh * dh
+                last_sq = dh * dh
                 ab = abs(dh)
                 s_max = max(s_max, ab)
                 exceed += ab > tol
@@ -377,27 +425,27 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
                 cnt += 1
             if n == steps:
                 break
-            mo = 0.5 * (u0o + u1o)
-            mo1 = 0.5 * (u0o1 + u1o1)
-            mw = 0.5 * (u0w + u1w)
+            mo = _mid(umo, u0o, u1o, u2o)
+            mo1 = _mid(umo1, u0o1, u1o1, u2o1)
+            mw = _mid(umw, u0w, u1w, u2w)
             k10, k11, k12, k13 = x2, x3, a0, a1
             y0 = x0 + half * k10
             y1 = x1 + half * k11
             y2 = x2 + half * k12
             y3 = x3 + half * k13
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, ro, ro1, rw)
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
             k20, k21, k22, k23 = y2, y3, a0, a1
             y0 = x0 + half * k20
             y1 = x1 + half * k21
             y2 = x2 + half * k22
             y3 = x3 + half * k23
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, ro, ro1, rw)
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
             k30, k31, k32, k33 = y2, y3, a0, a1
             y0 = x0 + dt * k30
             y1 = x1 + dt * k31
             y2 = x2 + dt * k32
             y3 = x3 + dt * k33
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, u1o, u1o1, u1w, ro, ro1, rw)
+            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, u1o, u1o1, u1w, eo, eo1, ew)
             x0 = x0 + sixth * (k10 + 2.0 * (k20 + k30) + y2)
             x1 = x1 + sixth * (k11 + 2.0 * (k21 + k31) + y3)
             x2 = x2 + sixth * (k12 + 2.0 * (k22 + k32) + a0)
@@ -405,9 +453,9 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
             if not math.isfinite(x0 + x1 + x2 + x3):
                 diverged = n + 1
                 break
-            u0o = u1o
-            u0o1 = u1o1
-            u0w = u1w
+            umo, u0o, u1o = u0o, u1o, u2o
+            umo1, u0o1, u1o1 = u0o1, u1o1, u2o1
+            umw, u0w, u1w = u0w, u1w, u2w
         row = out[r]
         row[0] = cnt
         row[1] = s_sum
@@ -423,6 +471,8 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
         row[11] = fsq0
         row[12] = fsq1
         row[13] = diverged
+        row[14] = first_sq
+        row[15] = last_sq
     return out
 
 
@@ -467,12 +517,17 @@ def setup(implement, field, speed, duration, dt, warmup):
 
 
 def start_states(implement, profiles, s):
-    """Rest in the static equilibrium on each run's heights at t = 0 (as tillvib starts)."""
-    last = profiles.shape[1] - 2
+    """Rest in the static equilibrium on each run's heights at t = 0 (as tillvib starts:
+    linear between the two samples around each point, engine/rk4.rs start)."""
     q0 = np.zeros((profiles.shape[0], 2))
     for r in range(profiles.shape[0]):
-        u0 = _heights_at_step(profiles[r], last, 0, s.per_step, *s.offsets)
-        q0[r, : implement.dof] = implement.equilibrium(list(u0)).q
+        prof = profiles[r]
+        u0 = []
+        for off in s.offsets:
+            i = int(off)
+            f = off - i
+            u0.append(prof[i] + f * (prof[i + 1] - prof[i]))
+        q0[r, : implement.dof] = implement.equilibrium(u0).q
     return q0
 
 
@@ -519,5 +574,6 @@ def _integrate(s, profiles, q0, tolerance, kernel):
 
 
 def rms_depth_deviation(stats):
-    """Per-run RMS Δh from :func:`rk4_nonlinear`'s statistics."""
-    return np.sqrt(stats[:, 2] / stats[:, 0])
+    """Per-run RMS Δh from :func:`rk4_nonlinear`'s statistics: the trapezoid rule over the
+    counted samples, as engine/stats.rs takes a nonlinear run's time means."""
+    return np.sqrt((stats[:, 2] - 0.5 * (stats[:, 14] + stats[:, 15])) / (stats[:, 0] - 1))

@@ -119,7 +119,8 @@ def test_pose_refuses_bad_states():
 @pytest.mark.parametrize("name", PRESETS)
 def test_recorded_soil_is_the_surface_under_each_point(name, traces):
     # sample i of the profile lies at X = origin + i dx - V t; point P reads it at its
-    # reference X (docs/model.md §2.5), so the soil recorded is the surface there
+    # reference X (docs/model.md §2.5), so the soil recorded is the surface there, as the
+    # nonlinear integrators read it (the cubic through the four samples around it)
     tr = traces[name]
     assert tr.implement.to_dict() == tillvib.Implement.preset(name).to_dict()
     assert tr.speed == SPEED and tr.field == tillvib.field.as_field("C")
@@ -127,8 +128,19 @@ def test_recorded_soil_is_the_surface_under_each_point(name, traces):
     scale = np.max(np.abs(tr.surface))
     for n in range(0, tr.t.size, 97):
         x = tr.surface_origin + tr.surface_dx * np.arange(tr.surface.size) - SPEED * tr.t[n]
-        expected = [np.interp(offsets[p], x, tr.surface) for p in range(3)]
+        expected = [_cubic_through_four(offsets[p], x, tr.surface) for p in range(3)]
         np.testing.assert_allclose(tr.soil[n], expected, rtol=0, atol=1e-12 * scale)
+
+
+def _cubic_through_four(at, x, y):
+    """The nonlinear integrators' reading of the surface at ``at`` (docs/model.md §4.2):
+    the cubic through the four samples around it (before the first sample, the quadratic
+    through the next three extrapolated one sample back), by numpy's polynomial fit."""
+    i = int(np.floor((at - x[0]) / (x[1] - x[0])))
+    s = (at - x[i]) / (x[1] - x[0])
+    b, c, d = y[i], y[i + 1], y[i + 2]
+    a = np.polyval(np.polyfit([0.0, 1.0, 2.0], [b, c, d], 2), -1.0) if i == 0 else y[i - 1]
+    return float(np.polyval(np.polyfit([-1.0, 0.0, 1.0, 2.0], [a, b, c, d], 3), s))
 
 
 @pytest.mark.parametrize("name", PRESETS)

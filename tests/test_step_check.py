@@ -129,7 +129,10 @@ def test_the_bias_interval_covers_the_error_against_a_fine_step(model):
 
 
 def test_the_warning_fires_at_a_coarse_step_and_not_at_a_fine_one(tmp_path):
-    coarse = campaign(dt=0.004, runs=32)
+    # the linear model: it keeps the first-order hold (docs/model.md §4.2), whose O(dt²)
+    # error at 4 ms is several fifths of the half-width (the nonlinear model's stage-exact
+    # input leaves its RMS within a fifth even there)
+    coarse = campaign(dt=0.004, runs=32, model="linear")
     se = coarse.summary().step_error
     rms = se.figures["rms_depth_deviation"]
     assert rms.exceeds and rms.share > step_check.BIAS_SHARE
@@ -144,7 +147,7 @@ def test_the_warning_fires_at_a_coarse_step_and_not_at_a_fine_one(tmp_path):
             return abs(f.bias) * (h / se.dt) ** f.order
 
         assert predicted(f.step) < step_check.BIAS_SHARE * f.half_width
-        bigger = [s for s in (1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3) if s > f.step]
+        bigger = [s for s in (1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3) if s > f.step]
         assert predicted(bigger[0]) >= step_check.BIAS_SHARE * f.half_width
     text, _ = write_report(coarse, tmp_path, plot=False)
     assert "Step error (dt = 4 ms against dt/2 on the first 32 runs" in text
@@ -156,7 +159,7 @@ def test_the_warning_fires_at_a_coarse_step_and_not_at_a_fine_one(tmp_path):
     assert saved["warnings"] == se.warnings and saved["cost"] == pytest.approx(se.cost)
     assert "step error at dt = 0.004 s" in coarse._repr_html_()
 
-    fine = campaign(dt=0.00005, runs=32)
+    fine = campaign(dt=0.00005, runs=32, model="linear")
     quiet = fine.summary().step_error
     assert quiet.enabled and not quiet.warnings
     assert all(f.share < step_check.BIAS_SHARE for f in quiet.figures.values())
