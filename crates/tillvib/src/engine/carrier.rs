@@ -587,7 +587,14 @@ pub(crate) struct MovingLanes<'a, T> {
 #[inline(always)]
 fn opening<T: Real>(h: &LaneHeights<T>) -> [[T; 3]; 3] {
     let (u0, u1, u2) = (h.surface_at(0), h.surface_at(1), h.surface_at(2));
-    [each(|p| extrapolated_before(u0[p], u1[p], u2[p])), u0, u1]
+    [
+        each(
+            #[inline(always)]
+            |p| extrapolated_before(u0[p], u1[p], u2[p]),
+        ),
+        u0,
+        u1,
+    ]
 }
 
 /// The heights at t_n, t_n + dt/2, t_{n+1} and the rates then of the cubic through
@@ -600,7 +607,10 @@ fn stages<T: Real>(u: &[[T; 3]; 3], u2: &[T; 3], inv_6dt: T) -> ([[T; 3]; 3], [[
         cubic_rates(um[1], u0[1], u1[1], u2[1], inv_6dt),
         cubic_rates(um[2], u0[2], u1[2], u2[2], inv_6dt),
     ];
-    let mid = each(|p| cubic_mid(um[p], u0[p], u1[p], u2[p]));
+    let mid = each(
+        #[inline(always)]
+        |p| cubic_mid(um[p], u0[p], u1[p], u2[p]),
+    );
     ([u0, mid, u1], [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]])
 }
 
@@ -696,7 +706,17 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let (factor, f2) = match self.factors {
             Some(f) => {
                 let f2 = f.surface_at(n + 2);
-                ([f0, each(|p| cubic_mid(fm[p], f0[p], f1[p], f2[p])), f1], f2)
+                (
+                    [
+                        f0,
+                        each(
+                            #[inline(always)]
+                            |p| cubic_mid(fm[p], f0[p], f1[p], f2[p]),
+                        ),
+                        f1,
+                    ],
+                    f2,
+                )
             }
             None => ([f0; 3], f0),
         };
@@ -723,7 +743,10 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         // the rates at the end of the last step's cubic (steps N − 2 … N + 1)
         let k = self.inv_6dt;
         let end = |b: [T; 3], u: &[[T; 3]; 3]| -> [T; 3] {
-            each(|p| cubic_rates(b[p], u[0][p], u[1][p], u[2][p], k)[2])
+            each(
+                #[inline(always)]
+                |p| cubic_rates(b[p], u[0][p], u[1][p], u[2][p], k)[2],
+            )
         };
         let (at, tyre_at) = (self.u[1], self.t[1]);
         let soil = SoilInput { height: at, rate: end(self.heights.surface_at(steps - 2), &self.u) };

@@ -187,7 +187,10 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         depth_star: f64,
     ) -> Self {
         let (u0, u1, u2) = (heights.surface_at(0), heights.surface_at(1), heights.surface_at(2));
-        let um = each(|p| extrapolated_before(u0[p], u1[p], u2[p]));
+        let um = each(
+            #[inline(always)]
+            |p| extrapolated_before(u0[p], u1[p], u2[p]),
+        );
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
         let blank = Evaluation {
@@ -222,7 +225,10 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {
             let (f0, f1, f2) = (f.surface_at(0), f.surface_at(1), f.surface_at(2));
-            self.fm = each(|p| extrapolated_before(f0[p], f1[p], f2[p]));
+            self.fm = each(
+                #[inline(always)]
+                |p| extrapolated_before(f0[p], f1[p], f2[p]),
+            );
             self.f0 = f0;
             self.f1 = f1;
         }
@@ -254,7 +260,10 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         let soil = [
             SoilInput { height: u0, rate: [r[0][0], r[1][0], r[2][0]] },
             SoilInput {
-                height: each(|p| cubic_mid(um[p], u0[p], u1[p], u2[p])),
+                height: each(
+                    #[inline(always)]
+                    |p| cubic_mid(um[p], u0[p], u1[p], u2[p]),
+                ),
                 rate: [r[0][1], r[1][1], r[2][1]],
             },
             SoilInput { height: u1, rate: [r[0][2], r[1][2], r[2][2]] },
@@ -263,7 +272,17 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         let (factor, f2) = match self.factors {
             Some(f) => {
                 let f2 = f.surface_at(n + 2);
-                ([f0, each(|p| cubic_mid(fm[p], f0[p], f1[p], f2[p])), f1], f2)
+                (
+                    [
+                        f0,
+                        each(
+                            #[inline(always)]
+                            |p| cubic_mid(fm[p], f0[p], f1[p], f2[p]),
+                        ),
+                        f1,
+                    ],
+                    f2,
+                )
             }
             None => ([f0; 3], f0),
         };
@@ -290,7 +309,10 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         // same operations)
         let x = *x;
         let (before, um, at, u1) = (self.heights.surface_at(steps - 2), self.um, self.u0, self.u1);
-        let rate = each(|p| cubic_rates(before[p], um[p], at[p], u1[p], self.inv_6dt)[2]);
+        let rate = each(
+            #[inline(always)]
+            |p| cubic_rates(before[p], um[p], at[p], u1[p], self.inv_6dt)[2],
+        );
         let soil = SoilInput { height: at, rate };
         let ev = self.imp.evaluate_scaled([x[0], x[1]], [x[2], x[3]], &soil, self.f0);
         Sample {

@@ -382,7 +382,10 @@ impl<T: Real> LaneStats<T> {
         }
         let excess = a - self.tolerance;
         let outside = a.select_gt(self.tolerance, one, zero);
-        let lifted: [T; 2] = each(|i| one - contact[i].select_gt(zero, one, zero));
+        let lifted: [T; 2] = each(
+            #[inline(always)]
+            |i| one - contact[i].select_gt(zero, one, zero),
+        );
         let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
         match self.previous_located {
             Some((e, c)) => {
@@ -397,7 +400,10 @@ impl<T: Real> LaneStats<T> {
         }
         self.ends[1] = v;
         self.previous_located = Some((excess, contact));
-        let contact: [T; 2] = each(|i| force[i].select_gt(zero, one, zero));
+        let contact: [T; 2] = each(
+            #[inline(always)]
+            |i| force[i].select_gt(zero, one, zero),
+        );
         for i in 0..2 {
             let f = force[i];
             self.lifted[i] += one - contact[i];
