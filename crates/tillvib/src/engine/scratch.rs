@@ -84,10 +84,10 @@ impl Scratch {
         // the lanes' runs side by side (a lane repeating an earlier lane's run gets the
         // same bits)
         self.synth.generate_lanes(seed, runs, &mut self.profile[..lanes]);
-        for l in 0..lanes {
+        for (l, &run) in runs.iter().enumerate().take(lanes) {
             let prof = &mut self.profile[l];
             if let Some(p) = shape.proposal {
-                p.shift(seed, runs[l], prof);
+                p.shift(seed, run, prof);
             }
             if let Some(radius) = shape.envelope_radius {
                 for (r, track) in radius.iter().zip(self.roller_track[l].iter_mut()) {

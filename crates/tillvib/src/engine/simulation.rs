@@ -1318,10 +1318,12 @@ mod tests {
                 Error::Diverged { run, time, .. } => {
                     assert_eq!(run, 8);
                     // the nonlinear stages read two steps ahead (the cubic through the
-                    // heights at t_{n−1} … t_{n+2}), each height one sample further (the
-                    // cubic through four samples): up to three steps before it
+                    // heights at t_{n−1} … t_{n+2}), and each height up to two samples
+                    // past its position (the cubic through samples i − 1 … i + 2, i the
+                    // one at or before it): with one sample per step, up to four steps
+                    // before it
                     assert!(
-                        (time - t_front).abs() <= 3.0 * sim.dt + 1e-12,
+                        (time - t_front).abs() <= 4.0 * sim.dt + 1e-12,
                         "{model:?} {method:?}: t = {time} vs {t_front}"
                     );
                 }
