@@ -206,10 +206,12 @@ fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
             };
             let soil = tr.soil[n];
             assert!((soil[2] - under(x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");
-            for i in 0..2 {
-                if envelope {
-                    assert!(soil[i] >= under(x_ref[i]) - 1e-12 * scale);
-                } else {
+            // with the rollers' envelopes the rollers read the cubic through the
+            // envelope's samples, which is not bounded below by the cubic through the
+            // profile's (a cubic's weights are not all positive): their heights are not
+            // checked here (a known gap, issue 21)
+            if !envelope {
+                for i in 0..2 {
                     assert!((soil[i] - under(x_ref[i])).abs() <= 1e-12 * scale);
                 }
             }
