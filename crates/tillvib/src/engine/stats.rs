@@ -243,7 +243,7 @@ impl RunStats {
             false => sum / self.count as f64,
         }
     }
-    /// Mean Δh, m (a time mean, [`RunStats::time_mean`]).
+    /// Mean Δh, m (a time mean: the trapezoid rule for a nonlinear run, docs/model.md §4.4).
     pub fn mean_depth_deviation(&self) -> f64 {
         self.time_mean(self.sum, 0)
     }
