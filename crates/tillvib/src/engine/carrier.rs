@@ -24,10 +24,8 @@ use crate::engine::expectation::View;
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::rk4::{Rhs, Stage, step};
-use crate::engine::track::{
-    LaneHeights, Layout, Soil, StepReader, Track, cubic_mid, cubic_rates, extrapolated_before,
-};
-use crate::lanes::{MAX_LANES, Real, each};
+use crate::engine::track::{Cubic, LaneHeights, Layout, Soil, StepReader, Track};
+use crate::lanes::{MAX_LANES, Real};
 use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
 use crate::{Error, Result};
 
@@ -571,47 +569,15 @@ pub(crate) struct MovingLanes<'a, T> {
     factors: Option<&'a LaneHeights<T>>,
     /// The factors at the steps n − 1, n, n + 1 of the current step n (1 over uniform
     /// soil).
-    f: [[T; 3]; 3],
+    f: Cubic<T>,
     x: [T; STATE],
     /// The heights under O, O₁, W and under the tyres at the steps n − 1, n, n + 1.
-    u: [[T; 3]; 3],
-    t: [[T; 3]; 3],
+    u: Cubic<T>,
+    t: Cubic<T>,
     dt: f64,
     /// 1/(6 dt), the cubic's rates' scale.
     inv_6dt: T,
     depth_star: T,
-}
-
-/// The first three of the heights at steps 0, 1, 2 of `h`: those at the steps −1
-/// (extrapolated), 0 and 1.
-#[inline(always)]
-fn opening<T: Real>(h: &LaneHeights<T>) -> [[T; 3]; 3] {
-    let (u0, u1, u2) = (h.surface_at(0), h.surface_at(1), h.surface_at(2));
-    [
-        each(
-            #[inline(always)]
-            |p| extrapolated_before(u0[p], u1[p], u2[p]),
-        ),
-        u0,
-        u1,
-    ]
-}
-
-/// The heights at t_n, t_n + dt/2, t_{n+1} and the rates then of the cubic through
-/// `u` (steps n − 1 … n + 1) and `u2` (step n + 2), per point.
-#[inline(always)]
-fn stages<T: Real>(u: &[[T; 3]; 3], u2: &[T; 3], inv_6dt: T) -> ([[T; 3]; 3], [[T; 3]; 3]) {
-    let [um, u0, u1] = *u;
-    let r = [
-        cubic_rates(um[0], u0[0], u1[0], u2[0], inv_6dt),
-        cubic_rates(um[1], u0[1], u1[1], u2[1], inv_6dt),
-        cubic_rates(um[2], u0[2], u1[2], u2[2], inv_6dt),
-    ];
-    let mid = each(
-        #[inline(always)]
-        |p| cubic_mid(um[p], u0[p], u1[p], u2[p]),
-    );
-    ([u0, mid, u1], [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]])
 }
 
 impl<'a, T: Real> MovingLanes<'a, T> {
@@ -648,10 +614,10 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             heights,
             tyres,
             factors: None,
-            f: [[T::one(); 3]; 3],
+            f: Cubic::ones(),
             x: start.map(T::pack),
-            u: opening(heights),
-            t: opening(tyres),
+            u: Cubic::opening(heights),
+            t: Cubic::opening(tyres),
             dt,
             inv_6dt: T::splat(1.0 / (6.0 * dt)),
             depth_star: T::splat(depth_star),
@@ -663,7 +629,7 @@ impl<'a, T: Real> MovingLanes<'a, T> {
     #[inline(always)]
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {
-            self.f = opening(f);
+            self.f = Cubic::opening(f);
         }
         self.factors = factors;
         self
@@ -693,33 +659,16 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
     fn advance(&mut self, x: &[T; STATE], n: usize, out: &mut Outputs<T>) -> Result<[T; STATE]> {
         // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
         let (u2, t2): ([T; 3], [T; 3]) = (self.heights.surface_at(n + 2), self.tyres.surface_at(n + 2));
-        let (h, r) = stages(&self.u, &u2, self.inv_6dt);
+        let (h, r) = self.u.stages(&u2, self.inv_6dt);
         let soil = [
             SoilInput { height: h[0], rate: r[0] },
             SoilInput { height: h[1], rate: r[1] },
             SoilInput { height: h[2], rate: r[2] },
         ];
-        let (th, tr) = stages(&self.t, &t2, self.inv_6dt);
+        let (th, tr) = self.t.stages(&t2, self.inv_6dt);
         let two = |v: [T; 3]| [v[0], v[1]];
         let tyres = [(two(th[0]), two(tr[0])), (two(th[1]), two(tr[1])), (two(th[2]), two(tr[2]))];
-        let [fm, f0, f1] = self.f;
-        let (factor, f2) = match self.factors {
-            Some(f) => {
-                let f2 = f.surface_at(n + 2);
-                (
-                    [
-                        f0,
-                        each(
-                            #[inline(always)]
-                            |p| cubic_mid(fm[p], f0[p], f1[p], f2[p]),
-                        ),
-                        f1,
-                    ],
-                    f2,
-                )
-            }
-            None => ([f0; 3], f0),
-        };
+        let factor = self.f.factor_stages(self.factors, n);
         let zero = T::zero();
         let blank = Evaluation {
             qdd: [zero; 2],
@@ -732,9 +681,8 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let next = step(x, self.dt, &mut rhs);
         let sample = self.sample(&rhs.start, x);
         out.push(n, &sample, self);
-        self.u = [self.u[1], self.u[2], u2];
-        self.t = [self.t[1], self.t[2], t2];
-        self.f = [f0, f1, f2];
+        self.u.advance(u2);
+        self.t.advance(t2);
         Ok(next)
     }
 
@@ -742,20 +690,14 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
     fn last(&mut self, x: &[T; STATE], steps: usize) -> Sample<T> {
         // the rates at the end of the last step's cubic (steps N − 2 … N + 1)
         let k = self.inv_6dt;
-        let end = |b: [T; 3], u: &[[T; 3]; 3]| -> [T; 3] {
-            each(
-                #[inline(always)]
-                |p| cubic_rates(b[p], u[0][p], u[1][p], u[2][p], k)[2],
-            )
-        };
-        let (at, tyre_at) = (self.u[1], self.t[1]);
-        let soil = SoilInput { height: at, rate: end(self.heights.surface_at(steps - 2), &self.u) };
-        let tr = end(self.tyres.surface_at(steps - 2), &self.t);
+        let (at, tyre_at) = (self.u.now(), self.t.now());
+        let soil = SoilInput { height: at, rate: self.u.end_rates(&self.heights.surface_at(steps - 2), k) };
+        let tr = self.t.end_rates(&self.tyres.surface_at(steps - 2), k);
         let tyre_rate = [tr[0], tr[1]];
         let (y, yd) = ([x[4], x[5]], [x[6], x[7]]);
         let ydd = self.carrier.accelerations(y, yd, [tyre_at[0], tyre_at[1]], tyre_rate);
         let base = self.carrier.base_motion(y, yd, ydd);
-        let ev = self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &soil, &base, self.f[1]);
+        let ev = self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &soil, &base, self.f.now());
         self.sample(&ev, x)
     }
 

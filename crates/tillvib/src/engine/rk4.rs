@@ -8,7 +8,7 @@
 use crate::Result;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
-use crate::engine::track::{LaneHeights, StepReader, cubic_mid, cubic_rates, extrapolated_before};
+use crate::engine::track::{Cubic, LaneHeights, StepReader};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
 
@@ -142,9 +142,7 @@ pub(crate) struct NonlinearLanes<'a, T> {
     factors: Option<&'a LaneHeights<T>>,
     /// The factors at the steps n − 1, n, n + 1 of the current step n (1 without soil
     /// variability).
-    fm: [T; 3],
-    f0: [T; 3],
-    f1: [T; 3],
+    f: Cubic<T>,
     /// The start posture, the right-hand side's initial `base` (overwritten by each
     /// step's first stage before it is read).
     base: Posture<T>,
@@ -153,9 +151,7 @@ pub(crate) struct NonlinearLanes<'a, T> {
     /// The state at t = 0.
     x: [T; 4],
     /// The heights at the steps n − 1, n, n + 1 of the current step n.
-    um: [T; 3],
-    u0: [T; 3],
-    u1: [T; 3],
+    u: Cubic<T>,
     dt: f64,
     /// 1/(6 dt), the cubic's rates' scale.
     inv_6dt: T,
@@ -186,11 +182,6 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         dt: f64,
         depth_star: f64,
     ) -> Self {
-        let (u0, u1, u2) = (heights.surface_at(0), heights.surface_at(1), heights.surface_at(2));
-        let um = each(
-            #[inline(always)]
-            |p| extrapolated_before(u0[p], u1[p], u2[p]),
-        );
         let base = imp.posture([x[0], x[1]]);
         let zero = T::zero();
         let blank = Evaluation {
@@ -204,15 +195,11 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
             imp,
             heights,
             factors: None,
-            fm: [T::one(); 3],
-            f0: [T::one(); 3],
-            f1: [T::one(); 3],
+            f: Cubic::ones(),
             base,
             blank,
             x,
-            um,
-            u0,
-            u1,
+            u: Cubic::opening(heights),
             dt,
             inv_6dt: T::splat(1.0 / (6.0 * dt)),
             depth_star: T::splat(depth_star),
@@ -224,13 +211,7 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
     #[inline(always)]
     pub(crate) fn with_soil(mut self, factors: Option<&'a LaneHeights<T>>) -> Self {
         if let Some(f) = factors {
-            let (f0, f1, f2) = (f.surface_at(0), f.surface_at(1), f.surface_at(2));
-            self.fm = each(
-                #[inline(always)]
-                |p| extrapolated_before(f0[p], f1[p], f2[p]),
-            );
-            self.f0 = f0;
-            self.f1 = f1;
+            self.f = Cubic::opening(f);
         }
         self.factors = factors;
         self
@@ -247,45 +228,15 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
 
     #[inline(always)]
     fn advance(&mut self, x: &[T; 4], n: usize, out: &mut Outputs<T>) -> Result<[T; 4]> {
-        let (um, u0, u1) = (self.um, self.u0, self.u1);
         // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
         let u2: [T; 3] = self.heights.surface_at(n + 2);
-        // spelled out, not an array map (which LLVM may leave out of line)
-        let k = self.inv_6dt;
-        let r = [
-            cubic_rates(um[0], u0[0], u1[0], u2[0], k),
-            cubic_rates(um[1], u0[1], u1[1], u2[1], k),
-            cubic_rates(um[2], u0[2], u1[2], u2[2], k),
-        ];
+        let (h, r) = self.u.stages(&u2, self.inv_6dt);
         let soil = [
-            SoilInput { height: u0, rate: [r[0][0], r[1][0], r[2][0]] },
-            SoilInput {
-                height: each(
-                    #[inline(always)]
-                    |p| cubic_mid(um[p], u0[p], u1[p], u2[p]),
-                ),
-                rate: [r[0][1], r[1][1], r[2][1]],
-            },
-            SoilInput { height: u1, rate: [r[0][2], r[1][2], r[2][2]] },
+            SoilInput { height: h[0], rate: r[0] },
+            SoilInput { height: h[1], rate: r[1] },
+            SoilInput { height: h[2], rate: r[2] },
         ];
-        let (fm, f0, f1) = (self.fm, self.f0, self.f1);
-        let (factor, f2) = match self.factors {
-            Some(f) => {
-                let f2 = f.surface_at(n + 2);
-                (
-                    [
-                        f0,
-                        each(
-                            #[inline(always)]
-                            |p| cubic_mid(fm[p], f0[p], f1[p], f2[p]),
-                        ),
-                        f1,
-                    ],
-                    f2,
-                )
-            }
-            None => ([f0; 3], f0),
-        };
+        let factor = self.f.factor_stages(self.factors, n);
         let mut rhs = Nonlinear { imp: self.imp, soil, factor, start: self.blank, base: self.base };
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
@@ -298,8 +249,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             state: *x,
         };
         out.push(n, &sample, self);
-        (self.um, self.u0, self.u1) = (u0, u1, u2);
-        (self.fm, self.f0, self.f1) = (f0, f1, f2);
+        self.u.advance(u2);
         Ok(next)
     }
 
@@ -308,13 +258,9 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         // the last sample: the rate at the end of the last step's cubic (recomputed: the
         // same operations)
         let x = *x;
-        let (before, um, at, u1) = (self.heights.surface_at(steps - 2), self.um, self.u0, self.u1);
-        let rate = each(
-            #[inline(always)]
-            |p| cubic_rates(before[p], um[p], at[p], u1[p], self.inv_6dt)[2],
-        );
-        let soil = SoilInput { height: at, rate };
-        let ev = self.imp.evaluate_scaled([x[0], x[1]], [x[2], x[3]], &soil, self.f0);
+        let rate = self.u.end_rates(&self.heights.surface_at(steps - 2), self.inv_6dt);
+        let soil = SoilInput { height: self.u.now(), rate };
+        let ev = self.imp.evaluate_scaled([x[0], x[1]], [x[2], x[3]], &soil, self.f.now());
         Sample {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,

@@ -201,6 +201,99 @@ pub fn cubic_rates<T: Real>(um: T, u0: T, u1: T, u2: T, inv_6dt: T) -> [T; 3] {
     [start, mid, end]
 }
 
+/// The heights of one [`LaneHeights`] at the steps n − 1, n, n + 1 of the current step
+/// n: with the heights at n + 2 they are the four the cubic input of step n reads
+/// (docs/model.md §4.2). The one reading of that input for the lane integrators (RK4 on
+/// a fixed hitch and on the carrier), of the heights, the tyres and the soil factors.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cubic<T>([[T; POINTS]; 3]);
+
+impl<T: Real> Cubic<T> {
+    /// Step 0's window on `h`: the heights at step −1 (extrapolated,
+    /// [`extrapolated_before`]), 0 and 1.
+    #[inline(always)]
+    pub(crate) fn opening(h: &LaneHeights<T>) -> Self {
+        let (u0, u1, u2) = (h.surface_at(0), h.surface_at(1), h.surface_at(2));
+        let um = [
+            extrapolated_before(u0[0], u1[0], u2[0]),
+            extrapolated_before(u0[1], u1[1], u2[1]),
+            extrapolated_before(u0[2], u1[2], u2[2]),
+        ];
+        Cubic([um, u0, u1])
+    }
+
+    /// Every height 1 (the factors of uniform soil: x·1 = x, the unscaled bits).
+    #[inline(always)]
+    pub(crate) fn ones() -> Self {
+        Cubic([[T::one(); POINTS]; 3])
+    }
+
+    /// The heights at t_n.
+    #[inline(always)]
+    pub(crate) fn now(&self) -> [T; POINTS] {
+        self.0[1]
+    }
+
+    /// The heights at t_n, t_n + dt/2 and t_{n+1}, `next` the heights at step n + 2.
+    #[inline(always)]
+    pub(crate) fn heights(&self, next: &[T; POINTS]) -> [[T; POINTS]; 3] {
+        let [um, u0, u1] = self.0;
+        let mid = [
+            cubic_mid(um[0], u0[0], u1[0], next[0]),
+            cubic_mid(um[1], u0[1], u1[1], next[1]),
+            cubic_mid(um[2], u0[2], u1[2], next[2]),
+        ];
+        [u0, mid, u1]
+    }
+
+    /// [`Cubic::heights`] and the rates then ([`cubic_rates`], `inv_6dt` = 1/(6 dt)),
+    /// per stage time.
+    #[inline(always)]
+    pub(crate) fn stages(&self, next: &[T; POINTS], inv_6dt: T) -> ([[T; POINTS]; 3], [[T; POINTS]; 3]) {
+        let [um, u0, u1] = self.0;
+        let r = [
+            cubic_rates(um[0], u0[0], u1[0], next[0], inv_6dt),
+            cubic_rates(um[1], u0[1], u1[1], next[1], inv_6dt),
+            cubic_rates(um[2], u0[2], u1[2], next[2], inv_6dt),
+        ];
+        let rates = [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]];
+        (self.heights(next), rates)
+    }
+
+    /// The window of step n + 1, `next` the heights at step n + 2.
+    #[inline(always)]
+    pub(crate) fn advance(&mut self, next: [T; POINTS]) {
+        self.0 = [self.0[1], self.0[2], next];
+    }
+
+    /// The rates at t_n of the cubic through the steps n − 2 … n + 1 (the last sample's,
+    /// which has no step after it), `before` the heights at step n − 2.
+    #[inline(always)]
+    pub(crate) fn end_rates(&self, before: &[T; POINTS], inv_6dt: T) -> [T; POINTS] {
+        let [um, u0, u1] = self.0;
+        [
+            cubic_rates(before[0], um[0], u0[0], u1[0], inv_6dt)[2],
+            cubic_rates(before[1], um[1], u0[1], u1[1], inv_6dt)[2],
+            cubic_rates(before[2], um[2], u0[2], u1[2], inv_6dt)[2],
+        ]
+    }
+
+    /// The soil factors of step n at its three stage times, read from `source` (None:
+    /// uniform soil, every factor 1), the window moved on to step n + 1.
+    #[inline(always)]
+    pub(crate) fn factor_stages(&mut self, source: Option<&LaneHeights<T>>, n: usize) -> [[T; POINTS]; 3] {
+        match source {
+            Some(f) => {
+                let next = f.surface_at(n + 2);
+                let stages = self.heights(&next);
+                self.advance(next);
+                stages
+            }
+            None => [self.now(); 3],
+        }
+    }
+}
+
 /// The cubic through the heights `u` = [u₋₁, u₀, u₁, u₂] at s = −1, 0, 1, 2 (in steps):
 /// its value and its slope per step at s (Lagrange weights), for Dormand–Prince's
 /// stages anywhere in the step. At s = 1/2 and s = 0, 1 these are the numbers of
