@@ -190,30 +190,35 @@ fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
         assert_eq!(tr.soil.len(), tr.t.len());
         assert_eq!(tr.surface_dx, 3.0 * 5e-4);
         let scale = tr.surface.iter().fold(0.0_f64, |m, z| m.max(z.abs()));
+        // what the rollers read: the profile, or its envelope for each roller's radius
+        let rollers: Vec<Vec<f64>> = (0..2)
+            .map(|i| {
+                let mut env = tr.surface.clone();
+                if envelope {
+                    let radius = imp.params().rollers[i].r;
+                    crate::profile::envelope(&tr.surface, tr.surface_dx, radius, &mut env).unwrap();
+                }
+                env
+            })
+            .collect();
         let mut lifted = 0;
         for (n, &t) in tr.t.iter().enumerate() {
-            // the profile under reference X `x` at time t: the nonlinear runs read the
+            // the track `h` under reference X `x` at time t: the nonlinear runs read the
             // cubic through the four samples around it (docs/model.md §4.2)
-            let under = |x: f64| {
+            let under = |h: &[f64], x: f64| {
                 let pos = (x - tr.surface_origin + 3.0 * t) / tr.surface_dx;
                 let i = pos.floor() as usize;
                 let w = crate::engine::track::offset_weights(pos - i as f64);
-                let h = |k: usize| tr.surface[k];
                 // before the first sample, the quadratic through the next three
                 // extrapolated one sample back
-                let before = if i == 0 { 3.0 * (h(0) - h(1)) + h(2) } else { h(i - 1) };
-                (w[0] * before + w[1] * h(i)) + (w[2] * h(i + 1) + w[3] * h(i + 2))
+                let before = if i == 0 { 3.0 * (h[0] - h[1]) + h[2] } else { h[i - 1] };
+                (w[0] * before + w[1] * h[i]) + (w[2] * h[i + 1] + w[3] * h[i + 2])
             };
             let soil = tr.soil[n];
-            assert!((soil[2] - under(x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");
-            // with the rollers' envelopes the rollers read the cubic through the
-            // envelope's samples, which is not bounded below by the cubic through the
-            // profile's (a cubic's weights are not all positive): their heights are not
-            // checked here (a known gap, issue 21)
-            if !envelope {
-                for i in 0..2 {
-                    assert!((soil[i] - under(x_ref[i])).abs() <= 1e-12 * scale);
-                }
+            assert!((soil[2] - under(&tr.surface, x_ref[2])).abs() <= 1e-12 * scale, "{method:?} n = {n}");
+            for i in 0..2 {
+                let want = under(&rollers[i], x_ref[i]);
+                assert!((soil[i] - want).abs() <= 1e-12 * scale, "{method:?} n = {n} roller {i}");
             }
             let pose = imp.pose(tr.q[n], soil);
             for i in 0..2 {
@@ -222,14 +227,6 @@ fn a_trace_records_the_soil_its_run_read_and_the_pose_agrees_with_its_forces() {
                 } else {
                     lifted += 1;
                 }
-            }
-            // known gap (issue 21, open): with the rollers' envelopes W reads a track of
-            // its own, whose lane copy starts at the sample under W at t = 0, so the
-            // run's first height at W extrapolates where the trace's reading of the
-            // track has the sample before (2.4e-7 m at t = 0, in the warm-up): step 0
-            // of an envelope run is left out until the lane copy holds that sample
-            if envelope && n == 0 {
-                continue;
             }
             assert!((pose.depth - depth_star - tr.depth_deviation[n]).abs() <= 1e-12);
         }

@@ -315,7 +315,11 @@ pub fn cubic_at(s: f64, u: [f64; 4]) -> (f64, f64) {
 /// division or rounding per step.
 #[derive(Debug, Clone, Copy)]
 pub struct StepReader<'a> {
+    /// The track from the sample before the point's step-0 sample, where the track has
+    /// one (the cubic of [`Track::surface_at_step`] reads it), else from that sample.
     heights: &'a [f64],
+    /// 1 if `heights` starts at the sample before, else 0.
+    lead: usize,
     frac: f64,
 }
 
@@ -328,15 +332,20 @@ impl<'a> StepReader<'a> {
         }
         // `as` floors the non-negative offset
         let first = track.offset[p] as usize;
-        let heights = track.heights[p].get(first..)?;
-        (heights.len() >= last_step + 2)
-            .then_some(StepReader { heights, frac: track.offset[p] - first as f64 })
+        let lead = usize::from(first > 0);
+        let heights = track.heights[p].get(first - lead..)?;
+        (heights.len() >= last_step + 2 + lead).then_some(StepReader {
+            heights,
+            lead,
+            frac: track.offset[p] - first as f64,
+        })
     }
 
     /// The height at step `n` (0 beyond the track, which `new` rules out).
     #[inline(always)]
     pub fn at(&self, n: usize) -> f64 {
-        match (self.heights.get(n), self.heights.get(n + 1)) {
+        let i = n + self.lead;
+        match (self.heights.get(i), self.heights.get(i + 1)) {
             (Some(&a), Some(&b)) => a + self.frac * (b - a),
             _ => 0.0,
         }
@@ -387,6 +396,8 @@ impl<T: Real> LaneHeights<T> {
             (0..stride).all(|l| end(&lane(l)[p]) == end(&lane(l)[q]) && d(l) == d(0))
         };
         let len = |p: usize| lane(0)[p].heights.len();
+        // the rows a point's reader holds before its step 0 (the sample before, if any)
+        let lead = |p: usize| lane(0)[p].lead;
         // groups of points on one source, each named by its first member
         let mut group = [0usize; POINTS];
         for p in 0..POINTS {
@@ -402,7 +413,7 @@ impl<T: Real> LaneHeights<T> {
             // whose offset is a whole number of samples gives it weight 0, and only then
             // may the profile end before it)
             let leader = members().max_by_key(|&m| len(m)).unwrap_or(g);
-            let needed = members().map(|m| len(leader) - len(m) + last_step + 3).max().unwrap_or(0);
+            let needed = members().map(|m| len(leader) - len(m) + lead(m) + last_step + 3).max().unwrap_or(0);
             let rows_held = needed.min(len(leader));
             let src: [&[f64]; MAX_LANES] =
                 std::array::from_fn(|l| lane(l)[leader].heights.get(..rows_held).unwrap_or(&[]));
@@ -418,7 +429,7 @@ impl<T: Real> LaneHeights<T> {
                 }
             }
             for m in members() {
-                rows[m] = (sources.len(), len(leader) - len(m));
+                rows[m] = (sources.len(), len(leader) - len(m) + lead(m));
             }
             sources.push(buf);
         }
@@ -437,9 +448,10 @@ impl<T: Real> LaneHeights<T> {
     /// The three heights at step `n` from the cubic through the four samples around
     /// each point ([`offset_weights`]): the nonlinear integrators' reading of the
     /// surface at the points' own positions, O(dx⁴) where [`LaneHeights::at`]'s linear
-    /// interpolation between two samples is O(dx²). Before the first row held (step 0
-    /// of the points that read a group's first sample), the quadratic through the next
-    /// three is extrapolated ([`extrapolated_before`]), as [`Track::surface_at_step`]
+    /// interpolation between two samples is O(dx²). Each point's rows start at the sample
+    /// before its step-0 sample where its track has one ([`StepReader`]); only before a
+    /// track's first sample (step 0 of a point that reads it), the quadratic through the
+    /// next three is extrapolated ([`extrapolated_before`]), as [`Track::surface_at_step`]
     /// does before a profile's first sample.
     #[inline(always)]
     pub fn surface_at(&self, n: usize) -> [T; POINTS] {
