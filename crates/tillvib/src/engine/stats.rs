@@ -197,23 +197,26 @@ impl RunStats {
         for (c, &a) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
             *c += u64::from(dh.abs() > a);
         }
-        // the located times, with the forces as the contact measures (the operations of
-        // LaneStats::push)
-        let excess = dh.abs() - self.tolerance;
-        let (outside, force) = (f64::from(u8::from(dh.abs() > self.tolerance)), s.roller_force);
-        let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
-        match self.previous_located {
-            Some((e, c)) => {
-                self.exceed_time += share_above(e, excess, f64::from(u8::from(e > 0.0)), outside);
-                for i in 0..2 {
-                    let (was, now) = (f64::from(u8::from(c[i] <= 0.0)), f64::from(u8::from(force[i] <= 0.0)));
-                    self.lifted_time[i] += share_above(-c[i], -force[i], was, now);
+        // the located times (if `located`), with the forces as the contact measures (the
+        // operations of LaneStats::push)
+        if self.located {
+            let excess = dh.abs() - self.tolerance;
+            let (outside, force) = (f64::from(u8::from(dh.abs() > self.tolerance)), s.roller_force);
+            let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
+            match self.previous_located {
+                Some((e, c)) => {
+                    self.exceed_time += share_above(e, excess, f64::from(u8::from(e > 0.0)), outside);
+                    for i in 0..2 {
+                        let (was, now) =
+                            (f64::from(u8::from(c[i] <= 0.0)), f64::from(u8::from(force[i] <= 0.0)));
+                        self.lifted_time[i] += share_above(-c[i], -force[i], was, now);
+                    }
                 }
+                None => self.ends[0] = v,
             }
-            None => self.ends[0] = v,
+            self.ends[1] = v;
+            self.previous_located = Some((excess, force));
         }
-        self.ends[1] = v;
-        self.previous_located = Some((excess, force));
         let contact = s.in_contact();
         for i in 0..2 {
             let f = s.roller_force[i];
@@ -376,30 +379,34 @@ impl<T: Real> LaneStats<T> {
         self.sum_sq += dh * dh;
         let a = dh.abs();
         self.max_abs = self.max_abs.max(a);
-        self.exceed += a.select_gt(self.tolerance, one, zero);
+        let outside = a.select_gt(self.tolerance, one, zero);
+        self.exceed += outside;
         for (c, &level) in self.crossings.iter_mut().zip(self.thresholds.levels()) {
             *c += a.select_gt(T::splat(level), one, zero);
         }
-        let excess = a - self.tolerance;
-        let outside = a.select_gt(self.tolerance, one, zero);
-        let lifted: [T; 2] = each(
-            #[inline(always)]
-            |i| one - contact[i].select_gt(zero, one, zero),
-        );
-        let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
-        match self.previous_located {
-            Some((e, c)) => {
-                let was_outside = e.select_gt(zero, one, zero);
-                self.exceed_time += share_above(e, excess, was_outside, outside);
-                for i in 0..2 {
-                    let was_lifted = one - c[i].select_gt(zero, one, zero);
-                    self.lifted_time[i] += share_above(-c[i], -contact[i], was_lifted, lifted[i]);
+        // the located fractions and the trapezoid's ends: a nonlinear run's only (a
+        // linear run reports the sample counts, and skips their three divisions a step)
+        if self.located {
+            let excess = a - self.tolerance;
+            let lifted: [T; 2] = each(
+                #[inline(always)]
+                |i| one - contact[i].select_gt(zero, one, zero),
+            );
+            let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
+            match self.previous_located {
+                Some((e, c)) => {
+                    let was_outside = e.select_gt(zero, one, zero);
+                    self.exceed_time += share_above(e, excess, was_outside, outside);
+                    for i in 0..2 {
+                        let was_lifted = one - c[i].select_gt(zero, one, zero);
+                        self.lifted_time[i] += share_above(-c[i], -contact[i], was_lifted, lifted[i]);
+                    }
                 }
+                None => self.ends[0] = v,
             }
-            None => self.ends[0] = v,
+            self.ends[1] = v;
+            self.previous_located = Some((excess, contact));
         }
-        self.ends[1] = v;
-        self.previous_located = Some((excess, contact));
         let contact: [T; 2] = each(
             #[inline(always)]
             |i| force[i].select_gt(zero, one, zero),
@@ -734,8 +741,9 @@ mod tests {
     #[test]
     fn lane_statistics_equal_the_scalar_ones_bit_for_bit() {
         use crate::lanes::Pack;
-        let mut lanes = LaneStats::<Pack<4>>::new(0.02);
-        let mut scalar = [RunStats::new(0.02); 4];
+        // located, so that the located times and the trapezoid's ends are compared too
+        let mut lanes = LaneStats::<Pack<4>>::new(0.02).with_located(true);
+        let mut scalar = [RunStats { located: true, ..RunStats::new(0.02) }; 4];
         for n in 0..1500 {
             let t = n as f64 * 0.013;
             let dh: [f64; 4] = std::array::from_fn(|l| 0.03 * (t * (1.0 + l as f64)).sin());
