@@ -450,11 +450,17 @@ impl Synthesizer {
     }
 
     /// [`Synthesizer::generate`] of runs `runs` of `seed` into `outs` (one buffer per run,
-    /// all of one length, at most [`crate::lanes::MAX_LANES`]): the same bits, with a
-    /// spectral field's runs interpolated side by side.
+    /// all of one length; runs beyond `outs` are not generated): the same bits, with a
+    /// spectral field's runs interpolated side by side, [`crate::lanes::MAX_LANES`] at a
+    /// time.
     pub fn generate_lanes(&mut self, seed: u64, runs: &[u64], outs: &mut [Vec<f64>]) {
         match &mut self.inner {
-            Inner::Spectral(s) => s.generate_lanes(seed, runs, 0.0, self.dx, outs),
+            Inner::Spectral(s) => {
+                let lanes = crate::lanes::MAX_LANES;
+                for (group, out) in runs.chunks(lanes).zip(outs.chunks_mut(lanes)) {
+                    s.generate_lanes(seed, group, 0.0, self.dx, out);
+                }
+            }
             Inner::Measured(m) => {
                 outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out))
             }
@@ -487,6 +493,21 @@ mod tests {
 
     fn class_c() -> Field {
         Field::iso8608(IsoClass::C, 2.0, (0.5, 5.0)).unwrap()
+    }
+
+    #[test]
+    fn runs_side_by_side_are_each_run_s_bits_in_groups_of_any_size() {
+        // eleven runs: a full group of MAX_LANES and a partial one
+        let f = class_c();
+        let runs: Vec<u64> = (0..11).map(|r| 3 * r + 1).collect();
+        let mut s = f.synthesizer(500, 0.01).unwrap();
+        let mut got = vec![vec![f64::NAN; 500]; runs.len()];
+        s.generate_lanes(9, &runs, &mut got);
+        for (&run, g) in runs.iter().zip(&got) {
+            let mut one = vec![0.0; 500];
+            s.generate(9, run, &mut one);
+            assert!(g.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {run}");
+        }
     }
 
     #[test]

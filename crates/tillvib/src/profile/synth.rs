@@ -1222,22 +1222,26 @@ mod tests {
     }
 
     #[test]
-    fn the_dispatched_heights_give_the_baseline_bits() {
+    fn the_dispatched_heights_and_lanes_give_the_baseline_bits() {
         heights_give_the_baseline_bits(Simd::current());
+        lanes_give_each_run_s_bits(Simd::current());
+        lanes_give_each_run_s_bits(Simd::Baseline);
     }
 
     #[test]
     #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
-    fn the_avx2_heights_give_the_baseline_bits() {
+    fn the_avx2_heights_and_lanes_give_the_baseline_bits() {
         let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
         heights_give_the_baseline_bits(Simd::Avx2(token));
+        lanes_give_each_run_s_bits(Simd::Avx2(token));
     }
 
     #[test]
     #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
-    fn the_avx512_heights_give_the_baseline_bits() {
+    fn the_avx512_heights_and_lanes_give_the_baseline_bits() {
         let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
         heights_give_the_baseline_bits(Simd::Avx512(token));
+        lanes_give_each_run_s_bits(Simd::Avx512(token));
     }
 
     /// Runs side by side on level `simd` give each run's own bits, for every lane count,
@@ -1263,26 +1267,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn the_dispatched_lanes_give_each_run_s_bits() {
-        lanes_give_each_run_s_bits(Simd::current());
-        lanes_give_each_run_s_bits(Simd::Baseline);
-    }
-
-    #[test]
-    #[cfg_attr(not(tillvib_cpu_has_avx2), ignore = "this CPU has no AVX2")]
-    fn the_avx2_lanes_give_each_run_s_bits() {
-        let token = Avx2Token::detect().expect("the build script found AVX2 and FMA on this CPU");
-        lanes_give_each_run_s_bits(Simd::Avx2(token));
-    }
-
-    #[test]
-    #[cfg_attr(not(tillvib_cpu_has_avx512), ignore = "this CPU has no AVX-512")]
-    fn the_avx512_lanes_give_each_run_s_bits() {
-        let token = Avx512Token::detect().expect("the build script found AVX-512 on this CPU");
-        lanes_give_each_run_s_bits(Simd::Avx512(token));
     }
 
     #[test]
