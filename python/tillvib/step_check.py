@@ -15,17 +15,19 @@ the figure at dt,
 
 (the RMS's bias is the mean square's divided by 2·RMS, the delta method). The order is
 *assumed*, not observed (that would take a third step). The estimate takes p from
-:data:`ORDERS`: 2 for the mean square (the input is held linear over each step,
-docs/model.md §4.2), 1 for the time fractions (a contact change or a tolerance crossing
-is not located within a step; the lift-off shares converge at first order in both
-models, issue 21). The interval assumes only p ≥ 1 (:data:`MIN_ORDER`: the error
-shrinks at least as fast as the step), so that bias lies between D and 2D: it is the
-hull of D's 95 % t interval times 1 and times 2. Measured (32 runs of 10 s, dt from 4 to
-0.125 ms against 0.125 ms; row-unit on class C at 12 km/h, both models, and on class E
-at 2 m/s, cultivator on class C): the mean square's error does not follow one power of
-dt (its ratio over D is 1.4-1.5 at 4 ms and 1.04-1.08 at 2 ms, local orders 1 to 5),
-the lift-off fractions' local orders are 0.4-2.4, and the ratio of the error at dt over
-D lies in [1, 2] for every figure at 4 and 2 ms except the time outside the tolerance on
+:data:`ORDERS`: 2 for the mean square (the stage-exact input and the trapezoid mean of
+a nonlinear run are second order or better; a linear run keeps the first-order hold,
+docs/model.md §4.2), 1 for the time fractions (located within the step they converge
+at order 1.8–2.4 while both rollers stay on the soil, but with lift-off RK4 steps across
+the landing's force jump and the trace converges at about first order, §4.1). The
+interval assumes only p ≥ 1 (:data:`MIN_ORDER`: the error shrinks at least as fast as
+the step), so that bias lies between D and 2D: it is the hull of D's 95 % t interval
+times 1 and times 2. Measured before the stage-exact input (32 runs of 10 s, dt from 4
+to 0.125 ms against 0.125 ms; row-unit on class C at 12 km/h, both models, and on class
+E at 2 m/s, cultivator on class C): the mean square's error does not follow one power of
+dt (its ratio over D is 1.4-1.5 at 4 ms and 1.04-1.08 at 2 ms, local orders 1 to 5), the
+lift-off fractions' local orders are 0.4-2.4, and the ratio of the error at dt over D
+lies in [1, 2] for every figure at 4 and 2 ms except the time outside the tolerance on
 class E (0.9 and 0.4: few crossings, a change within its noise).
 
 When \\|bias\\| exceeds :data:`BIAS_SHARE` (a fifth) of the figure's half-width (the
@@ -47,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from tillvib import _core
 from tillvib import campaign_stats as cs
 
 __all__ = [
@@ -260,16 +263,11 @@ class StepError:
 
 
 def nice_step(limit: float) -> float | None:
-    """The largest step of the 1-2-5 series (…, 0.5, 1, 2, 5, 10, … ms) at most ``limit``."""
-    if not (math.isfinite(limit) and limit > 0):
-        return None
-    exponent = math.floor(math.log10(limit))
-    for e in (exponent, exponent - 1):
-        for mantissa in (5.0, 2.0, 1.0):
-            step = mantissa * 10.0**e
-            if step <= limit * (1 + 1e-12):
-                return float(f"{step:.12g}")
-    return None  # pragma: no cover - 1·10^(e−1) < limit always
+    """The largest step of the engine's 1-2-5 series (…, 0.5, 1, 2, 5, 10, … ms,
+    :func:`tillvib._core.round_down_125`) at most ``limit`` (a limit on a step of the series,
+    to rounding, is that step), in its decimal spelling; None unless ``limit`` > 0."""
+    step = _core.round_down_125(limit * (1 + 1e-12)) if math.isfinite(limit) else None
+    return None if step is None else float(f"{step:.12g}")
 
 
 def _figure(

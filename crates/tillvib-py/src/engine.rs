@@ -630,6 +630,13 @@ fn engine_simd(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
+/// `x` rounded down to 1, 2 or 5 × 10^k (the engine's step series, docs/model.md §4.1),
+/// or None where `x` is not finite and positive.
+#[pyfunction]
+fn round_down_125(x: f64) -> Option<f64> {
+    (x.is_finite() && x > 0.0).then(|| tillvib::engine::step::round_down_125(x))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     // Load numpy's C API now, while importing it can fail with a Python exception:
@@ -648,5 +655,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         STATISTICS.iter().map(|s| Py::new(py, PyStatistic { inner: s })).collect::<PyResult<Vec<_>>>()?;
     m.add("STATISTICS", PyTuple::new(py, table)?)?;
     m.add_function(wrap_pyfunction!(engine_simd, m)?)?;
+    m.add_function(wrap_pyfunction!(round_down_125, m)?)?;
     Ok(())
 }
