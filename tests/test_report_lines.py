@@ -12,6 +12,7 @@ import pytest
 from scipy import stats
 
 import tillvib
+from tillvib.plotting.montecarlo import display_bins
 from tillvib.report import _ci_mm, _pct, build_report, format_report
 
 
@@ -93,3 +94,43 @@ def test_a_linear_campaign_says_whether_sigma_is_inside_its_interval() -> None:
     text = format_report(build_report(r))
     inside = lin["ci_low"] <= lin["analytic_sigma"] <= lin["ci_high"]
     assert ("σ lies inside its interval" in text) == inside
+
+
+def test_the_histogram_resolves_the_row_unit_s_distribution(
+    campaign: tillvib.MonteCarloResult,
+) -> None:
+    # the engine's bins: an eighth of the pooled σ or finer at the default tolerance (the
+    # old tolerance/10 bins were 2 mm against a σ of 1.86 mm; now 0.2 mm)
+    edges, counts = campaign.histogram_edges, campaign.histogram_counts
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    sd = math.sqrt(np.dot(counts, centres**2) / counts.sum())
+    assert np.diff(edges).max() <= sd / 8
+    shown, merged = display_bins(edges, counts, campaign.tolerance)
+    assert merged.sum() == counts.sum()
+    assert np.diff(shown).max() <= sd / 5
+    # at least twenty bins across ±2σ, each holding samples
+    inside = (shown[:-1] >= -2 * sd) & (shown[1:] <= 2 * sd)
+    assert inside.sum() >= 20 and (merged[inside] > 0).all()
+
+
+@pytest.mark.parametrize("per", [10, 100])  # the old file layout and the engine's
+def test_the_displayed_bins_keep_zero_and_the_tolerance_and_the_density(per: int) -> None:
+    tol = 0.02
+    edges = tol * (np.arange(20 * per + 1) / per - 10.0)
+    rng = np.random.default_rng(4)
+    sd = 0.025
+    x = np.clip(rng.normal(0.0, sd, 400_000), edges[0], edges[-1] - 1e-12)
+    counts = np.histogram(x, edges)[0]
+    shown, merged = display_bins(edges, counts, tol)
+    assert merged.sum() == counts.sum()
+    width = np.diff(shown)
+    assert np.allclose(width, width[0]) and width[0] <= sd / 5
+    assert width[0] > np.diff(edges)[0] or per == 10  # merged when finer than needed
+    for a in (0.0, tol, -tol):
+        assert np.isclose(shown, a, rtol=0, atol=1e-15).any()
+    # the merged density is the normal's within 4 Poisson standard errors, bin by bin
+    mids = 0.5 * (shown[:-1] + shown[1:])
+    p = stats.norm.cdf(shown[1:], 0, sd) - stats.norm.cdf(shown[:-1], 0, sd)
+    near = np.abs(mids) < 2 * sd
+    z = (merged[near] - x.size * p[near]) / np.sqrt(x.size * p[near])
+    assert np.abs(z).max() < 4.5

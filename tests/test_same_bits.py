@@ -68,7 +68,9 @@ def _campaign(name: str, model: str, method: str | None) -> dict[str, str]:
         }
     mc = tillvib.monte_carlo(imp, "C", SPEED, 4.0, runs=6, seed=3, model=model, progress=False)
     out = {"table." + k: _digest(v) for k, v in sorted(mc.table.items())}
-    out["histogram"] = _digest(mc.histogram_counts)
+    # the record's layout is 200 bins of tolerance/10; every one of its edges is an edge of
+    # the engine's 2000 bins of tolerance/100 (issue 21), so ten of those merged are one
+    out["histogram"] = _digest(mc.histogram_counts.reshape(200, -1).sum(axis=1))
     out["spectra"] = _digest(mc.spectra)
     trace = tillvib.simulate(imp, "C", SPEED, 3.0, model=model, seed=5, run=2)
     out.update(

@@ -275,7 +275,7 @@ class BatchResult(Result):
     samples_per_run: int
     """Samples counted by the statistics in each run (after the warm-up)."""
     histogram_edges: FloatArray
-    """Bin edges of the pooled Δh histogram, m (±10·tolerance in bins of tolerance/10)."""
+    """Bin edges of the pooled Δh histogram, m (±10·tolerance in bins of tolerance/100)."""
     histogram_counts: IntArray
     """Counted Δh samples of every run per bin (the outer bins take the tails)."""
     spectrum_freq: FloatArray

@@ -32,6 +32,34 @@ def _headroom(ax: Any, share: float = 0.55) -> None:
     ax.set_ylim(bottom, bottom + (top - bottom) / share)
 
 
+# merges that keep 0 and ±tolerance edges of the engine's bins (docs/model.md §4.4)
+_MERGES = (1, 2, 4, 5, 10, 20, 25, 50, 100)
+
+
+def display_bins(
+    edges: np.ndarray, counts: np.ndarray, tolerance: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pooled histogram merged k bins at a time for display: k the largest of
+    ``_MERGES`` that divides the bins per tolerance and the bins, with a merged width of
+    at most a fifth of the pooled standard deviation (one bin where nothing is spread).
+    0 and ±tolerance stay edges, and the counts keep their sum."""
+    edges = np.asarray(edges, dtype=np.float64)
+    counts = np.asarray(counts)
+    width = float(edges[1] - edges[0])
+    total = int(counts.sum())
+    if total == 0:
+        return edges, counts
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    mean = float(np.dot(counts, centres)) / total
+    sd = math.sqrt(max(float(np.dot(counts, (centres - mean) ** 2)) / total, 0.0))
+    per = round(tolerance / width)
+    k = 1
+    for m in _MERGES:
+        if per % m == 0 and counts.size % m == 0 and m * width <= sd / 5.0:
+            k = m
+    return edges[::k], counts.reshape(-1, k).sum(axis=1)
+
+
 def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> Any:
     """Four panels: the distribution of the runs' RMS depth deviation (campaign RMS
     with its 95 % interval, the analytic linear σ, the tolerance); the pooled
@@ -93,8 +121,8 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
 
     # --- the pooled distribution of Δh
     ax = axes[0, 1]
-    edges = result.histogram_edges * MM
-    counts = result.histogram_counts
+    edges, counts = display_bins(result.histogram_edges, result.histogram_counts, result.tolerance)
+    edges = edges * MM
     width = np.diff(edges)
     total = result.runs * result.samples_per_run
     density = counts / (total * width) if total else counts * 0.0
@@ -110,7 +138,8 @@ def plot_campaign(result: Any, path: str | os.PathLike[str] | None = None) -> An
     ax.set_xlabel("depth deviation Δh [mm]")
     ax.set_ylabel("probability density [1/mm]")
     ax.set_title("Distribution of the depth deviation")
-    ax.legend(fontsize=8, loc="lower center")
+    # the upper corners: above a filled distribution that peaks in the middle
+    ax.legend(fontsize=8, loc="upper right")
 
     # --- how often: exceedance
     ax = axes[1, 0]

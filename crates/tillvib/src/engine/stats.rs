@@ -501,7 +501,9 @@ impl<T: Real> LaneControls<T> {
 
 /// Histogram of Δh with edges fixed by the tolerance alone, so histograms of any
 /// shards merge exactly by integer addition: [`Histogram::BINS`] bins of width
-/// tolerance/10 over ±10·tolerance; samples beyond the range go into the outer bins.
+/// tolerance/[`Histogram::PER_TOLERANCE`] over ±10·tolerance; samples beyond the range go
+/// into the outer bins. A hundred bins per tolerance resolve a distribution whose RMS is a
+/// tenth of the tolerance (the row unit's at the default 20 mm) with about ten bins per σ.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     /// Counts per bin.
@@ -511,18 +513,22 @@ pub struct Histogram {
 }
 
 impl Histogram {
-    /// Number of bins.
-    pub const BINS: usize = 200;
+    /// Bins per tolerance.
+    pub const PER_TOLERANCE: usize = 100;
+
+    /// Number of bins: ±10 tolerances.
+    pub const BINS: usize = 20 * Self::PER_TOLERANCE;
 
     /// An empty histogram for `tolerance` (> 0).
     pub fn new(tolerance: f64) -> Self {
-        let width = tolerance / 10.0;
+        let width = tolerance / Self::PER_TOLERANCE as f64;
         Histogram { counts: vec![0; Self::BINS], lo: -10.0 * tolerance, inv_width: 1.0 / width }
     }
 
-    /// The bin edges (BINS + 1 values).
+    /// The bin edges (BINS + 1 values); ±tolerance and 0 are edges exactly.
     pub fn edges(tolerance: f64) -> Vec<f64> {
-        (0..=Self::BINS).map(|i| tolerance * (i as f64 / 10.0 - 10.0)).collect()
+        let per = Self::PER_TOLERANCE as f64;
+        (0..=Self::BINS).map(|i| tolerance * (i as f64 / per - 10.0)).collect()
     }
 
     /// Counts one value.
@@ -679,17 +685,20 @@ mod tests {
     #[test]
     fn histogram_edges_and_tails() {
         let mut h = Histogram::new(0.02);
-        for v in [-1.0, -0.2, -0.199_999, 0.0, 0.001_999, 0.191, 5.0] {
+        for v in [-1.0, -0.2, -0.199_999, 0.0, 0.000_199, 0.019_1, 0.191_05, 5.0] {
             h.push(v);
         }
         let e = Histogram::edges(0.02);
         assert_eq!(e.len(), Histogram::BINS + 1);
-        assert!((e[0] + 0.2).abs() < 1e-15 && (e[200] - 0.2).abs() < 1e-15);
+        assert!((e[0] + 0.2).abs() < 1e-15 && (e[2000] - 0.2).abs() < 1e-15);
+        // 0 and ±tolerance are edges exactly: the time outside the band reads off them
+        assert_eq!((e[900], e[1000], e[1100]), (-0.02, 0.0, 0.02));
         assert_eq!(h.counts[0], 3); // -1 (clamped), -0.2, -0.199999
-        assert_eq!(h.counts[100], 2); // 0 and 0.001999 in [0, 0.002)
-        assert_eq!(h.counts[195], 1); // 0.191 in [0.19, 0.192)
-        assert_eq!(h.counts[199], 1); // 5 (clamped)
-        assert_eq!(h.counts.iter().sum::<u64>(), 7);
+        assert_eq!(h.counts[1000], 2); // 0 and 0.000199 in [0, 0.0002)
+        assert_eq!(h.counts[1095], 1); // 0.0191 in [0.019, 0.0192)
+        assert_eq!(h.counts[1955], 1); // 0.19105 in [0.191, 0.1912)
+        assert_eq!(h.counts[1999], 1); // 5 (clamped)
+        assert_eq!(h.counts.iter().sum::<u64>(), 8);
     }
 
     fn lane_histograms_agree<T: Real>() {
