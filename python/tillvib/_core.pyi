@@ -911,8 +911,9 @@ class SoilVariability:
 _I64 = npt.NDArray[np.int64]
 
 def round_down_125(x: float) -> float | None:
-    """``x`` rounded down to 1, 2 or 5 × 10^k (the engine's step series, docs/model.md
-    §4.1), or None where ``x`` is not finite and positive."""
+    """`x` rounded down to 1, 2 or 5 × 10^k (the engine's step series, docs/model.md §4.1),
+    or None where `x` is not finite and positive.
+    """
 
 def engine_simd() -> dict[str, object]:
     """The SIMD instruction set the engine runs on: its name, runs per group, and the
