@@ -165,14 +165,14 @@ def _roller(pin, sg, cg, bz, dbx, dbz, qd0, qd1, x, z, r, k, c, p, f, lin, heigh
     force = max(raw, 0.0) if delta > 0.0 else 0.0
     fx = -(f * force)
     # J_Pᵀ F with jx = (dbx, −rz), jz = (dbz, rx)
-    return force, dbx * fx + dbz * force, -rz * fx + rx * force
+    return force, dbx * fx + dbz * force, -rz * fx + rx * force, delta
 
 
 @numba.njit
 def evaluate(par, q0, q1, qd0, qd1, h_o, h_o1, h_w, r_o, r_o1, r_w):
-    """``Implement::evaluate``: (q̈_φ, q̈_γ, F_O, F_O1, h_W) at state (q, q̇) over soil
-    heights h and rates r under O, O₁, W. For a parallelogram hitch q1, qd1 are ignored
-    and q̈_γ = 0."""
+    """``Implement::evaluate``: (q̈_φ, q̈_γ, F_O, F_O1, h_W, δ_O, δ_O1) at state (q, q̇)
+    over soil heights h and rates r under O, O₁, W (δ the rollers' penetrations). For a
+    parallelogram hitch q1, qd1 are ignored and q̈_γ = 0."""
     pin = par.pin
     lab = par.l_ab
     sa = math.sin(par.phi0 + q0)
@@ -195,13 +195,13 @@ def evaluate(par, q0, q1, qd0, qd1, h_o, h_o1, h_w, r_o, r_o1, r_w):
     gf1 = -e_rz * 0.0 + e_rx * fz
     gf0 += par.tau_h - par.k_h * q0 - par.c_h * qd0
 
-    f_o, g0, g1 = _roller(
+    f_o, g0, g1, d_o = _roller(
         pin, sg, cg, bz, dbx, dbz, qd0, qd1, par.o_x, par.o_z, par.o_r, par.o_k, par.o_c,
         par.o_p, par.o_f, par.o_lin, h_o, r_o,
     )  # fmt: skip
     gf0 += g0
     gf1 += g1
-    f_o1, g0, g1 = _roller(
+    f_o1, g0, g1, d_o1 = _roller(
         pin, sg, cg, bz, dbx, dbz, qd0, qd1, par.o1_x, par.o1_z, par.o1_r, par.o1_k, par.o1_c,
         par.o1_p, par.o1_f, par.o1_lin, h_o1, r_o1,
     )  # fmt: skip
@@ -232,8 +232,9 @@ def evaluate(par, q0, q1, qd0, qd1, h_o, h_o1, h_w, r_o, r_o1, r_w):
         r0 = gf0 - h0
         r1 = gf1 - h1
         inv_det = 1.0 / (m11 * m22 - m12 * m12)
-        return (m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det, f_o, f_o1, depth
-    return gf0 / par.m_phi, 0.0, f_o, f_o1, depth
+        qdd0 = (m22 * r0 - m12 * r1) * inv_det
+        return qdd0, (m11 * r1 - m12 * r0) * inv_det, f_o, f_o1, depth, d_o, d_o1
+    return gf0 / par.m_phi, 0.0, f_o, f_o1, depth, d_o, d_o1
 
 
 # ---- the self-check -----------------------------------------------------------------
@@ -331,6 +332,27 @@ def _rates(um, u0, u1, u2, inv_6dt):
     return start, mid, end
 
 
+#: The engine's landing sub-steps (engine/step.rs LANDING_SUBSTEP_SCALE, ..._MAX): a step
+#: in which a roller lands is taken again as ⌈τ/dt⌉ sub-steps, 2 to 256 (docs/model.md §4.2).
+LANDING_SUBSTEP_SCALE = 0.016
+LANDING_SUBSTEPS_MAX = 256
+
+
+@numba.njit(inline="always")
+def _at(um, u0, u1, u2, s, inv_dt):
+    """The height and rate at the fraction s of the step of the cubic through the heights
+    at t_{n−1} … t_{n+2} (track.rs cubic_weights, Cubic::at)."""
+    sm, s1, s2 = s + 1.0, s - 1.0, s - 2.0
+    q = 3.0 * s * s
+    h = (-s * s1 * s2 / 6.0 * um + sm * s1 * s2 / 2.0 * u0) + (
+        -sm * s * s2 / 2.0 * u1 + sm * s * s1 / 6.0 * u2
+    )
+    d = (-(q - 6.0 * s + 2.0) / 6.0 * um + (q - 4.0 * s - 1.0) / 2.0 * u0) + (
+        -(q - 2.0 * s - 2.0) / 2.0 * u1 + (q - 1.0) / 6.0 * u2
+    )
+    return h, d * inv_dt
+
+
 @numba.njit(inline="always")
 def _mid(um, u0, u1, u2):
     """The cubic's height at mid-step (track.rs cubic_mid)."""
@@ -344,7 +366,8 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
     nonlinear integrators' of engine/track.rs: each point's height at the step times the
     cubic through the four samples around it (``offsets`` in samples from the start of the
     track), each stage reading the height and rate of the cubic through the heights at
-    t_{n−1} … t_{n+2}. Statistics (``STAT_COLUMNS``) count samples n ≥ ``warmup_steps``,
+    t_{n−1} … t_{n+2}; a step in which a roller lands is taken again in sub-steps, as
+    rk4.rs does. Statistics (``STAT_COLUMNS``) count samples n ≥ ``warmup_steps``,
     n = 0..steps, as engine/stats.rs does; the first and last counted Δh² give its
     trapezoid mean square."""
     runs = profiles.shape[0]
@@ -353,8 +376,10 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
     off_o1 = offsets[1]
     off_w = offsets[2]
     inv_6dt = 1.0 / (6.0 * dt)
+    inv_dt = 1.0 / dt
     half = 0.5 * dt
     sixth = dt / 6.0
+    sub = min(max(math.ceil(LANDING_SUBSTEP_SCALE / dt), 2), LANDING_SUBSTEPS_MAX)
     for r in numba.prange(runs):
         prof = profiles[r]
         x0 = q0[r, 0]
@@ -398,7 +423,9 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
                 so1 = _rates(bo1, umo1, u0o1, u1o1, inv_6dt)[2]
                 sw = _rates(bw, umw, u0w, u1w, inv_6dt)[2]
             # k1, which is also the output sample at t_n
-            a0, a1, f0, f1, depth = evaluate(par, x0, x1, x2, x3, u0o, u0o1, u0w, so, so1, sw)
+            a0, a1, f0, f1, depth, p0, p1 = evaluate(
+                par, x0, x1, x2, x3, u0o, u0o1, u0w, so, so1, sw
+            )
             if n >= warmup_steps:
                 dh = depth - depth_star
                 s_sum += dh
@@ -433,23 +460,79 @@ def rk4_nonlinear(par, profiles, offsets, per_step, dt, steps, warmup_steps, dep
             y1 = x1 + half * k11
             y2 = x2 + half * k12
             y3 = x3 + half * k13
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
+            a0, a1, _, _, _, d0, d1 = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
+            reach0 = max(p0, d0)
+            reach1 = max(p1, d1)
             k20, k21, k22, k23 = y2, y3, a0, a1
             y0 = x0 + half * k20
             y1 = x1 + half * k21
             y2 = x2 + half * k22
             y3 = x3 + half * k23
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
+            a0, a1, _, _, _, d0, d1 = evaluate(par, y0, y1, y2, y3, mo, mo1, mw, mro, mro1, mrw)
+            reach0 = max(reach0, d0)
+            reach1 = max(reach1, d1)
             k30, k31, k32, k33 = y2, y3, a0, a1
             y0 = x0 + dt * k30
             y1 = x1 + dt * k31
             y2 = x2 + dt * k32
             y3 = x3 + dt * k33
-            a0, a1, _, _, _ = evaluate(par, y0, y1, y2, y3, u1o, u1o1, u1w, eo, eo1, ew)
-            x0 = x0 + sixth * (k10 + 2.0 * (k20 + k30) + y2)
-            x1 = x1 + sixth * (k11 + 2.0 * (k21 + k31) + y3)
-            x2 = x2 + sixth * (k12 + 2.0 * (k22 + k32) + a0)
-            x3 = x3 + sixth * (k13 + 2.0 * (k23 + k33) + a1)
+            a0, a1, _, _, _, d0, d1 = evaluate(par, y0, y1, y2, y3, u1o, u1o1, u1w, eo, eo1, ew)
+            reach0 = max(reach0, d0)
+            reach1 = max(reach1, d1)
+            if (p0 > 0.0 or reach0 <= 0.0) and (p1 > 0.0 or reach1 <= 0.0):
+                x0 = x0 + sixth * (k10 + 2.0 * (k20 + k30) + y2)
+                x1 = x1 + sixth * (k11 + 2.0 * (k21 + k31) + y3)
+                x2 = x2 + sixth * (k12 + 2.0 * (k22 + k32) + a0)
+                x3 = x3 + sixth * (k13 + 2.0 * (k23 + k33) + a1)
+            else:
+                # a roller lands within the step: the step again in sub-steps, each stage
+                # reading the step's cubic at its own time (rk4.rs with_landings)
+                h = dt / sub
+                h_half = 0.5 * h
+                h_sixth = h / 6.0
+                for j in range(sub):
+                    fr = j + 0.0
+                    sa, sb, sc = fr / sub, (fr + 0.5) / sub, (fr + 1.0) / sub
+                    hao, rao = _at(umo, u0o, u1o, u2o, sa, inv_dt)
+                    hao1, rao1 = _at(umo1, u0o1, u1o1, u2o1, sa, inv_dt)
+                    haw, raw = _at(umw, u0w, u1w, u2w, sa, inv_dt)
+                    hbo, rbo = _at(umo, u0o, u1o, u2o, sb, inv_dt)
+                    hbo1, rbo1 = _at(umo1, u0o1, u1o1, u2o1, sb, inv_dt)
+                    hbw, rbw = _at(umw, u0w, u1w, u2w, sb, inv_dt)
+                    hco, rco = _at(umo, u0o, u1o, u2o, sc, inv_dt)
+                    hco1, rco1 = _at(umo1, u0o1, u1o1, u2o1, sc, inv_dt)
+                    hcw, rcw = _at(umw, u0w, u1w, u2w, sc, inv_dt)
+                    a0, a1, _, _, _, _, _ = evaluate(
+                        par, x0, x1, x2, x3, hao, hao1, haw, rao, rao1, raw
+                    )
+                    k10, k11, k12, k13 = x2, x3, a0, a1
+                    y0 = x0 + h_half * k10
+                    y1 = x1 + h_half * k11
+                    y2 = x2 + h_half * k12
+                    y3 = x3 + h_half * k13
+                    a0, a1, _, _, _, _, _ = evaluate(
+                        par, y0, y1, y2, y3, hbo, hbo1, hbw, rbo, rbo1, rbw
+                    )
+                    k20, k21, k22, k23 = y2, y3, a0, a1
+                    y0 = x0 + h_half * k20
+                    y1 = x1 + h_half * k21
+                    y2 = x2 + h_half * k22
+                    y3 = x3 + h_half * k23
+                    a0, a1, _, _, _, _, _ = evaluate(
+                        par, y0, y1, y2, y3, hbo, hbo1, hbw, rbo, rbo1, rbw
+                    )
+                    k30, k31, k32, k33 = y2, y3, a0, a1
+                    y0 = x0 + h * k30
+                    y1 = x1 + h * k31
+                    y2 = x2 + h * k32
+                    y3 = x3 + h * k33
+                    a0, a1, _, _, _, _, _ = evaluate(
+                        par, y0, y1, y2, y3, hco, hco1, hcw, rco, rco1, rcw
+                    )
+                    x0 = x0 + h_sixth * (k10 + 2.0 * (k20 + k30) + y2)
+                    x1 = x1 + h_sixth * (k11 + 2.0 * (k21 + k31) + y3)
+                    x2 = x2 + h_sixth * (k12 + 2.0 * (k22 + k32) + a0)
+                    x3 = x3 + h_sixth * (k13 + 2.0 * (k23 + k33) + a1)
             if not math.isfinite(x0 + x1 + x2 + x3):
                 diverged = n + 1
                 break

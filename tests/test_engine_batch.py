@@ -82,16 +82,22 @@ def test_trace_statistics_recomputed_with_numpy(row_unit):
     assert st["rms_depth_deviation"] == pytest.approx(np.sqrt(tmean(dh**2)), rel=1e-12)
     assert st["max_abs_depth_deviation"] == np.abs(dh).max()
     # a nonlinear run's time fractions locate each crossing within its step
-    # (docs/model.md §4.4): the share of each step the linear interpolant spends beyond
+    # (docs/model.md §4.4): on the quadratic q(s) = a + (b − a)s + κ s(s − 1) through the
+    # sample before (p at s = −1; at the first step p on the chord, κ = 0), a and b, the
+    # chord's root refined by one Newton step on q, kept in [0, 1]
     e = np.abs(dh) - 0.005
     a, b = e[:-1], e[1:]
+    p = np.concatenate([[2 * a[0] - b[0]], e[:-2]])
     cross = a * b < 0
-    share = np.where(
-        cross,
-        (np.maximum(a, 0) + np.maximum(b, 0)) / np.where(cross, np.abs(a) + np.abs(b), 1.0),
-        0.5 * ((a > 0).astype(float) + (b > 0)),
-    )
+    kappa = 0.5 * (p - 2 * a + b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s0 = a / (a - b)
+        s = np.clip(s0 - kappa * s0 * (s0 - 1) / ((b - a) + kappa * (2 * s0 - 1)), 0.0, 1.0)
+    share = np.where(cross, np.where(a > 0, s, 1 - s), 0.5 * ((a > 0).astype(float) + (b > 0)))
     assert st["exceedance_fraction"] == pytest.approx(share.mean(), rel=1e-12)
+    # the chord alone gives a different time (so the comparison above can tell)
+    chord = np.where(cross, np.where(a > 0, s0, 1 - s0), share)
+    assert abs(chord.mean() - share.mean()) > 1e-9
     assert st["exceedance_fraction"] > 0.0
     # it differs from the sample count by less than a step per crossing
     crossings = np.sum(cross)

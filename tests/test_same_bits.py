@@ -9,6 +9,12 @@ Dormand-Prince, linear) and of one recorded trace per model. The record is
 ``tests/data/same_bits.json``; it was written by ``python tests/test_same_bits.py
 --record`` on main before issue 16 (commit af1c5bd's successor, 2026-12-18) and must never be
 re-recorded to make a change pass: a difference here means a default changed a result.
+
+Re-recorded since, each time for a change of the method that the CHANGELOG gives (issue
+21; the analysis, the linear records and every control statistic kept their bits each
+time): the nonlinear records for the stage-exact input and the located time fractions;
+the nonlinear RK4 records for the landings' sub-steps and the crossings located on the
+quadratic.
 """
 
 from __future__ import annotations

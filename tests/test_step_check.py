@@ -109,8 +109,11 @@ def test_richardson_recovers_a_known_power_law():
 def test_the_bias_interval_covers_the_error_against_a_fine_step(model):
     """A deliberately coarse step (4 ms): the check's bias interval covers the change of
     each headline figure against a 0.125 ms run of the same runs (the dt -> 0 answer to
-    within 1e-4 of these figures' errors); the RMS and the rear roller's lift-off move
-    well beyond their noise, so the check is not trivially right."""
+    within 1e-4 of these figures' errors); the RMS moves well beyond its noise in both
+    models, and in the linear model (per-sample counts) the rear roller's lift-off too,
+    so the check is not trivially right. The nonlinear lift-off no longer does: with the
+    landings sub-stepped and the crossings located on the quadratic its change at 4 ms
+    is within its noise (bias −2.1e-4, interval [−4.5e-4, +2.8e-5] of a share of 0.044)."""
     coarse = campaign(dt=0.004, model=model)
     fine = campaign(dt=0.000125, model=model, control=False, step_error=False)
     se = coarse.summary().step_error
@@ -119,9 +122,10 @@ def test_the_bias_interval_covers_the_error_against_a_fine_step(model):
     for name in FIGURES:
         f = se.figures[name]
         assert f.low <= want[name] <= f.high, (name, f.low, want[name], f.high)
-    for name in ("rms_depth_deviation", "liftoff_fraction_rear"):
+    moved = ("rms_depth_deviation",) + (("liftoff_fraction_rear",) if model == "linear" else ())
+    for name in moved:
         f = se.figures[name]
-        assert f.high < 0.0, name  # the coarse step lowers both, significantly
+        assert f.high < 0.0, name  # the coarse step lowers them, significantly
     # the same runs: the campaign's own table is untouched by the check
     plain = campaign(dt=0.004, model=model, step_error=False)
     for key, column in plain.table.items():

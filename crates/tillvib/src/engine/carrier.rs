@@ -23,7 +23,8 @@ use crate::engine::exact::{first_order, van_loan};
 use crate::engine::expectation::View;
 use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
-use crate::engine::rk4::{Rhs, Stage, step};
+use crate::engine::rk4::{Rhs, Stage, landing_lanes, step, with_landings};
+use crate::engine::step::landing_substeps;
 use crate::engine::track::{Cubic, LaneHeights, Layout, Soil, StepReader, Track};
 use crate::lanes::{MAX_LANES, Real};
 use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
@@ -521,6 +522,19 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
     }
 }
 
+/// All zeros: a right-hand side's initial `start` (overwritten by its first stage).
+#[inline(always)]
+fn blank<T: Real>() -> Evaluation<T> {
+    let zero = T::zero();
+    Evaluation {
+        qdd: [zero; 2],
+        roller_force: [zero; 2],
+        penetration: [zero; 2],
+        contact: [zero; 2],
+        depth: zero,
+    }
+}
+
 /// The nonlinear implement on its carrier as RK4's right-hand side over one step
 /// (docs/model.md §2.11): x = (φ, γ, φ̇, γ̇, z_c, θ_c, ż_c, θ̇_c); the vehicle's
 /// accelerations from its tyres' soil, the implement's from [`Implement::evaluate_moving`]
@@ -534,6 +548,8 @@ struct MovingRhs<'a, T> {
     factor: [[T; 3]; 3],
     tyres: [([T; 2], [T; 2]); 3],
     start: Evaluation<T>,
+    /// Each roller's deepest penetration over the step's stages.
+    reach: [T; 2],
 }
 
 impl<T: Real> Rhs<T, STATE> for &mut MovingRhs<'_, T> {
@@ -551,6 +567,9 @@ impl<T: Real> Rhs<T, STATE> for &mut MovingRhs<'_, T> {
             self.imp.evaluate_moving_scaled([x[0], x[1]], [x[2], x[3]], &self.soil[i], &base, self.factor[i]);
         if i == 0 {
             self.start = ev;
+            self.reach = ev.penetration;
+        } else {
+            self.reach = [self.reach[0].max(ev.penetration[0]), self.reach[1].max(ev.penetration[1])];
         }
         [x[2], x[3], ev.qdd[0], ev.qdd[1], yd[0], yd[1], ydd[0], ydd[1]]
     }
@@ -577,6 +596,8 @@ pub(crate) struct MovingLanes<'a, T> {
     dt: f64,
     /// 1/(6 dt), the cubic's rates' scale.
     inv_6dt: T,
+    /// Sub-steps of a step in which a roller lands ([`landing_substeps`]).
+    substeps: usize,
     depth_star: T,
 }
 
@@ -620,6 +641,7 @@ impl<'a, T: Real> MovingLanes<'a, T> {
             t: Cubic::opening(tyres),
             dt,
             inv_6dt: T::splat(1.0 / (6.0 * dt)),
+            substeps: landing_substeps(dt),
             depth_star: T::splat(depth_star),
         })
     }
@@ -633,6 +655,45 @@ impl<'a, T: Real> MovingLanes<'a, T> {
         }
         self.factors = factors;
         self
+    }
+
+    /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
+    /// the fractions `s` of the step reading the step's cubic inputs there (`u2`, `t2` the
+    /// heights under the implement and the tyres at step n + 2; `window` the soil
+    /// factors' window of step n).
+    #[inline(always)]
+    fn substep(
+        &self,
+        s: [f64; 3],
+        y: &[T; STATE],
+        (u2, t2): (&[T; 3], &[T; 3]),
+        window: &Cubic<T>,
+        n: usize,
+    ) -> [T; STATE] {
+        let inv_dt = T::splat(1.0 / self.dt);
+        let at = [self.u.at(u2, s[0], inv_dt), self.u.at(u2, s[1], inv_dt), self.u.at(u2, s[2], inv_dt)];
+        let soil = [
+            SoilInput { height: at[0].0, rate: at[0].1 },
+            SoilInput { height: at[1].0, rate: at[1].1 },
+            SoilInput { height: at[2].0, rate: at[2].1 },
+        ];
+        let ta = [self.t.at(t2, s[0], inv_dt), self.t.at(t2, s[1], inv_dt), self.t.at(t2, s[2], inv_dt)];
+        let tyres = [
+            ([ta[0].0[0], ta[0].0[1]], [ta[0].1[0], ta[0].1[1]]),
+            ([ta[1].0[0], ta[1].0[1]], [ta[1].1[0], ta[1].1[1]]),
+            ([ta[2].0[0], ta[2].0[1]], [ta[2].1[0], ta[2].1[1]]),
+        ];
+        let factor = window.stages_at(self.factors, n, s);
+        let mut rhs = MovingRhs {
+            imp: self.imp,
+            carrier: self.carrier,
+            soil,
+            factor,
+            tyres,
+            start: blank(),
+            reach: [T::zero(); 2],
+        };
+        step(y, self.dt / self.substeps as f64, &mut rhs)
     }
 
     #[inline(always)]
@@ -668,17 +729,28 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let (th, tr) = self.t.stages(&t2, self.inv_6dt);
         let two = |v: [T; 3]| [v[0], v[1]];
         let tyres = [(two(th[0]), two(tr[0])), (two(th[1]), two(tr[1])), (two(th[2]), two(tr[2]))];
+        let window = self.f;
         let factor = self.f.factor_stages(self.factors, n);
-        let zero = T::zero();
-        let blank = Evaluation {
-            qdd: [zero; 2],
-            roller_force: [zero; 2],
-            penetration: [zero; 2],
-            contact: [zero; 2],
-            depth: zero,
+        let mut rhs = MovingRhs {
+            imp: self.imp,
+            carrier: self.carrier,
+            soil,
+            factor,
+            tyres,
+            start: blank(),
+            reach: [T::zero(); 2],
         };
-        let mut rhs = MovingRhs { imp: self.imp, carrier: self.carrier, soil, factor, tyres, start: blank };
         let next = step(x, self.dt, &mut rhs);
+        // a roller landing within the step: its lanes in sub-steps (docs/model.md §4.2)
+        let landing = landing_lanes(rhs.start.penetration, rhs.reach);
+        let next = with_landings(
+            x,
+            next,
+            landing,
+            self.substeps,
+            #[inline(always)]
+            |s, y| self.substep(s, y, (&u2, &t2), &window, n),
+        );
         let sample = self.sample(&rhs.start, x);
         out.push(n, &sample, self);
         self.u.advance(u2);

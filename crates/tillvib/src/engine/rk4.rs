@@ -8,6 +8,7 @@
 use crate::Result;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
+use crate::engine::step::landing_substeps;
 use crate::engine::track::{Cubic, LaneHeights, StepReader};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
@@ -80,6 +81,45 @@ where
     )
 }
 
+/// 1 in each lane where a roller lands within the step, else 0: clear of the soil at the
+/// step's start (penetration `start` ≤ 0) and in it at a later stage (`reach`, its
+/// deepest penetration over the stages, > 0). Its force jumps there from 0 to c·δ̇
+/// (docs/model.md §2.2), which an RK4 step crosses at O(dt).
+#[inline(always)]
+pub(crate) fn landing_lanes<T: Real>(start: [T; 2], reach: [T; 2]) -> T {
+    let (zero, one) = (T::zero(), T::one());
+    let clear = [start[0].select_gt(zero, zero, one), start[1].select_gt(zero, zero, one)];
+    reach[0].select_gt(zero, clear[0], zero).max(reach[1].select_gt(zero, clear[1], zero))
+}
+
+/// `next`, the step from `x`, taken again where `landing` is 1 as `m` sub-steps
+/// (docs/model.md §4.2, [`landing_substeps`]): `substep(s, y)` is one RK4 sub-step from
+/// y whose three stage times are the fractions `s` of the step. The other lanes keep
+/// `next`, so each lane's result is its own; nothing is recomputed where no lane lands.
+#[inline(always)]
+pub(crate) fn with_landings<T: Real, const N: usize>(
+    x: &[T; N],
+    next: [T; N],
+    landing: T,
+    m: usize,
+    mut substep: impl FnMut([f64; 3], &[T; N]) -> [T; N],
+) -> [T; N] {
+    if landing.all_at_most(0.0) {
+        return next;
+    }
+    let mf = m as f64;
+    let mut y = *x;
+    for j in 0..m {
+        let j = j as f64;
+        y = substep([j / mf, (j + 0.5) / mf, (j + 1.0) / mf], &y);
+    }
+    let half = T::splat(0.5);
+    each(
+        #[inline(always)]
+        |k| landing.select_gt(half, y[k], next[k]),
+    )
+}
+
 /// The largest step for which RK4 is stable on a linear system whose fastest
 /// eigenvalue has modulus `lambda_max`, with a safety margin.
 ///
@@ -104,6 +144,8 @@ struct Nonlinear<'a, T> {
     factor: [[T; 3]; 3],
     start: Evaluation<T>,
     base: Posture<T>,
+    /// Each roller's deepest penetration over the step's stages.
+    reach: [T; 2],
 }
 
 impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
@@ -118,9 +160,12 @@ impl<T: Real> Rhs<T, 4> for &mut Nonlinear<'_, T> {
             self.base = self.imp.posture([y[0], y[1]]);
             // evaluated once per step, at the state the step starts from
             self.start = self.imp.evaluate_at(&self.base, [y[2], y[3]], soil, factor);
+            self.reach = self.start.penetration;
             self.start
         } else {
-            self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil, factor)
+            let ev = self.imp.evaluate_near(&self.base, [y[0], y[1]], [y[2], y[3]], soil, factor);
+            self.reach = [self.reach[0].max(ev.penetration[0]), self.reach[1].max(ev.penetration[1])];
+            ev
         };
         [y[2], y[3], ev.qdd[0], ev.qdd[1]]
     }
@@ -148,6 +193,8 @@ pub(crate) struct NonlinearLanes<'a, T> {
     base: Posture<T>,
     /// All zeros: the right-hand side's initial `start` (likewise overwritten).
     blank: Evaluation<T>,
+    /// Sub-steps of a step in which a roller lands ([`landing_substeps`]).
+    substeps: usize,
     /// The state at t = 0.
     x: [T; 4],
     /// The heights at the steps n − 1, n, n + 1 of the current step n.
@@ -198,12 +245,37 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
             f: Cubic::ones(),
             base,
             blank,
+            substeps: landing_substeps(dt),
             x,
             u: Cubic::opening(heights),
             dt,
             inv_6dt: T::splat(1.0 / (6.0 * dt)),
             depth_star: T::splat(depth_star),
         }
+    }
+
+    /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
+    /// the fractions `s` of the step reading the step's cubic input there (`u2` the
+    /// heights at step n + 2; `window` the soil factors' window of step n).
+    #[inline(always)]
+    fn substep(&self, s: [f64; 3], y: &[T; 4], u2: &[T; 3], window: &Cubic<T>, n: usize) -> [T; 4] {
+        let inv_dt = T::splat(1.0 / self.dt);
+        let at = [self.u.at(u2, s[0], inv_dt), self.u.at(u2, s[1], inv_dt), self.u.at(u2, s[2], inv_dt)];
+        let soil = [
+            SoilInput { height: at[0].0, rate: at[0].1 },
+            SoilInput { height: at[1].0, rate: at[1].1 },
+            SoilInput { height: at[2].0, rate: at[2].1 },
+        ];
+        let factor = window.stages_at(self.factors, n, s);
+        let mut rhs = Nonlinear {
+            imp: self.imp,
+            soil,
+            factor,
+            start: self.blank,
+            base: self.base,
+            reach: [T::zero(); 2],
+        };
+        step(y, self.dt / self.substeps as f64, &mut rhs)
     }
 
     /// The same lanes with the soil factors `factors` at O, O₁, W read at each stage's
@@ -236,11 +308,30 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             SoilInput { height: h[1], rate: r[1] },
             SoilInput { height: h[2], rate: r[2] },
         ];
+        let window = self.f;
         let factor = self.f.factor_stages(self.factors, n);
-        let mut rhs = Nonlinear { imp: self.imp, soil, factor, start: self.blank, base: self.base };
+        let mut rhs = Nonlinear {
+            imp: self.imp,
+            soil,
+            factor,
+            start: self.blank,
+            base: self.base,
+            reach: [T::zero(); 2],
+        };
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
         let ev = rhs.start;
+        // a roller clear of the soil at t_n and in it at a later stage lands within the
+        // step: those lanes take the step again in sub-steps (docs/model.md §4.2)
+        let landing = landing_lanes(ev.penetration, rhs.reach);
+        let next = with_landings(
+            x,
+            next,
+            landing,
+            self.substeps,
+            #[inline(always)]
+            |s, y| self.substep(s, y, &u2, &window, n),
+        );
         let sample = Sample {
             depth_deviation: ev.depth - self.depth_star,
             roller_force: ev.roller_force,

@@ -100,6 +100,7 @@ pub struct RunStats {
     /// sample counts (linear runs, whose exact expectations are of the counts).
     located: bool,
     previous_located: Option<(f64, [f64; 2])>,
+    before_located: Option<(f64, [f64; 2])>,
     /// Δh, Δh², F₀², F₁² of the first and of the last counted sample: the trapezoid
     /// rule's end corrections of the located runs' time means.
     ends: [[f64; 4]; 2],
@@ -162,6 +163,7 @@ impl RunStats {
             lifted_time: [0.0; 2],
             located: false,
             previous_located: None,
+            before_located: None,
             ends: [[0.0; 4]; 2],
             liftoff_count: [0; 2],
             min_roller_force: [f64::INFINITY; 2],
@@ -205,16 +207,20 @@ impl RunStats {
             let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
             match self.previous_located {
                 Some((e, c)) => {
-                    self.exceed_time += share_above(e, excess, f64::from(u8::from(e > 0.0)), outside);
+                    let (pe, pc) = self
+                        .before_located
+                        .unwrap_or((2.0 * e - excess, [2.0 * c[0] - force[0], 2.0 * c[1] - force[1]]));
+                    self.exceed_time += share_above(pe, e, excess, f64::from(u8::from(e > 0.0)), outside);
                     for i in 0..2 {
                         let (was, now) =
                             (f64::from(u8::from(c[i] <= 0.0)), f64::from(u8::from(force[i] <= 0.0)));
-                        self.lifted_time[i] += share_above(-c[i], -force[i], was, now);
+                        self.lifted_time[i] += share_above(-pc[i], -c[i], -force[i], was, now);
                     }
                 }
                 None => self.ends[0] = v,
             }
             self.ends[1] = v;
+            self.before_located = self.previous_located;
             self.previous_located = Some((excess, force));
         }
         let contact = s.in_contact();
@@ -302,6 +308,8 @@ pub struct LaneStats<T> {
     previous_contact: Option<[T; 2]>,
     /// The previous sample's |Δh| − tolerance and contact measures.
     previous_located: Option<(T, [T; 2])>,
+    /// The same of the sample before the previous one (for the located crossings).
+    before_located: Option<(T, [T; 2])>,
     /// Δh, Δh², F₀², F₁² of the first and the last sample ([`RunStats::time_mean`]).
     ends: [[T; 4]; 2],
     exceed_time: T,
@@ -315,18 +323,31 @@ pub struct LaneStats<T> {
 
 /// The share of the step from a sample where a quantity is `a` to the next, where it
 /// is `b`, that the quantity spends above 0, given `ia`, `ib` = 1 where a, b count as
-/// above (else 0): the linear interpolant's share a⁺/(|a| + |b|) where a and b have
-/// opposite signs (the crossing located within the step, O(dt²)), else the mean of the
-/// two (1 or 0 on a step without a crossing). Branch-free: both are computed and one
-/// selected.
+/// above (else 0) and `p` its value a step before `a`: where a and b have opposite
+/// signs, the crossing located within the step on the quadratic through p, a, b — the
+/// chord's root s₀ = a/(a − b) refined by one Newton step on that quadratic, kept in
+/// [0, 1] (O(dt³) per crossing where the quantity is smooth; the chord alone is O(dt²))
+/// — else the mean of the two (1 or 0 on a step without a crossing). The crossing's
+/// arithmetic runs only when a lane crosses; each lane's result is its own.
 #[inline(always)]
-fn share_above<T: Real>(a: T, b: T, ia: T, ib: T) -> T {
-    let zero = T::zero();
-    let located = a.max(zero) + b.max(zero);
-    let span = a.abs() + b.abs();
-    // the ratio's denominator is never zero where it is selected (opposite signs)
-    let ratio = located / span.max(T::splat(f64::MIN_POSITIVE));
-    zero.select_gt(a * b, ratio, T::splat(0.5) * (ia + ib))
+fn share_above<T: Real>(p: T, a: T, b: T, ia: T, ib: T) -> T {
+    let (zero, one, half) = (T::zero(), T::one(), T::splat(0.5));
+    let mean = half * (ia + ib);
+    let ab = a * b;
+    if (zero - ab).all_at_most(0.0) {
+        return mean; // no lane crosses (a·b ≥ 0 in every lane)
+    }
+    // q(s) = a + (b − a) s + κ s (s − 1) through (−1, p), (0, a), (1, b)
+    let slope = b - a;
+    let kappa = half * ((p - a) + slope);
+    // the chord's denominator is never zero where it is selected (opposite signs)
+    let s0 = a / (zero - slope).abs().max(T::splat(f64::MIN_POSITIVE)).copysign(zero - slope);
+    let q0 = kappa * s0 * (s0 - one);
+    let dq = slope + kappa * (s0 + s0 - one);
+    let s = (s0 - q0 / dq).max(zero).min(one);
+    // above before the crossing (a > 0): the share up to it, else after it
+    let share = a.select_gt(zero, s, one - s);
+    zero.select_gt(ab, share, mean)
 }
 
 impl<T: Real> LaneStats<T> {
@@ -345,6 +366,7 @@ impl<T: Real> LaneStats<T> {
             force_sq: [z; 2],
             previous_contact: None,
             previous_located: None,
+            before_located: None,
             ends: [[z; 4]; 2],
             exceed_time: z,
             lifted_time: [z; 2],
@@ -395,16 +417,23 @@ impl<T: Real> LaneStats<T> {
             let v = [dh, dh * dh, force[0] * force[0], force[1] * force[1]];
             match self.previous_located {
                 Some((e, c)) => {
+                    // before the second sample, the point a step before the first is
+                    // taken on the chord (κ = 0: the chord's root)
+                    let two = T::splat(2.0);
+                    let (pe, pc) = self
+                        .before_located
+                        .unwrap_or((two * e - excess, [two * c[0] - contact[0], two * c[1] - contact[1]]));
                     let was_outside = e.select_gt(zero, one, zero);
-                    self.exceed_time += share_above(e, excess, was_outside, outside);
+                    self.exceed_time += share_above(pe, e, excess, was_outside, outside);
                     for i in 0..2 {
                         let was_lifted = one - c[i].select_gt(zero, one, zero);
-                        self.lifted_time[i] += share_above(-c[i], -contact[i], was_lifted, lifted[i]);
+                        self.lifted_time[i] += share_above(-pc[i], -c[i], -contact[i], was_lifted, lifted[i]);
                     }
                 }
                 None => self.ends[0] = v,
             }
             self.ends[1] = v;
+            self.before_located = self.previous_located;
             self.previous_located = Some((excess, contact));
         }
         let contact: [T; 2] = each(
@@ -441,6 +470,7 @@ impl<T: Real> LaneStats<T> {
             lifted_time: pick2(self.lifted_time),
             located: self.located,
             previous_located: self.previous_located.map(|(e, c)| (pick(e), pick2(c))),
+            before_located: self.before_located.map(|(e, c)| (pick(e), pick2(c))),
             ends: self.ends.map(|e| e.map(pick)),
             liftoff_count: counts(self.liftoffs),
             min_roller_force: pick2(self.min_force),
@@ -662,6 +692,44 @@ pub fn welch(x: &[f64], dt: f64, nperseg: usize) -> (Vec<f64>, Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The largest error, in time, of the crossing located in one step of `dt` by
+    /// `located` (p, a, b) → share above, over crossings of g(t) = sin t + 0.3 (one up,
+    /// one down) at ten positions within the step, against the exact root.
+    fn worst_crossing(dt: f64, located: &dyn Fn(f64, f64, f64) -> f64) -> f64 {
+        let g = |t: f64| t.sin() + 0.3;
+        let alpha = 0.3f64.asin();
+        let pi = std::f64::consts::PI;
+        let mut worst = 0.0f64;
+        for (root, up) in [(2.0 * pi - alpha, true), (pi + alpha, false)] {
+            for i in 0..10 {
+                let theta = 0.05 + 0.1 * i as f64;
+                let t0 = root - theta * dt;
+                let share = located(g(t0 - dt), g(t0), g(t0 + dt));
+                let exact = if up { 1.0 - theta } else { theta };
+                worst = worst.max((share - exact).abs() * dt);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn crossings_located_on_the_quadratic_converge_at_third_order() {
+        let ind = |v: f64| f64::from(u8::from(v > 0.0));
+        let quadratic = |p: f64, a: f64, b: f64| share_above(p, a, b, ind(a), ind(b));
+        // the chord alone: the point before taken on it (κ = 0)
+        let chord = |_: f64, a: f64, b: f64| share_above(2.0 * a - b, a, b, ind(a), ind(b));
+        let order =
+            |f: &dyn Fn(f64, f64, f64) -> f64| (worst_crossing(0.1, f) / worst_crossing(0.05, f)).log2();
+        // measured (the same arithmetic in Python): 3.01 and 2.01 per halving
+        let (q, c) = (order(&quadratic), order(&chord));
+        assert!((2.9..3.1).contains(&q), "quadratic order {q}");
+        assert!((1.9..2.1).contains(&c), "chord order {c}");
+        // and on a step without a crossing, the indicators' mean
+        assert_eq!(share_above(1.0, 2.0, 3.0, 1.0, 1.0), 1.0);
+        assert_eq!(share_above(-1.0, -2.0, -3.0, 0.0, 0.0), 0.0);
+        assert_eq!(share_above(1.0, 0.0, 3.0, 0.0, 1.0), 0.5);
+    }
 
     #[test]
     fn statistics_of_a_known_sequence() {

@@ -47,6 +47,20 @@ impl ModeRates {
     }
 }
 
+/// Time scale τ of a landing's sub-steps (docs/model.md §4.2): a step in which a roller
+/// lands is integrated again as m = ⌈τ/dt⌉ sub-steps (between 2 and
+/// [`LANDING_SUBSTEPS_MAX`]), so the force's jump at landing costs an error
+/// O(dt/m) = O(dt²/τ) per landing instead of O(dt): second order overall.
+pub const LANDING_SUBSTEP_SCALE: f64 = 0.016;
+/// At most this many sub-steps in a landing's step.
+pub const LANDING_SUBSTEPS_MAX: usize = 256;
+
+/// The number of sub-steps of a landing's step at step `dt` (> 0).
+pub fn landing_substeps(dt: f64) -> usize {
+    let m = (LANDING_SUBSTEP_SCALE / dt).ceil();
+    if m.is_finite() { (m as usize).clamp(2, LANDING_SUBSTEPS_MAX) } else { LANDING_SUBSTEPS_MAX }
+}
+
 /// Largest step whose profile spacing V₀·dt still resolves the band's shortest
 /// wavelength 1/n_max (Nyquist: two samples per wave).
 pub fn profile_limit(speed: f64, n_max: f64) -> f64 {

@@ -260,6 +260,20 @@ impl<T: Real> Cubic<T> {
         (self.heights(next), rates)
     }
 
+    /// The heights and rates (per second, `inv_dt` = 1/dt) at the fraction `s` of the
+    /// step (0 ≤ s ≤ 1), `next` the heights at step n + 2: the weights of
+    /// [`cubic_weights`], for a landing's sub-steps.
+    #[inline(always)]
+    pub(crate) fn at(&self, next: &[T; POINTS], s: f64, inv_dt: T) -> ([T; POINTS], [T; POINTS]) {
+        let (w, d) = cubic_weights(s);
+        let [um, u0, u1] = self.0;
+        let u =
+            [[um[0], u0[0], u1[0], next[0]], [um[1], u0[1], u1[1], next[1]], [um[2], u0[2], u1[2], next[2]]];
+        let heights = [lagrange(w, u[0]), lagrange(w, u[1]), lagrange(w, u[2])];
+        let rates = [lagrange(d, u[0]) * inv_dt, lagrange(d, u[1]) * inv_dt, lagrange(d, u[2]) * inv_dt];
+        (heights, rates)
+    }
+
     /// The window of step n + 1, `next` the heights at step n + 2.
     #[inline(always)]
     pub(crate) fn advance(&mut self, next: [T; POINTS]) {
@@ -276,6 +290,24 @@ impl<T: Real> Cubic<T> {
             cubic_rates(before[1], um[1], u0[1], u1[1], inv_6dt)[2],
             cubic_rates(before[2], um[2], u0[2], u1[2], inv_6dt)[2],
         ]
+    }
+
+    /// The soil factors of step n (this its window) at the fractions `s` of the step,
+    /// read from `source` (None: uniform soil, every factor 1): a landing's sub-step.
+    #[inline(always)]
+    pub(crate) fn stages_at(
+        &self,
+        source: Option<&LaneHeights<T>>,
+        n: usize,
+        s: [f64; 3],
+    ) -> [[T; POINTS]; 3] {
+        match source {
+            Some(f) => {
+                let (next, one) = (f.surface_at(n + 2), T::one());
+                [self.at(&next, s[0], one).0, self.at(&next, s[1], one).0, self.at(&next, s[2], one).0]
+            }
+            None => [self.now(); 3],
+        }
     }
 
     /// The soil factors of step n at its three stage times, read from `source` (None:
@@ -299,13 +331,26 @@ impl<T: Real> Cubic<T> {
 /// stages anywhere in the step. At s = 1/2 and s = 0, 1 these are the numbers of
 /// [`cubic_mid`] and [`cubic_rates`] (to rounding: a different order of operations).
 pub fn cubic_at(s: f64, u: [f64; 4]) -> (f64, f64) {
+    let (w, d) = cubic_weights(s);
+    (lagrange(w, u), lagrange(d, u))
+}
+
+/// The weighted sum (c₀u₀ + c₁u₁) + (c₂u₂ + c₃u₃) of four lane values.
+#[inline(always)]
+fn lagrange<T: Real>(c: [f64; 4], u: [T; 4]) -> T {
+    (T::splat(c[0]) * u[0] + T::splat(c[1]) * u[1]) + (T::splat(c[2]) * u[2] + T::splat(c[3]) * u[3])
+}
+
+/// The Lagrange weights of the cubic through s = −1, 0, 1, 2 at s: of its value, and of
+/// its slope per step.
+#[inline(always)]
+pub fn cubic_weights(s: f64) -> ([f64; 4], [f64; 4]) {
     let (sm, s1, s2) = (s + 1.0, s - 1.0, s - 2.0);
     let w = [-s * s1 * s2 / 6.0, sm * s1 * s2 / 2.0, -sm * s * s2 / 2.0, sm * s * s1 / 6.0];
     let q = 3.0 * s * s;
     let d =
         [-(q - 6.0 * s + 2.0) / 6.0, (q - 4.0 * s - 1.0) / 2.0, -(q - 2.0 * s - 2.0) / 2.0, (q - 1.0) / 6.0];
-    let dot = |c: [f64; 4]| (c[0] * u[0] + c[1] * u[1]) + (c[2] * u[2] + c[3] * u[3]);
-    (dot(w), dot(d))
+    (w, d)
 }
 
 /// The heights under one point at the step times, for the engine's sampling of one
