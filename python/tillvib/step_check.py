@@ -17,9 +17,10 @@ the figure at dt,
 *assumed*, not observed (that would take a third step). The estimate takes p from
 :data:`ORDERS`: 2 for the mean square (the stage-exact input and the trapezoid mean of
 a nonlinear run are second order or better; a linear run keeps the first-order hold,
-docs/model.md §4.2), 1 for the time fractions (located within the step they converge
-at order 1.8–2.4 while both rollers stay on the soil, but with lift-off RK4 steps across
-the landing's force jump and the trace converges at about first order, §4.1). The
+docs/model.md §4.2), 1 for the time fractions (a linear run counts them per sample, at
+first order; a nonlinear run's, located on the quadratic with its landings sub-stepped,
+converge at about 2 over a campaign, §4.1, where the point estimate 2D overstates the
+bias by 3/2, inside the interval). The
 interval assumes only p ≥ 1 (:data:`MIN_ORDER`: the error shrinks at least as fast as
 the step), so that bias lies between D and 2D: it is the hull of D's 95 % t interval
 times 1 and times 2. Measured before the stage-exact input (32 runs of 10 s, dt from 4
