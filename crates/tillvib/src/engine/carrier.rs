@@ -25,7 +25,7 @@ use crate::engine::integrate::{Integrator, LoopState, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::rk4::{Rhs, Stage, landing_lanes, step, with_landings};
 use crate::engine::step::landing_substeps;
-use crate::engine::track::{Cubic, LaneHeights, Layout, Soil, StepReader, Track};
+use crate::engine::track::{Cubic, LaneHeights, Layout, Soil, StepReader, Track, soil_inputs};
 use crate::lanes::{MAX_LANES, Real};
 use crate::mechanism::{CarrierParams, Evaluation, Implement, LinearModel, SoilInput};
 use crate::{Error, Result};
@@ -522,6 +522,14 @@ impl<T: Real> Integrator<T> for Lanes<'_, T> {
     }
 }
 
+/// The front and rear tyres' heights and rates per stage, from the tyre track's cubic
+/// (its first two points).
+#[inline(always)]
+fn tyre_inputs<T: Real>(h: [[T; 3]; 3], r: [[T; 3]; 3]) -> [([T; 2], [T; 2]); 3] {
+    let two = |v: [T; 3]| [v[0], v[1]];
+    [(two(h[0]), two(r[0])), (two(h[1]), two(r[1])), (two(h[2]), two(r[2]))]
+}
+
 /// All zeros: a right-hand side's initial `start` (overwritten by its first stage).
 #[inline(always)]
 fn blank<T: Real>() -> Evaluation<T> {
@@ -657,6 +665,26 @@ impl<'a, T: Real> MovingLanes<'a, T> {
         self
     }
 
+    /// The right-hand side of a step (or sub-step) over the stage inputs under the
+    /// implement `soil`, under the tyres `tyres`, and the soil factors `factor`.
+    #[inline(always)]
+    fn rhs(
+        &self,
+        soil: [SoilInput<T>; 3],
+        tyres: [([T; 2], [T; 2]); 3],
+        factor: [[T; 3]; 3],
+    ) -> MovingRhs<'a, T> {
+        MovingRhs {
+            imp: self.imp,
+            carrier: self.carrier,
+            soil,
+            factor,
+            tyres,
+            start: blank(),
+            reach: [T::zero(); 2],
+        }
+    }
+
     /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
     /// the fractions `s` of the step reading the step's cubic inputs there (`u2`, `t2` the
     /// heights under the implement and the tyres at step n + 2; `window` the soil
@@ -671,28 +699,10 @@ impl<'a, T: Real> MovingLanes<'a, T> {
         n: usize,
     ) -> [T; STATE] {
         let inv_dt = T::splat(1.0 / self.dt);
-        let at = [self.u.at(u2, s[0], inv_dt), self.u.at(u2, s[1], inv_dt), self.u.at(u2, s[2], inv_dt)];
-        let soil = [
-            SoilInput { height: at[0].0, rate: at[0].1 },
-            SoilInput { height: at[1].0, rate: at[1].1 },
-            SoilInput { height: at[2].0, rate: at[2].1 },
-        ];
-        let ta = [self.t.at(t2, s[0], inv_dt), self.t.at(t2, s[1], inv_dt), self.t.at(t2, s[2], inv_dt)];
-        let tyres = [
-            ([ta[0].0[0], ta[0].0[1]], [ta[0].1[0], ta[0].1[1]]),
-            ([ta[1].0[0], ta[1].0[1]], [ta[1].1[0], ta[1].1[1]]),
-            ([ta[2].0[0], ta[2].0[1]], [ta[2].1[0], ta[2].1[1]]),
-        ];
+        let (h, r) = self.u.stages_at_fractions(u2, s, inv_dt);
+        let (th, tr) = self.t.stages_at_fractions(t2, s, inv_dt);
         let factor = window.stages_at(self.factors, n, s);
-        let mut rhs = MovingRhs {
-            imp: self.imp,
-            carrier: self.carrier,
-            soil,
-            factor,
-            tyres,
-            start: blank(),
-            reach: [T::zero(); 2],
-        };
+        let mut rhs = self.rhs(soil_inputs(h, r), tyre_inputs(th, tr), factor);
         step(y, self.dt / self.substeps as f64, &mut rhs)
     }
 
@@ -721,25 +731,10 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
         let (u2, t2): ([T; 3], [T; 3]) = (self.heights.surface_at(n + 2), self.tyres.surface_at(n + 2));
         let (h, r) = self.u.stages(&u2, self.inv_6dt);
-        let soil = [
-            SoilInput { height: h[0], rate: r[0] },
-            SoilInput { height: h[1], rate: r[1] },
-            SoilInput { height: h[2], rate: r[2] },
-        ];
         let (th, tr) = self.t.stages(&t2, self.inv_6dt);
-        let two = |v: [T; 3]| [v[0], v[1]];
-        let tyres = [(two(th[0]), two(tr[0])), (two(th[1]), two(tr[1])), (two(th[2]), two(tr[2]))];
         let window = self.f;
         let factor = self.f.factor_stages(self.factors, n);
-        let mut rhs = MovingRhs {
-            imp: self.imp,
-            carrier: self.carrier,
-            soil,
-            factor,
-            tyres,
-            start: blank(),
-            reach: [T::zero(); 2],
-        };
+        let mut rhs = self.rhs(soil_inputs(h, r), tyre_inputs(th, tr), factor);
         let next = step(x, self.dt, &mut rhs);
         // a roller landing within the step: its lanes in sub-steps (docs/model.md §4.2)
         let landing = landing_lanes(rhs.start.penetration, rhs.reach);

@@ -9,7 +9,7 @@ use crate::Result;
 use crate::engine::integrate::{Integrator, Sample};
 use crate::engine::outputs::Outputs;
 use crate::engine::step::landing_substeps;
-use crate::engine::track::{Cubic, LaneHeights, StepReader};
+use crate::engine::track::{Cubic, LaneHeights, StepReader, soil_inputs};
 use crate::lanes::{MAX_LANES, Real, each};
 use crate::mechanism::{Evaluation, Implement, Posture, SoilInput};
 
@@ -254,27 +254,21 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
         }
     }
 
+    /// The right-hand side of a step (or sub-step) over the stage inputs `soil` and soil
+    /// factors `factor`.
+    #[inline(always)]
+    fn rhs(&self, soil: [SoilInput<T>; 3], factor: [[T; 3]; 3]) -> Nonlinear<'a, T> {
+        Nonlinear { imp: self.imp, soil, factor, start: self.blank, base: self.base, reach: [T::zero(); 2] }
+    }
+
     /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
     /// the fractions `s` of the step reading the step's cubic input there (`u2` the
     /// heights at step n + 2; `window` the soil factors' window of step n).
     #[inline(always)]
     fn substep(&self, s: [f64; 3], y: &[T; 4], u2: &[T; 3], window: &Cubic<T>, n: usize) -> [T; 4] {
-        let inv_dt = T::splat(1.0 / self.dt);
-        let at = [self.u.at(u2, s[0], inv_dt), self.u.at(u2, s[1], inv_dt), self.u.at(u2, s[2], inv_dt)];
-        let soil = [
-            SoilInput { height: at[0].0, rate: at[0].1 },
-            SoilInput { height: at[1].0, rate: at[1].1 },
-            SoilInput { height: at[2].0, rate: at[2].1 },
-        ];
+        let (h, r) = self.u.stages_at_fractions(u2, s, T::splat(1.0 / self.dt));
         let factor = window.stages_at(self.factors, n, s);
-        let mut rhs = Nonlinear {
-            imp: self.imp,
-            soil,
-            factor,
-            start: self.blank,
-            base: self.base,
-            reach: [T::zero(); 2],
-        };
+        let mut rhs = self.rhs(soil_inputs(h, r), factor);
         step(y, self.dt / self.substeps as f64, &mut rhs)
     }
 
@@ -303,21 +297,9 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
         let u2: [T; 3] = self.heights.surface_at(n + 2);
         let (h, r) = self.u.stages(&u2, self.inv_6dt);
-        let soil = [
-            SoilInput { height: h[0], rate: r[0] },
-            SoilInput { height: h[1], rate: r[1] },
-            SoilInput { height: h[2], rate: r[2] },
-        ];
         let window = self.f;
         let factor = self.f.factor_stages(self.factors, n);
-        let mut rhs = Nonlinear {
-            imp: self.imp,
-            soil,
-            factor,
-            start: self.blank,
-            base: self.base,
-            reach: [T::zero(); 2],
-        };
+        let mut rhs = self.rhs(soil_inputs(h, r), factor);
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
         let ev = rhs.start;

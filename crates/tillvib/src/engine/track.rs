@@ -274,6 +274,20 @@ impl<T: Real> Cubic<T> {
         (heights, rates)
     }
 
+    /// [`Cubic::at`] at the three fractions `s` of the step, in the shape of
+    /// [`Cubic::stages`] (heights, rates per stage).
+    #[inline(always)]
+    pub(crate) fn stages_at_fractions(
+        &self,
+        next: &[T; POINTS],
+        s: [f64; 3],
+        inv_dt: T,
+    ) -> ([[T; POINTS]; 3], [[T; POINTS]; 3]) {
+        let (a, b, c) =
+            (self.at(next, s[0], inv_dt), self.at(next, s[1], inv_dt), self.at(next, s[2], inv_dt));
+        ([a.0, b.0, c.0], [a.1, b.1, c.1])
+    }
+
     /// The window of step n + 1, `next` the heights at step n + 2.
     #[inline(always)]
     pub(crate) fn advance(&mut self, next: [T; POINTS]) {
@@ -333,6 +347,21 @@ impl<T: Real> Cubic<T> {
 pub fn cubic_at(s: f64, u: [f64; 4]) -> (f64, f64) {
     let (w, d) = cubic_weights(s);
     (lagrange(w, u), lagrange(d, u))
+}
+
+/// The soil inputs of a step's three stages from their heights and rates under O, O₁, W
+/// ([`Cubic::stages`], or [`Cubic::at`] at three fractions).
+#[inline(always)]
+pub(crate) fn soil_inputs<T: Real>(
+    h: [[T; POINTS]; 3],
+    r: [[T; POINTS]; 3],
+) -> [crate::mechanism::SoilInput<T>; 3] {
+    use crate::mechanism::SoilInput;
+    [
+        SoilInput { height: h[0], rate: r[0] },
+        SoilInput { height: h[1], rate: r[1] },
+        SoilInput { height: h[2], rate: r[2] },
+    ]
 }
 
 /// The weighted sum (c₀u₀ + c₁u₁) + (c₂u₂ + c₃u₃) of four lane values.
