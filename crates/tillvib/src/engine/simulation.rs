@@ -635,10 +635,13 @@ impl Simulation {
         Ok(())
     }
 
-    /// Up to `T::WIDTH` runs side by side in the lanes of `T`. Inlined into each
-    /// instruction-set entry point, with everything it calls in the step loops.
+    /// Up to `T::WIDTH` runs side by side in the lanes of `T` (a test's way in, on the
+    /// build's own instruction set), by the kernel of the plan's base as
+    /// [`Simulation::group`] picks it. Not inlined, and one function per base: the two
+    /// tests that inlined one kernel with both bases' integrators made the engine's
+    /// test build take 41 minutes at opt-level 1 on two cores (18 without them).
     #[cfg(test)]
-    #[inline(always)]
+    #[inline(never)]
     fn group_in<T: Real>(
         &self,
         scratch: &mut Scratch,
@@ -646,11 +649,28 @@ impl Simulation {
         runs: &[u64],
         keep: &[Keep],
     ) -> Result<Vec<RunOutput>> {
-        self.group_of::<T, ANY>(scratch, seed, runs, keep)
+        match self.plan {
+            Plan::Fixed(_) => self.group_on_base::<T, FIXED>(scratch, seed, runs, keep),
+            Plan::Carried { .. } => self.group_on_base::<T, CARRIED>(scratch, seed, runs, keep),
+        }
+    }
+
+    /// [`Simulation::group_of`] compiled once per lane type and base, for
+    /// [`Simulation::group_in`].
+    #[cfg(test)]
+    #[inline(never)]
+    fn group_on_base<T: Real, const BASE: u8>(
+        &self,
+        scratch: &mut Scratch,
+        seed: u64,
+        runs: &[u64],
+        keep: &[Keep],
+    ) -> Result<Vec<RunOutput>> {
+        self.group_of::<T, BASE>(scratch, seed, runs, keep)
     }
 
     /// Up to `T::WIDTH` runs side by side, compiled for the plans of `BASE` only
-    /// ([`FIXED`], [`CARRIED`], or either in the tests).
+    /// ([`FIXED`] or [`CARRIED`]).
     #[inline(always)]
     fn group_of<T: Real, const BASE: u8>(
         &self,
@@ -973,8 +993,6 @@ struct Group<'a, const BASE: u8> {
 /// Lane-group kernels for A fixed, for A carried, or for either.
 const FIXED: u8 = 1;
 const CARRIED: u8 = 2;
-#[cfg(test)]
-const ANY: u8 = 0;
 
 impl<const BASE: u8> Kernel for Group<'_, BASE> {
     type Output = Result<Vec<RunOutput>>;
