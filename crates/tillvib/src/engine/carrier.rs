@@ -687,21 +687,14 @@ impl<'a, T: Real> MovingLanes<'a, T> {
 
     /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
     /// the fractions `s` of the step reading the step's cubic inputs there (`u2`, `t2` the
-    /// heights under the implement and the tyres at step n + 2; `window` the soil
-    /// factors' window of step n).
+    /// heights under the implement and the tyres at step n + 2; the soil factors from
+    /// the window of step n, moved on only after the step).
     #[inline(always)]
-    fn substep(
-        &self,
-        s: [f64; 3],
-        y: &[T; STATE],
-        (u2, t2): (&[T; 3], &[T; 3]),
-        window: &Cubic<T>,
-        n: usize,
-    ) -> [T; STATE] {
+    fn substep(&self, s: [f64; 3], y: &[T; STATE], (u2, t2): (&[T; 3], &[T; 3]), n: usize) -> [T; STATE] {
         let inv_dt = T::splat(1.0 / self.dt);
         let (h, r) = self.u.stages_at_fractions(u2, s, inv_dt);
         let (th, tr) = self.t.stages_at_fractions(t2, s, inv_dt);
-        let factor = window.stages_at(self.factors, n, s);
+        let factor = self.f.stages_at(self.factors, n, s);
         let mut rhs = self.rhs(soil_inputs(h, r), tyre_inputs(th, tr), factor);
         step(y, self.dt / self.substeps as f64, &mut rhs)
     }
@@ -732,8 +725,7 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
         let (u2, t2): ([T; 3], [T; 3]) = (self.heights.surface_at(n + 2), self.tyres.surface_at(n + 2));
         let (h, r) = self.u.stages(&u2, self.inv_6dt);
         let (th, tr) = self.t.stages(&t2, self.inv_6dt);
-        let window = self.f;
-        let factor = self.f.factor_stages(self.factors, n);
+        let (factor, f2) = self.f.factor_stages(self.factors, n);
         let mut rhs = self.rhs(soil_inputs(h, r), tyre_inputs(th, tr), factor);
         let next = step(x, self.dt, &mut rhs);
         // a roller landing within the step: its lanes in sub-steps (docs/model.md §4.2)
@@ -744,12 +736,13 @@ impl<T: Real> Integrator<T> for MovingLanes<'_, T> {
             landing,
             self.substeps,
             #[inline(always)]
-            |s, y| self.substep(s, y, (&u2, &t2), &window, n),
+            |s, y| self.substep(s, y, (&u2, &t2), n),
         );
         let sample = self.sample(&rhs.start, x);
         out.push(n, &sample, self);
         self.u.advance(u2);
         self.t.advance(t2);
+        self.f.advance_to(f2);
         Ok(next)
     }
 

@@ -130,13 +130,29 @@ impl Discretisation {
     /// and a nonlinear run's control), and LLVM then left the closure out of line,
     /// compiled without the kernel's instruction set (measured: the linear path six
     /// times slower).
+    ///
+    /// A one-coordinate model (a parallelogram hitch: 2 states) steps only its 2 × 2 block
+    /// and its 2 rows of inputs; the padding's rows and columns are zero, and leaving
+    /// their terms out gives the same bits (an accumulator that starts at +0 never
+    /// becomes −0, so adding ±0 to it changes nothing) at less than half the work.
+    #[inline(always)]
+    pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
+        if self.n == 2 { self.step_of::<T, 2>(x, u0, u1) } else { self.step_of::<T, MAX_STATE>(x, u0, u1) }
+    }
+
+    /// [`Discretisation::step`] over the first `S` states (the rest 0).
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
-    pub fn step<T: Real>(&self, x: &[T; MAX_STATE], u0: &[T; INPUTS], u1: &[T; INPUTS]) -> [T; MAX_STATE] {
+    fn step_of<T: Real, const S: usize>(
+        &self,
+        x: &[T; MAX_STATE],
+        u0: &[T; INPUTS],
+        u1: &[T; INPUTS],
+    ) -> [T; MAX_STATE] {
         let mut next = [T::zero(); MAX_STATE];
-        for i in 0..MAX_STATE {
+        for i in 0..S {
             let mut acc = T::splat(0.0);
-            for j in 0..MAX_STATE {
+            for j in 0..S {
                 acc += T::splat(self.phi[i][j]) * x[j];
             }
             for j in 0..INPUTS {

@@ -107,6 +107,7 @@ pub(crate) fn with_landings<T: Real, const N: usize>(
     if landing.all_at_most(0.0) {
         return next;
     }
+    landing_is_rare();
     let mf = m as f64;
     let mut y = *x;
     for j in 0..m {
@@ -119,6 +120,12 @@ pub(crate) fn with_landings<T: Real, const N: usize>(
         |k| landing.select_gt(half, y[k], next[k]),
     )
 }
+
+/// Marks the path that calls it as rare (a roller lands in few of the steps), so that
+/// LLVM lays the sub-steps out of the main path's way. An empty `#[cold]` function:
+/// `std::hint::cold_path` is newer than the crate's minimum Rust.
+#[cold]
+fn landing_is_rare() {}
 
 /// The largest step for which RK4 is stable on a linear system whose fastest
 /// eigenvalue has modulus `lambda_max`, with a safety margin.
@@ -263,11 +270,12 @@ impl<'a, T: Real> NonlinearLanes<'a, T> {
 
     /// One sub-step of step n from `y` (the landings', [`with_landings`]), its stages at
     /// the fractions `s` of the step reading the step's cubic input there (`u2` the
-    /// heights at step n + 2; `window` the soil factors' window of step n).
+    /// heights at step n + 2; the soil factors from the window of step n, moved on only
+    /// after the step).
     #[inline(always)]
-    fn substep(&self, s: [f64; 3], y: &[T; 4], u2: &[T; 3], window: &Cubic<T>, n: usize) -> [T; 4] {
+    fn substep(&self, s: [f64; 3], y: &[T; 4], u2: &[T; 3], n: usize) -> [T; 4] {
         let (h, r) = self.u.stages_at_fractions(u2, s, T::splat(1.0 / self.dt));
-        let factor = window.stages_at(self.factors, n, s);
+        let factor = self.f.stages_at(self.factors, n, s);
         let mut rhs = self.rhs(soil_inputs(h, r), factor);
         step(y, self.dt / self.substeps as f64, &mut rhs)
     }
@@ -297,8 +305,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         // each stage at its own time: the cubic through the heights at t_{n−1} … t_{n+2}
         let u2: [T; 3] = self.heights.surface_at(n + 2);
         let (h, r) = self.u.stages(&u2, self.inv_6dt);
-        let window = self.f;
-        let factor = self.f.factor_stages(self.factors, n);
+        let (factor, f2) = self.f.factor_stages(self.factors, n);
         let mut rhs = self.rhs(soil_inputs(h, r), factor);
         let next = step(x, self.dt, &mut rhs);
         // the output at t_n is the evaluation of the step's first stage
@@ -312,7 +319,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
             landing,
             self.substeps,
             #[inline(always)]
-            |s, y| self.substep(s, y, &u2, &window, n),
+            |s, y| self.substep(s, y, &u2, n),
         );
         let sample = Sample {
             depth_deviation: ev.depth - self.depth_star,
@@ -323,6 +330,7 @@ impl<T: Real> Integrator<T> for NonlinearLanes<'_, T> {
         };
         out.push(n, &sample, self);
         self.u.advance(u2);
+        self.f.advance_to(f2);
         Ok(next)
     }
 

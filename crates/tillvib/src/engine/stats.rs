@@ -420,9 +420,10 @@ impl<T: Real> LaneStats<T> {
                     // before the second sample, the point a step before the first is
                     // taken on the chord (κ = 0: the chord's root)
                     let two = T::splat(2.0);
-                    let (pe, pc) = self
-                        .before_located
-                        .unwrap_or((two * e - excess, [two * c[0] - contact[0], two * c[1] - contact[1]]));
+                    let (pe, pc) = self.before_located.unwrap_or_else(
+                        #[inline(always)]
+                        || (two * e - excess, [two * c[0] - contact[0], two * c[1] - contact[1]]),
+                    );
                     let was_outside = e.select_gt(zero, one, zero);
                     self.exceed_time += share_above(pe, e, excess, was_outside, outside);
                     for i in 0..2 {

@@ -324,18 +324,31 @@ impl<T: Real> Cubic<T> {
         }
     }
 
-    /// The soil factors of step n at its three stage times, read from `source` (None:
-    /// uniform soil, every factor 1), the window moved on to step n + 1.
+    /// The soil factors of step n (this its window) at its three stage times, read from
+    /// `source` (None: uniform soil, every factor 1), and the factors at step n + 2 to
+    /// move the window on by ([`Cubic::advance_to`]) once the step is done: a landing's
+    /// sub-steps read the window of step n after its stages.
     #[inline(always)]
-    pub(crate) fn factor_stages(&mut self, source: Option<&LaneHeights<T>>, n: usize) -> [[T; POINTS]; 3] {
+    pub(crate) fn factor_stages(
+        &self,
+        source: Option<&LaneHeights<T>>,
+        n: usize,
+    ) -> ([[T; POINTS]; 3], Option<[T; POINTS]>) {
         match source {
             Some(f) => {
                 let next = f.surface_at(n + 2);
-                let stages = self.heights(&next);
-                self.advance(next);
-                stages
+                (self.heights(&next), Some(next))
             }
-            None => [self.now(); 3],
+            None => ([self.now(); 3], None),
+        }
+    }
+
+    /// The window moved on by the factors `next` of [`Cubic::factor_stages`] (none:
+    /// uniform soil, whose window stays all ones).
+    #[inline(always)]
+    pub(crate) fn advance_to(&mut self, next: Option<[T; POINTS]>) {
+        if let Some(next) = next {
+            self.advance(next);
         }
     }
 }
