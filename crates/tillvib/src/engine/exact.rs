@@ -452,6 +452,36 @@ mod tests {
     }
 
     #[test]
+    fn a_one_coordinate_model_steps_its_block_with_the_bits_of_the_whole_matrix() {
+        // the 2 × 2 path of `step` against the loop over the whole padded matrix, at
+        // random states and inputs, signed zeros among them
+        let m = DMatrix::from_element(1, 1, 1.7);
+        let c = DMatrix::from_element(1, 1, 3.1);
+        let k = DMatrix::from_element(1, 1, 900.0);
+        let b = DMatrix::from_row_slice(1, 3, &[500.0, -200.0, 10.0]);
+        let bd = DMatrix::from_row_slice(1, 3, &[5.0, 2.0, -1.0]);
+        let (a, e, f) = first_order(&m, &c, &k, &b, &bd).unwrap();
+        let d = Discretisation::new(&a, &e, &f, 2e-3).unwrap();
+        assert_eq!(d.n, 2);
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut draw = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            match state >> 61 {
+                0 => 0.0,
+                1 => -0.0,
+                _ => ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.1,
+            }
+        };
+        for _ in 0..10_000 {
+            let x = [draw(), draw(), 0.0, 0.0];
+            let (u0, u1) = ([draw(), draw(), draw()], [draw(), draw(), draw()]);
+            let block = d.step(&x, &u0, &u1);
+            let whole = d.step_of::<f64, MAX_STATE>(&x, &u0, &u1);
+            assert_eq!(block.map(f64::to_bits), whole.map(f64::to_bits), "x {x:?} u {u0:?} {u1:?}");
+        }
+    }
+
+    #[test]
     fn two_dof_piecewise_linear_input_matches_dopri5() {
         let m = DMatrix::from_row_slice(2, 2, &[2.0, 0.3, 0.3, 1.0]);
         let c = DMatrix::from_row_slice(2, 2, &[4.0, -1.0, -1.0, 3.0]);
