@@ -14,7 +14,9 @@ Re-recorded since, each time for a change of the method that the CHANGELOG gives
 21; the analysis, the linear records and every control statistic kept their bits each
 time): the nonlinear records for the stage-exact input and the located time fractions;
 the nonlinear RK4 records for the landings' sub-steps and the crossings located on the
-quadratic.
+quadratic; the campaign records (the analysis kept its bits) for the surface's
+interpolation weights formed once per position, A + a·D, instead of the sums Σ A c +
+a Σ D c (the same surface to 1e-17 m; issue 21, item 2).
 """
 
 from __future__ import annotations

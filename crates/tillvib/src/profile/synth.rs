@@ -367,6 +367,18 @@ impl Phase {
     fn slope(&self, j: usize) -> f64 {
         self.groups[INTERP_TAPS + j]
     }
+    /// The weights w_j = A_p[j] + a D_p[j] a fraction `a` of a table step past this
+    /// phase: the one place they are formed, so every reader of the surface gets the
+    /// same bits.
+    #[inline(always)]
+    fn weights(&self, a: f64) -> [f64; INTERP_TAPS] {
+        let (at, slope) = self.groups.split_at(INTERP_TAPS);
+        let mut w = [0.0; INTERP_TAPS];
+        for ((w, &x), &d) in w.iter_mut().zip(at).zip(slope) {
+            *w = x + a * d;
+        }
+        w
+    }
 }
 
 /// Four consecutive values from `o` as one pack of four lanes.
@@ -408,18 +420,19 @@ impl Interpolator {
     }
 
     /// The height at phase p + a (p < P, 0 ≤ a < 1, in table steps) from the T coarse
-    /// samples it reads: Σ_j (A_p[j] + a D_p[j]) c_j, summed as Σ A c + a Σ D c, each in
-    /// four lanes Q (of width four) over the three groups of four taps, then
-    /// (l0 + l1) + (l2 + l3): the same bits on every instruction set.
+    /// samples it reads: Σ_j w_j c_j with the weights w_j = A_p[j] + a D_p[j]
+    /// ([`Phase::weights`]), summed in four lanes Q (of width four) over the three groups
+    /// of four taps, then (l0 + l1) + (l2 + l3): the same bits on every instruction set.
+    /// The weights depend only on the position, so runs read at the same positions share
+    /// them ([`Surface::generate_lanes`]): twelve products a height per run, not 24.
     #[inline(always)]
     fn height_at<Q: Real>(&self, p: usize, a: f64, c: &[f64; INTERP_TAPS]) -> f64 {
         let Some(row) = self.phases.get(p) else { return 0.0 };
-        let r = &row.groups;
-        let (c0, c1, c2) = (four::<Q>(c, 0), four::<Q>(c, 4), four::<Q>(c, 8));
-        let s = (four::<Q>(r, 0) * c0 + four::<Q>(r, 4) * c1) + four::<Q>(r, 8) * c2;
-        let d = (four::<Q>(r, 12) * c0 + four::<Q>(r, 16) * c1) + four::<Q>(r, 20) * c2;
-        let (s, d) = (s.unpack(), d.unpack());
-        ((s[0] + s[1]) + (s[2] + s[3])) + a * ((d[0] + d[1]) + (d[2] + d[3]))
+        let w = row.weights(a);
+        let s = (four::<Q>(&w, 0) * four::<Q>(c, 0) + four::<Q>(&w, 4) * four::<Q>(c, 4))
+            + four::<Q>(&w, 8) * four::<Q>(c, 8);
+        let s = s.unpack();
+        (s[0] + s[1]) + (s[2] + s[3])
     }
 
     /// [`Self::height_at`] at phase `frac` ∈ [0, 1).
@@ -430,17 +443,14 @@ impl Interpolator {
         self.height_at::<crate::lanes::Pack<4>>(p, t - p as f64, c)
     }
 
-    /// The weights applied at phase `frac`, W(frac, j), j < T (as the height sums them,
-    /// to rounding). For tests.
+    /// The weights applied at phase `frac`, W(frac, j), j < T (those the height sums).
+    /// For tests.
     #[cfg(test)]
     pub(crate) fn weights(&self, frac: f64) -> [f64; INTERP_TAPS] {
         let t = frac * INTERP_PHASES as f64;
         let p = (t as usize).min(INTERP_PHASES - 1);
         let a = t - p as f64;
-        match self.phases.get(p) {
-            Some(row) => std::array::from_fn(|j| row.at(j) + a * row.slope(j)),
-            None => [0.0; INTERP_TAPS],
-        }
+        self.phases.get(p).map_or([0.0; INTERP_TAPS], |row| row.weights(a))
     }
 
     /// The kernel w(s) at its knots s = i/P, i = −(T/2)P ..= (T/2)P, stored at
@@ -550,7 +560,8 @@ impl SimdKernel for LaneHeights<'_> {
             let p = (k as usize) & (INTERP_PHASES - 1);
             match self.interp.phases.get(p) {
                 Some(row) => {
-                    let (r, a) = (&row.groups, T::splat(a));
+                    // the position's weights, once for all lanes
+                    let w = row.weights(a);
                     let mut lane = 0;
                     while lane < lanes {
                         // the closure inlined by force: one LLVM leaves out of line loses the kernel's
@@ -559,11 +570,9 @@ impl SimdKernel for LaneHeights<'_> {
                             #[inline(always)]
                             |j| T::load(&chunk[j * MAX_LANES + lane..]),
                         );
-                        let (s0, s1) = (three(r, 0, 0, &c), three(r, 0, 1, &c));
-                        let (s2, s3) = (three(r, 0, 2, &c), three(r, 0, 3, &c));
-                        let (d0, d1) = (three(r, 12, 0, &c), three(r, 12, 1, &c));
-                        let (d2, d3) = (three(r, 12, 2, &c), three(r, 12, 3, &c));
-                        let h = ((s0 + s1) + (s2 + s3)) + a * ((d0 + d1) + (d2 + d3));
+                        let (s0, s1) = (three(&w, 0, &c), three(&w, 1, &c));
+                        let (s2, s3) = (three(&w, 2, &c), three(&w, 3, &c));
+                        let h = (s0 + s1) + (s2 + s3);
                         let h = h.unpack();
                         for (l, out) in outs.iter_mut().enumerate().skip(lane).take(T::WIDTH) {
                             out[i] = h[l - lane];
@@ -579,11 +588,11 @@ impl SimdKernel for LaneHeights<'_> {
     }
 }
 
-/// Lane `l` of [`Interpolator::height_at`]'s four-lane sum over the row's group at `o`
-/// (0: the weights A, 12: their steps D): (r_l c_l + r_{4+l} c_{4+l}) + r_{8+l} c_{8+l}.
+/// Lane `l` of [`Interpolator::height_at`]'s four-lane sum with the weights `w`:
+/// (w_l c_l + w_{4+l} c_{4+l}) + w_{8+l} c_{8+l}.
 #[inline(always)]
-fn three<T: Real>(r: &[f64; 2 * INTERP_TAPS], o: usize, l: usize, c: &[T; INTERP_TAPS]) -> T {
-    (T::splat(r[o + l]) * c[l] + T::splat(r[o + 4 + l]) * c[4 + l]) + T::splat(r[o + 8 + l]) * c[8 + l]
+fn three<T: Real>(w: &[f64; INTERP_TAPS], l: usize, c: &[T; INTERP_TAPS]) -> T {
+    (T::splat(w[l]) * c[l] + T::splat(w[4 + l]) * c[4 + l]) + T::splat(w[8 + l]) * c[8 + l]
 }
 
 /// A synthesizer of the surface: the coarse profile streamed through a window of
