@@ -22,6 +22,7 @@ script.
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import shutil
 import statistics
@@ -42,35 +43,25 @@ def worker(preset: str, runs: int, repeat: int) -> None:
 
     imp = tv.Implement.preset(preset)
     field = tv.Field.iso8608("C")
+    # 0.1 has no control variates: leave them out by name, not by catching a TypeError
+    # (which would also swallow one raised inside a batch and run it again with them on)
+    extra = {"control": False} if "control" in inspect.signature(tv.batch).parameters else {}
     best = dict.fromkeys(MODELS, float("inf"))
     for _ in range(repeat):
         for model in MODELS:
             t = time.perf_counter()
-            try:
-                tv.batch(
-                    imp,
-                    field,
-                    SPEED,
-                    DURATION,
-                    range(runs),
-                    seed=SEED,
-                    dt=DT,
-                    control=False,
-                    model=model,
-                    threads=1,
-                )
-            except TypeError:  # 0.1 has no control variates
-                tv.batch(
-                    imp,
-                    field,
-                    SPEED,
-                    DURATION,
-                    range(runs),
-                    seed=SEED,
-                    dt=DT,
-                    model=model,
-                    threads=1,
-                )
+            tv.batch(
+                imp,
+                field,
+                SPEED,
+                DURATION,
+                range(runs),
+                seed=SEED,
+                dt=DT,
+                model=model,
+                threads=1,
+                **extra,
+            )
             best[model] = min(best[model], time.perf_counter() - t)
     steps = runs * round(DURATION / DT)
     for model in MODELS:
@@ -144,14 +135,13 @@ def main() -> None:
     packages = {"old": a.cache / f"pkg-{a.old}", "new": a.cache / "pkg-this-tree"}
     build(checkout(a.old, a.cache), packages["old"])
     build(ROOT, packages["new"])
-    cpu = next(
-        (
-            ln.split(":", 1)[1].strip()
-            for ln in open("/proc/cpuinfo")
-            if ln.startswith("model name")
-        ),
-        "?",
-    )
+    info = Path("/proc/cpuinfo")
+    names = [
+        ln
+        for ln in (info.read_text().splitlines() if info.exists() else [])
+        if ln.startswith("model name")
+    ]
+    cpu = names[0].split(":", 1)[1].strip() if names else "?"
     probe = subprocess.run(
         [sys.executable, "-c", "import tillvib; print(tillvib.simd())"],
         env=dict(os.environ, PYTHONPATH=str(packages["new"])),
