@@ -1,6 +1,8 @@
 //! Criterion benchmarks of `tillvib::profile` (docs/model.md §3): profile samples per second.
 //!
 //! - `one_thread/*`: one reused `Synthesizer`, one run at a time (allocation-free path).
+//! - `lanes/*`: one reused `Synthesizer`, a lane group of eight runs at a time
+//!   (`generate_lanes`: the engine's and `Field::sample_runs`' path, the same bits).
 //! - `all_threads/*`: a batch of runs spread over rayon's global pool, one synthesizer
 //!   per worker, as a Monte-Carlo campaign does.
 //! - `normals`: the white noise alone (xoshiro256++ + ziggurat), the floor of the cost.
@@ -93,6 +95,29 @@ fn one_thread(c: &mut Criterion) {
     group.finish();
 }
 
+fn lanes(c: &mut Criterion) {
+    let field = class_c();
+    let mut group = c.benchmark_group("profile/lanes");
+    group.sampling_mode(SamplingMode::Flat);
+    for (name, n, dx) in [("2^16_dx0.0025", 1usize << 16, 0.0025), ("30000_dx0.003", 30_000, 0.003)] {
+        let mut synth = field.synthesizer(n, dx).expect("valid sampling");
+        let mut outs = vec![vec![0.0; n]; 8];
+        let mut first = 0u64;
+        group.throughput(Throughput::Elements(8 * n as u64));
+        group.bench_function(format!("cpu/{name}"), |b| {
+            b.iter_custom(|iters| {
+                cpu_timed(iters, || {
+                    first += 8;
+                    let runs: [u64; 8] = std::array::from_fn(|l| first + l as u64);
+                    synth.generate_lanes(black_box(1), &runs, &mut outs);
+                    black_box(outs[7][n - 1]);
+                })
+            })
+        });
+    }
+    group.finish();
+}
+
 fn all_threads(c: &mut Criterion) {
     let field = class_c();
     let mut group = c.benchmark_group("profile/all_threads");
@@ -169,5 +194,5 @@ fn roller_envelope(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, one_thread, all_threads, normals, sample_alloc, roller_envelope);
+criterion_group!(benches, one_thread, lanes, all_threads, normals, sample_alloc, roller_envelope);
 criterion_main!(benches);

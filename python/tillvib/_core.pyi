@@ -856,7 +856,8 @@ class Field:
     ) -> npt.NDArray[np.float64]:
         """Heights of several runs, one row each, generated in parallel on the engine's
         threads (`threads` of them, default all); identical whatever `threads` is.
-        Ctrl-C stops the threads before their next profile and raises `KeyboardInterrupt`.
+        Ctrl-C stops the threads before their next lane group of profiles and raises
+        `KeyboardInterrupt`.
         """
 
 def roller_envelope(

@@ -174,7 +174,8 @@ impl PyField {
 
     /// Heights of several runs, one row each, generated in parallel on the engine's
     /// threads (`threads` of them, default all); identical whatever `threads` is.
-    /// Ctrl-C stops the threads before their next profile and raises `KeyboardInterrupt`.
+    /// Ctrl-C stops the threads before their next lane group of profiles and raises
+    /// `KeyboardInterrupt`.
     #[pyo3(signature = (length, dx, seed, runs, threads=None))]
     fn sample_runs<'py>(
         &self,

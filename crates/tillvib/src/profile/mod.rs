@@ -299,7 +299,8 @@ impl Field {
     }
 
     /// The profiles of several runs, row after row (`runs.len() × sample_count`), made in
-    /// parallel on `threads` worker threads (None: rayon's global pool). Each row is
+    /// parallel on `threads` worker threads (None: rayon's global pool), a lane group of
+    /// runs at a time ([`Synthesizer::generate_lanes`]). Each row is
     /// exactly [`Field::sample`] of its run, whatever the threads or the order of `runs`.
     pub fn sample_runs(
         &self,
@@ -320,9 +321,10 @@ impl Field {
         }
     }
 
-    /// [`Self::sample_runs`] on the current rayon pool; a run is generated only while
-    /// `go()` holds (the others stay zero), and `done()` is called after each one. The
-    /// engine's cancellable sampling calls it with its own pool and control.
+    /// [`Self::sample_runs`] on the current rayon pool; a lane group of runs is
+    /// generated only while `go()` holds (the others stay zero), and `done()` is called
+    /// once for each of its runs after it. The engine's cancellable sampling calls it
+    /// with its own pool and control.
     pub fn sample_runs_in(
         &self,
         length: f64,
@@ -338,18 +340,22 @@ impl Field {
         check_runs_size(n, runs.len())?;
         let proto = self.synthesizer_unchecked(n, dx)?;
         let mut data = vec![0.0; n * runs.len()];
-        // a few jobs per thread, not one per run: each job clones the synthesizer's
-        // buffers (megabytes for long kernels)
+        // the runs side by side in lane groups ([`Synthesizer::generate_lanes`]: the bits
+        // of one run at a time), each written straight into its row; a few jobs per
+        // thread, not one per group: each job clones the synthesizer's buffers
+        // (megabytes for long kernels)
+        let lanes = crate::lanes::MAX_LANES;
         let jobs = 4 * rayon::current_num_threads();
-        data.par_chunks_mut(n.max(1))
-            .zip(runs.par_iter())
-            .with_min_len(runs.len().div_ceil(jobs).max(1))
+        data.par_chunks_mut((n * lanes).max(1))
+            .zip(runs.par_chunks(lanes))
+            .with_min_len(runs.len().div_ceil(lanes).div_ceil(jobs).max(1))
             .for_each_init(
                 || proto.clone(),
-                |synth, (row, &run)| {
+                |synth, (rows, group)| {
                     if go() {
-                        synth.generate(seed, run, row);
-                        done();
+                        let mut rows: Vec<&mut [f64]> = rows.chunks_mut(n.max(1)).collect();
+                        synth.generate_lanes(seed, group, &mut rows);
+                        group.iter().for_each(|_| done());
                     }
                 },
             );
@@ -453,7 +459,12 @@ impl Synthesizer {
     /// all of one length; runs beyond `outs` are not generated): the same bits, with a
     /// spectral field's runs interpolated side by side, [`crate::lanes::MAX_LANES`] at a
     /// time.
-    pub fn generate_lanes(&mut self, seed: u64, runs: &[u64], outs: &mut [Vec<f64>]) {
+    pub fn generate_lanes<O: AsRef<[f64]> + AsMut<[f64]>>(
+        &mut self,
+        seed: u64,
+        runs: &[u64],
+        outs: &mut [O],
+    ) {
         match &mut self.inner {
             Inner::Spectral(s) => {
                 let lanes = crate::lanes::MAX_LANES;
@@ -462,7 +473,7 @@ impl Synthesizer {
                 }
             }
             Inner::Measured(m) => {
-                outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out))
+                outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out.as_mut()))
             }
         }
     }
@@ -621,12 +632,18 @@ mod tests {
 
     #[test]
     fn sample_runs_rows_are_samples() {
-        let f = class_c();
-        let runs = [9, 2, 5, 0];
-        for threads in [Some(1), Some(2), None] {
-            let data = f.sample_runs(10.0, 0.1, 4, &runs, threads).unwrap();
-            for (row, &r) in data.chunks(101).zip(&runs) {
-                assert_eq!(row, f.sample(10.0, 0.1, 4, r).unwrap().as_slice());
+        // a full lane group and a partial one (the rows are made a group at a time), on
+        // a spectral and on a measured field; bit for bit (-0.0 apart from 0.0)
+        let measured = Field::measured(&[0.0, 0.5, 2.0, 12.0], &[0.0, 0.01, -0.03, 0.02]).unwrap();
+        let runs = [9, 2, 5, 0, 13, 7, 1, 4, 8, 3, 11];
+        for f in [class_c(), measured] {
+            for threads in [Some(1), Some(2), None] {
+                let data = f.sample_runs(10.0, 0.1, 4, &runs, threads).unwrap();
+                assert_eq!(data.len(), 101 * runs.len());
+                for (row, &r) in data.chunks(101).zip(&runs) {
+                    let one = f.sample(10.0, 0.1, 4, r).unwrap();
+                    assert!(row.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {r}");
+                }
             }
         }
     }

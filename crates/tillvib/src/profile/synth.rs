@@ -526,7 +526,7 @@ impl Heights<'_> {
 /// and the window offset are found once for all lanes, and each lane performs the
 /// operations of [`Interpolator::height_at`] in its order: the bits of
 /// [`Surface::generate`], run by run. Returns where it stopped.
-struct LaneHeights<'a> {
+struct LaneHeights<'a, O> {
     interp: &'a Interpolator,
     window: &'a [f64],
     base: usize,
@@ -535,10 +535,10 @@ struct LaneHeights<'a> {
     dx: f64,
     from: usize,
     lanes: usize,
-    outs: &'a mut [Vec<f64>],
+    outs: &'a mut [O],
 }
 
-impl SimdKernel for LaneHeights<'_> {
+impl<O: AsRef<[f64]> + AsMut<[f64]>> SimdKernel for LaneHeights<'_, O> {
     type Output = usize;
     #[inline(always)]
     fn run<T: Real>(self) -> usize {
@@ -546,7 +546,7 @@ impl SimdKernel for LaneHeights<'_> {
         let lead = (LEAD * INTERP_PHASES) as f64;
         let first = ((LEAD + self.base) << PHASE_BITS) as i64;
         let (window, outs, lanes) = (self.window, self.outs, self.lanes);
-        let end = outs.first().map_or(0, Vec::len);
+        let end = outs.first().map_or(0, |o| o.as_ref().len());
         let mut i = self.from;
         while i < end {
             let v = (self.start + i as f64 * self.dx) * scale + lead;
@@ -575,12 +575,12 @@ impl SimdKernel for LaneHeights<'_> {
                         let h = (s0 + s1) + (s2 + s3);
                         let h = h.unpack();
                         for (l, out) in outs.iter_mut().enumerate().skip(lane).take(T::WIDTH) {
-                            out[i] = h[l - lane];
+                            out.as_mut()[i] = h[l - lane];
                         }
                         lane += T::WIDTH;
                     }
                 }
-                None => outs.iter_mut().for_each(|out| out[i] = 0.0),
+                None => outs.iter_mut().for_each(|out| out.as_mut()[i] = 0.0),
             }
             i += 1;
         }
@@ -688,30 +688,30 @@ impl Surface {
     /// of `seed`, up to [`MAX_LANES`] runs at once: the bits of [`Surface::generate`]
     /// run by run, at a fraction of its cost (the positions' phases and table rows are
     /// found once for all runs, and the lanes' weighted sums run side by side).
-    pub(crate) fn generate_lanes(
+    pub(crate) fn generate_lanes<O: AsRef<[f64]> + AsMut<[f64]>>(
         &mut self,
         seed: u64,
         runs: &[u64],
         start: f64,
         dx: f64,
-        outs: &mut [Vec<f64>],
+        outs: &mut [O],
     ) {
         self.generate_lanes_on(Simd::current(), seed, runs, start, dx, outs);
     }
 
     /// [`Surface::generate_lanes`] on level `simd`.
-    fn generate_lanes_on(
+    fn generate_lanes_on<O: AsRef<[f64]> + AsMut<[f64]>>(
         &mut self,
         simd: Simd,
         seed: u64,
         runs: &[u64],
         start: f64,
         dx: f64,
-        outs: &mut [Vec<f64>],
+        outs: &mut [O],
     ) {
         let lanes = runs.len().min(outs.len()).min(MAX_LANES);
         let (runs, outs) = (&runs[..lanes], &mut outs[..lanes]);
-        let Some(last) = outs.first().map_or(0, Vec::len).checked_sub(1) else { return };
+        let Some(last) = outs.first().map_or(0, |o| o.as_ref().len()).checked_sub(1) else { return };
         let reach = start + last as f64 * dx;
         let b = self.coarse.kernel.block;
         let blocks = coarse_len(self.per_metre, reach).div_ceil(b);
@@ -757,6 +757,7 @@ impl Surface {
             block += 1;
         }
         for out in outs.iter_mut() {
+            let out = out.as_mut();
             let n = out.len();
             out[i.min(n)..].fill(0.0);
         }
