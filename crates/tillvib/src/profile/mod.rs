@@ -341,10 +341,11 @@ impl Field {
         let proto = self.synthesizer_unchecked(n, dx)?;
         let mut data = vec![0.0; n * runs.len()];
         // the runs side by side in lane groups ([`Synthesizer::generate_lanes`]: the bits
-        // of one run at a time), each written straight into its row; a few jobs per
-        // thread, not one per group: each job clones the synthesizer's buffers
-        // (megabytes for long kernels)
-        let lanes = crate::lanes::MAX_LANES;
+        // of one run at a time), each written straight into its row, unless a lane
+        // group's coarse streams would hold too much memory; a few jobs per thread, not
+        // one per group: each job clones the synthesizer's buffers (megabytes for long
+        // kernels)
+        let lanes = proto.lanes_for_sampling();
         let jobs = 4 * rayon::current_num_threads();
         data.par_chunks_mut((n * lanes).max(1))
             .zip(runs.par_chunks(lanes))
@@ -353,8 +354,13 @@ impl Field {
                 || proto.clone(),
                 |synth, (rows, group)| {
                     if go() {
-                        let mut rows: Vec<&mut [f64]> = rows.chunks_mut(n.max(1)).collect();
-                        synth.generate_lanes(seed, group, &mut rows);
+                        match group {
+                            [run] => synth.generate(seed, *run, rows),
+                            _ => {
+                                let mut rows: Vec<&mut [f64]> = rows.chunks_mut(n.max(1)).collect();
+                                synth.generate_lanes(seed, group, &mut rows);
+                            }
+                        }
                         group.iter().for_each(|_| done());
                     }
                 },
@@ -414,7 +420,24 @@ pub struct Synthesizer {
     inner: Inner,
 }
 
+/// Longest synthesis kernel (taps) whose field [`Field::sample_runs`] samples a lane
+/// group at a time: each lane holds its own coarse stream, about 112 bytes a tap (the
+/// noise, the block transforms and their bins), so eight lanes of 2^16 taps hold about
+/// 60 MB per thread; a longer kernel (a band reaching below about 0.005 cycles/m at the
+/// default n_max) is sampled one run at a time, in a ninth of the memory.
+pub const LANE_SAMPLING_MAX_TAPS: usize = 1 << 16;
+
 impl Synthesizer {
+    /// How many runs [`Field::sample_runs`] makes side by side with this synthesizer:
+    /// [`crate::lanes::MAX_LANES`], or 1 for a spectral kernel longer than
+    /// [`LANE_SAMPLING_MAX_TAPS`] (a measured field: every run is the same resampling).
+    fn lanes_for_sampling(&self) -> usize {
+        match &self.inner {
+            Inner::Spectral(s) if s.kernel_taps() > LANE_SAMPLING_MAX_TAPS => 1,
+            _ => crate::lanes::MAX_LANES,
+        }
+    }
+
     /// The number of samples it was made for.
     pub fn n_samples(&self) -> usize {
         self.n_samples
@@ -631,9 +654,25 @@ mod tests {
     }
 
     #[test]
+    fn a_long_kernel_is_sampled_one_run_at_a_time_with_the_same_rows() {
+        // a band down to 0.002 cycles/m: 2^18 taps at d_c = 25 mm, past the lane limit
+        let f = Field::iso8608(IsoClass::C, 2.0, (0.002, 10.0)).unwrap();
+        let s = f.synthesizer(10_001, 0.05).unwrap();
+        assert!(matches!(&s.inner, Inner::Spectral(sp) if sp.kernel_taps() > LANE_SAMPLING_MAX_TAPS));
+        assert_eq!(s.lanes_for_sampling(), 1);
+        assert_eq!(class_c().synthesizer(101, 0.1).unwrap().lanes_for_sampling(), crate::lanes::MAX_LANES);
+        let runs = [3, 1, 2];
+        let data = f.sample_runs(500.0, 0.05, 4, &runs, Some(2)).unwrap();
+        for (row, &r) in data.chunks(10_001).zip(&runs) {
+            let one = f.sample(500.0, 0.05, 4, r).unwrap();
+            assert!(row.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {r}");
+        }
+    }
+
+    #[test]
     fn sample_runs_rows_are_samples() {
         // a full lane group and a partial one (the rows are made a group at a time), on
-        // a spectral and on a measured field; bit for bit (-0.0 apart from 0.0)
+        // a spectral and on a measured field, compared bit for bit (so -0.0 is not 0.0)
         let measured = Field::measured(&[0.0, 0.5, 2.0, 12.0], &[0.0, 0.01, -0.03, 0.02]).unwrap();
         let runs = [9, 2, 5, 0, 13, 7, 1, 4, 8, 3, 11];
         for f in [class_c(), measured] {
