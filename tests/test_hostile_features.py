@@ -180,22 +180,23 @@ def test_case_04_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path: Path) -> 
 
 
 def test_case_05_one_run_is_charged_one_lane_not_one_lane_group_per_thread() -> None:
-    # under a budget too small for anything, the refusal says what was charged: one
-    # run's profiles for one run however many threads, a lane group per thread for many
+    # under a budget that holds the simulation's synthesizer (2.3 MB) but no batch, the
+    # refusal says what was charged: one run's profiles for one run however many
+    # threads, a lane group per thread for many
     script = textwrap.dedent(
         """
         import tillvib as tv
         from tillvib import _core
         R = tv.Implement.preset("row-unit")
         for runs in ([0], list(range(256))):
-            sim = _core.Simulation(R, tv.Field.iso8608("C"), 3.0, 50.0, threads=16)
+            sim = _core.Simulation(R, tv.Field.iso8608("C"), 3.0, 500.0, threads=16)
             try:
                 sim.batch(0, runs, record=[], decimate=100)
             except tv.ParameterError as err:
                 print(err)
         """
     )
-    env = {**os.environ, "TILLVIB_MEMORY_BUDGET": "1K"}
+    env = {**os.environ, "TILLVIB_MEMORY_BUDGET": "4M"}
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120
     )

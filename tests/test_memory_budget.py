@@ -21,6 +21,12 @@ CASES = {
     "a campaign table": ("tv.monte_carlo(R, C, 3.0, 2.0, 10**12, progress=False)", "runs"),
     "a profile": ("C.sample(2e5, 0.001, 0)", "length"),
     "profiles": ("C.sample_runs(4e4, 0.005, 0, list(range(30)))", "runs"),
+    # a band reaching down to 5e-4 cycles/m needs a 2^20-tap kernel: each of 8 threads'
+    # lane group of coarse streams holds about 0.5 GB, the profiles only 0.2 GB in all
+    "long kernels' synthesis streams": (
+        "tv.batch(R, tv.Field.psd(1e-4, 2.0, band=(5e-4, 10.0)), 3.0, 700.0, runs=range(64), threads=8)",
+        "band",
+    ),
     "a sweep grid": (
         "tv.sweep(R, {'l_ab': [0.4] * 10**5, 'm': [50.0] * 10**5}, 'C', 3.0)",
         "params",

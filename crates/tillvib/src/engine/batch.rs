@@ -163,7 +163,8 @@ pub struct Batch {
 impl Simulation {
     /// Refuses a batch whose buffers would exceed the memory budget
     /// ([`crate::budget`]): each thread's lane group of profiles (three tracks, their
-    /// interleaved copies and the synthesis, about 4 × 8 bytes per sample and lane),
+    /// interleaved copies and the synthesis, about 4 × 8 bytes per sample and lane) and
+    /// its generator's coarse streams for those lanes ([`crate::profile::Synthesizer::bytes`]),
     /// the recorded traces (t, q, q̇, Δh and the roller forces: 64 bytes per kept
     /// sample) and the per-run statistics.
     pub fn check_memory(&self, threads: usize, runs: usize, recorded: usize, decimate: usize) -> Result<()> {
@@ -177,13 +178,21 @@ impl Simulation {
         let profiles = held as f64 * samples as f64 * 32.0;
         let traces = recorded as f64 * (self.steps() / decimate.max(1) + 1) as f64 * 64.0;
         let stats = runs as f64 * 256.0;
+        // each of those threads' generator: its lanes' coarse synthesis streams
+        let streams = groups as f64 * self.synthesizer().bytes(held.div_ceil(groups));
+        // what to change: the band's n_min if the streams are most of it (their length is
+        // the synthesis kernel's), else the duration
+        let (name, value) = match self.field().band() {
+            (n_min, n_max) if streams > profiles + traces + stats => ("band", format!("({n_min}, {n_max})")),
+            _ => ("duration", self.settings().duration.to_string()),
+        };
         crate::budget::check(
-            "duration",
-            self.settings().duration,
-            profiles + traces + stats,
+            name,
+            value,
+            profiles + traces + stats + streams,
             &format!(
-                "{held} lanes' profiles of {samples} samples on {groups} threads, {recorded} recorded \
-                 traces of {} samples and {runs} runs' statistics",
+                "{held} lanes' profiles of {samples} samples and their synthesis streams on {groups} threads, \
+                 {recorded} recorded traces of {} samples and {runs} runs' statistics",
                 self.steps() / decimate.max(1) + 1
             ),
         )

@@ -438,6 +438,14 @@ impl Simulation {
     pub fn counted_samples(&self) -> usize {
         self.steps + 1 - self.warmup_steps
     }
+    /// The field's profile generator this simulation's threads copy.
+    pub(crate) fn synthesizer(&self) -> &Synthesizer {
+        &self.synth
+    }
+    /// The field the runs roll over.
+    pub(crate) fn field(&self) -> &Field {
+        &self.field
+    }
     /// Profile samples per run and their spacing, m.
     pub fn profile_sampling(&self) -> (usize, f64) {
         (self.samples, self.dx)

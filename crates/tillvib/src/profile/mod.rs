@@ -85,9 +85,10 @@ pub fn sample_count(length: f64, dx: f64) -> Result<usize> {
     Ok(n as usize)
 }
 
-/// Refuses `runs` profiles of `n` samples at once beyond [`MAX_SAMPLES`] or the memory
-/// budget ([`crate::budget`]).
-pub fn check_runs_size(n: usize, runs: usize) -> Result<()> {
+/// Refuses `runs` profiles of `n` samples at once beyond [`MAX_SAMPLES`] or, with
+/// `working` bytes of generators beside them, beyond the memory budget
+/// ([`crate::budget`]).
+fn check_runs_size(n: usize, runs: usize, working: f64) -> Result<()> {
     if n.checked_mul(runs).is_none_or(|total| total > MAX_SAMPLES) {
         return Err(Error::invalid(
             "runs",
@@ -98,8 +99,8 @@ pub fn check_runs_size(n: usize, runs: usize) -> Result<()> {
     crate::budget::check(
         "runs",
         format!("{runs} runs"),
-        8.0 * n as f64 * runs as f64,
-        &format!("{runs} profiles of {n} samples"),
+        8.0 * n as f64 * runs as f64 + working,
+        &format!("{runs} profiles of {n} samples and the threads' synthesis streams"),
     )
 }
 
@@ -337,15 +338,17 @@ impl Field {
         use rayon::prelude::*;
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
-        check_runs_size(n, runs.len())?;
         let proto = self.synthesizer_unchecked(n, dx)?;
+        let lanes = proto.lanes_for_sampling();
+        // each thread that gets a group clones the generator's streams
+        let copies = rayon::current_num_threads().min(runs.len().div_ceil(lanes)).max(1);
+        check_runs_size(n, runs.len(), copies as f64 * proto.bytes(lanes))?;
         let mut data = vec![0.0; n * runs.len()];
         // the runs side by side in lane groups ([`Synthesizer::generate_lanes`]: the bits
         // of one run at a time), each written straight into its row, unless a lane
         // group's coarse streams would hold too much memory; a few jobs per thread, not
         // one per group: each job clones the synthesizer's buffers (megabytes for long
         // kernels)
-        let lanes = proto.lanes_for_sampling();
         let jobs = 4 * rayon::current_num_threads();
         data.par_chunks_mut((n * lanes).max(1))
             .zip(runs.par_chunks(lanes))
@@ -421,10 +424,11 @@ pub struct Synthesizer {
 }
 
 /// Longest synthesis kernel (taps) whose field [`Field::sample_runs`] samples a lane
-/// group at a time: each lane holds its own coarse stream, about 112 bytes a tap (the
-/// noise, the block transforms and their bins), so eight lanes of 2^16 taps hold about
-/// 60 MB per thread; a longer kernel (a band reaching below about 0.005 cycles/m at the
-/// default n_max) is sampled one run at a time, in a ninth of the memory.
+/// group at a time: each lane holds its own coarse stream, about 50–150 bytes a tap (the
+/// noise, the block transforms and their bins; [`Synthesizer::bytes`]), so eight lanes
+/// of 2^16 taps hold up to about 75 MB per thread; a longer kernel (a band reaching below
+/// about 0.005 cycles/m at the default n_max) is sampled one run at a time, in a ninth
+/// of the memory.
 pub const LANE_SAMPLING_MAX_TAPS: usize = 1 << 16;
 
 impl Synthesizer {
@@ -435,6 +439,18 @@ impl Synthesizer {
         match &self.inner {
             Inner::Spectral(s) if s.kernel_taps() > LANE_SAMPLING_MAX_TAPS => 1,
             _ => crate::lanes::MAX_LANES,
+        }
+    }
+
+    /// Bytes of working buffers a copy of this synthesizer holds when it makes `lanes`
+    /// runs side by side (1: [`Synthesizer::generate`]; more: [`Synthesizer::generate_lanes`]),
+    /// the coarse streams growing with the kernel's length (a measured field's
+    /// resampling holds none). Each thread's copy holds as much; the kernel's tables are
+    /// shared by the copies.
+    pub fn bytes(&self, lanes: usize) -> f64 {
+        match &self.inner {
+            Inner::Spectral(s) => s.bytes(lanes),
+            Inner::Measured(_) => 0.0,
         }
     }
 

@@ -111,6 +111,11 @@ impl NoiseReader {
         }
     }
 
+    /// Values its chunk buffer holds (the chunk length).
+    pub fn buffer_len(&self) -> usize {
+        self.buf.len()
+    }
+
     /// Starts reading run `run` of `seed`.
     pub fn start(&mut self, seed: u64, run: u64) {
         self.seed = seed;

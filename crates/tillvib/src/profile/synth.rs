@@ -208,6 +208,23 @@ impl Kernel {
     }
 }
 
+/// Bytes one coarse stream ([`Spectral`]) of a `taps`-tap kernel with output blocks of
+/// `block` holds: its noise chunk and the previous block's noise (K each), the
+/// transform's input and output (K + B each), its bins and the transform's scratch
+/// (counted as as many bins again: realfft's scratch is at most that).
+fn stream_bytes(taps: usize, block: usize) -> f64 {
+    let size = (taps + block) as f64;
+    8.0 * (2.0 * taps as f64 + 2.0 * size) + 2.0 * 16.0 * (size / 2.0 + 1.0)
+}
+
+/// Bytes of a kernel's own tables ([`Kernel`]): its spectrum on the K + B grid, kept;
+/// while it is made, the taps and their padded copy, and the plans' twiddles (about
+/// a spectrum's worth each way).
+fn kernel_bytes(taps: usize, block: usize) -> f64 {
+    let size = (taps + block) as f64;
+    16.0 * (size / 2.0 + 1.0) * 3.0 + 8.0 * (taps as f64 + size)
+}
+
 /// Working buffers of one synthesizer: owned, reused, never reallocated.
 #[derive(Debug, Clone)]
 pub(crate) struct Spectral {
@@ -614,9 +631,19 @@ pub(crate) struct Surface {
 impl Surface {
     /// The surface of `spec`, laid out for positions up to `reach` m.
     pub(crate) fn new(spec: &IsoSpectrum, reach: f64) -> Result<Surface> {
-        let n_max = spec.band().1;
+        let (n_min, n_max) = spec.band();
         let per_metre = 4.0 * n_max;
-        let kernel = Kernel::new(spec, coarse_spacing(n_max), coarse_len(per_metre, reach))?;
+        let coarse = coarse_len(per_metre, reach);
+        // refused before anything is allocated: the kernel's tables and one stream
+        let taps = synthesis_plan(spec)?;
+        let block = block_among(&BLOCKS, taps, coarse);
+        crate::budget::check(
+            "band",
+            format!("({n_min}, {n_max})"),
+            kernel_bytes(taps, block) + Surface::lane_bytes(taps, block, 1),
+            &format!("the synthesis kernel of {taps} taps and its coarse stream (raise n_min to shorten the kernel)"),
+        )?;
+        let kernel = Kernel::new(spec, coarse_spacing(n_max), coarse)?;
         let window = vec![0.0; INTERP_TAPS - 1 + kernel.block];
         Ok(Surface {
             coarse: Spectral::new(kernel),
@@ -631,6 +658,22 @@ impl Surface {
 
     pub(crate) fn kernel_taps(&self) -> usize {
         self.coarse.kernel_taps()
+    }
+
+    /// Bytes a surface of a `taps`-tap kernel with output blocks of `block` holds in
+    /// its streams when it makes `lanes` runs side by side: its own coarse stream and
+    /// window, and for more than one lane each lane's stream and their interleaved
+    /// window (the kernel's tables are shared by every copy and not counted).
+    fn lane_bytes(taps: usize, block: usize, lanes: usize) -> f64 {
+        let window = 8.0 * (INTERP_TAPS - 1 + block) as f64;
+        let one = stream_bytes(taps, block) + window;
+        if lanes > 1 { one + lanes as f64 * stream_bytes(taps, block) + MAX_LANES as f64 * window } else { one }
+    }
+
+    /// Bytes one copy of this surface holds making `lanes` runs side by side (see
+    /// [`Surface::lane_bytes`]): what each thread's copy costs.
+    pub(crate) fn bytes(&self, lanes: usize) -> f64 {
+        Surface::lane_bytes(self.coarse.kernel.taps, self.coarse.kernel.block, lanes)
     }
 
     /// d_c, m.
@@ -1062,6 +1105,36 @@ mod tests {
                 );
                 lo *= 2.0;
             }
+        }
+    }
+
+    /// The bytes a surface's buffers hold, read off the buffers themselves.
+    fn held_bytes(s: &Surface) -> f64 {
+        let stream = |c: &Spectral| {
+            8 * (c.noise.buffer_len() + c.previous_noise.len() + c.fft_in.len() + c.fft_out.len())
+                + 16 * (c.bins.len() + c.scratch.len())
+        };
+        let lanes: usize = s.lane_coarse.iter().map(stream).sum();
+        (stream(&s.coarse) + lanes + 8 * (s.window.len() + s.lane_window.len())) as f64
+    }
+
+    #[test]
+    fn a_surfaces_byte_count_covers_its_buffers_and_not_much_more() {
+        // the memory budget is charged Surface::bytes per thread's copy: at least what
+        // its buffers hold, one run or a lane group at a time, short runs and long, and
+        // within a quarter of it
+        for (band, reach) in [((0.05, 10.0), 30.0), ((0.05, 10.0), 2000.0), ((0.002, 5.0), 600.0)] {
+            let spec = IsoSpectrum::new(1e-4, 2.0, band).unwrap();
+            let mut s = Surface::new(&spec, reach).unwrap();
+            let mut one = vec![0.0; (reach / 0.01) as usize];
+            s.generate(0, 1, 0.0, 0.01, &mut one);
+            let (held, charged) = (held_bytes(&s), s.bytes(1));
+            assert!(charged >= held && charged < 1.25 * held, "{band:?} {reach}: {charged} for {held}");
+            let runs: Vec<u64> = (0..MAX_LANES as u64).collect();
+            let mut outs = vec![vec![0.0; one.len()]; MAX_LANES];
+            s.generate_lanes(0, &runs, 0.0, 0.01, &mut outs);
+            let (held, charged) = (held_bytes(&s), s.bytes(MAX_LANES));
+            assert!(charged >= held && charged < 1.25 * held, "{band:?} {reach} lanes: {charged} for {held}");
         }
     }
 
