@@ -536,6 +536,13 @@ impl Synthesizer {
     }
 }
 
+/// Whether two sequences hold the same values bit for bit (so -0.0 is not 0.0 and a NaN
+/// equals only its own bits): the tests' bit-identity check.
+#[cfg(test)]
+pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -556,7 +563,7 @@ mod tests {
         for (&run, g) in runs.iter().zip(&got) {
             let mut one = vec![0.0; 500];
             s.generate(9, run, &mut one);
-            assert!(g.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {run}");
+            assert!(same_bits(g, &one), "run {run}");
         }
     }
 
@@ -681,7 +688,7 @@ mod tests {
         let data = f.sample_runs(500.0, 0.05, 4, &runs, Some(2)).unwrap();
         for (row, &r) in data.chunks(10_001).zip(&runs) {
             let one = f.sample(500.0, 0.05, 4, r).unwrap();
-            assert!(row.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {r}");
+            assert!(same_bits(row, &one), "run {r}");
         }
     }
 
@@ -697,8 +704,38 @@ mod tests {
                 assert_eq!(data.len(), 101 * runs.len());
                 for (row, &r) in data.chunks(101).zip(&runs) {
                     let one = f.sample(10.0, 0.1, 4, r).unwrap();
-                    assert!(row.iter().zip(&one).all(|(a, b)| a.to_bits() == b.to_bits()), "run {r}");
+                    assert!(same_bits(row, &one), "run {r}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_stopped_sampling_counts_the_rows_it_made_and_leaves_the_rest_zero() {
+        // go() is asked once per lane group, before it is made; done() once per row made:
+        // stopped after the first group, the first group's rows are the samples, the
+        // count is that group's size, and the rows not made stay zero
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let f = class_c();
+        let runs = [9, 2, 5, 0, 13, 7, 1, 4, 8, 3, 11];
+        let lanes = crate::lanes::MAX_LANES;
+        let (asked, made) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let data = pool
+            .install(|| {
+                f.sample_runs_in(10.0, 0.1, 4, &runs, &|| asked.fetch_add(1, Ordering::SeqCst) == 0, &|| {
+                    made.fetch_add(1, Ordering::SeqCst);
+                })
+            })
+            .unwrap();
+        assert_eq!(asked.load(Ordering::SeqCst), runs.len().div_ceil(lanes));
+        assert_eq!(made.load(Ordering::SeqCst), lanes.min(runs.len()));
+        for (i, (row, &r)) in data.chunks(101).zip(&runs).enumerate() {
+            if i < lanes {
+                let one = f.sample(10.0, 0.1, 4, r).unwrap();
+                assert!(same_bits(row, &one), "run {r}");
+            } else {
+                assert!(row.iter().all(|v| v.to_bits() == 0), "run {r} was not to be made");
             }
         }
     }

@@ -1345,8 +1345,7 @@ mod tests {
                 let mut got = vec![vec![f64::NAN; n]; runs.len()];
                 s.generate_lanes_on(simd, 3, runs, start, dx, &mut got);
                 for (l, (g, w)) in got.iter().zip(&want).enumerate() {
-                    let same = g.iter().zip(w).all(|(a, b)| a.to_bits() == b.to_bits());
-                    assert!(same, "{simd:?}, dx {dx}, runs {runs:?}, lane {l}");
+                    assert!(super::super::same_bits(g, w), "{simd:?}, dx {dx}, runs {runs:?}, lane {l}");
                 }
             }
         }
