@@ -24,7 +24,8 @@ CASES = {
     # a band reaching down to 5e-4 cycles/m needs a 2^20-tap kernel: each of 8 threads'
     # lane group of coarse streams holds about 0.5 GB, the profiles only 0.2 GB in all
     "long kernels' synthesis streams": (
-        "tv.batch(R, tv.Field.psd(1e-4, 2.0, band=(5e-4, 10.0)), 3.0, 700.0, runs=range(64), threads=8)",
+        "tv.batch(R, tv.Field.psd(1e-4, 2.0, band=(5e-4, 10.0)), 3.0, 700.0, runs=range(64), "
+        "threads=8)",
         "band",
     ),
     "a sweep grid": (

@@ -860,6 +860,45 @@ class Field:
         `KeyboardInterrupt`.
         """
 
+    def _sample_tracks(
+        self,
+        length: float,
+        dx: float,
+        seed: int,
+        run: int,
+        positions: list[float],
+        coherence: str,
+        directions: int | None = None,
+        omega_p: float | None = None,
+        p: float | None = None,
+        alpha: float | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """Heights of run `run` along tracks at lateral positions `positions` (m) of one
+        surface across the row: one row per position, the same bits whatever the other
+        positions. `coherence` is "identical", "independent", "isotropic", "chrono" (the
+        field's ISO class's parameters) or "parametric" with `omega_p`, `p`, `alpha`;
+        `directions` random delays per run build it (default 16; see docs/profiles.md).
+        """
+    def sampled_psd(self, dx: float, n: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """The exact one-sided PSD (m³) of the heights a synthetic field is sampled as at
+        spacing `dx`, at spatial frequencies `n` (cycles/m, 0 ≤ n ≤ 1/(2 dx)): the
+        synthesis kernel's spectrum, the interpolation's response and the aliasing of
+        its images, averaged over the interpolation phase; NaN outside that range. A
+        measured field, or a dx that does not resolve the band, is a ParameterError.
+        """
+    def _coherence_at(
+        self,
+        coherence: str,
+        n: npt.NDArray[np.float64],
+        dy: npt.NDArray[np.float64],
+        omega_p: float | None = None,
+        p: float | None = None,
+        alpha: float | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """The coherence rho(n, dy) of two tracks dy apart (m) at spatial frequency `n`
+        (cycles/m) under `coherence` (as in `sample_tracks`), elementwise over arrays.
+        """
+
 def roller_envelope(
     heights: npt.NDArray[np.float64], dx: float, radius: float
 ) -> npt.NDArray[np.float64]:

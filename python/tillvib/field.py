@@ -181,6 +181,24 @@ def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:
     return gd0 * float((n / N0) ** (-w)) / (2.0 * math.pi)
 
 
+def _coherence_args(coherence: Any) -> tuple[str, dict[str, float]]:
+    """The core's (name, parameters) of a coherence given as a name or as a mapping of
+    the parametric form's omega_p, p and alpha."""
+    if isinstance(coherence, str):
+        return coherence, {}
+    if isinstance(coherence, Mapping):
+        extra = sorted(set(coherence) - {"omega_p", "p", "alpha"})
+        if extra:
+            raise unknown(f"coherence.{extra[0]}", ["omega_p", "p", "alpha"])
+        return "parametric", {k: check.number(f"coherence.{k}", v) for k, v in coherence.items()}
+    raise invalid(
+        "coherence",
+        coherence,
+        'must be "isotropic", "chrono", "identical", "independent" '
+        "or a mapping of omega_p, p and alpha",
+    )
+
+
 class Field(_CoreField):
     """A field surface: an ISO-form displacement spectrum over a band, or a measured
     profile.
@@ -398,6 +416,72 @@ class Field(_CoreField):
             run_list,
             check.threads("threads", threads),
         )
+
+    def sample_tracks(
+        self,
+        length: float,
+        dx: float,
+        seed: int,
+        positions: Any,
+        run: int = 0,
+        coherence: str | Mapping[str, float] = "isotropic",
+        directions: int | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """Heights (m) at x = i·dx covering [0, length] along tracks at the lateral
+        ``positions`` (m, within ±50 m) of one surface across the row of run ``run`` of
+        ``seed``: one row per position, each the same bits whatever the other positions.
+        Every track has the field's spectrum; two tracks Δy apart have the coherence
+        ``coherence`` — ``"isotropic"`` (an isotropic surface of the field's power law),
+        ``"chrono"`` (the road-vehicle parametric form with the ISO class's parameters),
+        ``{"omega_p": …, "p": …, "alpha": …}`` (that form with yours), ``"identical"``
+        (every track :meth:`sample`) or ``"independent"`` — built from ``directions``
+        random delays per run (default 16). See docs/profiles.md, *Across the row*."""
+        if isinstance(positions, (str, bytes, Mapping)) or not isinstance(
+            positions, (Iterable, np.ndarray)
+        ):
+            raise invalid("positions", positions, "must be a sequence of lateral positions, m")
+        items = (
+            np.asarray(positions).ravel().tolist()
+            if isinstance(positions, np.ndarray)
+            else list(positions)
+        )
+        ys = [check.number(f"positions[{i}]", y) for i, y in enumerate(items)]
+        name, params = _coherence_args(coherence)
+        return super()._sample_tracks(
+            check.number("length", length, positive=True),
+            check.number("dx", dx, positive=True),
+            check.seed("seed", seed),
+            check.integer("run", run, 0, check.MAX_SEED),
+            ys,
+            name,
+            None if directions is None else check.integer("directions", directions, 1, 1 << 16),
+            **params,
+        )
+
+    def sampled_psd(self, dx: float, n: npt.ArrayLike) -> Any:
+        """The exact one-sided PSD, m³, of the heights :meth:`sample` gives at spacing
+        ``dx``, at spatial frequency ``n`` (cycles/m, 0 ≤ n ≤ 1/(2 dx); NaN outside): the
+        synthesis kernel's spectrum with its leak at the lower band edge, the
+        interpolation's response and its aliased images, averaged over the interpolation
+        phase (docs/profiles.md). A float for a scalar. A measured field has none."""
+        arr = np.asarray(n, dtype=float)
+        out = super().sampled_psd(check.number("dx", dx, positive=True), np.array(arr, order="C"))
+        return float(out) if arr.ndim == 0 else out
+
+    def coherence_at(
+        self,
+        n: npt.ArrayLike,
+        dy: npt.ArrayLike,
+        coherence: str | Mapping[str, float] = "isotropic",
+    ) -> Any:
+        """The coherence ρ(n, Δy) of two tracks Δy apart (m) at spatial frequency ``n``
+        (cycles/m) under ``coherence`` (as in :meth:`sample_tracks`): the real
+        cross-spectral density of the two tracks over their common PSD. Broadcasts; a
+        float for scalars."""
+        name, params = _coherence_args(coherence)
+        a, b = np.broadcast_arrays(np.asarray(n, dtype=float), np.asarray(dy, dtype=float))
+        out = super()._coherence_at(name, np.array(a, order="C"), np.array(b, order="C"), **params)
+        return float(out) if a.ndim == 0 else out
 
     def phi_at(self, omega: npt.ArrayLike) -> Any:
         """Angular-frequency PSD ``Φ(Ω) = G_d(Ω/2π)/(2π)``, m³, at Ω (rad/m)."""

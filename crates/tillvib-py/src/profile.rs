@@ -7,7 +7,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use tillvib::Error;
 use tillvib::engine::batch::{self, Control, Pool};
-use tillvib::profile::{self, DEFAULT_BAND, Field, IsoClass};
+use tillvib::profile::{self, Coherence, DEFAULT_BAND, Field, IsoClass};
 
 use crate::engine::interruptible;
 use crate::errors::IntoPyResult;
@@ -198,6 +198,81 @@ impl PyField {
         Ok(arr.into_pyarray(py))
     }
 
+    /// Heights of run `run` along tracks at lateral positions `positions` (m) of one
+    /// surface across the row: one row per position, the same bits whatever the other
+    /// positions. `coherence` is "identical", "independent", "isotropic", "chrono" (the
+    /// field's ISO class's parameters) or "parametric" with `omega_p`, `p`, `alpha`;
+    /// `directions` random delays per run build it (default 16; see docs/profiles.md).
+    #[pyo3(name = "_sample_tracks", signature = (length, dx, seed, run, positions, coherence, directions=None, omega_p=None, p=None, alpha=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn sample_tracks<'py>(
+        &self,
+        py: Python<'py>,
+        length: f64,
+        dx: f64,
+        seed: u64,
+        run: u64,
+        positions: Vec<f64>,
+        coherence: &str,
+        directions: Option<usize>,
+        omega_p: Option<f64>,
+        p: Option<f64>,
+        alpha: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let field = &self.inner;
+        let coherence = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
+        let n = profile::sample_count(length, dx).py()?;
+        let directions = directions.unwrap_or(profile::lateral::DEFAULT_DIRECTIONS);
+        let work = || field.sample_tracks(length, dx, seed, run, &positions, &coherence, directions);
+        let data = interruptible(py, &Control::new(), None, work)?.py()?;
+        let arr = Array2::from_shape_vec((positions.len(), n), data)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(arr.into_pyarray(py))
+    }
+
+    /// The exact one-sided PSD (m³) of the heights a synthetic field is sampled as at
+    /// spacing `dx`, at spatial frequencies `n` (cycles/m, 0 ≤ n ≤ 1/(2 dx)): the
+    /// synthesis kernel's spectrum, the interpolation's response and the aliasing of
+    /// its images, averaged over the interpolation phase; NaN outside that range. A
+    /// measured field, or a dx that does not resolve the band, is a ParameterError.
+    fn sampled_psd<'py>(
+        &self,
+        py: Python<'py>,
+        dx: f64,
+        n: PyReadonlyArrayDyn<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let spectrum = self.inner.sampled_spectrum(dx).py()?;
+        Ok(n.as_array().mapv(|n| spectrum.at(n)).into_pyarray(py))
+    }
+
+    /// The coherence ρ(n, Δy) of two tracks Δy apart (m) at spatial frequency `n`
+    /// (cycles/m) under `coherence` (as in `sample_tracks`), elementwise over arrays.
+    #[pyo3(name = "_coherence_at", signature = (coherence, n, dy, omega_p=None, p=None, alpha=None))]
+    fn coherence_at<'py>(
+        &self,
+        py: Python<'py>,
+        coherence: &str,
+        n: PyReadonlyArrayDyn<'py, f64>,
+        dy: PyReadonlyArrayDyn<'py, f64>,
+        omega_p: Option<f64>,
+        p: Option<f64>,
+        alpha: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let field = &self.inner;
+        let c = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
+        let w = field.spectrum().map_or(2.0, |s| s.w());
+        let (n, dy) = (n.as_array(), dy.as_array());
+        if n.shape() != dy.shape() {
+            return Err(crate::errors::to_py(Error::invalid(
+                "dy",
+                format!("shape {:?}", dy.shape()),
+                format!("must have the shape of n, {:?}", n.shape()),
+            )));
+        }
+        let out = ndarray_zip(&n, &dy, |n, dy| c.at(w, n, dy));
+        Ok(out.into_pyarray(py))
+    }
+
     fn __repr__(&self) -> String {
         let base = self.base_repr();
         match self.inner.soil() {
@@ -211,6 +286,17 @@ impl PyField {
             None => base,
         }
     }
+}
+
+/// `f` of `a` and `b` elementwise (arrays of one shape).
+fn ndarray_zip(
+    a: &numpy::ndarray::ArrayViewD<'_, f64>,
+    b: &numpy::ndarray::ArrayViewD<'_, f64>,
+    f: impl Fn(f64, f64) -> f64,
+) -> numpy::ndarray::ArrayD<f64> {
+    let mut out = a.to_owned();
+    out.zip_mut_with(b, |x, &y| *x = f(*x, y));
+    out
 }
 
 impl PyField {

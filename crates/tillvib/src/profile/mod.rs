@@ -16,6 +16,7 @@
 //! - [`envelope`](mod@envelope): the rigid-roller envelope.
 
 pub mod envelope;
+pub mod lateral;
 pub mod measured;
 pub mod rng;
 pub mod soil;
@@ -23,6 +24,7 @@ pub mod spectrum;
 pub mod synth;
 
 pub use envelope::envelope;
+pub use lateral::Coherence;
 pub use measured::Measured;
 pub use soil::SoilVariability;
 pub use spectrum::{IsoClass, IsoSpectrum, N0, OMEGA0};
@@ -371,6 +373,91 @@ impl Field {
         Ok(data)
     }
 
+    /// The heights of run `run` of `seed` along tracks at lateral positions `positions`
+    /// (m, within ±[`lateral::MAX_LATERAL`]) of one surface across the row
+    /// ([`lateral`]): row t (`positions.len()` rows of [`sample_count`]) is the track at
+    /// `positions[t]`, the same bits whatever the other positions are. Each track has the
+    /// field's spectrum; two tracks Δy apart have the coherence `coherence` at every n,
+    /// over runs, built from `directions` random delays per run (1 ..=
+    /// [`lateral::MAX_DIRECTIONS`]; [`lateral::DEFAULT_DIRECTIONS`] is the usual choice).
+    /// [`Coherence::Identical`] gives every track [`Field::sample`]'s bits. A measured
+    /// field is one surveyed track: only `Identical` reads it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sample_tracks(
+        &self,
+        length: f64,
+        dx: f64,
+        seed: u64,
+        run: u64,
+        positions: &[f64],
+        coherence: &Coherence,
+        directions: usize,
+    ) -> Result<Vec<f64>> {
+        lateral::check_positions(positions)?;
+        lateral::check_directions(directions)?;
+        self.check_sampling(length, dx)?;
+        let n = sample_count(length, dx)?;
+        let w = match (&self.source, coherence) {
+            (_, Coherence::Identical) => 0.0,
+            (Source::Spectral { spectrum, .. }, Coherence::Isotropic)
+                if spectrum.w() < lateral::MIN_ISOTROPIC_W =>
+            {
+                return Err(Error::invalid(
+                    "coherence",
+                    "isotropic",
+                    format!(
+                        "needs a field of waviness w >= {}: this one has w = {} (give a parametric \
+                         coherence instead)",
+                        lateral::MIN_ISOTROPIC_W,
+                        spectrum.w()
+                    ),
+                ));
+            }
+            (Source::Spectral { spectrum, .. }, _) => spectrum.w(),
+            (Source::Measured(_), _) => {
+                return Err(Error::invalid(
+                    "coherence",
+                    format!("{coherence:?}"),
+                    "a measured field is one surveyed track: read it with coherence identical",
+                ));
+            }
+        };
+        let mut synth = self.synthesizer_unchecked(n, dx)?;
+        // the rows, and one direction's track at a time
+        check_runs_size(n, positions.len() + 1, synth.bytes(1))?;
+        let mut data = vec![0.0; n * positions.len()];
+        match coherence {
+            Coherence::Identical => {
+                synth.generate(seed, run, &mut data[..n]);
+                let (first, rest) = data.split_at_mut(n);
+                rest.chunks_mut(n).for_each(|row| row.copy_from_slice(first));
+            }
+            Coherence::Independent => {
+                for (row, &y) in data.chunks_mut(n).zip(positions) {
+                    synth.generate_keyed(seed, run, lateral::independent_key(y), 0.0, row);
+                }
+            }
+            Coherence::Isotropic | Coherence::Parametric { .. } => {
+                let delays = lateral::delays(coherence, w, seed, run, directions);
+                let scale = 1.0 / (directions as f64).sqrt();
+                let mut one = vec![0.0; n];
+                for (row, &y) in data.chunks_mut(n).zip(positions) {
+                    for (r, &u) in delays.iter().enumerate() {
+                        synth.generate_keyed(
+                            seed,
+                            run,
+                            lateral::direction_key(r),
+                            lateral::OFFSET + u * y,
+                            &mut one,
+                        );
+                        row.iter_mut().zip(&one).for_each(|(z, a)| *z += scale * a);
+                    }
+                }
+            }
+        }
+        Ok(data)
+    }
+
     /// The exact one-sided PSD, m³ (the convention of [`Field::psd_at`]), of the height
     /// sequence y(i·dx) a synthesizer at `dx` gives, averaged over the interpolation
     /// phase, at 0 ≤ n ≤ 1/(2 dx): the synthesis kernel's own spectrum (with its leakage
@@ -490,6 +577,15 @@ impl Synthesizer {
     pub fn generate(&mut self, seed: u64, run: u64, out: &mut [f64]) {
         match &mut self.inner {
             Inner::Spectral(s) => s.generate(seed, run, 0.0, self.dx, out),
+            Inner::Measured(m) => m.resample_into(self.dx, out),
+        }
+    }
+
+    /// The heights at `start` + i·dx of stream `key` of run `run` (a spectral field; see
+    /// [`lateral`]), into `out`.
+    fn generate_keyed(&mut self, seed: u64, run: u64, key: u64, start: f64, out: &mut [f64]) {
+        match &mut self.inner {
+            Inner::Spectral(s) => s.generate_keyed(seed, run, key, start, self.dx, out),
             Inner::Measured(m) => m.resample_into(self.dx, out),
         }
     }
@@ -738,6 +834,41 @@ mod tests {
                 assert!(row.iter().all(|v| v.to_bits() == 0), "run {r} was not to be made");
             }
         }
+    }
+
+    #[test]
+    fn a_far_start_reads_the_blocks_it_needs_with_the_bits_of_a_near_one() {
+        // positions 100 + i/16 and i/16 are exact, so the two reads interpolate the same
+        // coarse samples: made from block 0 on, or from the block the read starts in
+        let f = class_c();
+        let dx = 0.0625;
+        let mut s = f.synthesizer(3201, dx).unwrap();
+        let mut all = vec![0.0; 3201];
+        s.generate(5, 2, &mut all);
+        let mut far = vec![0.0; 1601];
+        s.generate_keyed(5, 2, 0, 100.0, &mut far);
+        assert!(same_bits(&far, &all[1600..]));
+    }
+
+    #[test]
+    fn a_track_is_the_same_whatever_the_other_tracks() {
+        let f = class_c();
+        for c in [Coherence::Isotropic, Coherence::chrono(IsoClass::C).unwrap(), Coherence::Independent] {
+            let alone = f.sample_tracks(30.0, 0.05, 3, 4, &[0.76], &c, 8).unwrap();
+            let many = f.sample_tracks(30.0, 0.05, 3, 4, &[-1.52, 0.0, 0.76, 3.0], &c, 8).unwrap();
+            let n = alone.len();
+            assert!(same_bits(&alone, &many[2 * n..3 * n]), "{c:?}");
+            // and the others differ from it
+            assert!(!same_bits(&alone, &many[n..2 * n]), "{c:?}");
+        }
+    }
+
+    #[test]
+    fn identical_tracks_are_the_sample() {
+        let f = class_c();
+        let rows = f.sample_tracks(30.0, 0.05, 3, 4, &[0.0, 5.0], &Coherence::Identical, 8).unwrap();
+        let one = f.sample(30.0, 0.05, 3, 4).unwrap();
+        assert!(same_bits(&rows[..one.len()], &one) && same_bits(&rows[one.len()..], &one));
     }
 
     #[test]

@@ -31,7 +31,17 @@ pub enum Stream {
     /// The importance-sampling draw of each run's mixture component and shift
     /// ([`crate::engine::importance`]), block 2^64 − 1.
     ImportanceDraw,
+    /// The noise of a field's surface across the row ([`super::lateral`]): chunk
+    /// `chunk` (< 2^40) of its stream `key` (1 ≤ key < 2^21), block 2^63 + key·2^40 +
+    /// chunk, apart from every [`Stream::Surface`] chunk a run reads.
+    Track { key: u64, chunk: u64 },
+    /// The lateral delays of a run's surface across the row ([`super::lateral`]),
+    /// block 2^64 − 3.
+    TrackDelays,
 }
+
+/// Keys of [`Stream::Track`] are below this.
+pub const TRACK_KEYS: u64 = 1 << 21;
 
 impl Stream {
     /// The block of [`block_rng`] this stream starts at.
@@ -40,6 +50,8 @@ impl Stream {
             Stream::Surface(chunk) => chunk,
             Stream::Soil => u64::MAX - 1,
             Stream::ImportanceDraw => u64::MAX,
+            Stream::Track { key, chunk } => (1 << 63) | (key << 40) | chunk,
+            Stream::TrackDelays => u64::MAX - 2,
         }
     }
 
@@ -90,6 +102,8 @@ pub struct NoiseReader {
     chunk_len: usize,
     seed: u64,
     run: u64,
+    /// Which of the run's streams: 0 its surface, else a [`Stream::Track`] key.
+    key: u64,
     chunk: Option<u64>,
     rng: Xoshiro256PlusPlus,
     buf: Vec<f64>,
@@ -104,6 +118,7 @@ impl NoiseReader {
             chunk_len,
             seed: 0,
             run: 0,
+            key: 0,
             chunk: None,
             rng: block_rng(0, 0, 0),
             buf: vec![0.0; chunk_len],
@@ -118,8 +133,17 @@ impl NoiseReader {
 
     /// Starts reading run `run` of `seed`.
     pub fn start(&mut self, seed: u64, run: u64) {
+        self.start_keyed(seed, run, 0);
+    }
+
+    /// Starts reading stream `key` of run `run` of `seed`: 0 the run's surface
+    /// ([`Stream::Surface`]), else a stream of its surface across the row
+    /// ([`Stream::Track`]).
+    pub fn start_keyed(&mut self, seed: u64, run: u64, key: u64) {
+        debug_assert!(key < TRACK_KEYS);
         self.seed = seed;
         self.run = run;
+        self.key = key;
         self.chunk = None;
     }
 
@@ -134,7 +158,12 @@ impl NoiseReader {
             let take = (k - offset).min(out.len() - done);
             if self.chunk != Some(chunk) {
                 self.chunk = Some(chunk);
-                self.rng = Stream::Surface(chunk).rng(self.seed, self.run);
+                let stream = if self.key == 0 {
+                    Stream::Surface(chunk)
+                } else {
+                    Stream::Track { key: self.key, chunk }
+                };
+                self.rng = stream.rng(self.seed, self.run);
                 self.filled = 0;
             }
             let need = offset + take;

@@ -260,9 +260,22 @@ impl Spectral {
     /// Starts run `run` of `seed`: reads the kernel's memory, the K noise values before
     /// index 0.
     fn start(&mut self, seed: u64, run: u64) {
+        self.start_at(seed, run, 0, 0);
+    }
+
+    /// Starts stream `key` of run `run` of `seed` (0: the run's surface; see
+    /// [`NoiseReader::start_keyed`]) at output block `first`: reads the K noise values
+    /// before the block. Blocks `first`, `first` + 1, … then follow as from block 0 (the
+    /// same noise, the same bits).
+    fn start_at(&mut self, seed: u64, run: u64, key: u64, first: usize) {
         let k = self.kernel.taps;
-        self.noise.start(seed, run);
-        self.noise.read(-(k as i64), &mut self.fft_in[..k]);
+        self.noise.start_keyed(seed, run, key);
+        if first == 0 {
+            self.noise.read(-(k as i64), &mut self.fft_in[..k]);
+        } else {
+            // next_block copies a later block's past from here
+            self.noise.read((first * self.kernel.block) as i64 - k as i64, &mut self.previous_noise);
+        }
     }
 
     /// Output block `block`, its B samples: call after [`Spectral::start`] for blocks
@@ -641,7 +654,9 @@ impl Surface {
             "band",
             format!("({n_min}, {n_max})"),
             kernel_bytes(taps, block) + Surface::lane_bytes(taps, block, 1),
-            &format!("the synthesis kernel of {taps} taps and its coarse stream (raise n_min to shorten the kernel)"),
+            &format!(
+                "the synthesis kernel of {taps} taps and its coarse stream (raise n_min to shorten the kernel)"
+            ),
         )?;
         let kernel = Kernel::new(spec, coarse_spacing(n_max), coarse)?;
         let window = vec![0.0; INTERP_TAPS - 1 + kernel.block];
@@ -667,7 +682,11 @@ impl Surface {
     fn lane_bytes(taps: usize, block: usize, lanes: usize) -> f64 {
         let window = 8.0 * (INTERP_TAPS - 1 + block) as f64;
         let one = stream_bytes(taps, block) + window;
-        if lanes > 1 { one + lanes as f64 * stream_bytes(taps, block) + MAX_LANES as f64 * window } else { one }
+        if lanes > 1 {
+            one + lanes as f64 * stream_bytes(taps, block) + MAX_LANES as f64 * window
+        } else {
+            one
+        }
     }
 
     /// Bytes one copy of this surface holds making `lanes` runs side by side (see
@@ -684,13 +703,31 @@ impl Surface {
     /// Fills `out` with y(start + i·dx), i < `out.len()`, of run `run` of `seed`
     /// (`start` ≥ 0 and `dx` > 0, finite: checked by the callers).
     pub(crate) fn generate(&mut self, seed: u64, run: u64, start: f64, dx: f64, out: &mut [f64]) {
+        self.generate_keyed(seed, run, 0, start, dx, out);
+    }
+
+    /// [`Surface::generate`] of stream `key` of the run (0: its surface; else one of
+    /// its surface across the row, [`super::lateral`]). Only the blocks the positions
+    /// read are made, so a far `start` costs no more than a near one.
+    pub(crate) fn generate_keyed(
+        &mut self,
+        seed: u64,
+        run: u64,
+        key: u64,
+        start: f64,
+        dx: f64,
+        out: &mut [f64],
+    ) {
         let Some(last) = out.len().checked_sub(1) else { return };
         let reach = start + last as f64 * dx;
         let b = self.coarse.kernel.block;
         let blocks = coarse_len(self.per_metre, reach).div_ceil(b);
-        self.coarse.start(seed, run);
+        // the block holding the first coarse sample the first position reads
+        let v = start * (self.per_metre * INTERP_PHASES as f64) + (LEAD * INTERP_PHASES) as f64;
+        let first = (((v as usize) >> PHASE_BITS).saturating_sub(LEAD) / b).min(blocks.saturating_sub(1));
+        self.coarse.start_at(seed, run, key, first);
         // the window holds coarse samples [base, base + held)
-        let (mut base, mut held, mut block, mut i) = (0, 0, 0, 0);
+        let (mut base, mut held, mut block, mut i) = (first * b, 0, first, 0);
         let simd = Simd::current();
         loop {
             let heights = Heights {

@@ -1,0 +1,179 @@
+"""A field across the row (issue 23, item 1): one surface read along tracks at any
+lateral positions. Each track's spectrum is the field's, the cross-spectrum of two
+tracks is the chosen coherence (3 standard errors over runs, per octave), the coherence
+is the published form (against scipy), and a track is the same surface whatever the
+other positions and dx."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal, special
+
+import tillvib as tv
+
+# the per-class parameters of Project Chrono's RandomSurfaceTerrain (omega_p, p), for
+# the coherence [1 + (Omega b / omega_p)^w]^-p with w = 2, Omega = 2 pi n, b the spacing
+CHRONO = {"A": (8.5, 3.5), "B": (5.3, 2.2), "C": (3.0, 1.3), "D": (1.6, 0.8), "E": (0.8, 0.5)}
+
+
+def matern(w: float, s: np.ndarray) -> np.ndarray:
+    """The coherence of an isotropic surface with tracks of PSD ~ n^-w at s = 2 pi n dy:
+    the characteristic function of Student's t with w degrees of freedom over sqrt(w)."""
+    nu = w / 2.0
+    return 2.0 ** (1.0 - nu) / special.gamma(nu) * s**nu * special.kv(nu, s)
+
+
+@pytest.mark.parametrize("w", [1.0, 1.5, 2.0, 3.0])
+def test_the_isotropic_coherence_is_the_matern_form(w: float) -> None:
+    field = tv.Field.psd(1e-4, w=w)
+    n = np.geomspace(0.05, 10.0, 40)
+    for dy in (0.01, 0.3, 0.76, 3.0):
+        got = field.coherence_at(n, np.full_like(n, dy))
+        want = matern(w, 2 * np.pi * n * dy)
+        assert np.allclose(got, want, rtol=1e-11, atol=1e-14), (w, dy)
+    if w == 2.0:  # s K1(s), and 1 at no distance
+        s = 2 * np.pi * 0.5 * 0.4
+        assert field.coherence_at(0.5, 0.4) == pytest.approx(s * special.k1(s), rel=1e-12)
+        assert field.coherence_at(0.5, 0.0) == 1.0
+
+
+@pytest.mark.parametrize("cls", sorted(CHRONO))
+def test_the_chrono_coherence_is_the_published_form_with_its_class_parameters(cls: str) -> None:
+    field = tv.Field.iso8608(cls)
+    omega_p, p = CHRONO[cls]
+    n, dy = np.meshgrid(np.geomspace(0.05, 10.0, 25), [0.05, 0.76, 1.8])
+    want = (1.0 + (2 * np.pi * n * dy / omega_p) ** 2) ** -p
+    assert np.allclose(field.coherence_at(n, dy, "chrono"), want, rtol=1e-13)
+    mine = {"omega_p": omega_p, "p": p, "alpha": 2.0}
+    assert np.allclose(field.coherence_at(n, dy, mine), want, rtol=1e-13)
+    assert np.all(field.coherence_at(n, dy, "identical") == 1.0)
+    assert np.all(field.coherence_at(n, dy, "independent") == 0.0)
+
+
+LENGTH, DX = 300.0, 0.05
+POSITIONS = [0.0, 0.3, 0.76]
+BANDS = [(0.4, 0.8), (0.8, 1.6), (1.6, 3.2), (3.2, 6.4)]
+NPERSEG = 2048
+
+
+def band_means(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per band: each track's Welch PSD and each pair's real cross-spectrum, averaged
+    over the band's bins (one-sided, m^3), and the bins."""
+    f, pxx = signal.welch(rows, fs=1.0 / DX, nperseg=NPERSEG, axis=-1)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    pxy = np.array(
+        [signal.csd(rows[a], rows[b], fs=1.0 / DX, nperseg=NPERSEG)[1].real for a, b in pairs]
+    )
+    masks = [(f >= lo) & (f < hi) for lo, hi in BANDS]
+    return (
+        np.array([[p[m].mean() for m in masks] for p in pxx]),
+        np.array([[p[m].mean() for m in masks] for p in pxy]),
+        f,
+    )
+
+
+@pytest.mark.parametrize("coherence", ["isotropic", "chrono"])
+def test_each_track_has_the_fields_spectrum_and_each_pair_the_coherence(coherence: str) -> None:
+    field = tv.Field.iso8608("C")
+    runs = 160
+    auto, cross = [], []
+    for run in range(runs):
+        rows = field.sample_tracks(LENGTH, DX, 11, POSITIONS, run=run, coherence=coherence)
+        a, c, f = band_means(rows)
+        auto.append(a)
+        cross.append(c)
+    auto, cross = np.array(auto), np.array(cross)  # runs x tracks|pairs x bands
+    masks = [(f >= lo) & (f < hi) for lo, hi in BANDS]
+    psd = field.sampled_psd(DX, f)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    for b, m in enumerate(masks):
+        want = psd[m].mean()
+        for t in range(len(POSITIONS)):
+            mean = auto[:, t, b].mean()
+            se = auto[:, t, b].std(ddof=1) / math.sqrt(runs)
+            assert abs(mean - want) < 3 * se, (coherence, BANDS[b], t, mean / want, se / want)
+        for k, (i, j) in enumerate(pairs):
+            dy = POSITIONS[j] - POSITIONS[i]
+            want = (psd[m] * field.coherence_at(f[m], np.full(m.sum(), dy), coherence)).mean()
+            mean = cross[:, k, b].mean()
+            se = cross[:, k, b].std(ddof=1) / math.sqrt(runs)
+            assert abs(mean - want) < 3 * se, (coherence, BANDS[b], dy, mean, want, se)
+            # and the test can tell the model from its limits in the bands where they differ
+            if 0.15 < want / psd[m].mean() < 0.85:
+                assert abs(mean - psd[m].mean()) > 3 * se and abs(mean) > 3 * se
+
+
+def test_a_track_is_the_same_whatever_the_other_positions_and_dx() -> None:
+    field = tv.Field.iso8608("C")
+    for coherence in (
+        "isotropic",
+        "chrono",
+        "independent",
+        {"omega_p": 2.0, "p": 1.0, "alpha": 1.5},
+    ):
+        alone = field.sample_tracks(40.0, 0.04, 5, [0.76], run=2, coherence=coherence)
+        many = field.sample_tracks(40.0, 0.04, 5, [-3.0, 0.76, 12.5], run=2, coherence=coherence)
+        fine = field.sample_tracks(40.0, 0.01, 5, [0.76], run=2, coherence=coherence)
+        assert np.array_equal(alone[0], many[1]), coherence
+        assert np.array_equal(fine[0, ::4][: alone.shape[1]], alone[0]), coherence
+        assert not np.array_equal(many[0], many[1])
+
+
+def test_identical_tracks_are_the_sample_and_independent_ones_are_uncorrelated() -> None:
+    field = tv.Field.iso8608("C")
+    rows = field.sample_tracks(40.0, 0.05, 5, [0.0, 2.0], run=3, coherence="identical")
+    one = field.sample(40.0, 0.05, 5, run=3)
+    assert np.array_equal(rows[0], one) and np.array_equal(rows[1], one)
+    # zero-lag correlation of two independent tracks over runs: ~N(0, 1/runs)
+    x = np.array(
+        [
+            field.sample_tracks(40.0, 0.05, 5, [0.0, 0.001], run=r, coherence="independent")[:, 400]
+            for r in range(400)
+        ]
+    )
+    r = np.corrcoef(x[:, 0], x[:, 1])[0, 1]
+    assert abs(r) < 3 / math.sqrt(400)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "parameter"),
+    [
+        ({"coherence": "sideways"}, "coherence"),
+        ({"coherence": {"omega_p": 3.0, "p": 1.0, "alpha": 2.5}}, "alpha"),
+        ({"coherence": {"omega_p": 3.0, "p": 1.0, "alpha": 0.5}}, "alpha"),
+        ({"coherence": {"omega_p": 3.0, "p": 1.0}}, "alpha"),
+        ({"coherence": {"omega_p": 3.0, "p": 1.0, "alpha": 2.0, "b": 1.0}}, "coherence.b"),
+        ({"coherence": 7}, "coherence"),
+        ({"positions": [0.0, 60.0]}, "positions[1]"),
+        ({"positions": [float("nan")]}, "positions[0]"),
+        ({"positions": []}, "positions"),
+        ({"positions": "0.76"}, "positions"),
+        ({"directions": 0}, "directions"),
+        ({"directions": 10**6}, "directions"),
+    ],
+)
+def test_bad_inputs_name_the_parameter(kwargs: dict, parameter: str) -> None:
+    args = {"length": 40.0, "dx": 0.05, "seed": 1, "positions": [0.0, 0.76], **kwargs}
+    with pytest.raises(tv.ParameterError) as err:
+        tv.Field.iso8608("C").sample_tracks(**args)
+    assert err.value.parameter == parameter
+
+
+def test_fields_a_coherence_does_not_fit_are_refused_by_name() -> None:
+    measured = tv.Field.measured(np.linspace(0.0, 50.0, 501), np.zeros(501))
+    with pytest.raises(tv.ParameterError) as err:
+        measured.sample_tracks(40.0, 0.1, 1, [0.0, 1.0])
+    assert err.value.parameter == "coherence"
+    assert measured.sample_tracks(40.0, 0.1, 1, [0.0, 1.0], coherence="identical").shape == (2, 401)
+    with pytest.raises(tv.ParameterError) as err:
+        tv.Field.psd(1e-4, w=0.8).sample_tracks(40.0, 0.05, 1, [0.0])
+    assert err.value.parameter == "coherence" and "w >= 1" in str(err.value)
+    with pytest.raises(tv.ParameterError) as err:
+        tv.Field.psd(1e-4).sample_tracks(40.0, 0.05, 1, [0.0], coherence="chrono")
+    assert err.value.parameter == "coherence"
+    with pytest.raises(tv.ParameterError) as err:
+        tv.Field.iso8608("F").sample_tracks(40.0, 0.05, 1, [0.0], coherence="chrono")
+    assert err.value.parameter == "coherence"
