@@ -167,6 +167,10 @@ def test_fields_a_coherence_does_not_fit_are_refused_by_name() -> None:
     with pytest.raises(tv.ParameterError) as err:
         measured.sample_tracks(40.0, 0.1, 1, [0.0, 1.0])
     assert err.value.parameter == "coherence"
+    with pytest.raises(tv.ParameterError) as err:  # the coherence of what it cannot read
+        measured.coherence_at(1.0, 0.76)
+    assert err.value.parameter == "coherence"
+    assert measured.coherence_at(1.0, 0.76, "identical") == 1.0
     assert measured.sample_tracks(40.0, 0.1, 1, [0.0, 1.0], coherence="identical").shape == (2, 401)
     with pytest.raises(tv.ParameterError) as err:
         tv.Field.psd(1e-4, w=0.8).sample_tracks(40.0, 0.05, 1, [0.0])

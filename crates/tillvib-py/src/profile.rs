@@ -260,7 +260,7 @@ impl PyField {
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let field = &self.inner;
         let c = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
-        let w = field.spectrum().map_or(2.0, |s| s.w());
+        let w = field.track_waviness(&c).py()?;
         let (n, dy) = (n.as_array(), dy.as_array());
         if n.shape() != dy.shape() {
             return Err(crate::errors::to_py(Error::invalid(

@@ -397,31 +397,7 @@ impl Field {
         lateral::check_directions(directions)?;
         self.check_sampling(length, dx)?;
         let n = sample_count(length, dx)?;
-        let w = match (&self.source, coherence) {
-            (_, Coherence::Identical) => 0.0,
-            (Source::Spectral { spectrum, .. }, Coherence::Isotropic)
-                if spectrum.w() < lateral::MIN_ISOTROPIC_W =>
-            {
-                return Err(Error::invalid(
-                    "coherence",
-                    "isotropic",
-                    format!(
-                        "needs a field of waviness w >= {}: this one has w = {} (give a parametric \
-                         coherence instead)",
-                        lateral::MIN_ISOTROPIC_W,
-                        spectrum.w()
-                    ),
-                ));
-            }
-            (Source::Spectral { spectrum, .. }, _) => spectrum.w(),
-            (Source::Measured(_), _) => {
-                return Err(Error::invalid(
-                    "coherence",
-                    format!("{coherence:?}"),
-                    "a measured field is one surveyed track: read it with coherence identical",
-                ));
-            }
-        };
+        let w = self.track_waviness(coherence)?;
         let mut synth = self.synthesizer_unchecked(n, dx)?;
         // the rows, and one direction's track at a time
         check_runs_size(n, positions.len() + 1, synth.bytes(1))?;
@@ -456,6 +432,37 @@ impl Field {
             }
         }
         Ok(data)
+    }
+
+    /// The waviness w a field's tracks are read across the row with under `coherence`
+    /// (what [`Coherence::at`] and [`Coherence::delay`] take), or the error that this
+    /// field cannot be read so: a measured field is one surveyed track (only
+    /// [`Coherence::Identical`] reads it), and an isotropic surface needs w ≥
+    /// [`lateral::MIN_ISOTROPIC_W`].
+    pub fn track_waviness(&self, coherence: &Coherence) -> Result<f64> {
+        match (&self.source, coherence) {
+            (_, Coherence::Identical) => Ok(0.0),
+            (Source::Spectral { spectrum, .. }, Coherence::Isotropic)
+                if spectrum.w() < lateral::MIN_ISOTROPIC_W =>
+            {
+                Err(Error::invalid(
+                    "coherence",
+                    "isotropic",
+                    format!(
+                        "needs a field of waviness w >= {}: this one has w = {} (give a parametric \
+                         coherence instead)",
+                        lateral::MIN_ISOTROPIC_W,
+                        spectrum.w()
+                    ),
+                ))
+            }
+            (Source::Spectral { spectrum, .. }, _) => Ok(spectrum.w()),
+            (Source::Measured(_), _) => Err(Error::invalid(
+                "coherence",
+                format!("{coherence:?}"),
+                "a measured field is one surveyed track: read it with coherence identical",
+            )),
+        }
     }
 
     /// The exact one-sided PSD, m³ (the convention of [`Field::psd_at`]), of the height
