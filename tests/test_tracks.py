@@ -181,3 +181,101 @@ def test_fields_a_coherence_does_not_fit_are_refused_by_name() -> None:
     with pytest.raises(tv.ParameterError) as err:
         tv.Field.iso8608("F").sample_tracks(40.0, 0.05, 1, [0.0], coherence="chrono")
     assert err.value.parameter == "coherence"
+
+
+# ---- the soil across the row (docs/model.md §3.9) ----
+
+SOIL = tv.SoilVariability(0.3, 5.0, lateral_correlation_length=2.0)
+
+
+def test_the_soil_on_each_track_is_the_soils_and_neighbours_correlate_by_the_lateral_length() -> (
+    None
+):
+    # at the grid nodes (dx = d) the factor is exp(g - s2/2) exactly: each track's g has
+    # variance s2 and two tracks' g the correlation exp(-dy/L_y), pooled over X and runs
+    positions = [0.0, 0.76, 3.0]
+    d, s2 = SOIL.spacing, SOIL.log_variance
+    runs, n = 200, 641
+    g = np.stack(
+        [np.log(SOIL.sample_tracks(5, run, d, n, positions)) + s2 / 2 for run in range(runs)]
+    )  # (runs, tracks, n)
+    f = np.exp(g - s2 / 2)
+    # per run, then over runs: the standard errors count each run once
+    mean_f = f.mean(axis=2)
+    for t in range(3):
+        m, se = mean_f[:, t].mean(), mean_f[:, t].std(ddof=1) / math.sqrt(runs)
+        assert abs(m - 1.0) < 4 * se, (t, m, se)
+        var = (g[:, t] ** 2).mean(axis=1)
+        assert abs(var.mean() - s2) < 4 * var.std(ddof=1) / math.sqrt(runs), t
+    for p, q in [(0, 1), (1, 2), (0, 2)]:
+        prod = (g[:, p] * g[:, q]).mean(axis=1) / s2
+        want = math.exp(-abs(positions[p] - positions[q]) / 2.0)
+        se = prod.std(ddof=1) / math.sqrt(runs)
+        assert abs(prod.mean() - want) < 4 * se, (p, q, prod.mean(), want, se)
+        # and it tells the lateral length from the limits
+        assert abs(prod.mean() - 1.0) > 4 * se and abs(prod.mean()) > 4 * se
+
+
+def test_the_soils_limits_and_its_bits() -> None:
+    along = tv.SoilVariability(0.3, 5.0)
+    same = tv.SoilVariability(0.3, 5.0, lateral_correlation_length=math.inf)
+    one = along.sample(3, 1, 0.1, 500)
+    assert all(np.array_equal(row, one) for row in same.sample_tracks(3, 1, 0.1, 500, [0.0, 2.0]))
+    # a track's soil does not depend on the other positions, nor factor on modes' default
+    rows = SOIL.sample_tracks(3, 1, 0.1, 500, [-1.0, 0.76, 9.0], factor=False)
+    alone = SOIL.sample_tracks(3, 1, 0.1, 500, [0.76], factor=False, modes=16)
+    assert np.array_equal(rows[1], alone[0])
+    assert along.lateral_correlation_length == 5.0
+    assert tv.SoilVariability(0.3, 5.0, lateral_correlation_length=5.0) == along
+    assert SOIL != along
+
+
+def test_the_lateral_length_travels_through_tables_and_reprs() -> None:
+    from tillvib.field import as_soil, soil_to_dict
+
+    table = {"cv": 0.3, "correlation_length": 5.0, "lateral_correlation_length": 2.0}
+    assert as_soil(table) == SOIL
+    assert as_soil(soil_to_dict(SOIL)) == SOIL
+    assert "lateral_correlation_length" not in soil_to_dict(tv.SoilVariability(0.3, 5.0))
+    assert (
+        as_soil({**table, "lateral_correlation_length": math.inf}).lateral_correlation_length
+        == math.inf
+    )
+    field = tv.Field.iso8608("C", soil=SOIL)
+    assert tv.Field.from_dict(field.to_dict()) == field
+    assert "lateral_correlation_length=2" in repr(field) and "lateral_correlation_length=2" in repr(
+        SOIL
+    )
+
+
+@pytest.mark.parametrize(
+    ("make", "parameter"),
+    [
+        (
+            lambda: tv.SoilVariability(0.3, 5.0, lateral_correlation_length=-1.0),
+            "soil.lateral_correlation_length",
+        ),
+        (
+            lambda: tv.SoilVariability(0.3, 5.0, lateral_correlation_length=math.nan),
+            "soil.lateral_correlation_length",
+        ),
+        (
+            lambda: tv.SoilVariability(0.3, 5.0, lateral_correlation_length="2"),
+            "soil.lateral_correlation_length",
+        ),
+        (
+            lambda: tv.Field.iso8608(
+                "C", soil={"cv": 0.3, "correlation_length": 5.0, "lateral_correlation_length": True}
+            ),
+            "soil.lateral_correlation_length",
+        ),
+        (lambda: SOIL.sample_tracks(0, 0, 0.1, 10, [0.0], modes=0), "modes"),
+        (lambda: SOIL.sample_tracks(0, 0, 0.1, 10, [60.0]), "positions[0]"),
+        (lambda: SOIL.sample_tracks(0, 0, 0.1, 10, []), "positions"),
+        (lambda: SOIL.sample_tracks(0, 0, -0.1, 10, [0.0]), "dx"),
+    ],
+)
+def test_bad_soil_inputs_name_the_parameter(make, parameter: str) -> None:
+    with pytest.raises(tv.ParameterError) as err:
+        make()
+    assert err.value.parameter == parameter

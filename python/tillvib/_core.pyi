@@ -916,7 +916,11 @@ class SoilVariability:
     roller's contact stiffness (docs/model.md §3.8).
     """
     def __new__(
-        cls, cv: float, correlation_length: float, rollers: bool | None = None
+        cls,
+        cv: float,
+        correlation_length: float,
+        rollers: bool | None = None,
+        lateral_correlation_length: float | None = None,
     ) -> SoilVariability: ...
     @property
     def cv(self) -> float:
@@ -927,6 +931,11 @@ class SoilVariability:
     @property
     def rollers(self) -> bool:
         """Whether the factor also multiplies the rollers' contact stiffness."""
+    @property
+    def lateral_correlation_length(self) -> float:
+        """The correlation length across the row L_y, m: the correlation length along it
+        unless given; 0 for independent tracks, inf for the same soil on every track.
+        """
     @property
     def log_variance(self) -> float:
         """s² = ln(1 + CV²), the variance of g = ln f + s²/2."""
@@ -944,6 +953,21 @@ class SoilVariability:
     ) -> npt.NDArray[np.float64]:
         """The factor f (`factor` true) or g (false) of run `run` of `seed` at X = i·dx,
         i < `samples`: the numbers a simulation's run reads.
+        """
+    def sample_tracks(
+        self,
+        seed: int,
+        run: int,
+        dx: float,
+        samples: int,
+        positions: Sequence[float],
+        factor: bool | None = None,
+        modes: int | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """The factor f (`factor` true) or g (false) of run `run` of `seed` along tracks at
+        lateral positions `positions` (m): one row of `samples` values at X = i·dx per
+        position, the same bits whatever the other positions; `modes` random lateral
+        wavenumbers per run build it (default 16; docs/model.md §3.9).
         """
 
 # ---- engine (docs/model.md §2.5, §2.7) ----

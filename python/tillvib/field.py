@@ -8,6 +8,7 @@ dictionary/CSV I/O and vectorised helpers live here, the numerics in the core.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
@@ -42,7 +43,9 @@ def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
     """The :class:`SoilVariability` a user means (docs/model.md §3.8): one (returned as
     it is), ``None`` (uniform soil), or a mapping ``{"cv": 0.3, "correlation_length":
     5.0, "rollers": false}`` as in a TOML ``soil = {...}`` key of a field (``rollers``
-    optional, default false). Anything else is a :class:`tillvib.ParameterError` naming
+    optional, default false; ``lateral_correlation_length`` optional, the length across
+    the row, default the correlation length, ``0`` independent tracks, ``inf`` the same
+    soil on every track). Anything else is a :class:`tillvib.ParameterError` naming
     ``parameter``."""
     if spec is None or isinstance(spec, SoilVariability):
         return spec
@@ -53,7 +56,7 @@ def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
             "give a tillvib.SoilVariability or a table {cv = 0.3, correlation_length = 5.0, "
             "rollers = false}",
         )
-    allowed = ("correlation_length", "cv", "rollers")
+    allowed = ("correlation_length", "cv", "lateral_correlation_length", "rollers")
     extra = sorted(str(k) for k in spec if k not in allowed)
     if extra:
         raise unknown(f"{parameter}.{extra[0]}", allowed)
@@ -66,11 +69,21 @@ def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
     rollers = spec.get("rollers", False)
     if not isinstance(rollers, bool):
         raise invalid(f"{parameter}.rollers", rollers, "must be true or false")
+    lateral = spec.get("lateral_correlation_length")
+    if lateral is not None and (
+        isinstance(lateral, (bool, np.bool_)) or not isinstance(lateral, numbers.Real)
+    ):
+        raise invalid(
+            f"{parameter}.lateral_correlation_length",
+            lateral,
+            "must be a length >= 0, m (0: independent tracks, inf: the same soil on every track)",
+        )
     try:
         return SoilVariability(
             check.number(f"{parameter}.cv", spec["cv"]),
             check.number(f"{parameter}.correlation_length", spec["correlation_length"]),
             rollers,
+            None if lateral is None else float(lateral),
         )
     except ParameterError as err:
         named = err.parameter or "soil"
@@ -80,11 +93,14 @@ def as_soil(spec: Any, *, parameter: str = "soil") -> SoilVariability | None:
 
 def soil_to_dict(soil: SoilVariability) -> dict[str, Any]:
     """The TOML/JSON-ready table of ``soil`` that :func:`as_soil` reads back."""
-    return {
+    out: dict[str, Any] = {
         "cv": float(soil.cv),
         "correlation_length": float(soil.correlation_length),
         "rollers": bool(soil.rollers),
     }
+    if soil.lateral_correlation_length != soil.correlation_length:
+        out["lateral_correlation_length"] = float(soil.lateral_correlation_length)
+    return out
 
 
 def iso_gd0(cls: str) -> float:

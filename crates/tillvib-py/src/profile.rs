@@ -192,10 +192,7 @@ impl PyField {
         let control = Control::new();
         let work = || batch::sample_runs(field, length, dx, seed, &runs, &pool, &control);
         let data = interruptible(py, &control, None, work)?.py()?;
-        let rows = runs.len();
-        let arr =
-            Array2::from_shape_vec((rows, n), data).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        Ok(arr.into_pyarray(py))
+        rows_array(py, runs.len(), n, data)
     }
 
     /// Heights of run `run` along tracks at lateral positions `positions` (m) of one
@@ -225,9 +222,7 @@ impl PyField {
         let directions = directions.unwrap_or(profile::lateral::DEFAULT_DIRECTIONS);
         let work = || field.sample_tracks(length, dx, seed, run, &positions, &coherence, directions);
         let data = interruptible(py, &Control::new(), None, work)?.py()?;
-        let arr = Array2::from_shape_vec((positions.len(), n), data)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        Ok(arr.into_pyarray(py))
+        rows_array(py, positions.len(), n, data)
     }
 
     /// The exact one-sided PSD (m³) of the heights a synthetic field is sampled as at
@@ -269,34 +264,28 @@ impl PyField {
                 format!("must have the shape of n, {:?}", n.shape()),
             )));
         }
-        let out = ndarray_zip(&n, &dy, |n, dy| c.at(w, n, dy));
+        let out = numpy::ndarray::Zip::from(&n).and(&dy).map_collect(|&n, &dy| c.at(w, n, dy));
         Ok(out.into_pyarray(py))
     }
 
     fn __repr__(&self) -> String {
         let base = self.base_repr();
         match self.inner.soil() {
-            Some(s) => format!(
-                "{}, soil=SoilVariability(cv={}, correlation_length={}, rollers={}))",
-                base.strip_suffix(')').unwrap_or(&base),
-                s.cv,
-                s.correlation_length,
-                if s.rollers { "True" } else { "False" }
-            ),
+            Some(s) => format!("{}, soil={})", base.strip_suffix(')').unwrap_or(&base), crate::soil::repr(s)),
             None => base,
         }
     }
 }
 
-/// `f` of `a` and `b` elementwise (arrays of one shape).
-fn ndarray_zip(
-    a: &numpy::ndarray::ArrayViewD<'_, f64>,
-    b: &numpy::ndarray::ArrayViewD<'_, f64>,
-    f: impl Fn(f64, f64) -> f64,
-) -> numpy::ndarray::ArrayD<f64> {
-    let mut out = a.to_owned();
-    out.zip_mut_with(b, |x, &y| *x = f(*x, y));
-    out
+/// `rows` rows of `n` heights each, from one row-major vector, as a NumPy array.
+pub(crate) fn rows_array(
+    py: Python<'_>,
+    rows: usize,
+    n: usize,
+    data: Vec<f64>,
+) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    let arr = Array2::from_shape_vec((rows, n), data).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(arr.into_pyarray(py))
 }
 
 impl PyField {

@@ -2,7 +2,7 @@
 //! the soil that varies along the row, and the linear model's soil part of the
 //! analytic σ.
 
-use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyReadonlyArrayDyn};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use tillvib::mechanism::SpectralVariance;
 use tillvib::profile::SoilVariability;
@@ -24,16 +24,22 @@ pub struct PySoilVariability {
 #[pymethods]
 impl PySoilVariability {
     #[new]
-    #[pyo3(signature = (cv, correlation_length, rollers = None))]
+    #[pyo3(signature = (cv, correlation_length, rollers = None, lateral_correlation_length = None))]
     fn new(
         cv: &Bound<'_, PyAny>,
         correlation_length: &Bound<'_, PyAny>,
         rollers: Option<&Bound<'_, PyAny>>,
+        lateral_correlation_length: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cv = number("soil.cv", cv)?;
         let correlation_length = number("soil.correlation_length", correlation_length)?;
         let rollers = rollers.map_or(Ok(false), |r| flag("soil.rollers", r))?;
-        Ok(PySoilVariability { inner: SoilVariability::new(cv, correlation_length, rollers).py()? })
+        let mut inner = SoilVariability::new(cv, correlation_length, rollers).py()?;
+        if let Some(l) = lateral_correlation_length {
+            let l = number("soil.lateral_correlation_length", l)?;
+            inner = inner.with_lateral_correlation_length(l).py()?;
+        }
+        Ok(PySoilVariability { inner })
     }
 
     /// Coefficient of variation of the factor.
@@ -52,6 +58,13 @@ impl PySoilVariability {
     #[getter]
     fn rollers(&self) -> bool {
         self.inner.rollers
+    }
+
+    /// The correlation length across the row L_y, m: the correlation length along it
+    /// unless given; 0 for independent tracks, inf for the same soil on every track.
+    #[getter]
+    fn lateral_correlation_length(&self) -> f64 {
+        self.inner.lateral_correlation_length()
     }
 
     /// s² = ln(1 + CV²), the variance of g = ln f + s²/2.
@@ -102,14 +115,48 @@ impl PySoilVariability {
         Ok(v.into_pyarray(py))
     }
 
-    fn __repr__(&self) -> String {
-        let s = &self.inner;
-        let rollers = if s.rollers { "True" } else { "False" };
-        format!(
-            "SoilVariability(cv={}, correlation_length={}, rollers={rollers})",
-            s.cv, s.correlation_length
-        )
+    /// The factor f (`factor` true) or g (false) of run `run` of `seed` along tracks at
+    /// lateral positions `positions` (m): one row of `samples` values at X = i·dx per
+    /// position, the same bits whatever the other positions; `modes` random lateral
+    /// wavenumbers per run build it (default 16; docs/model.md §3.9).
+    #[pyo3(signature = (seed, run, dx, samples, positions, factor = None, modes = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn sample_tracks<'py>(
+        &self,
+        py: Python<'py>,
+        seed: &Bound<'py, PyAny>,
+        run: &Bound<'py, PyAny>,
+        dx: &Bound<'py, PyAny>,
+        samples: &Bound<'py, PyAny>,
+        positions: Vec<f64>,
+        factor: Option<&Bound<'py, PyAny>>,
+        modes: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let seed = integer("seed", seed, u64::MAX)?;
+        let run = integer("run", run, u64::MAX)?;
+        let dx = number("dx", dx)?;
+        let samples = integer("samples", samples, usize::MAX as u64)? as usize;
+        let factor = factor.map_or(Ok(true), |f| flag("factor", f))?;
+        let default = tillvib::profile::lateral::DEFAULT_DIRECTIONS as u64;
+        let modes = modes.map_or(Ok(default), |m| integer("modes", m, u32::MAX as u64))? as usize;
+        let work = || self.inner.sample_tracks(seed, run, dx, samples, &positions, modes, factor);
+        let v = py.detach(work).py()?;
+        crate::profile::rows_array(py, positions.len(), samples, v)
     }
+
+    fn __repr__(&self) -> String {
+        repr(&self.inner)
+    }
+}
+
+/// `SoilVariability(...)` as Python spells it (also in a field's repr).
+pub fn repr(s: &SoilVariability) -> String {
+    let rollers = if s.rollers { "True" } else { "False" };
+    let lateral = s.lateral.map_or(String::new(), |l| format!(", lateral_correlation_length={l}"));
+    format!(
+        "SoilVariability(cv={}, correlation_length={}, rollers={rollers}{lateral})",
+        s.cv, s.correlation_length
+    )
 }
 
 /// The sum of two independent inputs' spectral variances (the surface's and the soil's).

@@ -303,10 +303,16 @@ pub fn check_positions(positions: &[f64]) -> Result<()> {
 
 /// Checks a number of delay directions: 1 ..= [`MAX_DIRECTIONS`].
 pub fn check_directions(directions: usize) -> Result<()> {
-    if directions == 0 || directions > MAX_DIRECTIONS {
+    check_components("directions", directions)
+}
+
+/// Checks a number of random components per run (`parameter`: the surface's delay
+/// directions, the soil's lateral modes): 1 to [`MAX_DIRECTIONS`].
+pub fn check_components(parameter: &str, count: usize) -> Result<()> {
+    if count == 0 || count > MAX_DIRECTIONS {
         return Err(Error::invalid(
-            "directions",
-            directions,
+            parameter,
+            count,
             format!("must be 1 to {MAX_DIRECTIONS} (default {DEFAULT_DIRECTIONS})"),
         ));
     }
@@ -343,7 +349,7 @@ mod tests {
             let se = sd / (draws as f64).sqrt();
             let want = c.at(w, n_dy, 1.0);
             assert!(
-                (mean - want).abs() < 4.0 * se + 2e-4,
+                (mean - want).abs() < 4.0 * se + 2e-5,
                 "{c:?} w {w}, n dy {n_dy}: {mean} vs {want} (se {se})"
             );
         }

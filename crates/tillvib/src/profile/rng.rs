@@ -38,6 +38,13 @@ pub enum Stream {
     /// The lateral delays of a run's surface across the row ([`super::lateral`]),
     /// block 2^64 − 3.
     TrackDelays,
+    /// The normals of the soil variability's stream `key` across the row (1 ≤ key <
+    /// 2^21, [`super::soil`]): block 2^63 + 2^62 + key, apart from every
+    /// [`Stream::Track`] block (whose bit 62 is clear).
+    SoilTrack { key: u64 },
+    /// The lateral wavenumbers of a run's soil across the row ([`super::soil`]),
+    /// block 2^64 − 4.
+    SoilModes,
 }
 
 /// Keys of [`Stream::Track`] are below this.
@@ -52,6 +59,8 @@ impl Stream {
             Stream::ImportanceDraw => u64::MAX,
             Stream::Track { key, chunk } => (1 << 63) | (key << 40) | chunk,
             Stream::TrackDelays => u64::MAX - 2,
+            Stream::SoilTrack { key } => (1 << 63) | (1 << 62) | key,
+            Stream::SoilModes => u64::MAX - 3,
         }
     }
 
@@ -197,6 +206,32 @@ mod tests {
         let mut c = vec![0.0; 10];
         fill_standard_normal(7, 3, 11, &mut c);
         assert_eq!(c[..], a[..10]);
+    }
+
+    #[test]
+    fn no_two_streams_share_a_block() {
+        // each kind at its extremes: the surface's chunks far beyond any run's, the
+        // track keys and chunks at both ends, the soil's keys at both ends
+        let top = TRACK_KEYS - 1;
+        let chunk = (1 << 40) - 1;
+        let streams = [
+            Stream::Surface(0),
+            Stream::Surface(1 << 62),
+            Stream::Soil,
+            Stream::ImportanceDraw,
+            Stream::Track { key: 1, chunk: 0 },
+            Stream::Track { key: top, chunk },
+            Stream::TrackDelays,
+            Stream::SoilTrack { key: 1 },
+            Stream::SoilTrack { key: top },
+            Stream::SoilModes,
+        ];
+        let blocks: std::collections::BTreeSet<u64> = streams.iter().map(|s| s.block()).collect();
+        assert_eq!(blocks.len(), streams.len());
+        // the track blocks lie between 2^63 and 2^63 + 2^61, the soil's above 2^63 + 2^62
+        let track = |s: Stream| (1 << 63..(1 << 63) + (1 << 61)).contains(&s.block());
+        assert!(track(streams[4]) && track(streams[5]));
+        assert!(streams[7].block() > streams[5].block() && streams[8].block() < Stream::SoilModes.block());
     }
 
     #[test]

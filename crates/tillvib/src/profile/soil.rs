@@ -47,6 +47,10 @@ pub struct SoilVariability {
     pub correlation_length: f64,
     /// Whether the factor also multiplies the rollers' contact stiffness k_i.
     pub rollers: bool,
+    /// The correlation length across the row L_y, m, where it is not
+    /// `correlation_length` (the default): 0 for independent tracks, ∞ for the same
+    /// soil on every track ([`Self::with_lateral_correlation_length`]).
+    pub lateral: Option<f64>,
 }
 
 impl SoilVariability {
@@ -68,7 +72,29 @@ impl SoilVariability {
                 "must be a positive finite length, m (e.g. 5.0)",
             )
         })?;
-        Ok(SoilVariability { cv, correlation_length, rollers })
+        Ok(SoilVariability { cv, correlation_length, rollers, lateral: None })
+    }
+
+    /// This soil with correlation length `lateral` across the row, m (docs/model.md
+    /// §3.9): corr(g(X, y), g(X, y + Δy)) = e^{−|Δy|/L_y}; 0 gives independent tracks,
+    /// ∞ every track the same soil (the bits of [`Self::sample`]). Stored as None where
+    /// it is the correlation length along the row, so equal soils compare equal.
+    pub fn with_lateral_correlation_length(mut self, lateral: f64) -> Result<SoilVariability> {
+        if lateral.is_nan() || lateral < 0.0 {
+            return Err(Error::invalid(
+                "soil.lateral_correlation_length",
+                lateral,
+                "must be a length >= 0, m (0: independent tracks, inf: the same soil on every \
+                 track; leave it out for the correlation length along the row)",
+            ));
+        }
+        self.lateral = (lateral != self.correlation_length).then_some(lateral);
+        Ok(self)
+    }
+
+    /// The correlation length across the row L_y, m (docs/model.md §3.9).
+    pub fn lateral_correlation_length(&self) -> f64 {
+        self.lateral.unwrap_or(self.correlation_length)
     }
 
     /// s² = ln(1 + CV²), the variance of g.
@@ -162,9 +188,10 @@ impl SoilVariability {
         Ok(nodes as usize)
     }
 
-    /// g at the grid nodes of run `run` of campaign `seed`, from its own stream.
-    fn node_values(&self, seed: u64, run: u64, nodes: usize) -> Vec<f64> {
-        let mut rng = Stream::Soil.rng(seed, run);
+    /// g at `nodes` grid nodes, the AR(1) drawn from `stream` of run `run` of campaign
+    /// `seed` ([`Stream::Soil`] for a run's soil along its one track).
+    fn node_values(&self, stream: Stream, seed: u64, run: u64, nodes: usize) -> Vec<f64> {
+        let mut rng = stream.rng(seed, run);
         let s = self.log_variance().sqrt();
         let a = self.ar_coefficient();
         let innovation = s * (1.0 - a * a).sqrt();
@@ -183,7 +210,15 @@ impl SoilVariability {
     pub fn sample_into(&self, seed: u64, run: u64, dx: f64, factor: bool, out: &mut [f64]) -> Result<()> {
         positive("dx", dx)?;
         let nodes = self.nodes(out.len(), dx)?;
-        let mut v = self.node_values(seed, run, nodes);
+        let v = self.node_values(Stream::Soil, seed, run, nodes);
+        self.interpolate(v, dx, factor, out);
+        Ok(())
+    }
+
+    /// Fills `out` with g, or the factor f = e^{g − s²/2} (`factor`), at X = i·dx from
+    /// g's node values `v` (at least 2, covering the samples), each linear between the
+    /// nodes.
+    fn interpolate(&self, mut v: Vec<f64>, dx: f64, factor: bool, out: &mut [f64]) {
         if factor {
             let half = 0.5 * self.log_variance();
             for x in v.iter_mut() {
@@ -191,7 +226,7 @@ impl SoilVariability {
             }
         }
         let d = self.spacing();
-        let last = nodes - 2;
+        let last = v.len() - 2;
         for (i, o) in out.iter_mut().enumerate() {
             let pos = i as f64 * dx / d;
             // `as` floors the non-negative position
@@ -199,7 +234,6 @@ impl SoilVariability {
             let u = pos - k as f64;
             *o = v[k] + u * (v[k + 1] - v[k]);
         }
-        Ok(())
     }
 
     /// [`Self::sample_into`] into a new vector of `samples` values.
@@ -216,6 +250,86 @@ impl SoilVariability {
         )?;
         let mut out = vec![0.0; samples];
         self.sample_into(seed, run, dx, factor, &mut out)?;
+        Ok(out)
+    }
+
+    /// g (`factor` false) or the factor f (`factor` true) of run `run` of campaign
+    /// `seed` along tracks at lateral positions `positions` (m), `samples` values at X =
+    /// i·dx each, one row per position (docs/model.md §3.9). With L_y the
+    /// [`Self::lateral_correlation_length`] and `modes` = M random lateral wavenumbers
+    /// per run ([`super::lateral::DEFAULT_DIRECTIONS`] is the usual 16):
+    ///
+    /// g(X, y) = M^(−1/2) Σ_m [A_m(X) cos κ_m y + B_m(X) sin κ_m y],
+    ///
+    /// A_m, B_m the run's 2M independent copies of the along-row process g (the AR(1)
+    /// grid of the module docs, each from its own [`Stream::SoilTrack`]) and κ_m drawn
+    /// per run from the Cauchy law of scale 1/L_y ([`Stream::SoilModes`]), whose
+    /// characteristic function is e^{−|Δy|/L_y}. Whatever the κ_m, each track is exactly
+    /// the along-row process (its covariance is Σ_m (cos² + sin²)/M times g's); over
+    /// runs, corr(g(X, y), g(X', y')) = ρ_X(X − X')·e^{−|y − y'|/L_y}, separable; given
+    /// one run's κ_m the tracks are jointly Gaussian. L_y = ∞ reads the run's one track
+    /// ([`Self::sample`]'s bits) at every y; L_y = 0 gives each millimetre of lateral
+    /// position its own independent stream. A track's bits depend on its y, the run and
+    /// `modes`, not on the other positions.
+    pub fn sample_tracks(
+        &self,
+        seed: u64,
+        run: u64,
+        dx: f64,
+        samples: usize,
+        positions: &[f64],
+        modes: usize,
+        factor: bool,
+    ) -> Result<Vec<f64>> {
+        positive("dx", dx)?;
+        super::lateral::check_positions(positions)?;
+        super::lateral::check_components("modes", modes)?;
+        let rows = positions.len();
+        let values = samples as f64 * rows as f64;
+        crate::budget::check("samples", samples, 8.0 * values, "the soil factor's tracks")?;
+        let nodes = self.nodes(samples, dx)?;
+        // the rows, and the 2M streams' node values with one track's
+        let streams = (2 * modes + 1) as f64 * nodes as f64;
+        crate::budget::check("samples", samples, 8.0 * (values + streams), "the soil factor's tracks")?;
+        let mut out = vec![0.0; samples * rows];
+        if samples == 0 {
+            return Ok(out);
+        }
+        let lateral = self.lateral_correlation_length();
+        if lateral == f64::INFINITY {
+            let (first, rest) = out.split_at_mut(samples);
+            self.sample_into(seed, run, dx, factor, first)?;
+            rest.chunks_mut(samples).for_each(|row| row.copy_from_slice(first));
+        } else if lateral == 0.0 {
+            for (row, &y) in out.chunks_mut(samples).zip(positions) {
+                let key = super::lateral::independent_key(y);
+                let v = self.node_values(Stream::SoilTrack { key }, seed, run, nodes);
+                self.interpolate(v, dx, factor, row);
+            }
+        } else {
+            let mut rng = Stream::SoilModes.rng(seed, run);
+            let kappa: Vec<f64> = (0..modes)
+                .map(|_| {
+                    let u: f64 = rng.random();
+                    (std::f64::consts::PI * (u - 0.5)).tan() / lateral
+                })
+                .collect();
+            // A_m on keys 1 ..= M, B_m on M + 1 ..= 2M (below the independent keys)
+            let copies: Vec<Vec<f64>> = (1..=2 * modes as u64)
+                .map(|key| self.node_values(Stream::SoilTrack { key }, seed, run, nodes))
+                .collect();
+            let (a, b) = copies.split_at(modes);
+            let scale = 1.0 / (modes as f64).sqrt();
+            for (row, &y) in out.chunks_mut(samples).zip(positions) {
+                let mut v = vec![0.0; nodes];
+                for ((am, bm), k) in a.iter().zip(b).zip(&kappa) {
+                    let (s, c) = (k * y).sin_cos();
+                    let (c, s) = (scale * c, scale * s);
+                    v.iter_mut().zip(am.iter().zip(bm)).for_each(|(g, (x, z))| *g += c * x + s * z);
+                }
+                self.interpolate(v, dx, factor, row);
+            }
+        }
         Ok(out)
     }
 }
@@ -403,7 +517,7 @@ mod tests {
             let n = 1 << 15;
             let mut surface = vec![0.0; n];
             crate::profile::rng::fill_standard_normal(7, run, 0, &mut surface);
-            let g = sv.node_values(7, run, n);
+            let g = sv.node_values(Stream::Soil, 7, run, n);
             let s = sv.log_variance().sqrt();
             // the AR(1) innovations are the soil stream's normals
             let a = sv.ar_coefficient();
@@ -431,5 +545,123 @@ mod tests {
                 other => panic!("({cv}, {l}): {other:?}"),
             }
         }
+    }
+
+    fn lateral(sv: SoilVariability, ly: f64) -> SoilVariability {
+        sv.with_lateral_correlation_length(ly).unwrap()
+    }
+
+    #[test]
+    fn across_the_row_the_limits_are_their_own_constructions() {
+        let sv = soil(0.3, 5.0);
+        let (dx, n) = (0.1, 2001);
+        // infinite L_y: every track is the run's one track, bit for bit
+        let same = lateral(sv, f64::INFINITY);
+        for factor in [false, true] {
+            let one = sv.sample(4, 9, dx, n, factor).unwrap();
+            let rows = same.sample_tracks(4, 9, dx, n, &[-3.0, 0.0, 0.76], 16, factor).unwrap();
+            for row in rows.chunks(n) {
+                assert!(crate::profile::same_bits(row, &one));
+            }
+        }
+        // L_y = 0: one stream per millimetre, whatever the other positions
+        let apart = lateral(sv, 0.0);
+        let rows = apart.sample_tracks(4, 9, dx, n, &[0.76, 0.7604, 0.761], 16, true).unwrap();
+        assert!(crate::profile::same_bits(&rows[..n], &rows[n..2 * n]));
+        assert!(rows[..n].iter().zip(&rows[2 * n..]).all(|(a, b)| a != b));
+        let alone = apart.sample_tracks(4, 9, dx, n, &[0.761], 16, true).unwrap();
+        assert!(crate::profile::same_bits(&alone, &rows[2 * n..]));
+        // a soil whose L_y is its L compares equal to the default one
+        assert_eq!(lateral(sv, 5.0), sv);
+        assert_eq!(lateral(sv, 5.0).lateral_correlation_length(), 5.0);
+        assert_ne!(lateral(sv, 2.0), sv);
+    }
+
+    #[test]
+    fn a_tracks_soil_does_not_depend_on_the_other_positions() {
+        let sv = lateral(soil(0.3, 5.0), 2.0);
+        let (dx, n) = (0.05, 4001);
+        let alone = sv.sample_tracks(1, 2, dx, n, &[0.76], 16, true).unwrap();
+        let among = sv.sample_tracks(1, 2, dx, n, &[-1.0, 0.76, 12.0], 16, true).unwrap();
+        assert!(crate::profile::same_bits(&alone, &among[n..2 * n]));
+        // at y = 0 the sines drop out: g(X, 0) = M^(-1/2) Σ A_m(X), by hand
+        let m = 4;
+        let got = sv.sample_tracks(1, 2, sv.spacing(), 50, &[0.0], m, false).unwrap();
+        let mut want = vec![0.0; 51];
+        for key in 1..=m as u64 {
+            let a = sv.node_values(Stream::SoilTrack { key }, 1, 2, 51);
+            want.iter_mut().zip(&a).for_each(|(w, a)| *w += a / (m as f64).sqrt());
+        }
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-14, "{g} vs {w}");
+        }
+    }
+
+    /// Over `runs` runs, the mean product of g on tracks p and q `lag` nodes apart,
+    /// sampled at the nodes (dx = d, so g there is the AR(1) itself: covariance s² a^lag),
+    /// against s² a^lag e^{−|Δy|/L_y}, within 4 standard errors over runs.
+    fn the_cross_covariance_is_separable(sv: SoilVariability, positions: &[f64], runs: u64) {
+        let d = sv.spacing();
+        let n = 1281;
+        let (s2, a) = (sv.log_variance(), sv.ar_coefficient());
+        let ly = sv.lateral_correlation_length();
+        let mut per_run: Vec<Vec<f64>> = Vec::new();
+        let cases: Vec<(usize, usize, usize)> = (0..positions.len())
+            .flat_map(|p| (p..positions.len()).flat_map(move |q| [0, 8, 32].map(|lag| (p, q, lag))))
+            .collect();
+        for run in 0..runs {
+            let g = sv.sample_tracks(11, run, d, n, positions, 16, false).unwrap();
+            per_run.push(
+                cases
+                    .iter()
+                    .map(|&(p, q, lag)| {
+                        let (gp, gq) = (&g[p * n..(p + 1) * n], &g[q * n..(q + 1) * n]);
+                        (0..n - lag).map(|i| gp[i] * gq[i + lag]).sum::<f64>() / (n - lag) as f64
+                    })
+                    .collect(),
+            );
+        }
+        for (c, &(p, q, lag)) in cases.iter().enumerate() {
+            let v: Vec<f64> = per_run.iter().map(|r| r[c]).collect();
+            let mean = v.iter().sum::<f64>() / runs as f64;
+            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (runs - 1) as f64).sqrt();
+            let se = sd / (runs as f64).sqrt();
+            let dy = (positions[p] - positions[q]).abs();
+            let rho = if dy == 0.0 { 1.0 } else { (-dy / ly).exp() };
+            let want = s2 * a.powi(lag as i32) * rho;
+            assert!(
+                (mean - want).abs() <= 4.0 * se + 1e-12,
+                "L_y {ly}, tracks {p} {q}, lag {lag}: {mean} vs {want} (se {se})"
+            );
+        }
+    }
+
+    #[test]
+    fn across_the_row_the_covariance_is_separable_exponential() {
+        let sv = soil(0.3, 5.0);
+        let positions = [0.0, 0.76, 2.28, 6.0];
+        // e^{−Δy/2} from 0.68 down to 0.05 between these tracks; and the limits
+        the_cross_covariance_is_separable(lateral(sv, 2.0), &positions, 300);
+        the_cross_covariance_is_separable(lateral(sv, 0.0), &positions, 300);
+        the_cross_covariance_is_separable(lateral(sv, f64::INFINITY), &positions, 60);
+    }
+
+    #[test]
+    fn bad_lateral_inputs_are_refused_naming_them() {
+        let name = |e: Error| match e {
+            Error::InvalidParameter { name, .. } => name,
+            other => panic!("{other:?}"),
+        };
+        let sv = soil(0.3, 5.0);
+        for ly in [-1.0, f64::NAN, f64::NEG_INFINITY] {
+            let e = sv.with_lateral_correlation_length(ly).unwrap_err();
+            assert_eq!(name(e), "soil.lateral_correlation_length");
+        }
+        assert_eq!(name(sv.sample_tracks(0, 0, 0.1, 10, &[0.0], 0, true).unwrap_err()), "modes");
+        assert_eq!(name(sv.sample_tracks(0, 0, 0.1, 10, &[0.0], 257, true).unwrap_err()), "modes");
+        assert_eq!(name(sv.sample_tracks(0, 0, 0.1, 10, &[f64::NAN], 16, true).unwrap_err()), "positions[0]");
+        assert_eq!(name(sv.sample_tracks(0, 0, 0.1, 10, &[], 16, true).unwrap_err()), "positions");
+        assert_eq!(name(sv.sample_tracks(0, 0, 0.0, 10, &[0.0], 16, true).unwrap_err()), "dx");
+        assert!(sv.sample_tracks(0, 0, 0.1, 0, &[0.0, 1.0], 16, true).unwrap().is_empty());
     }
 }
