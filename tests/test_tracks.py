@@ -279,3 +279,123 @@ def test_bad_soil_inputs_name_the_parameter(make, parameter: str) -> None:
     with pytest.raises(tv.ParameterError) as err:
         make()
     assert err.value.parameter == parameter
+
+
+# ---- a survey of parallel lines (docs/model.md §3.9) ----
+
+
+def survey_lines() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Four lines at y = -0.76, 0, 0.76, 1.52 m on an uneven x (0 to 60 m), each its own
+    sum of sines."""
+    rng = np.random.default_rng(3)
+    x = np.sort(np.concatenate([[0.0, 60.0], rng.uniform(0.0, 60.0, 1198)]))
+    y = np.array([-0.76, 0.0, 0.76, 1.52])
+    z = np.stack([0.01 * np.sin((j + 1.3) * x) + 0.004 * np.cos(0.7 * x + j) for j in range(4)])
+    return x, y, z
+
+
+def test_a_survey_across_the_row_reads_its_lines_and_interpolates_between_them() -> None:
+    x, y, z = survey_lines()
+    field = tv.Field.measured(x, z, y=y)
+    length, dx = 50.0, 0.05
+    # at a line's position, that line resampled, bit for bit (the default coherence)
+    rows = field.sample_tracks(length, dx, 0, list(y))
+    for j in range(4):
+        alone = tv.Field.measured(x, z[j]).sample(length, dx, 0)
+        assert np.array_equal(rows[j], alone), j
+    # one track (sample, a simulation) is the line at y = 0, whatever the seed
+    assert np.array_equal(field.sample(length, dx, 7, run=3), rows[1])
+    assert np.array_equal(field.survey_z, z[1])
+    # between the lines, linear in y then in x (numpy's interp, independently)
+    xs = np.arange(rows.shape[1]) * dx + x[0]
+    for pos in (-0.5, 0.2, 1.0, 1.52):
+        j = min(int(np.searchsorted(y, pos, side="right")) - 1, 2)
+        t = (pos - y[j]) / (y[j + 1] - y[j])
+        want = np.interp(xs, x, (1 - t) * z[j] + t * z[j + 1])
+        got = field.sample_tracks(length, dx, 0, [pos])[0]
+        assert np.allclose(got, want, rtol=0, atol=1e-16), pos
+    # the track at 0.2 m is the same whatever the other positions, and so is "identical"
+    among = field.sample_tracks(length, dx, 0, [1.0, 0.2, -0.76], coherence="surveyed")
+    assert np.array_equal(among[1], field.sample_tracks(length, dx, 0, [0.2])[0])
+    same = field.sample_tracks(length, dx, 0, [-0.5, 1.0], coherence="identical")
+    assert np.array_equal(same[0], rows[1]) and np.array_equal(same[1], rows[1])
+
+
+def test_a_survey_across_the_row_travels_through_tables_pickles_and_csv(tmp_path) -> None:
+    import pickle
+
+    x, y, z = survey_lines()
+    field = tv.Field.measured(x[:50], z[:, :50], y=y)
+    d = field.to_dict()
+    assert d["y"] == y.tolist() and np.array_equal(np.array(d["z"]), z[:, :50])
+    assert tv.Field.from_dict(d) == field
+    assert pickle.loads(pickle.dumps(field)) == field
+    assert np.array_equal(field.survey_y, y) and np.array_equal(field.survey_lines, z[:, :50])
+    assert "4 lines from -0.76 to 1.52 m" in repr(field)
+    one = tv.Field.measured(x[:50], z[1, :50])
+    assert one.survey_y is None and one.survey_lines is None
+    assert one != field and "y" not in one.to_dict()
+    # a CSV of x and one column per line, the header giving each line's y
+    path = tmp_path / "lines.csv"
+    body = "\n".join(
+        ",".join(repr(float(v)) for v in row) for row in np.vstack([x[:50], z[:, :50]]).T
+    )
+    path.write_text("# four lines\nx,-0.76,0,0.76,1.52\n" + body + "\n")
+    read = tv.Field.from_csv(path)
+    assert read == field
+    # and as a TOML field, relative to its file
+    from tillvib.field import as_field
+
+    assert as_field({"measured": "lines.csv"}, base_dir=tmp_path) == field
+    bad = tmp_path / "short.csv"
+    bad.write_text("x,-0.76,0\n0,0,0\n1,0.01\n")
+    with pytest.raises(tv.ParameterError) as err:
+        tv.Field.from_csv(bad)
+    assert err.value.parameter == "path" and "line 3" in str(err.value)
+    assert "3, x and one per line" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("make", "parameter"),
+    [
+        (lambda x, y, z: tv.Field.measured(x, z[:, :-1], y=y), "z"),
+        (lambda x, y, z: tv.Field.measured(x, z[0], y=y), "z"),
+        (lambda x, y, z: tv.Field.measured(x, z[:1], y=y[:1]), "y"),
+        (lambda x, y, z: tv.Field.measured(x, z, y=y + 1.0), "y"),
+        (lambda x, y, z: tv.Field.measured(x, z, y=y[::-1]), "y[1]"),
+        (lambda x, y, z: tv.Field.measured(x, z, y=[-0.76, 0.0, np.nan, 1.52]), "y[2]"),
+        (lambda x, y, z: tv.Field.measured(x, z, y="0,1"), "y"),
+        (lambda x, y, z: tv.Field.measured(x, np.where(z == z[2, 7], np.inf, z), y=y), "z[2][7]"),
+        (
+            lambda x, y, z: tv.Field.measured(x, z, y=y).sample_tracks(50.0, 0.1, 0, [1.6]),
+            "positions[0]",
+        ),
+        (
+            lambda x, y, z: tv.Field.measured(x, z, y=y).sample_tracks(
+                50.0, 0.1, 0, [0.0], coherence="isotropic"
+            ),
+            "coherence",
+        ),
+        (
+            lambda x, y, z: tv.Field.measured(x, z, y=y).coherence_at(1.0, 0.5, "surveyed"),
+            "coherence",
+        ),
+        (
+            lambda x, y, z: tv.Field.measured(x, z[0]).sample_tracks(
+                50.0, 0.1, 0, [0.0], coherence="surveyed"
+            ),
+            "coherence",
+        ),
+        (
+            lambda x, y, z: tv.Field.iso8608("C").sample_tracks(
+                50.0, 0.05, 0, [0.0], coherence="surveyed"
+            ),
+            "coherence",
+        ),
+    ],
+)
+def test_bad_surveys_across_the_row_name_the_parameter(make, parameter: str) -> None:
+    x, y, z = survey_lines()
+    with pytest.raises(tv.ParameterError) as err:
+        make(x, y, z)
+    assert err.value.parameter == parameter, str(err.value)

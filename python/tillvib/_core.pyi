@@ -812,6 +812,7 @@ class Field:
         x: npt.NDArray[np.float64] | None = None,
         z: npt.NDArray[np.float64] | None = None,
         soil: SoilVariability | None = None,
+        y: npt.NDArray[np.float64] | None = None,
     ) -> Field: ...
     @property
     def soil(self) -> SoilVariability | None:
@@ -836,7 +837,19 @@ class Field:
         """Surveyed positions of a measured field, m, else None."""
     @property
     def survey_z(self) -> npt.NDArray[np.float64] | None:
-        """Surveyed heights of a measured field, m, else None."""
+        """Surveyed heights of a measured field, m (of a survey across the row, its track
+        at y = 0), else None.
+        """
+    @property
+    def survey_y(self) -> npt.NDArray[np.float64] | None:
+        """The lateral positions of a survey's parallel lines, m (None unless a survey
+        across the row).
+        """
+    @property
+    def survey_lines(self) -> npt.NDArray[np.float64] | None:
+        """The heights of a survey's parallel lines, m, one row per line on survey_x (None
+        unless a survey across the row; survey_z is then their track at y = 0).
+        """
     def psd_at(self, n: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """One-sided G_d(n), m^3, elementwise over an array of n (cycles/m); 0 outside the band."""
     def variance(self) -> float:
@@ -867,7 +880,7 @@ class Field:
         seed: int,
         run: int,
         positions: list[float],
-        coherence: str,
+        coherence: str | None,
         directions: int | None = None,
         omega_p: float | None = None,
         p: float | None = None,

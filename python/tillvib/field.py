@@ -197,10 +197,10 @@ def phi_from_gd(gd0: float, w: float, omega: float = 1.0) -> float:
     return gd0 * float((n / N0) ** (-w)) / (2.0 * math.pi)
 
 
-def _coherence_args(coherence: Any) -> tuple[str, dict[str, float]]:
+def _coherence_args(coherence: Any) -> tuple[str | None, dict[str, float]]:
     """The core's (name, parameters) of a coherence given as a name or as a mapping of
-    the parametric form's omega_p, p and alpha."""
-    if isinstance(coherence, str):
+    the parametric form's omega_p, p and alpha (``None``: the field's own default)."""
+    if coherence is None or isinstance(coherence, str):
         return coherence, {}
     if isinstance(coherence, Mapping):
         extra = sorted(set(coherence) - {"omega_p", "p", "alpha"})
@@ -210,7 +210,7 @@ def _coherence_args(coherence: Any) -> tuple[str, dict[str, float]]:
     raise invalid(
         "coherence",
         coherence,
-        'must be "isotropic", "chrono", "identical", "independent" '
+        'must be "isotropic", "chrono", "identical", "independent", "surveyed" '
         "or a mapping of omega_p, p and alpha",
     )
 
@@ -264,15 +264,45 @@ class Field(_CoreField):
         )
 
     @classmethod
-    def measured(cls, x: npt.ArrayLike, z: npt.ArrayLike, soil: Any = None) -> Field:
+    def measured(
+        cls,
+        x: npt.ArrayLike,
+        z: npt.ArrayLike,
+        soil: Any = None,
+        y: npt.ArrayLike | None = None,
+    ) -> Field:
         """A surveyed profile: heights ``z`` (m) at strictly increasing positions
-        ``x`` (m), evenly spaced or not (sampling interpolates linearly)."""
+        ``x`` (m), evenly spaced or not (sampling interpolates linearly).
+
+        A survey of parallel lines across the row gives ``y``, the lines' strictly
+        increasing lateral positions (m, spanning 0), and ``z`` of shape ``(len(y),
+        len(x))``, one row per line on the common ``x``. :meth:`sample_tracks` then reads
+        a track at any position between the outer lines, linear in y between the two
+        lines beside it (a line's own position reads it, bit for bit), and everything
+        that reads one track (:meth:`sample`, :meth:`psd_at`, a simulation) reads the
+        track at y = 0 (docs/model.md §3.9)."""
         if np.ndim(x) != 1 and not isinstance(x, (str, bytes)):
             raise invalid("x", x, "must be a sequence of positions, m")
         xa = np.ascontiguousarray(check.numbers("x", x, finite=False).ravel())
-        za = np.ascontiguousarray(check.numbers("z", z, finite=False).ravel())
-        out = cls("measured", x=xa, z=za, soil=as_soil(soil))
-        _warn_steep(xa, za)
+        if y is None:
+            za = np.ascontiguousarray(check.numbers("z", z, finite=False).ravel())
+            out = cls("measured", x=xa, z=za, soil=as_soil(soil))
+            _warn_steep(xa, za)
+            return out
+        if np.ndim(y) != 1 or isinstance(y, (str, bytes)):
+            raise invalid("y", y, "must be a sequence of the lines' lateral positions, m")
+        ya = np.ascontiguousarray(check.numbers("y", y, finite=False).ravel())
+        zs = check.numbers("z", z, finite=False)
+        if zs.shape != (ya.size, xa.size):
+            raise invalid(
+                "z",
+                f"shape {zs.shape}",
+                f"must be one row of {xa.size} heights (one per x) for each of the "
+                f"{ya.size} lines in y: shape ({ya.size}, {xa.size})",
+            )
+        out = cls("measured", x=xa, z=np.ascontiguousarray(zs.ravel()), y=ya, soil=as_soil(soil))
+        for line in zs:
+            _warn_steep(xa, line)
         return out
 
     def with_soil(self, soil: Any) -> Field:
@@ -296,11 +326,16 @@ class Field(_CoreField):
         numbers (``2_0``, a third column, a stray character or a NUL byte is an error
         naming the line). The file must be a regular UTF-8 text file of at most
         :data:`tillvib.files.MAX_TEXT_BYTES` bytes (not a pipe or a device).
+
+        A survey of parallel lines across the row has a header naming x and then each
+        line's lateral position in metres (``x,-0.76,0,0.76``), and one column of heights
+        per line: :meth:`measured` with ``y``.
         """
 
         xs: list[float] = []
         zs: list[float] = []
         header_seen = False
+        ys: list[float] | None = None
         path = check.path("path", path)
         what = "a CSV file of x, z in m"
         try:
@@ -321,11 +356,24 @@ class Field(_CoreField):
             if not xs and not header_seen and all(v is None for v in values) and _is_header(line):
                 header_seen = True
                 continue
-            if len(parts) != 2 or any(v is None for v in values):
+            if (
+                not xs
+                and not header_seen
+                and len(parts) > 2
+                and values[0] is None
+                and _is_header(parts[0])
+                and all(v is not None for v in values[1:])
+            ):
+                header_seen = True
+                ys = values[1:]  # type: ignore[assignment]
+                continue
+            columns = 2 if ys is None else 1 + len(ys)
+            if len(parts) != columns or any(v is None for v in values):
+                want = "two, x and z" if ys is None else f"{columns}, x and one per line"
                 problem = (
-                    f"has {len(parts)} columns; give two, x and z"
-                    if len(parts) != 2 and all(v is not None for v in values)
-                    else "is not two numbers x, z"
+                    f"has {len(parts)} columns; give {want}"
+                    if len(parts) != columns and all(v is not None for v in values)
+                    else ("is not two numbers x, z" if ys is None else f"is not {columns} numbers")
                 )
                 raise invalid(
                     "path",
@@ -335,8 +383,11 @@ class Field(_CoreField):
                     line=lineno,
                 ) from None
             xs.append(values[0])  # type: ignore[arg-type]
-            zs.append(values[1])  # type: ignore[arg-type]
-        return cls.measured(xs, zs)
+            zs.extend(values[1:])  # type: ignore[arg-type]
+        if ys is None:
+            return cls.measured(xs, zs)
+        lines = np.asarray(zs, dtype=float).reshape(len(xs), len(ys)).T
+        return cls.measured(xs, lines, y=ys)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Field:
@@ -348,7 +399,7 @@ class Field(_CoreField):
         known = {
             "iso8608": {"kind", "class", "w", "band", "soil"},
             "psd": {"kind", "gd0", "w", "band", "soil"},
-            "measured": {"kind", "x", "z", "soil"},
+            "measured": {"kind", "x", "y", "z", "soil"},
         }
         if not isinstance(kind, str) or kind not in known:
             raise invalid("kind", kind, "must be 'iso8608', 'psd' or 'measured'")
@@ -364,7 +415,7 @@ class Field(_CoreField):
             if "gd0" not in d:
                 raise missing("gd0", "G_d(n0) in m^3")
             return cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"), soil)
-        return cls.measured(d.get("x", []), d.get("z", []), soil)
+        return cls.measured(d.get("x", []), d.get("z", []), soil, d.get("y"))
 
     def to_dict(self) -> dict[str, Any]:
         """A plain, JSON/TOML-ready description that :meth:`from_dict` turns back into
@@ -372,11 +423,13 @@ class Field(_CoreField):
         out: dict[str, Any]
         if self.kind == "measured":
             assert self.survey_x is not None and self.survey_z is not None
-            out = {
-                "kind": "measured",
-                "x": self.survey_x.tolist(),
-                "z": self.survey_z.tolist(),
-            }
+            out = {"kind": "measured", "x": self.survey_x.tolist()}
+            if self.survey_y is None:
+                out["z"] = self.survey_z.tolist()
+            else:
+                assert self.survey_lines is not None
+                out["y"] = self.survey_y.tolist()
+                out["z"] = self.survey_lines.tolist()
         else:
             band = [float(self.band[0]), float(self.band[1])]
             if self.kind == "iso8608":
@@ -440,7 +493,7 @@ class Field(_CoreField):
         seed: int,
         positions: Any,
         run: int = 0,
-        coherence: str | Mapping[str, float] = "isotropic",
+        coherence: str | Mapping[str, float] | None = None,
         directions: int | None = None,
     ) -> npt.NDArray[np.float64]:
         """Heights (m) at x = i·dx covering [0, length] along tracks at the lateral
@@ -451,7 +504,10 @@ class Field(_CoreField):
         ``"chrono"`` (the road-vehicle parametric form with the ISO class's parameters),
         ``{"omega_p": …, "p": …, "alpha": …}`` (that form with yours), ``"identical"``
         (every track :meth:`sample`) or ``"independent"`` — built from ``directions``
-        random delays per run (default 16). See docs/profiles.md, *Across the row*."""
+        random delays per run (default 16); ``"surveyed"`` reads a survey of parallel
+        lines (:meth:`measured` with ``y``) between its lines. The default is
+        ``"surveyed"`` for such a survey, else ``"isotropic"``. See docs/profiles.md,
+        *Across the row*."""
         if isinstance(positions, (str, bytes, Mapping)) or not isinstance(
             positions, (Iterable, np.ndarray)
         ):
@@ -495,6 +551,10 @@ class Field(_CoreField):
         cross-spectral density of the two tracks over their common PSD. Broadcasts; a
         float for scalars."""
         name, params = _coherence_args(coherence)
+        if name is None:
+            raise invalid(
+                "coherence", None, 'give a coherence model ("isotropic", "chrono", a mapping, ...)'
+            )
         a, b = np.broadcast_arrays(np.asarray(n, dtype=float), np.asarray(dy, dtype=float))
         out = super()._coherence_at(name, np.array(a, order="C"), np.array(b, order="C"), **params)
         return float(out) if a.ndim == 0 else out

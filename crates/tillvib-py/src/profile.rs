@@ -34,7 +34,7 @@ pub struct PyField {
 #[pymethods]
 impl PyField {
     #[new]
-    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None, soil=None))]
+    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None, soil=None, y=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         kind: &str,
@@ -45,6 +45,7 @@ impl PyField {
         x: Option<PyReadonlyArray1<'_, f64>>,
         z: Option<PyReadonlyArray1<'_, f64>>,
         soil: Option<PyRef<'_, PySoilVariability>>,
+        y: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<Self> {
         let band = band.unwrap_or(DEFAULT_BAND);
         let missing = |name: &str, hint: &str| {
@@ -62,7 +63,12 @@ impl PyField {
             "measured" => {
                 let x = x.ok_or_else(|| missing("x", "give the surveyed positions, m"))?;
                 let z = z.ok_or_else(|| missing("z", "give the surveyed heights, m"))?;
-                Field::measured(slice("x", &x)?, slice("z", &z)?).py()?
+                match y {
+                    Some(y) => {
+                        Field::measured_across(slice("x", &x)?, slice("y", &y)?, slice("z", &z)?).py()?
+                    }
+                    None => Field::measured(slice("x", &x)?, slice("z", &z)?).py()?,
+                }
             }
             other => {
                 return Err(crate::errors::to_py(Error::invalid(
@@ -123,10 +129,29 @@ impl PyField {
         self.inner.survey().map(|m| PyArray1::from_slice(py, m.x()))
     }
 
-    /// Surveyed heights of a measured field, m, else None.
+    /// Surveyed heights of a measured field, m (of a survey across the row, its track
+    /// at y = 0), else None.
     #[getter]
     fn survey_z<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         self.inner.survey().map(|m| PyArray1::from_slice(py, m.z()))
+    }
+
+    /// The lateral positions of a survey's parallel lines, m (None unless a survey
+    /// across the row).
+    #[getter]
+    fn survey_y<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.survey().and_then(|m| m.lines_y()).map(|y| PyArray1::from_slice(py, y))
+    }
+
+    /// The heights of a survey's parallel lines, m, one row per line on survey_x (None
+    /// unless a survey across the row; survey_z is then their track at y = 0).
+    #[getter]
+    fn survey_lines<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(m) = self.inner.survey() else { return Ok(None) };
+        match (m.lines_y(), m.lines_z()) {
+            (Some(y), Some(z)) => rows_array(py, y.len(), m.x().len(), z.to_vec()).map(Some),
+            _ => Ok(None),
+        }
     }
 
     /// One-sided G_d(n), m^3, elementwise over an array of n (cycles/m); 0 outside the band.
@@ -199,7 +224,9 @@ impl PyField {
     /// surface across the row: one row per position, the same bits whatever the other
     /// positions. `coherence` is "identical", "independent", "isotropic", "chrono" (the
     /// field's ISO class's parameters) or "parametric" with `omega_p`, `p`, `alpha`;
-    /// `directions` random delays per run build it (default 16; see docs/profiles.md).
+    /// `directions` random delays per run build it (default 16; see docs/profiles.md);
+    /// "surveyed" reads a survey's parallel lines; None the field's default (surveyed
+    /// for a survey across the row, else isotropic).
     #[pyo3(name = "_sample_tracks", signature = (length, dx, seed, run, positions, coherence, directions=None, omega_p=None, p=None, alpha=None))]
     #[allow(clippy::too_many_arguments)]
     fn sample_tracks<'py>(
@@ -210,14 +237,17 @@ impl PyField {
         seed: u64,
         run: u64,
         positions: Vec<f64>,
-        coherence: &str,
+        coherence: Option<&str>,
         directions: Option<usize>,
         omega_p: Option<f64>,
         p: Option<f64>,
         alpha: Option<f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let field = &self.inner;
-        let coherence = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
+        let coherence = match coherence {
+            Some(name) => Coherence::named(name, field.iso_class(), omega_p, p, alpha).py()?,
+            None => field.default_coherence(),
+        };
         let n = profile::sample_count(length, dx).py()?;
         let directions = directions.unwrap_or(profile::lateral::DEFAULT_DIRECTIONS);
         let work = || field.sample_tracks(length, dx, seed, run, &positions, &coherence, directions);
@@ -256,6 +286,14 @@ impl PyField {
         let field = &self.inner;
         let c = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
         let w = field.track_waviness(&c).py()?;
+        if matches!(c, Coherence::Surveyed) {
+            return Err(crate::errors::to_py(Error::invalid(
+                "coherence",
+                "surveyed",
+                "has no model to evaluate: a survey's coherence is in its lines (estimate it from \
+                 sample_tracks, e.g. with scipy.signal.coherence)",
+            )));
+        }
         let (n, dy) = (n.as_array(), dy.as_array());
         if n.shape() != dy.shape() {
             return Err(crate::errors::to_py(Error::invalid(
@@ -292,7 +330,17 @@ impl PyField {
     fn base_repr(&self) -> String {
         let (lo, hi) = self.inner.band();
         match (self.inner.survey(), self.inner.iso_class(), self.inner.spectrum()) {
-            (Some(m), _, _) => format!("Field.measured({} points over {:.6} m)", m.x().len(), m.span()),
+            (Some(m), _, _) => match m.lines_y() {
+                Some(y) => format!(
+                    "Field.measured({} points over {:.6} m, {} lines from {} to {} m)",
+                    m.x().len(),
+                    m.span(),
+                    y.len(),
+                    y[0],
+                    y[y.len() - 1]
+                ),
+                None => format!("Field.measured({} points over {:.6} m)", m.x().len(), m.span()),
+            },
             (None, Some(c), Some(s)) => {
                 format!("Field.iso8608({:?}, w={}, band=({lo}, {hi}))", c.letter(), s.w())
             }

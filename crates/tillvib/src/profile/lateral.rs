@@ -75,6 +75,10 @@ pub enum Coherence {
     /// s K₁(s)). Exact for an isotropic power-law surface; the band edges of the
     /// tracks' spectrum are the field's own, not an isotropic band's.
     Isotropic,
+    /// A survey's own lines ([`super::Measured::across`]), read linearly between them;
+    /// only a survey across the row takes it, and it has no model to evaluate
+    /// ([`Coherence::at`] gives NaN).
+    Surveyed,
     /// The road-vehicle parametric coherence ρ = [1 + (2π n |Δy| / Ω_p)^α]^(−p) (the form
     /// Project Chrono's RandomSurfaceTerrain uses, there with α = the waviness w = 2 and
     /// per-class Ω_p, p: [`Coherence::chrono`]). Valid (positive definite in Δy) for
@@ -163,6 +167,7 @@ impl Coherence {
             "identical" => Ok(Coherence::Identical),
             "independent" => Ok(Coherence::Independent),
             "isotropic" => Ok(Coherence::Isotropic),
+            "surveyed" => Ok(Coherence::Surveyed),
             "chrono" => match class {
                 Some(class) => Coherence::chrono(class),
                 None => Err(Error::invalid(
@@ -184,7 +189,7 @@ impl Coherence {
             other => Err(Error::invalid(
                 "coherence",
                 other,
-                "must be one of identical, independent, isotropic, chrono, parametric",
+                "must be one of identical, independent, isotropic, chrono, parametric, surveyed",
             )),
         }
     }
@@ -203,6 +208,7 @@ impl Coherence {
                 }
             }
             Coherence::Isotropic => matern(0.5 * w, s),
+            Coherence::Surveyed => f64::NAN,
             Coherence::Parametric { omega_p, p, alpha } => (1.0 + (s / omega_p).powf(alpha)).powf(-p),
         }
     }
@@ -213,7 +219,7 @@ impl Coherence {
     /// limits (they are not built from delays).
     pub fn delay<G: rand::Rng + ?Sized>(&self, w: f64, rng: &mut G) -> f64 {
         let u = match *self {
-            Coherence::Identical | Coherence::Independent => 0.0,
+            Coherence::Identical | Coherence::Independent | Coherence::Surveyed => 0.0,
             // Student's t with w degrees of freedom over √w: Z/√V, V ~ χ²_w
             Coherence::Isotropic => {
                 let z: f64 = rng.sample(StandardNormal);

@@ -132,6 +132,24 @@ impl Field {
         Ok(Field { source: Source::Measured(Measured::new(x, z)?), soil: None })
     }
 
+    /// A survey of parallel lines across the row ([`Measured::across`]): lines at
+    /// lateral positions `y`, their heights `z` line after line on the common `x`. Read
+    /// along one track it is the track at y = 0; [`Field::sample_tracks`] with
+    /// [`Coherence::Surveyed`] reads any track between the lines.
+    pub fn measured_across(x: &[f64], y: &[f64], z: &[f64]) -> Result<Field> {
+        Ok(Field { source: Source::Measured(Measured::across(x, y, z)?), soil: None })
+    }
+
+    /// The coherence [`Field::sample_tracks`] reads this field with when none is
+    /// given: [`Coherence::Surveyed`] for a survey across the row, else
+    /// [`Coherence::Isotropic`].
+    pub fn default_coherence(&self) -> Coherence {
+        match &self.source {
+            Source::Measured(m) if m.lines_y().is_some() => Coherence::Surveyed,
+            _ => Coherence::Isotropic,
+        }
+    }
+
     /// This field with soil variability `soil` along the row (None: uniform soil).
     pub fn with_soil(mut self, soil: Option<SoilVariability>) -> Field {
         self.soil = soil;
@@ -408,6 +426,12 @@ impl Field {
                 let (first, rest) = data.split_at_mut(n);
                 rest.chunks_mut(n).for_each(|row| row.copy_from_slice(first));
             }
+            Coherence::Surveyed => {
+                // track_waviness has refused all but a survey across the row
+                if let Some(m) = self.survey() {
+                    m.tracks_into(positions, dx, &mut data)?;
+                }
+            }
             Coherence::Independent => {
                 for (row, &y) in data.chunks_mut(n).zip(positions) {
                     synth.generate_keyed(seed, run, lateral::independent_key(y), 0.0, row);
@@ -442,6 +466,19 @@ impl Field {
     pub fn track_waviness(&self, coherence: &Coherence) -> Result<f64> {
         match (&self.source, coherence) {
             (_, Coherence::Identical) => Ok(0.0),
+            (Source::Measured(m), Coherence::Surveyed) if m.lines_y().is_some() => Ok(0.0),
+            (Source::Measured(_), Coherence::Surveyed) => Err(Error::invalid(
+                "coherence",
+                "surveyed",
+                "reads a survey of parallel lines: this measured field is one line (give y and \
+                 one row of z per line), so only coherence identical reads it",
+            )),
+            (Source::Spectral { .. }, Coherence::Surveyed) => Err(Error::invalid(
+                "coherence",
+                "surveyed",
+                "reads a survey of parallel lines (Field.measured with y): give a coherence \
+                 model for a synthetic field",
+            )),
             (Source::Spectral { spectrum, .. }, Coherence::Isotropic)
                 if spectrum.w() < lateral::MIN_ISOTROPIC_W =>
             {
@@ -457,10 +494,14 @@ impl Field {
                 ))
             }
             (Source::Spectral { spectrum, .. }, _) => Ok(spectrum.w()),
-            (Source::Measured(_), _) => Err(Error::invalid(
+            (Source::Measured(m), _) => Err(Error::invalid(
                 "coherence",
                 format!("{coherence:?}"),
-                "a measured field is one surveyed track: read it with coherence identical",
+                if m.lines_y().is_some() {
+                    "a survey across the row is its lines: read it with coherence surveyed (or identical)"
+                } else {
+                    "a measured field is one surveyed track: read it with coherence identical"
+                },
             )),
         }
     }
@@ -496,7 +537,9 @@ impl Field {
                 let reach = n_samples.saturating_sub(1) as f64 * dx;
                 Inner::Spectral(Box::new(Surface::new(spectrum, reach)?))
             }
-            Source::Measured(m) => Inner::Measured(m.clone()),
+            // its one track (a survey's lines stay with the field: a simulation's
+            // threads each hold a synthesizer)
+            Source::Measured(m) => Inner::Measured(m.one_track()),
         };
         Ok(Synthesizer { n_samples, dx, inner })
     }
@@ -855,6 +898,42 @@ mod tests {
         let mut far = vec![0.0; 1601];
         s.generate_keyed(5, 2, 0, 100.0, &mut far);
         assert!(same_bits(&far, &all[1600..]));
+    }
+
+    #[test]
+    fn a_survey_across_the_row_is_read_surveyed_by_default_and_as_its_middle_track_alone() {
+        let x: Vec<f64> = (0..401).map(|i| i as f64 * 0.05).collect();
+        let y = [-0.76, 0.0, 0.5];
+        let z: Vec<f64> =
+            (0..3).flat_map(|j| x.iter().map(move |x| (x * (j + 2) as f64).cos() / 50.0)).collect();
+        let f = Field::measured_across(&x, &y, &z).unwrap();
+        assert_eq!(f.default_coherence(), Coherence::Surveyed);
+        assert_eq!(class_c().default_coherence(), Coherence::Isotropic);
+        assert_eq!(Field::measured(&x, &z[..401]).unwrap().default_coherence(), Coherence::Isotropic);
+        let rows = f.sample_tracks(20.0, 0.1, 0, 0, &[-0.76, 0.0, 0.25], &Coherence::Surveyed, 16).unwrap();
+        let one = f.sample(20.0, 0.1, 0, 0).unwrap();
+        let n = one.len();
+        let mut want = vec![0.0; 3 * n];
+        f.survey().unwrap().tracks_into(&[-0.76, 0.0, 0.25], 0.1, &mut want).unwrap();
+        assert!(same_bits(&rows, &want));
+        // the field's one track (sample, a simulation) is the line at y = 0
+        assert!(same_bits(&rows[n..2 * n], &one));
+        let same = f.sample_tracks(20.0, 0.1, 0, 0, &[-0.76, 0.5], &Coherence::Identical, 16).unwrap();
+        assert!(same_bits(&same[..n], &one) && same_bits(&same[n..], &one));
+        let name = |e: Error| match e {
+            Error::InvalidParameter { name, .. } => name,
+            other => panic!("{other:?}"),
+        };
+        let refused = f.sample_tracks(20.0, 0.1, 0, 0, &[0.0], &Coherence::Isotropic, 16).unwrap_err();
+        assert!(refused.to_string().contains("surveyed"), "{refused}");
+        assert_eq!(
+            name(class_c().sample_tracks(30.0, 0.1, 0, 0, &[0.0], &Coherence::Surveyed, 16).unwrap_err()),
+            "coherence"
+        );
+        assert_eq!(
+            name(f.sample_tracks(20.0, 0.1, 0, 0, &[0.6], &Coherence::Surveyed, 16).unwrap_err()),
+            "positions[0]"
+        );
     }
 
     #[test]
