@@ -225,6 +225,9 @@ def test_the_soils_limits_and_its_bits() -> None:
     rows = SOIL.sample_tracks(3, 1, 0.1, 500, [-1.0, 0.76, 9.0], factor=False)
     alone = SOIL.sample_tracks(3, 1, 0.1, 500, [0.76], factor=False, modes=16)
     assert np.array_equal(rows[1], alone[0])
+    # and it is the same soil at every dx: at X = 0.1 i from a read at dx = 0.05
+    fine = SOIL.sample_tracks(3, 1, 0.05, 999, [-1.0, 0.76, 9.0], factor=False)
+    assert np.allclose(fine[:, ::2], rows, rtol=0, atol=1e-15)
     assert along.lateral_correlation_length == 5.0
     assert tv.SoilVariability(0.3, 5.0, lateral_correlation_length=5.0) == along
     assert SOIL != along
