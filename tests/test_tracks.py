@@ -7,6 +7,7 @@ other positions and dx."""
 from __future__ import annotations
 
 import math
+import tempfile
 
 import numpy as np
 import pytest
@@ -402,3 +403,147 @@ def test_bad_surveys_across_the_row_name_the_parameter(make, parameter: str) -> 
     with pytest.raises(tv.ParameterError) as err:
         make(x, y, z)
     assert err.value.parameter == parameter, str(err.value)
+
+
+# ---- a field read along one track across the row (docs/model.md §3.9) ----
+
+
+@pytest.mark.parametrize("coherence", ["isotropic", "chrono", "independent"])
+def test_a_track_of_a_field_is_that_row_for_every_reader(coherence: str) -> None:
+    from tillvib.montecarlo import monte_carlo
+
+    field = tv.Field.iso8608("C", soil=SOIL)
+    track = field.track(0.76, coherence=coherence, directions=8)
+    rows = field.sample_tracks(
+        30.0, 0.05, 4, [-1.52, 0.76], run=2, coherence=coherence, directions=8
+    )
+    assert np.array_equal(track.sample(30.0, 0.05, 4, run=2), rows[1])
+    assert np.array_equal(track.sample_runs(30.0, 0.05, 4, [0, 2])[1], rows[1])
+    # a simulation rides on it: the run's profile is the track, its soil the soil's track
+    imp = tv.Implement.preset("row-unit")
+    speed, dt = 3.0, 2e-3
+    tr = tv.simulate(imp, track, speed, 8.0, dt=dt, seed=4, run=2)
+    dx = tr.surface_dx
+    ref = track.sample((tr.surface.size - 1) * dx, dx, 4, run=2)
+    assert ref.size == tr.surface.size
+    assert np.allclose(tr.surface, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    assert not np.allclose(tr.surface, field.sample((ref.size - 1) * dx, dx, 4, run=2))
+    plain = tv.simulate(imp, field, speed, 8.0, dt=dt, seed=4, run=2)
+    assert not np.array_equal(tr.depth_deviation, plain.depth_deviation)
+    # the track's law is the field's: the same analytic figures
+    assert imp.depth_variance(speed, track) == imp.depth_variance(speed, field)
+    if coherence == "isotropic":
+        # and batches and campaigns on it keep their bits across threads and shards
+        a = tv.batch(imp, track, speed, 6.0, runs=12, seed=5, threads=1).stats
+        b = tv.batch(imp, track, speed, 6.0, runs=12, seed=5, threads=2).stats
+        assert np.array_equal(a["rms_depth_deviation"], b["rms_depth_deviation"])
+        c = monte_carlo(imp, track, speed, 6.0, 12, seed=5, shard_size=5, progress=False)
+        assert np.array_equal(c.table["rms_depth_deviation"], a["rms_depth_deviation"])
+        # a checkpointed campaign stores the track with its shards and resumes onto it
+        with tempfile.TemporaryDirectory() as tmp:
+            kw = {"seed": 5, "shard_size": 5, "checkpoint": tmp, "progress": False}
+            first = monte_carlo(imp, track, speed, 6.0, 12, **kw)
+            again = monte_carlo(imp, track, speed, 6.0, 12, **kw)
+            assert np.array_equal(first.table["rms_depth_deviation"], a["rms_depth_deviation"])
+            assert np.array_equal(again.table["rms_depth_deviation"], a["rms_depth_deviation"])
+            with pytest.raises(tv.ParameterError, match=r"field\.track\.y"):  # another campaign
+                monte_carlo(imp, field.track(0.5), speed, 6.0, 12, **kw)
+
+
+def test_a_linear_campaign_on_a_track_matches_the_fields_analytic_sigma() -> None:
+    from tillvib import campaign_stats
+    from tillvib.montecarlo import monte_carlo
+
+    imp = tv.Implement.preset("row-unit")
+    field = tv.Field.iso8608("C", soil=SOIL)
+    track = field.track(2.28)
+    r = monte_carlo(imp, track, 3.0, 20.0, 48, seed=31, model="linear", progress=False)
+    rms = campaign_stats.rms_interval(r.table["rms_depth_deviation"])
+    assert (
+        r.analytic_sigma()
+        == monte_carlo(
+            imp, field, 3.0, 20.0, 2, seed=31, model="linear", progress=False
+        ).analytic_sigma()
+    )
+    assert abs(rms.estimate - r.analytic_sigma()) <= 3 * rms.stderr, rms
+
+
+def test_a_track_travels_through_tables_pickles_reprs_and_toml() -> None:
+    import pickle
+
+    from tillvib.field import as_field
+
+    field = tv.Field.iso8608("C", soil=SOIL)
+    for coherence in ("isotropic", "chrono", {"omega_p": 2.0, "p": 0.9, "alpha": 1.5}):
+        track = field.track(-0.76, coherence=coherence, directions=12)
+        d = track.to_dict()
+        assert d["track"]["y"] == -0.76 and d["track"]["directions"] == 12
+        assert tv.Field.from_dict(d) == track
+        assert pickle.loads(pickle.dumps(track)) == track
+        assert track != field and track != field.track(0.76, coherence=coherence, directions=12)
+        assert ".track(-0.76" in repr(track)
+    assert field.track(0.5).track_spec == {"y": 0.5, "coherence": "isotropic", "directions": 16}
+    assert field.track_spec is None and "track" not in field.to_dict()
+    spec = {"class": "C", "track": {"y": 1.52, "coherence": "chrono"}}
+    assert as_field(spec) == tv.Field.iso8608("C").track(1.52, coherence="chrono")
+    # with soil set afterwards, the track stays
+    assert field.track(0.5).with_soil(None) == tv.Field.iso8608("C").track(0.5)
+
+
+@pytest.mark.parametrize(
+    ("make", "parameter"),
+    [
+        (lambda f: f.track(math.nan), "track.y"),
+        (lambda f: f.track(60.0), "track.y"),
+        (lambda f: f.track("0.76"), "track.y"),
+        (lambda f: f.track(0.0, directions=0), "track.directions"),
+        (lambda f: f.track(0.0, coherence="surveyed"), "coherence"),
+        (lambda f: f.track(0.0, coherence="sideways"), "coherence"),
+        (lambda f: f.track(0.0).track(0.5), "track"),
+        (lambda f: f.track(0.0).sample_tracks(30.0, 0.05, 0, [0.0]), "track"),
+        (lambda f: tv.Field.measured([0.0, 1.0], [0.0, 0.0]).track(0.0), "field"),
+        (
+            lambda f: __import__("tillvib.field").field.as_field({"class": "C", "track": {"z": 1}}),
+            "field.track.z",
+        ),
+        (
+            lambda f: __import__("tillvib.field").field.as_field({"class": "C", "track": {}}),
+            "field.track.y",
+        ),
+        (
+            lambda f: __import__("tillvib.field").field.as_field(
+                {"class": "C", "track": {"y": 99.0}}
+            ),
+            "field.track.y",
+        ),
+    ],
+)
+def test_bad_tracks_name_the_parameter(make, parameter: str) -> None:
+    with pytest.raises(tv.ParameterError) as err:
+        make(tv.Field.iso8608("C"))
+    assert err.value.parameter == parameter, str(err.value)
+
+
+def test_importance_sampling_on_a_track_agrees_with_the_exact_linear_probability() -> None:
+    from tillvib import _core
+    from tillvib.tails import _z
+
+    row = tv.Implement.preset("row-unit")
+    field = tv.Field.iso8608("C")
+    track = field.track(0.76)
+
+    def sim(f: tv.Field, **kw: object) -> _core.Simulation:
+        return _core.Simulation(row, f, 3.33, 10.0, model="linear", **kw)
+
+    probe = sim(track, importance_levels=[1.0])
+    # the proposal is the field's: the track has its law
+    assert probe.importance_sigma == sim(field, importance_levels=[1.0]).importance_sigma
+    a = probe.importance_sigma * _z(1e-4)
+    exact = sim(track, warmup=probe.warmup, tolerance=a).control_expectations()
+    b = sim(track, tolerance=a, importance_levels=[a / probe.importance_sigma]).batch(
+        7, list(range(400))
+    )
+    terms = np.exp(np.asarray(b.log_weights)) * np.asarray(b.statistics["exceedance_fraction"])
+    se = terms.std(ddof=1) / math.sqrt(terms.size)
+    assert abs(terms.mean() - exact.exceedance_fraction) <= 3 * se, (terms.mean(), se, exact)
+    assert se < 0.3 * exact.exceedance_fraction  # and it saw the tail

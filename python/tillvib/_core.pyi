@@ -813,6 +813,8 @@ class Field:
         z: npt.NDArray[np.float64] | None = None,
         soil: SoilVariability | None = None,
         y: npt.NDArray[np.float64] | None = None,
+        track: tuple[float, str | None, int | None, float | None, float | None, float | None]
+        | None = None,
     ) -> Field: ...
     @property
     def soil(self) -> SoilVariability | None:
@@ -840,6 +842,9 @@ class Field:
         """Surveyed heights of a measured field, m (of a survey across the row, its track
         at y = 0), else None.
         """
+    @property
+    def _track_spec(self) -> tuple[float, str, tuple[float, float, float] | None, int] | None:
+        """..."""
     @property
     def survey_y(self) -> npt.NDArray[np.float64] | None:
         """The lateral positions of a survey's parallel lines, m (None unless a survey

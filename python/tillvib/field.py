@@ -123,7 +123,10 @@ def as_field(
       "band": [n_min, n_max]}``, ``{"gd0": 256e-6, "w": 2.0, "band": ...}``,
       ``{"measured": "survey.csv"}`` (relative to ``base_dir``), or the
       :meth:`Field.to_dict` form with ``"kind"``; any of them with a ``"soil"`` table,
-      the soil varying along the row (:func:`as_soil`).
+      the soil varying along the row (:func:`as_soil`), and a ``"track"`` table
+      ``{y = 0.76, coherence = "isotropic", directions = 16}``, the field read along
+      its track at y across the row (:meth:`Field.track`; coherence and directions
+      optional).
 
     Anything else is a :class:`tillvib.ParameterError` naming ``parameter``.
     """
@@ -138,6 +141,10 @@ def as_field(
     if isinstance(spec, Mapping):
         if "kind" in spec:
             return Field.from_dict(spec)
+        if "track" in spec:
+            rest = {k: v for k, v in spec.items() if k != "track"}
+            base = as_field(rest, parameter=parameter, base_dir=base_dir)
+            return base._track_from(spec["track"], parameter=f"{parameter}.track")
         if "soil" in spec:
             soil = as_soil(spec["soil"], parameter=f"{parameter}.soil")
             rest = {k: v for k, v in spec.items() if k != "soil"}
@@ -305,6 +312,82 @@ class Field(_CoreField):
             _warn_steep(xa, line)
         return out
 
+    def track(
+        self,
+        y: float,
+        coherence: str | Mapping[str, float] | None = None,
+        directions: int | None = None,
+    ) -> Field:
+        """This field read along its track at lateral position ``y`` (m, within ±50 m)
+        across the row (docs/model.md §3.9): every reader of one track —
+        :meth:`sample`, :func:`tillvib.simulate`, a campaign and every estimator — then
+        reads row y of :meth:`sample_tracks` with ``coherence`` (default
+        ``"isotropic"``) and ``directions``, bit for bit, over the soil's own track at y
+        (:meth:`tillvib.SoilVariability.sample_tracks`). A track has the field's law, so
+        its spectrum, analytic σ and control expectations are the field's; two tracks'
+        campaigns with one seed are the runs of one surface across the row. A synthetic
+        field only; ``"identical"`` gives the field's own track."""
+        return self._track_from(
+            {"y": y, "coherence": coherence, "directions": directions}, parameter="track"
+        )
+
+    def _track_from(self, spec: Any, *, parameter: str) -> Field:
+        """:meth:`track` from a table ``{y, coherence, directions}`` (the last two
+        optional), names prefixed with ``parameter``."""
+        check.mapping(parameter, spec)
+        if self._track_spec is not None:  # the core's rule (Field::on_track), for this path
+            raise invalid(
+                "track",
+                f"y = {self._track_spec[0]}",
+                "this field is already read along one track: take the track of the field itself",
+            )
+        allowed = ("coherence", "directions", "y")
+        extra = sorted(str(k) for k in spec if k not in allowed)
+        if extra:
+            raise unknown(f"{parameter}.{extra[0]}", allowed)
+        if "y" not in spec:
+            raise missing(f"{parameter}.y", "give the track's lateral position, m")
+        name, params = _coherence_args(spec.get("coherence"))
+        directions = spec.get("directions")
+        track = (
+            check.number(f"{parameter}.y", spec["y"]),
+            name,
+            None
+            if directions is None
+            else check.integer(f"{parameter}.directions", directions, 1, 1 << 16),
+            params.get("omega_p"),
+            params.get("p"),
+            params.get("alpha"),
+        )
+        kwargs: dict[str, Any]
+        if self.kind == "iso8608":
+            kwargs = {"iso_class": self.iso_class, "w": self.w, "band": self.band}
+        elif self.kind == "psd":
+            kwargs = {"gd0": self.gd0, "w": self.w, "band": self.band}
+        else:  # refused by the core, naming the field
+            kwargs = {"x": self.survey_x, "z": self.survey_z}
+        try:
+            return type(self)(self.kind, **kwargs, soil=self.soil, track=track)
+        except ParameterError as err:
+            named = err.parameter or ""
+            if named in ("track.y", "directions"):
+                key = named.removeprefix("track.")
+                raise invalid(f"{parameter}.{key}", err.value, err.fix or str(err)) from None
+            raise
+
+    @property
+    def track_spec(self) -> dict[str, Any] | None:
+        """The track across the row this field is read along (:meth:`track`), as the
+        table :meth:`track` and a TOML ``track = {...}`` take, or ``None``."""
+        spec = self._track_spec
+        if spec is None:
+            return None
+        y, name, params, directions = spec
+        coherence: Any = name
+        if params is not None:
+            coherence = dict(zip(("omega_p", "p", "alpha"), params, strict=True))
+        return {"y": float(y), "coherence": coherence, "directions": int(directions)}
+
     def with_soil(self, soil: Any) -> Field:
         """This surface with soil variability ``soil`` along the row (a
         :class:`tillvib.SoilVariability`, its table, or ``None`` for uniform soil)."""
@@ -397,8 +480,8 @@ class Field(_CoreField):
             raise missing("kind", "one of 'iso8608', 'psd', 'measured'")
         kind = d["kind"]
         known = {
-            "iso8608": {"kind", "class", "w", "band", "soil"},
-            "psd": {"kind", "gd0", "w", "band", "soil"},
+            "iso8608": {"kind", "class", "w", "band", "soil", "track"},
+            "psd": {"kind", "gd0", "w", "band", "soil", "track"},
             "measured": {"kind", "x", "y", "z", "soil"},
         }
         if not isinstance(kind, str) or kind not in known:
@@ -407,19 +490,22 @@ class Field(_CoreField):
         if extra:
             raise unknown(sorted(str(k) for k in extra)[0], sorted(known[kind]))
         soil = as_soil(d.get("soil"))
+        if kind == "measured":
+            return cls.measured(d.get("x", []), d.get("z", []), soil, d.get("y"))
         if kind == "iso8608":
             if "class" not in d:
                 raise missing("class", "an ISO 8608 letter A..H")
-            return cls.iso8608(d["class"], d.get("w", 2.0), d.get("band"), soil)
-        if kind == "psd":
+            out = cls.iso8608(d["class"], d.get("w", 2.0), d.get("band"), soil)
+        else:
             if "gd0" not in d:
                 raise missing("gd0", "G_d(n0) in m^3")
-            return cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"), soil)
-        return cls.measured(d.get("x", []), d.get("z", []), soil, d.get("y"))
+            out = cls.psd(d["gd0"], d.get("w", 2.0), d.get("band"), soil)
+        return out if "track" not in d else out._track_from(d["track"], parameter="track")
 
     def to_dict(self) -> dict[str, Any]:
         """A plain, JSON/TOML-ready description that :meth:`from_dict` turns back into
-        an equal field (a ``"soil"`` table only if the soil varies)."""
+        an equal field (a ``"soil"`` table only if the soil varies, a ``"track"`` table
+        only if it is read along a track across the row)."""
         out: dict[str, Any]
         if self.kind == "measured":
             assert self.survey_x is not None and self.survey_z is not None
@@ -438,6 +524,9 @@ class Field(_CoreField):
                 out = {"kind": "psd", "gd0": self.gd0, "w": self.w, "band": band}
         if self.soil is not None:
             out["soil"] = soil_to_dict(self.soil)
+        track = Field.track_spec.fget(self)  # type: ignore[attr-defined]
+        if track is not None:
+            out["track"] = track
         return out
 
     def __reduce__(self) -> tuple[Any, ...]:

@@ -23,6 +23,10 @@ fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]
     })
 }
 
+/// A track across the row as the constructor takes it: (y, coherence name or None,
+/// directions or None, omega_p, p, alpha of a parametric coherence).
+type TrackArgs = (f64, Option<String>, Option<usize>, Option<f64>, Option<f64>, Option<f64>);
+
 /// A field surface (docs/model.md §3): an ISO-form spectrum over a band, or a measured
 /// profile. Low-level: use `tillvib.Field`'s constructors.
 #[pyclass(subclass, frozen, name = "Field", module = "tillvib._core")]
@@ -34,7 +38,7 @@ pub struct PyField {
 #[pymethods]
 impl PyField {
     #[new]
-    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None, soil=None, y=None))]
+    #[pyo3(signature = (kind, *, iso_class=None, gd0=None, w=2.0, band=None, x=None, z=None, soil=None, y=None, track=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         kind: &str,
@@ -46,6 +50,7 @@ impl PyField {
         z: Option<PyReadonlyArray1<'_, f64>>,
         soil: Option<PyRef<'_, PySoilVariability>>,
         y: Option<PyReadonlyArray1<'_, f64>>,
+        track: Option<TrackArgs>,
     ) -> PyResult<Self> {
         let band = band.unwrap_or(DEFAULT_BAND);
         let missing = |name: &str, hint: &str| {
@@ -78,7 +83,20 @@ impl PyField {
                 )));
             }
         };
-        Ok(PyField { inner: inner.with_soil(soil.map(|s| s.inner)) })
+        let inner = inner.with_soil(soil.map(|s| s.inner));
+        let inner = match track {
+            // read along its track at y across the row (Field::on_track)
+            Some((y, coherence, directions, omega_p, p, alpha)) => {
+                let coherence = match coherence.as_deref() {
+                    Some(name) => Coherence::named(name, inner.iso_class(), omega_p, p, alpha).py()?,
+                    None => inner.default_coherence(),
+                };
+                let directions = directions.unwrap_or(profile::lateral::DEFAULT_DIRECTIONS);
+                inner.on_track(y, coherence, directions).py()?
+            }
+            None => inner,
+        };
+        Ok(PyField { inner })
     }
 
     /// The soil variability along the row (docs/model.md §3.8), None for uniform soil.
@@ -255,6 +273,20 @@ impl PyField {
         rows_array(py, positions.len(), n, data)
     }
 
+    /// The track this field is read along, as (y, coherence, (omega_p, p, alpha) of a
+    /// parametric coherence or None, directions), or None for the field's own track.
+    #[getter(_track_spec)]
+    #[allow(clippy::type_complexity)]
+    fn track_spec(&self) -> Option<(f64, &'static str, Option<(f64, f64, f64)>, usize)> {
+        self.inner.track().map(|t| {
+            let params = match t.coherence {
+                Coherence::Parametric { omega_p, p, alpha } => Some((omega_p, p, alpha)),
+                _ => None,
+            };
+            (t.y, t.coherence.name(), params, t.directions)
+        })
+    }
+
     /// The exact one-sided PSD (m³) of the heights a synthetic field is sampled as at
     /// spacing `dx`, at spatial frequencies `n` (cycles/m, 0 ≤ n ≤ 1/(2 dx)): the
     /// synthesis kernel's spectrum, the interpolation's response and the aliasing of
@@ -308,9 +340,21 @@ impl PyField {
 
     fn __repr__(&self) -> String {
         let base = self.base_repr();
-        match self.inner.soil() {
+        let field = match self.inner.soil() {
             Some(s) => format!("{}, soil={})", base.strip_suffix(')').unwrap_or(&base), crate::soil::repr(s)),
             None => base,
+        };
+        match self.inner.track() {
+            Some(t) => {
+                let c = match t.coherence {
+                    Coherence::Parametric { omega_p, p, alpha } => {
+                        format!("{{'omega_p': {omega_p}, 'p': {p}, 'alpha': {alpha}}}")
+                    }
+                    other => format!("{:?}", other.name()),
+                };
+                format!("{field}.track({}, coherence={c}, directions={})", t.y, t.directions)
+            }
+            None => field,
         }
     }
 }

@@ -343,7 +343,7 @@ impl Simulation {
             }
             None => None,
         };
-        let soil = field.soil().copied();
+        let soil = field.run_soil();
         // the soil variability's linear input (docs/model.md §3.8), for a linear run and for
         // a nonlinear run's control
         let soil_gains = match soil {

@@ -194,6 +194,18 @@ impl Coherence {
         }
     }
 
+    /// The name [`Coherence::named`] reads it by ("parametric" for any
+    /// [`Coherence::Parametric`], Chrono's class parameters included).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Coherence::Identical => "identical",
+            Coherence::Independent => "independent",
+            Coherence::Isotropic => "isotropic",
+            Coherence::Surveyed => "surveyed",
+            Coherence::Parametric { .. } => "parametric",
+        }
+    }
+
     /// ρ(n, Δy) of tracks of a field of waviness `w` (used by
     /// [`Coherence::Isotropic`]), n in cycles/m and Δy in m.
     pub fn at(&self, w: f64, n: f64, dy: f64) -> f64 {

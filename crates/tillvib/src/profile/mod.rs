@@ -61,6 +61,23 @@ pub struct Field {
     source: Source,
     /// Soil that varies along the row (docs/model.md §3.8); None: uniform soil.
     soil: Option<SoilVariability>,
+    /// The one track across the row this field is read along ([`Field::on_track`]);
+    /// None: the field's own track.
+    track: Option<TrackAt>,
+}
+
+/// Where a field is read across the row (docs/model.md §3.9): the track at lateral
+/// position `y` of the surface of (field, seed, run) under `coherence`, built from
+/// `directions` random delays per run, as [`Field::sample_tracks`] reads it; its soil the
+/// soil's track at `y` ([`SoilVariability::on_track`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackAt {
+    /// The lateral position, m.
+    pub y: f64,
+    /// The coherence between tracks.
+    pub coherence: Coherence,
+    /// Random delays per run.
+    pub directions: usize,
 }
 
 /// Number of samples x = 0, dx, … covering [0, length] (length itself included when it
@@ -116,6 +133,7 @@ impl Field {
                 class: Some(class),
             },
             soil: None,
+            track: None,
         })
     }
 
@@ -124,12 +142,13 @@ impl Field {
         Ok(Field {
             source: Source::Spectral { spectrum: IsoSpectrum::new(gd0, w, band)?, class: None },
             soil: None,
+            track: None,
         })
     }
 
     /// A surveyed profile: heights `z` at strictly increasing positions `x` (m).
     pub fn measured(x: &[f64], z: &[f64]) -> Result<Field> {
-        Ok(Field { source: Source::Measured(Measured::new(x, z)?), soil: None })
+        Ok(Field { source: Source::Measured(Measured::new(x, z)?), soil: None, track: None })
     }
 
     /// A survey of parallel lines across the row ([`Measured::across`]): lines at
@@ -137,7 +156,7 @@ impl Field {
     /// along one track it is the track at y = 0; [`Field::sample_tracks`] with
     /// [`Coherence::Surveyed`] reads any track between the lines.
     pub fn measured_across(x: &[f64], y: &[f64], z: &[f64]) -> Result<Field> {
-        Ok(Field { source: Source::Measured(Measured::across(x, y, z)?), soil: None })
+        Ok(Field { source: Source::Measured(Measured::across(x, y, z)?), soil: None, track: None })
     }
 
     /// The coherence [`Field::sample_tracks`] reads this field with when none is
@@ -159,6 +178,56 @@ impl Field {
     /// The soil variability along the row, if any (docs/model.md §3.8).
     pub fn soil(&self) -> Option<&SoilVariability> {
         self.soil.as_ref()
+    }
+
+    /// The soil a run of this field reads: its soil variability, on this field's track
+    /// if it is one ([`SoilVariability::on_track`]).
+    pub fn run_soil(&self) -> Option<SoilVariability> {
+        self.soil.map(|s| match self.track {
+            Some(t) => s.on_track(t.y),
+            None => s,
+        })
+    }
+
+    /// This field read along its track at lateral position `y` (m, within
+    /// ±[`lateral::MAX_LATERAL`]) across the row under `coherence` with `directions`
+    /// delays per run (docs/model.md §3.9): every reader of one track — `sample`, a
+    /// simulation, a campaign — then reads row y of [`Field::sample_tracks`] of the same
+    /// (seed, run), bit for bit, and the soil's track at y. The law of the track is the
+    /// field's, so its spectrum and every linear figure are the field's. A synthetic
+    /// field only (a survey's track is `Field::measured` of a row of its
+    /// `sample_tracks`), and not a track of a track.
+    pub fn on_track(&self, y: f64, coherence: Coherence, directions: usize) -> Result<Field> {
+        if let Some(t) = &self.track {
+            return Err(Error::invalid(
+                "track",
+                format!("y = {}", t.y),
+                "this field is already read along one track: take the track of the field itself",
+            ));
+        }
+        if let Source::Measured(_) = self.source {
+            return Err(Error::invalid(
+                "field",
+                "measured",
+                "a measured field has no tracks of its own to read one along: read a survey's \
+                 tracks with sample_tracks, and make a Field.measured of a row",
+            ));
+        }
+        if !y.is_finite() || y.abs() > lateral::MAX_LATERAL {
+            return Err(Error::invalid(
+                "track.y",
+                y,
+                format!("must be a finite lateral position within +-{} m", lateral::MAX_LATERAL),
+            ));
+        }
+        lateral::check_directions(directions)?;
+        self.track_waviness(&coherence)?;
+        Ok(Field { track: Some(TrackAt { y, coherence, directions }), ..self.clone() })
+    }
+
+    /// The track across the row this field is read along, if it is one.
+    pub fn track(&self) -> Option<&TrackAt> {
+        self.track.as_ref()
     }
 
     /// The spectrum of a synthetic field (None for a measured one).
@@ -411,6 +480,13 @@ impl Field {
         coherence: &Coherence,
         directions: usize,
     ) -> Result<Vec<f64>> {
+        if let Some(t) = &self.track {
+            return Err(Error::invalid(
+                "track",
+                format!("y = {}", t.y),
+                "this field is read along one track: read the tracks of the field itself",
+            ));
+        }
         lateral::check_positions(positions)?;
         lateral::check_directions(directions)?;
         self.check_sampling(length, dx)?;
@@ -432,25 +508,15 @@ impl Field {
                     m.tracks_into(positions, dx, &mut data)?;
                 }
             }
-            Coherence::Independent => {
-                for (row, &y) in data.chunks_mut(n).zip(positions) {
-                    synth.generate_keyed(seed, run, lateral::independent_key(y), 0.0, row);
-                }
-            }
-            Coherence::Isotropic | Coherence::Parametric { .. } => {
-                let delays = lateral::delays(coherence, w, seed, run, directions);
-                let scale = 1.0 / (directions as f64).sqrt();
-                let mut one = vec![0.0; n];
-                for (row, &y) in data.chunks_mut(n).zip(positions) {
-                    for (r, &u) in delays.iter().enumerate() {
-                        synth.generate_keyed(
-                            seed,
-                            run,
-                            lateral::direction_key(r),
-                            lateral::OFFSET + u * y,
-                            &mut one,
-                        );
-                        row.iter_mut().zip(&one).for_each(|(z, a)| *z += scale * a);
+            Coherence::Independent | Coherence::Isotropic | Coherence::Parametric { .. } => {
+                let delays = match coherence {
+                    Coherence::Independent => Vec::new(),
+                    _ => lateral::delays(coherence, w, seed, run, directions),
+                };
+                let mut one = Vec::new();
+                if let Inner::Spectral(s) = &mut synth.inner {
+                    for (row, &y) in data.chunks_mut(n).zip(positions) {
+                        read_track(s, seed, run, y, coherence, &delays, 0.0, dx, &mut one, row);
                     }
                 }
             }
@@ -535,7 +601,14 @@ impl Field {
         let inner = match &self.source {
             Source::Spectral { spectrum, .. } => {
                 let reach = n_samples.saturating_sub(1) as f64 * dx;
-                Inner::Spectral(Box::new(Surface::new(spectrum, reach)?))
+                let surface = Box::new(Surface::new(spectrum, reach)?);
+                match self.track {
+                    // the identical coherence's every track is the field's own
+                    None | Some(TrackAt { coherence: Coherence::Identical, .. }) => Inner::Spectral(surface),
+                    Some(at) => {
+                        Inner::Track(surface, Box::new(TrackRead { at, w: spectrum.w(), one: Vec::new() }))
+                    }
+                }
             }
             // its one track (a survey's lines stay with the field: a simulation's
             // threads each hold a synthesizer)
@@ -549,6 +622,61 @@ impl Field {
 enum Inner {
     Spectral(Box<Surface>),
     Measured(Measured),
+    /// A spectral field's surface read along one track across the row.
+    Track(Box<Surface>, Box<TrackRead>),
+}
+
+/// What reading one track of a surface needs: where, the field's waviness (the delays'
+/// law) and a buffer for one direction's heights.
+#[derive(Debug, Clone)]
+struct TrackRead {
+    at: TrackAt,
+    w: f64,
+    one: Vec<f64>,
+}
+
+impl TrackRead {
+    /// Run `run`'s track from x = `start` on into `out` ([`read_track`]).
+    fn read(&mut self, s: &mut Surface, seed: u64, run: u64, start: f64, dx: f64, out: &mut [f64]) {
+        let TrackAt { y, coherence, directions } = self.at;
+        let delays = match coherence {
+            Coherence::Independent => Vec::new(),
+            _ => lateral::delays(&coherence, self.w, seed, run, directions),
+        };
+        read_track(s, seed, run, y, &coherence, &delays, start, dx, &mut self.one, out);
+    }
+}
+
+/// The heights of run `run`'s track at lateral position `y` under `coherence`, at x =
+/// `start` + i·dx, into `out` (docs/model.md §3.9): the independent coherence's own
+/// stream at y, else R^(−1/2) Σ_r A_r(start + D + u_r y + i·dx) over the run's `delays`
+/// u_r, summed in the order of r into `out` (zeroed first; `one` holds one direction's
+/// heights). The one summation of [`Field::sample_tracks`] and of a [`Field::on_track`]
+/// field's readers, so they share their bits.
+#[allow(clippy::too_many_arguments)]
+fn read_track(
+    s: &mut Surface,
+    seed: u64,
+    run: u64,
+    y: f64,
+    coherence: &Coherence,
+    delays: &[f64],
+    start: f64,
+    dx: f64,
+    one: &mut Vec<f64>,
+    out: &mut [f64],
+) {
+    if let Coherence::Independent = coherence {
+        s.generate_keyed(seed, run, lateral::independent_key(y), start, dx, out);
+        return;
+    }
+    out.fill(0.0);
+    one.resize(out.len(), 0.0);
+    let scale = 1.0 / (delays.len() as f64).sqrt();
+    for (r, &u) in delays.iter().enumerate() {
+        s.generate_keyed(seed, run, lateral::direction_key(r), lateral::OFFSET + u * y + start, dx, one);
+        out.iter_mut().zip(one.iter()).for_each(|(z, a)| *z += scale * a);
+    }
 }
 
 /// A reusable, allocation-free generator for one (field, n_samples, dx): FFT plans and
@@ -588,6 +716,8 @@ impl Synthesizer {
         match &self.inner {
             Inner::Spectral(s) => s.bytes(lanes),
             Inner::Measured(_) => 0.0,
+            // one run at a time, and one direction's heights
+            Inner::Track(s, _) => s.bytes(1) + 8.0 * self.n_samples as f64,
         }
     }
 
@@ -606,7 +736,7 @@ impl Synthesizer {
     /// sets the block size of streamed generation.
     pub fn kernel_len(&self) -> Option<usize> {
         match &self.inner {
-            Inner::Spectral(s) => Some(s.kernel_taps()),
+            Inner::Spectral(s) | Inner::Track(s, _) => Some(s.kernel_taps()),
             Inner::Measured(_) => None,
         }
     }
@@ -615,7 +745,7 @@ impl Synthesizer {
     /// (None for a measured field): the heights at dx are interpolated from it.
     pub fn coarse_spacing(&self) -> Option<f64> {
         match &self.inner {
-            Inner::Spectral(s) => Some(s.coarse_spacing()),
+            Inner::Spectral(s) | Inner::Track(s, _) => Some(s.coarse_spacing()),
             Inner::Measured(_) => None,
         }
     }
@@ -628,14 +758,16 @@ impl Synthesizer {
         match &mut self.inner {
             Inner::Spectral(s) => s.generate(seed, run, 0.0, self.dx, out),
             Inner::Measured(m) => m.resample_into(self.dx, out),
+            Inner::Track(s, t) => t.read(s, seed, run, 0.0, self.dx, out),
         }
     }
 
     /// The heights at `start` + i·dx of stream `key` of run `run` (a spectral field; see
     /// [`lateral`]), into `out`.
+    #[cfg(test)]
     fn generate_keyed(&mut self, seed: u64, run: u64, key: u64, start: f64, out: &mut [f64]) {
         match &mut self.inner {
-            Inner::Spectral(s) => s.generate_keyed(seed, run, key, start, self.dx, out),
+            Inner::Spectral(s) | Inner::Track(s, _) => s.generate_keyed(seed, run, key, start, self.dx, out),
             Inner::Measured(m) => m.resample_into(self.dx, out),
         }
     }
@@ -660,6 +792,12 @@ impl Synthesizer {
             Inner::Measured(m) => {
                 outs.iter_mut().take(runs.len()).for_each(|out| m.resample_into(self.dx, out.as_mut()))
             }
+            // R directions per run, one run at a time
+            Inner::Track(s, t) => {
+                for (&run, out) in runs.iter().zip(outs.iter_mut()) {
+                    t.read(s, seed, run, 0.0, self.dx, out.as_mut());
+                }
+            }
         }
     }
 
@@ -671,6 +809,10 @@ impl Synthesizer {
         match &mut self.inner {
             Inner::Spectral(s) => {
                 s.generate(seed, run, start, self.dx, out);
+                Ok(())
+            }
+            Inner::Track(s, t) => {
+                t.read(s, seed, run, start, self.dx, out);
                 Ok(())
             }
             Inner::Measured(_) => Err(Error::invalid(
@@ -934,6 +1076,75 @@ mod tests {
             name(f.sample_tracks(20.0, 0.1, 0, 0, &[0.6], &Coherence::Surveyed, 16).unwrap_err()),
             "positions[0]"
         );
+    }
+
+    #[test]
+    fn a_field_on_a_track_is_that_row_of_its_tracks_for_every_reader() {
+        let f = class_c();
+        let (dx, positions) = (0.05, [-1.52, 0.76]);
+        for c in [Coherence::Isotropic, Coherence::chrono(IsoClass::C).unwrap(), Coherence::Independent] {
+            let rows = f.sample_tracks(30.0, dx, 3, 4, &positions, &c, 8).unwrap();
+            let n = rows.len() / 2;
+            for (k, &y) in positions.iter().enumerate() {
+                let row = &rows[k * n..(k + 1) * n];
+                let t = f.on_track(y, c, 8).unwrap();
+                assert!(same_bits(&t.sample(30.0, dx, 3, 4).unwrap(), row), "{c:?} at {y}");
+                // the engine's path, a lane group of runs
+                let mut s = t.synthesizer(n, dx).unwrap();
+                let mut outs = vec![vec![0.0; n]; 3];
+                s.generate_lanes(3, &[2, 4, 9], &mut outs);
+                assert!(same_bits(&outs[1], row), "{c:?} at {y}");
+                assert!(!same_bits(&outs[0], row));
+                // from an offset, the same surface
+                let scale = row.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                let mut off = vec![0.0; n - 100];
+                s.generate_from(3, 4, 100.0 * dx, &mut off).unwrap();
+                for (a, b) in off.iter().zip(&row[100..]) {
+                    assert!((a - b).abs() < 1e-12 * scale, "{a} vs {b}");
+                }
+                // the track's law is the field's
+                assert_eq!(t.psd_at(1.0), f.psd_at(1.0));
+                assert_eq!(t.track(), Some(&TrackAt { y, coherence: c, directions: 8 }));
+            }
+        }
+        // the identical coherence's track is the field's own
+        let same = f.on_track(0.76, Coherence::Identical, 16).unwrap();
+        assert!(same_bits(&same.sample(30.0, dx, 3, 4).unwrap(), &f.sample(30.0, dx, 3, 4).unwrap()));
+    }
+
+    #[test]
+    fn a_field_on_a_track_reads_the_soils_track_there() {
+        let soil =
+            SoilVariability::new(0.3, 5.0, false).unwrap().with_lateral_correlation_length(2.0).unwrap();
+        let f = class_c().with_soil(Some(soil));
+        let t = f.on_track(0.76, Coherence::Isotropic, 16).unwrap();
+        assert_eq!(t.soil(), Some(&soil));
+        let mut got = vec![0.0; 500];
+        t.run_soil().unwrap().sample_into(3, 4, 0.1, true, &mut got).unwrap();
+        let want = soil.sample_tracks(3, 4, 0.1, 500, &[0.76], lateral::DEFAULT_DIRECTIONS, true).unwrap();
+        assert!(same_bits(&got, &want));
+        assert_eq!(f.run_soil(), Some(soil));
+    }
+
+    #[test]
+    fn what_cannot_be_read_along_a_track_is_refused_naming_it() {
+        let name = |e: Error| match e {
+            Error::InvalidParameter { name, .. } => name,
+            other => panic!("{other:?}"),
+        };
+        let f = class_c();
+        let c = Coherence::Isotropic;
+        for y in [f64::NAN, 50.5, f64::INFINITY] {
+            assert_eq!(name(f.on_track(y, c, 16).unwrap_err()), "track.y");
+        }
+        assert_eq!(name(f.on_track(0.0, c, 0).unwrap_err()), "directions");
+        assert_eq!(name(f.on_track(0.0, Coherence::Surveyed, 16).unwrap_err()), "coherence");
+        let t = f.on_track(0.76, c, 16).unwrap();
+        assert_eq!(name(t.on_track(0.0, c, 16).unwrap_err()), "track");
+        assert_eq!(name(t.sample_tracks(30.0, 0.05, 0, 0, &[0.0], &c, 16).unwrap_err()), "track");
+        let x: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        let m = Field::measured(&x, &vec![0.0; 100]).unwrap();
+        assert_eq!(name(m.on_track(0.0, Coherence::Identical, 16).unwrap_err()), "field");
     }
 
     #[test]

@@ -51,6 +51,9 @@ pub struct SoilVariability {
     /// `correlation_length` (the default): 0 for independent tracks, ∞ for the same
     /// soil on every track ([`Self::with_lateral_correlation_length`]).
     pub lateral: Option<f64>,
+    /// The lateral position of the one track a run reads, m, if not the soil's own
+    /// along-row track ([`Self::on_track`]).
+    pub track: Option<f64>,
 }
 
 impl SoilVariability {
@@ -72,7 +75,7 @@ impl SoilVariability {
                 "must be a positive finite length, m (e.g. 5.0)",
             )
         })?;
-        Ok(SoilVariability { cv, correlation_length, rollers, lateral: None })
+        Ok(SoilVariability { cv, correlation_length, rollers, lateral: None, track: None })
     }
 
     /// This soil with correlation length `lateral` across the row, m (docs/model.md
@@ -90,6 +93,15 @@ impl SoilVariability {
         }
         self.lateral = (lateral != self.correlation_length).then_some(lateral);
         Ok(self)
+    }
+
+    /// This soil read along its track at lateral position `y` (m): [`Self::sample_into`]
+    /// then fills the row of [`Self::sample_tracks`] at `y` with the default
+    /// [`super::lateral::DEFAULT_DIRECTIONS`] modes, bit for bit (a [`super::Field::on_track`]
+    /// field's runs read it).
+    pub fn on_track(mut self, y: f64) -> SoilVariability {
+        self.track = Some(y);
+        self
     }
 
     /// The correlation length across the row L_y, m (docs/model.md §3.9).
@@ -206,8 +218,21 @@ impl SoilVariability {
     }
 
     /// Fills `out` with g (`factor` false) or the factor f (`factor` true) of run `run`
-    /// of campaign `seed` at X = i·dx, i = 0..out.len(), each linear between the nodes.
+    /// of campaign `seed` at X = i·dx, i = 0..out.len(), each linear between the nodes;
+    /// on its track at y if [`Self::on_track`] gave one.
     pub fn sample_into(&self, seed: u64, run: u64, dx: f64, factor: bool, out: &mut [f64]) -> Result<()> {
+        if let Some(y) = self.track {
+            let modes = super::lateral::DEFAULT_DIRECTIONS;
+            let row = self.sample_tracks(seed, run, dx, out.len(), &[y], modes, factor)?;
+            out.copy_from_slice(&row);
+            return Ok(());
+        }
+        self.along_into(seed, run, dx, factor, out)
+    }
+
+    /// The soil's own track along the row into `out` ([`Self::sample_into`] without a
+    /// track).
+    fn along_into(&self, seed: u64, run: u64, dx: f64, factor: bool, out: &mut [f64]) -> Result<()> {
         positive("dx", dx)?;
         let nodes = self.nodes(out.len(), dx)?;
         let v = self.node_values(Stream::Soil, seed, run, nodes);
@@ -298,7 +323,7 @@ impl SoilVariability {
         let lateral = self.lateral_correlation_length();
         if lateral == f64::INFINITY {
             let (first, rest) = out.split_at_mut(samples);
-            self.sample_into(seed, run, dx, factor, first)?;
+            self.along_into(seed, run, dx, factor, first)?;
             rest.chunks_mut(samples).for_each(|row| row.copy_from_slice(first));
         } else if lateral == 0.0 {
             for (row, &y) in out.chunks_mut(samples).zip(positions) {
