@@ -326,7 +326,8 @@ class Field(_CoreField):
         (:meth:`tillvib.SoilVariability.sample_tracks`). A track has the field's law, so
         its spectrum, analytic σ and control expectations are the field's; two tracks'
         campaigns with one seed are the runs of one surface across the row. A synthetic
-        field only; ``"identical"`` gives the field's own track."""
+        field only; ``"identical"`` reads the field's own surface (the soil still its
+        track at y, by its own lateral correlation length)."""
         return self._track_from(
             {"y": y, "coherence": coherence, "directions": directions}, parameter="track"
         )
