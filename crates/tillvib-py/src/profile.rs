@@ -317,15 +317,7 @@ impl PyField {
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let field = &self.inner;
         let c = Coherence::named(coherence, field.iso_class(), omega_p, p, alpha).py()?;
-        let w = field.track_waviness(&c).py()?;
-        if matches!(c, Coherence::Surveyed) {
-            return Err(crate::errors::to_py(Error::invalid(
-                "coherence",
-                "surveyed",
-                "has no model to evaluate: a survey's coherence is in its lines (estimate it from \
-                 sample_tracks, e.g. with scipy.signal.coherence)",
-            )));
-        }
+        let rho = field.coherence(c).py()?;
         let (n, dy) = (n.as_array(), dy.as_array());
         if n.shape() != dy.shape() {
             return Err(crate::errors::to_py(Error::invalid(
@@ -334,7 +326,7 @@ impl PyField {
                 format!("must have the shape of n, {:?}", n.shape()),
             )));
         }
-        let out = numpy::ndarray::Zip::from(&n).and(&dy).map_collect(|&n, &dy| c.at(w, n, dy));
+        let out = numpy::ndarray::Zip::from(&n).and(&dy).map_collect(|&n, &dy| rho(n, dy));
         Ok(out.into_pyarray(py))
     }
 

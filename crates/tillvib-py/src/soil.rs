@@ -106,11 +106,7 @@ impl PySoilVariability {
         samples: &Bound<'py, PyAny>,
         factor: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let seed = integer("seed", seed, u64::MAX)?;
-        let run = integer("run", run, u64::MAX)?;
-        let dx = number("dx", dx)?;
-        let samples = integer("samples", samples, usize::MAX as u64)? as usize;
-        let factor = factor.map_or(Ok(true), |f| flag("factor", f))?;
+        let (seed, run, dx, samples, factor) = read_args(seed, run, dx, samples, factor)?;
         let v = py.detach(|| self.inner.sample(seed, run, dx, samples, factor)).py()?;
         Ok(v.into_pyarray(py))
     }
@@ -132,11 +128,7 @@ impl PySoilVariability {
         factor: Option<&Bound<'py, PyAny>>,
         modes: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let seed = integer("seed", seed, u64::MAX)?;
-        let run = integer("run", run, u64::MAX)?;
-        let dx = number("dx", dx)?;
-        let samples = integer("samples", samples, usize::MAX as u64)? as usize;
-        let factor = factor.map_or(Ok(true), |f| flag("factor", f))?;
+        let (seed, run, dx, samples, factor) = read_args(seed, run, dx, samples, factor)?;
         let default = tillvib::profile::lateral::DEFAULT_DIRECTIONS as u64;
         let modes = modes.map_or(Ok(default), |m| integer("modes", m, u32::MAX as u64))? as usize;
         let work = || self.inner.sample_tracks(seed, run, dx, samples, &positions, modes, factor);
@@ -147,6 +139,24 @@ impl PySoilVariability {
     fn __repr__(&self) -> String {
         repr(&self.inner)
     }
+}
+
+/// The arguments of a read of the soil (`sample`, `sample_tracks`), checked and named:
+/// (seed, run, dx, samples, factor), `factor` true unless given.
+fn read_args(
+    seed: &Bound<'_, PyAny>,
+    run: &Bound<'_, PyAny>,
+    dx: &Bound<'_, PyAny>,
+    samples: &Bound<'_, PyAny>,
+    factor: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(u64, u64, f64, usize, bool)> {
+    Ok((
+        integer("seed", seed, u64::MAX)?,
+        integer("run", run, u64::MAX)?,
+        number("dx", dx)?,
+        integer("samples", samples, usize::MAX as u64)? as usize,
+        factor.map_or(Ok(true), |f| flag("factor", f))?,
+    ))
 }
 
 /// `SoilVariability(...)` as Python spells it (also in a field's repr).

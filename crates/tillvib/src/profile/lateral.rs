@@ -307,16 +307,20 @@ pub fn check_positions(positions: &[f64]) -> Result<()> {
     if positions.is_empty() {
         return Err(Error::invalid("positions", "[]", "give at least one lateral position, m"));
     }
-    for (i, &y) in positions.iter().enumerate() {
-        if !y.is_finite() || y.abs() > MAX_LATERAL {
-            return Err(Error::invalid(
-                format!("positions[{i}]"),
-                y,
-                format!("must be a finite lateral position within +-{MAX_LATERAL} m"),
-            ));
-        }
+    check_lateral("positions", positions)
+}
+
+/// Checks that every value of `values` (named `name[i]`) is a finite lateral position
+/// within ±[`MAX_LATERAL`] m: the tracks read and a survey's lines.
+pub fn check_lateral(name: &str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|y| !y.is_finite() || y.abs() > MAX_LATERAL) {
+        Some(i) => Err(Error::invalid(
+            format!("{name}[{i}]"),
+            values[i],
+            format!("must be a finite lateral position within +-{MAX_LATERAL} m"),
+        )),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Checks a number of delay directions: 1 ..= [`MAX_DIRECTIONS`].
@@ -354,8 +358,12 @@ mod tests {
         assert_eq!(matern(1.0, 0.0), 1.0);
     }
 
-    /// E[cos(s u)] over `draws` delays against `Coherence::at`, within 4 standard errors.
+    /// E[cos(s u)] over `draws` delays against `Coherence::at`, within 4 standard errors
+    /// plus the clamp's bias: |u| ≤ MAX_DELAY moves E[cos(s u)] by at most 2 P(|u| >
+    /// MAX_DELAY), and the heaviest tail tested, Student's t at w = 1 (a Cauchy law of
+    /// scale 1), has P(|u| > t) ≤ 2/(π t).
     fn characteristic_function_matches(c: Coherence, w: f64) {
+        let clamp = 4.0 / (std::f64::consts::PI * MAX_DELAY);
         let draws = 40_000;
         let mut rng = Stream::TrackDelays.rng(7, 3);
         let u: Vec<f64> = (0..draws).map(|_| c.delay(w, &mut rng)).collect();
@@ -367,7 +375,7 @@ mod tests {
             let se = sd / (draws as f64).sqrt();
             let want = c.at(w, n_dy, 1.0);
             assert!(
-                (mean - want).abs() < 4.0 * se + 2e-5,
+                (mean - want).abs() < 4.0 * se + clamp,
                 "{c:?} w {w}, n dy {n_dy}: {mean} vs {want} (se {se})"
             );
         }

@@ -85,7 +85,6 @@ impl Measured {
     /// as [`Self::new`]'s). Its one track, `z()`, spectrum and variance are the track
     /// at y = 0.
     pub fn across(x: &[f64], y: &[f64], z: &[f64]) -> Result<Measured> {
-        let max = super::lateral::MAX_LATERAL;
         if y.len() < 2 {
             return Err(Error::invalid(
                 "y",
@@ -93,13 +92,7 @@ impl Measured {
                 "a survey across the row needs at least two lines (one line is a survey without y)",
             ));
         }
-        if let Some(i) = y.iter().position(|v| !v.is_finite() || v.abs() > max) {
-            return Err(Error::invalid(
-                format!("y[{i}]"),
-                y[i],
-                format!("must be a finite lateral position within +-{max} m"),
-            ));
-        }
+        super::lateral::check_lateral("y", y)?;
         if let Some(i) = y.windows(2).position(|w| w[1] <= w[0]) {
             return Err(Error::invalid(
                 format!("y[{}]", i + 1),

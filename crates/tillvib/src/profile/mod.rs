@@ -524,6 +524,22 @@ impl Field {
         Ok(data)
     }
 
+    /// ρ(n, Δy) of this field's tracks under `coherence` (n in cycles/m, Δy in m), or
+    /// the error that it has none to evaluate: what [`Field::track_waviness`] refuses,
+    /// and a survey's own coherence, which is in its lines.
+    pub fn coherence(&self, coherence: Coherence) -> Result<impl Fn(f64, f64) -> f64 + use<>> {
+        let w = self.track_waviness(&coherence)?;
+        if let Coherence::Surveyed = coherence {
+            return Err(Error::invalid(
+                "coherence",
+                "surveyed",
+                "has no model to evaluate: a survey's coherence is in its lines (estimate it from \
+                 sample_tracks, e.g. with scipy.signal.coherence)",
+            ));
+        }
+        Ok(move |n, dy| coherence.at(w, n, dy))
+    }
+
     /// The waviness w a field's tracks are read across the row with under `coherence`
     /// (what [`Coherence::at`] and [`Coherence::delay`] take), or the error that this
     /// field cannot be read so: a measured field is one surveyed track (only
@@ -759,16 +775,6 @@ impl Synthesizer {
             Inner::Spectral(s) => s.generate(seed, run, 0.0, self.dx, out),
             Inner::Measured(m) => m.resample_into(self.dx, out),
             Inner::Track(s, t) => t.read(s, seed, run, 0.0, self.dx, out),
-        }
-    }
-
-    /// The heights at `start` + i·dx of stream `key` of run `run` (a spectral field; see
-    /// [`lateral`]), into `out`.
-    #[cfg(test)]
-    fn generate_keyed(&mut self, seed: u64, run: u64, key: u64, start: f64, out: &mut [f64]) {
-        match &mut self.inner {
-            Inner::Spectral(s) | Inner::Track(s, _) => s.generate_keyed(seed, run, key, start, self.dx, out),
-            Inner::Measured(m) => m.resample_into(self.dx, out),
         }
     }
 
@@ -1038,7 +1044,7 @@ mod tests {
         let mut all = vec![0.0; 3201];
         s.generate(5, 2, &mut all);
         let mut far = vec![0.0; 1601];
-        s.generate_keyed(5, 2, 0, 100.0, &mut far);
+        s.generate_from(5, 2, 100.0, &mut far).unwrap();
         assert!(same_bits(&far, &all[1600..]));
     }
 
