@@ -14,7 +14,10 @@ Cases (twelve rows 0.76 m apart, dx = 5 cm):
 - ``soil``: ``SoilVariability.sample_tracks`` (L_y = 2 m, 16 modes) against
   ``SoilVariability.sample``, over 30 m and 300 m;
 - ``survey``: ``Field.sample_tracks`` of a survey of 13 lines of 30 001 points (300 m)
-  against ``Field.sample`` of it, over 290 m.
+  against ``Field.sample`` of it, over 290 m;
+- ``campaign``: ``tillvib.batch`` of the row unit on ``Field.track(0.76)`` (16 and 4
+  directions) against the same batch on the field (ISO class C, 12 km/h, 64 runs of
+  30 s, nonlinear, one thread). Its "12 tracks" column is the campaign on one track.
 
 ``python benches/tracks.py [--repeat 7]``
 """
@@ -86,6 +89,18 @@ def main() -> None:
             lambda: survey.sample_tracks(290.0, dx, 0, rows),
         )
     )
+    imp = tv.Implement.preset("row-unit")
+    for directions in (16, 4):
+        track = field.track(0.76, directions=directions)
+        cases.append(
+            (
+                f"campaign d={directions}",
+                lambda: tv.batch(imp, field, 12 / 3.6, 30.0, runs=64, seed=1, threads=1),
+                lambda track=track: tv.batch(
+                    imp, track, 12 / 3.6, 30.0, runs=64, seed=1, threads=1
+                ),
+            )
+        )
     print(f"tillvib {tv.__version__}, simd {tv.simd()}, {cpu()}; twelve tracks, dx = {dx} m")
     print(f"{'case':<16} {'one track':>12} {'12 tracks':>12} {'ratio':>7}")
     for name, one, many in cases:
